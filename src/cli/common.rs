@@ -1,0 +1,44 @@
+//! Flags shared by the commands that load a configuration.
+
+use anyhow::Context;
+use clap::Args;
+use quadtune::config::Config;
+use std::path::PathBuf;
+
+/// Configuration source and overrides.
+#[derive(Debug, Args, Clone, Default)]
+pub struct ConfigArgs {
+    /// TOML configuration file (default: the paper's NLPID configuration, built in).
+    #[arg(long, short = 'c')]
+    pub config: Option<PathBuf>,
+    /// Override any config field: --set reading.thrust_feedforward=true (repeatable).
+    #[arg(long = "set", value_name = "KEY=VALUE")]
+    pub set: Vec<String>,
+    /// Integration step, s (sim.dt).
+    #[arg(long)]
+    pub dt: Option<f64>,
+    /// Simulated time, s (sim.horizon).
+    #[arg(long)]
+    pub horizon: Option<f64>,
+}
+
+impl ConfigArgs {
+    /// Loads the file (or the built-in default), then applies the flags and `--set`s in order.
+    pub fn resolve(&self, builtin: &str) -> anyhow::Result<Config> {
+        let base = match &self.config {
+            Some(p) => Config::load(p)?,
+            None => {
+                Config::from_toml_str(builtin, "(built-in default)").context("built-in config")?
+            }
+        };
+        let mut sets = Vec::new();
+        if let Some(dt) = self.dt {
+            sets.push(format!("sim.dt={dt:?}"));
+        }
+        if let Some(h) = self.horizon {
+            sets.push(format!("sim.horizon={h:?}"));
+        }
+        sets.extend(self.set.iter().cloned());
+        Ok(base.with_overrides(&sets)?)
+    }
+}

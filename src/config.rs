@@ -1,0 +1,429 @@
+//! The configuration: what is simulated, under which reading of the paper, and how it is scored.
+//!
+//! Every section rejects unknown fields; [`Config::validate`] names the field and the allowed
+//! range of anything out of range. `--set key=value` overrides go through [`Config::with_overrides`].
+
+use crate::controller::Gains;
+use crate::cost::CostWeights;
+use crate::model::{Vehicle, Wind};
+use crate::scenario::Scenario;
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A configuration problem, naming the field at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config {path}: {source}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("invalid config {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("invalid config: {0}")]
+    Invalid(String),
+    #[error("invalid override '{0}': {1}")]
+    Override(String, String),
+}
+
+/// Which way the altitude channel measures z (eq. 3 is z-down, yet the step is z_de = +1 with
+/// f_t = PID(z_de - z)).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum AltitudeSign {
+    /// The altitude loop tracks height h = -z (z of eq. 3 points down): z_de = +1 is a 1 m climb.
+    Up,
+    /// The literal text: e_z = z_de - z with z pointing down. Positive feedback: diverges.
+    DownLiteral,
+}
+
+/// How the outer loop turns U_x, U_y into phi_de, theta_de.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OuterMixing {
+    /// The true inverse of the small-angle form of eq. 4:
+    /// phi_de = m/T (-s(psi) U_x + c(psi) U_y), theta_de = m/T (-c(psi) U_x - s(psi) U_y).
+    ExactInverse,
+    /// Eq. 15 as printed: phi_de = m/T (-s U_x + c U_y), theta_de = m/T (-s U_x - c U_y).
+    PaperEq15,
+}
+
+/// Which thrust T divides in m/T of eq. 15.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum OuterThrust {
+    /// The live commanded thrust f_t, floored at `min_thrust_fraction * m g`.
+    Live,
+    /// The hover thrust m g.
+    Hover,
+}
+
+/// What e-dot is.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum Derivative {
+    /// e' = r' - y': the reference's analytic rate minus the measured output rate (inertial
+    /// velocity, Euler-angle rates). For the attitude loops the set-point rate is taken as 0.
+    MeasuredRate,
+    /// e'_k = (e_k - e_{k-1}) / dt, with e'_0 = 0: a discrete derivative of the error, like
+    /// Simulink's du/dt block (includes set-point motion and the kicks of reference steps).
+    ErrorDifference,
+}
+
+/// When the controller is evaluated.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum ControlUpdate {
+    /// Once per step, held over the RK4 step (zero-order hold, a digital controller).
+    Zoh,
+    /// At every RK4 stage, with the error integrals as extra ODE states (a continuous controller).
+    EveryStage,
+}
+
+/// The decisions the paper leaves open; see docs/reproduction.md.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Reading {
+    pub altitude: AltitudeSign,
+    /// f_t = m g + PID(e_z) when true; the integral must supply the hover thrust when false.
+    pub thrust_feedforward: bool,
+    pub outer_mixing: OuterMixing,
+    pub outer_thrust: OuterThrust,
+    pub derivative: Derivative,
+    pub control_update: ControlUpdate,
+    /// Floor of the thrust used in m/T, as a fraction of m g (guards the division).
+    pub min_thrust_fraction: f64,
+}
+
+impl Default for Reading {
+    fn default() -> Self {
+        Reading {
+            altitude: AltitudeSign::Up,
+            thrust_feedforward: false,
+            outer_mixing: OuterMixing::ExactInverse,
+            outer_thrust: OuterThrust::Live,
+            derivative: Derivative::MeasuredRate,
+            control_update: ControlUpdate::Zoh,
+            min_thrust_fraction: 0.1,
+        }
+    }
+}
+
+/// Integration settings.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct SimSettings {
+    /// Fixed RK4 step, s.
+    pub dt: f64,
+    /// Simulated time, s; absent: the scenario's paper horizon (step 50 s, circle 50 s,
+    /// helix and square 100 s).
+    pub horizon: Option<f64>,
+    /// The scenario `simulate` runs.
+    pub scenario: Scenario,
+}
+
+impl Default for SimSettings {
+    fn default() -> Self {
+        SimSettings {
+            dt: 1e-3,
+            horizon: None,
+            scenario: Scenario::Step,
+        }
+    }
+}
+
+impl SimSettings {
+    /// The horizon used for a scenario.
+    pub fn horizon_for(&self, s: Scenario) -> f64 {
+        self.horizon.unwrap_or_else(|| s.paper_horizon())
+    }
+    /// Number of RK4 steps for a scenario.
+    pub fn steps_for(&self, s: Scenario) -> u32 {
+        (self.horizon_for(s) / self.dt).round() as u32
+    }
+}
+
+/// When a run counts as diverged. A diverged run stops, keeps the costs it had accumulated,
+/// and is scored `penalty * (2 - t_div / T)`: finite, above any sane OPI, worse when earlier.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Divergence {
+    /// Largest |x|, |y|, |z|, m.
+    pub max_position: f64,
+    /// Largest |u|, |v|, |w|, m/s.
+    pub max_velocity: f64,
+    /// Largest |phi|, |theta|, rad (eq. 3's Euler kinematics is singular at theta = pi/2).
+    pub max_tilt: f64,
+    /// Largest |p|, |q|, |r|, rad/s.
+    pub max_rate: f64,
+    /// The OPI scale given to diverged runs.
+    pub penalty: f64,
+}
+
+impl Default for Divergence {
+    fn default() -> Self {
+        Divergence {
+            max_position: 1e3,
+            max_velocity: 1e3,
+            max_tilt: 1.5,
+            max_rate: 1e3,
+            penalty: 1e6,
+        }
+    }
+}
+
+/// Everything one closed-loop simulation needs besides the gains and the scenario.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Physics {
+    pub vehicle: Vehicle,
+    pub wind: Wind,
+    pub reading: Reading,
+    pub sim: SimSettings,
+    pub cost: CostWeights,
+    pub divergence: Divergence,
+}
+
+impl Default for Physics {
+    fn default() -> Self {
+        Physics {
+            vehicle: Vehicle::default(),
+            wind: Wind::default(),
+            reading: Reading::default(),
+            sim: SimSettings::default(),
+            cost: CostWeights::default(),
+            divergence: Divergence::default(),
+        }
+    }
+}
+
+/// The whole configuration file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    #[serde(default)]
+    pub vehicle: Vehicle,
+    #[serde(default)]
+    pub wind: Wind,
+    #[serde(default)]
+    pub reading: Reading,
+    #[serde(default)]
+    pub sim: SimSettings,
+    #[serde(default)]
+    pub cost: CostWeights,
+    #[serde(default)]
+    pub divergence: Divergence,
+    /// The controller simulated by `simulate` (and the held loops when tuning).
+    #[serde(default = "crate::paper::nlpid_gains")]
+    pub gains: Gains,
+    /// Tuner settings (used by `tune`).
+    #[serde(default)]
+    pub tune: crate::tune_config::TuneConfig,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            vehicle: Vehicle::default(),
+            wind: Wind::default(),
+            reading: Reading::default(),
+            sim: SimSettings::default(),
+            cost: CostWeights::default(),
+            divergence: Divergence::default(),
+            gains: crate::paper::nlpid_gains(),
+            tune: Default::default(),
+        }
+    }
+}
+
+fn check(ok: bool, field: &str, value: f64, range: &str) -> Result<(), ConfigError> {
+    if ok {
+        Ok(())
+    } else {
+        Err(ConfigError::Invalid(format!(
+            "{field} = {value} is outside the allowed range {range}"
+        )))
+    }
+}
+
+fn positive(field: &str, v: f64) -> Result<(), ConfigError> {
+    check(v.is_finite() && v > 0.0, field, v, "(0, inf), finite")
+}
+
+fn finite(field: &str, v: f64) -> Result<(), ConfigError> {
+    check(v.is_finite(), field, v, "finite numbers")
+}
+
+impl Physics {
+    /// Checks every field against its allowed range; the error names the field.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        let v = &self.vehicle;
+        for (f, x) in [
+            ("vehicle.mass", v.mass),
+            ("vehicle.gravity", v.gravity),
+            ("vehicle.ix", v.ix),
+            ("vehicle.iy", v.iy),
+            ("vehicle.iz", v.iz),
+            ("vehicle.thrust_coeff", v.thrust_coeff),
+            ("vehicle.drag_coeff", v.drag_coeff),
+            ("vehicle.arm_length", v.arm_length),
+        ] {
+            positive(f, x)?;
+        }
+        for i in 0..3 {
+            finite(&format!("wind.force[{i}]"), self.wind.force[i])?;
+            finite(&format!("wind.torque[{i}]"), self.wind.torque[i])?;
+        }
+        let r = &self.reading;
+        check(
+            r.min_thrust_fraction.is_finite()
+                && r.min_thrust_fraction > 0.0
+                && r.min_thrust_fraction <= 1.0,
+            "reading.min_thrust_fraction",
+            r.min_thrust_fraction,
+            "(0, 1]",
+        )?;
+        if r.control_update == ControlUpdate::EveryStage
+            && r.derivative == Derivative::ErrorDifference
+        {
+            return Err(ConfigError::Invalid(
+                "reading.derivative = \"error-difference\" needs reading.control_update = \"zoh\" \
+                 (a step difference has no meaning inside RK4 stages)"
+                    .into(),
+            ));
+        }
+        let s = &self.sim;
+        check(
+            s.dt.is_finite() && s.dt > 0.0 && s.dt <= 0.1,
+            "sim.dt",
+            s.dt,
+            "(0, 0.1] s",
+        )?;
+        if let Some(h) = s.horizon {
+            check(
+                h.is_finite() && h >= s.dt,
+                "sim.horizon",
+                h,
+                &format!("[sim.dt = {}, inf) s", s.dt),
+            )?;
+            check(
+                h / s.dt <= 1e8,
+                "sim.horizon",
+                h,
+                "at most 1e8 steps of sim.dt",
+            )?;
+        }
+        self.cost.validate()?;
+        let d = &self.divergence;
+        positive("divergence.max_position", d.max_position)?;
+        positive("divergence.max_velocity", d.max_velocity)?;
+        check(
+            d.max_tilt.is_finite() && d.max_tilt > 0.0 && d.max_tilt < std::f64::consts::FRAC_PI_2,
+            "divergence.max_tilt",
+            d.max_tilt,
+            "(0, pi/2) rad",
+        )?;
+        positive("divergence.max_rate", d.max_rate)?;
+        positive("divergence.penalty", d.penalty)?;
+        Ok(())
+    }
+}
+
+impl Config {
+    /// The simulation-and-cost part of the configuration.
+    pub fn physics(&self) -> Physics {
+        Physics {
+            vehicle: self.vehicle,
+            wind: self.wind,
+            reading: self.reading,
+            sim: self.sim,
+            cost: self.cost,
+            divergence: self.divergence,
+        }
+    }
+
+    /// Parses a TOML text (`origin` names it in errors) and validates it.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Config, ConfigError> {
+        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.into(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Reads and validates a TOML file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+            path: path.display().to_string(),
+            source: e,
+        })?;
+        Config::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Checks every field; the error names the field and its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.physics().validate()?;
+        self.gains.validate().map_err(ConfigError::Invalid)?;
+        self.tune.validate().map_err(ConfigError::Invalid)?;
+        Ok(())
+    }
+
+    /// The configuration as TOML (what `--dump-config` prints).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("config serialises")
+    }
+
+    /// Applies `key=value` overrides (dotted paths, TOML values; bare words are strings)
+    /// and validates the result.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Config, ConfigError> {
+        if overrides.is_empty() {
+            return Ok(self.clone());
+        }
+        let mut root = toml::Value::try_from(self).expect("config serialises");
+        for ov in overrides {
+            let (key, raw) = ov
+                .split_once('=')
+                .ok_or_else(|| ConfigError::Override(ov.clone(), "expected key=value".into()))?;
+            let key = key.trim();
+            let value = parse_value(raw.trim());
+            set_path(&mut root, key, value).map_err(|m| ConfigError::Override(ov.clone(), m))?;
+        }
+        let cfg: Config = root
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse {
+                origin: "after --set".into(),
+                message: e.to_string(),
+            })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+fn parse_value(raw: &str) -> toml::Value {
+    // Parse as a TOML value via a one-line document; fall back to a plain string.
+    let doc = format!("v = {raw}");
+    match toml::from_str::<toml::Table>(&doc) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.into()),
+    }
+}
+
+fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut cur = root;
+    for (i, part) in parts.iter().enumerate() {
+        let table = cur
+            .as_table_mut()
+            .ok_or_else(|| format!("'{}' is not a table", parts[..i].join(".")))?;
+        if i + 1 == parts.len() {
+            // Unknown leaf keys are added and then rejected by deny_unknown_fields, naming them.
+            table.insert(part.to_string(), value);
+            return Ok(());
+        }
+        cur = table
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()));
+    }
+    Err("empty key".into())
+}

@@ -1,0 +1,166 @@
+//! The objective of eq. 19 and the time-domain metrics of Tables 6-7.
+
+use crate::config::ConfigError;
+use serde::{Deserialize, Serialize};
+
+/// The six axes costs are kept for, in loop order.
+pub const AXES: [&str; 6] = ["x", "y", "z", "phi", "theta", "psi"];
+
+/// Weights and normalisers of one axis in eq. 19:
+/// opi_i = w1 ITAE_i / N1 + w2 USQR_i / N2, OPI = sum_i w_hat_i opi_i.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct AxisWeights {
+    /// w_1i, the ITAE weight.
+    pub itae_weight: f64,
+    /// w_2i, the USQR weight.
+    pub usqr_weight: f64,
+    /// w_hat_i, the axis' weight in the OPI.
+    pub axis_weight: f64,
+    /// N_1i.
+    pub itae_norm: f64,
+    /// N_2i.
+    pub usqr_norm: f64,
+}
+
+/// Eq. 19's weights for the six axes; the paper's by default (phi and theta carry weight 0:
+/// "taking just x, y, z and psi in the optimization").
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct CostWeights {
+    pub x: AxisWeights,
+    pub y: AxisWeights,
+    pub z: AxisWeights,
+    pub phi: AxisWeights,
+    pub theta: AxisWeights,
+    pub psi: AxisWeights,
+}
+
+impl Default for CostWeights {
+    fn default() -> Self {
+        let axis = |axis_weight: f64, usqr_norm: f64| AxisWeights {
+            itae_weight: 0.6,
+            usqr_weight: 0.4,
+            axis_weight,
+            itae_norm: 1.0,
+            usqr_norm,
+        };
+        CostWeights {
+            x: axis(0.25, 1.0),
+            y: axis(0.25, 1.0),
+            z: axis(0.25, 4500.0),
+            phi: axis(0.0, 1.0),
+            theta: axis(0.0, 1.0),
+            psi: axis(0.25, 1.0),
+        }
+    }
+}
+
+impl CostWeights {
+    pub fn as_array(&self) -> [AxisWeights; 6] {
+        [self.x, self.y, self.z, self.phi, self.theta, self.psi]
+    }
+
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        for (name, a) in AXES.iter().zip(self.as_array()) {
+            for (f, v, pos) in [
+                ("itae_weight", a.itae_weight, false),
+                ("usqr_weight", a.usqr_weight, false),
+                ("axis_weight", a.axis_weight, false),
+                ("itae_norm", a.itae_norm, true),
+                ("usqr_norm", a.usqr_norm, true),
+            ] {
+                let ok = v.is_finite() && if pos { v > 0.0 } else { v >= 0.0 };
+                if !ok {
+                    let range = if pos { "(0, inf)" } else { "[0, inf)" };
+                    return Err(ConfigError::Invalid(format!(
+                        "cost.{name}.{f} = {v} is outside the allowed range {range}, finite"
+                    )));
+                }
+            }
+        }
+        Ok(())
+    }
+
+    /// opi_i of each axis.
+    pub fn axis_opi(&self, itae: &[f64; 6], usqr: &[f64; 6]) -> [f64; 6] {
+        let w = self.as_array();
+        std::array::from_fn(|i| {
+            w[i].itae_weight * itae[i] / w[i].itae_norm
+                + w[i].usqr_weight * usqr[i] / w[i].usqr_norm
+        })
+    }
+
+    /// OPI of eq. 19.
+    pub fn opi(&self, itae: &[f64; 6], usqr: &[f64; 6]) -> f64 {
+        let w = self.as_array();
+        self.axis_opi(itae, usqr)
+            .iter()
+            .zip(w)
+            .map(|(o, a)| a.axis_weight * o)
+            .sum()
+    }
+}
+
+/// The OPI a diverged run is given: finite, above any converging run, worse the earlier it
+/// diverged (`fraction_done` in [0, 1]).
+pub fn divergence_penalty(penalty: f64, fraction_done: f64) -> f64 {
+    penalty * (2.0 - fraction_done.clamp(0.0, 1.0))
+}
+
+/// Rise time (10-90 %), 2 % settling time and overshoot of a step response.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct StepMetrics {
+    /// 10 %-to-90 % rise time, s (None if the response never reaches 90 %).
+    pub rise_s: Option<f64>,
+    /// Time after which the output stays within 2 % of the step size, s (None if never).
+    pub settle_s: Option<f64>,
+    /// Peak beyond the final value as a percentage of the step size (0 if none).
+    pub overshoot_pct: f64,
+}
+
+/// Step metrics of samples `y` at times `t` for a step from `y[0]` to `target`.
+pub fn step_metrics(t: &[f64], y: &[f64], target: f64) -> StepMetrics {
+    assert_eq!(t.len(), y.len());
+    let y0 = y[0];
+    let span = target - y0;
+    if t.is_empty() || span == 0.0 {
+        return StepMetrics {
+            rise_s: None,
+            settle_s: None,
+            overshoot_pct: 0.0,
+        };
+    }
+    let frac = |v: f64| (v - y0) / span;
+    // First crossing of a level, linearly interpolated between samples.
+    let crossing = |level: f64| -> Option<f64> {
+        for k in 1..y.len() {
+            let (a, b) = (frac(y[k - 1]), frac(y[k]));
+            if a < level && b >= level {
+                return Some(t[k - 1] + (t[k] - t[k - 1]) * (level - a) / (b - a));
+            }
+        }
+        if frac(y[0]) >= level {
+            Some(t[0])
+        } else {
+            None
+        }
+    };
+    let rise_s = match (crossing(0.1), crossing(0.9)) {
+        (Some(a), Some(b)) => Some(b - a),
+        _ => None,
+    };
+    let band = 0.02;
+    let last_out = y.iter().rposition(|&v| (frac(v) - 1.0).abs() > band);
+    let settle_s = match last_out {
+        None => Some(t[0]),
+        Some(k) if k + 1 < y.len() => Some(t[k + 1]),
+        Some(_) => None,
+    };
+    let peak = y.iter().map(|&v| frac(v)).fold(f64::NEG_INFINITY, f64::max);
+    StepMetrics {
+        rise_s,
+        settle_s,
+        overshoot_pct: ((peak - 1.0) * 100.0).max(0.0),
+    }
+}

@@ -1,0 +1,49 @@
+//! The CPU reference evaluator: f64, one rayon task per (genome, scenario).
+
+use super::{check_inputs, EvalError, Evaluator, Genome};
+use crate::config::Physics;
+use crate::scenario::Scenario;
+use crate::sim::{run, RunCosts};
+use rayon::prelude::*;
+
+/// Evaluates on the CPU in f64 (the reference), on a pool of `threads` threads.
+pub struct CpuEvaluator {
+    pool: rayon::ThreadPool,
+}
+
+impl CpuEvaluator {
+    /// `threads = 0` uses every core.
+    pub fn new(threads: usize) -> Result<Self, EvalError> {
+        let pool = rayon::ThreadPoolBuilder::new()
+            .num_threads(threads)
+            .build()
+            .map_err(|e| EvalError::Invalid(format!("cannot start {threads} CPU threads: {e}")))?;
+        Ok(CpuEvaluator { pool })
+    }
+
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+}
+
+impl Evaluator for CpuEvaluator {
+    fn name(&self) -> String {
+        format!("cpu (f64, {} threads)", self.threads())
+    }
+
+    fn evaluate(
+        &mut self,
+        physics: &Physics,
+        genomes: &[Genome],
+        scenarios: &[Scenario],
+    ) -> Result<Vec<RunCosts>, EvalError> {
+        check_inputs(physics, genomes, scenarios)?;
+        let n = scenarios.len();
+        Ok(self.pool.install(|| {
+            (0..genomes.len() * n)
+                .into_par_iter()
+                .map(|i| run::<f64>(physics, &genomes[i / n], scenarios[i % n]))
+                .collect()
+        }))
+    }
+}

@@ -1,0 +1,110 @@
+//! Scoring a population: one trait, a CPU reference (rayon, f64) and a GPU implementation.
+
+pub mod cpu;
+
+use crate::config::Physics;
+use crate::controller::GENOME_LEN;
+use crate::scenario::Scenario;
+use crate::sim::RunCosts;
+
+pub use cpu::CpuEvaluator;
+
+/// A 72-gene NLPID genome (see [`crate::controller::Gains::genome`]).
+pub type Genome = [f64; GENOME_LEN];
+
+/// Why an evaluation could not be done.
+#[derive(Debug, thiserror::Error)]
+pub enum EvalError {
+    #[error("invalid input: {0}")]
+    Invalid(String),
+    #[error("GPU: {0}")]
+    Gpu(String),
+}
+
+/// Scores every (genome, scenario) pair.
+pub trait Evaluator {
+    /// A human-readable name (backend and device).
+    fn name(&self) -> String;
+
+    /// Costs of every genome on every scenario, genome-major: `out[g * scenarios.len() + s]`.
+    fn evaluate(
+        &mut self,
+        physics: &Physics,
+        genomes: &[Genome],
+        scenarios: &[Scenario],
+    ) -> Result<Vec<RunCosts>, EvalError>;
+}
+
+/// Checks the inputs every evaluator shares.
+pub fn check_inputs(
+    physics: &Physics,
+    genomes: &[Genome],
+    scenarios: &[Scenario],
+) -> Result<(), EvalError> {
+    physics
+        .validate()
+        .map_err(|e| EvalError::Invalid(e.to_string()))?;
+    if scenarios.is_empty() {
+        return Err(EvalError::Invalid("no scenarios to evaluate".into()));
+    }
+    for (i, g) in genomes.iter().enumerate() {
+        if let Some(p) = g.iter().position(|v| !v.is_finite()) {
+            return Err(EvalError::Invalid(format!(
+                "genome {i}: gene {p} ({}.{}) is {} (must be finite)",
+                crate::controller::LOOPS[p / 12],
+                crate::controller::NLPID_PARAMS[p % 12],
+                g[p]
+            )));
+        }
+    }
+    Ok(())
+}
+
+/// The fitness of each genome: the mean OPI over the scenarios.
+pub fn mean_opi(costs: &[RunCosts], n_scenarios: usize) -> Vec<f64> {
+    costs
+        .chunks(n_scenarios)
+        .map(|c| c.iter().map(|r| r.opi).sum::<f64>() / n_scenarios as f64)
+        .collect()
+}
+
+/// Which evaluator a command uses (`--backend`).
+#[derive(
+    Debug,
+    Clone,
+    Copy,
+    PartialEq,
+    Eq,
+    Default,
+    clap::ValueEnum,
+    serde::Serialize,
+    serde::Deserialize,
+)]
+#[serde(rename_all = "lowercase")]
+pub enum Backend {
+    /// A GPU adapter when one exists, else the CPU (said once on stderr, with the reason).
+    #[default]
+    Auto,
+    /// The wgpu/WGSL evaluator; an error if no adapter exists.
+    Gpu,
+    /// The CPU reference (rayon, f64).
+    Cpu,
+}
+
+/// Builds the evaluator for a backend. `cpu_threads = 0` means every core.
+pub fn make_evaluator(
+    backend: Backend,
+    cpu_threads: usize,
+) -> Result<Box<dyn Evaluator + Send>, EvalError> {
+    match backend {
+        Backend::Cpu => Ok(Box::new(CpuEvaluator::new(cpu_threads)?)),
+        Backend::Auto => {
+            // Filled in by the GPU evaluator (src/gpu): until then, auto means the CPU.
+            eprintln!("note: no GPU evaluator built in; using the CPU");
+            Ok(Box::new(CpuEvaluator::new(cpu_threads)?))
+        }
+        Backend::Gpu => Err(EvalError::Gpu(
+            "the GPU evaluator is not built in yet".into(),
+        )),
+    }
+}

@@ -1,0 +1,47 @@
+//! Classic fixed-step fourth-order Runge-Kutta.
+
+use crate::real::Real;
+
+/// One RK4 step of x' = f(t, x) from (t, x) over dt.
+#[inline(always)]
+pub fn rk4_step<T: Real, const N: usize>(
+    f: &mut impl FnMut(T, &[T; N]) -> [T; N],
+    t: T,
+    x: &[T; N],
+    dt: T,
+) -> [T; N] {
+    let half = T::c(0.5) * dt;
+    let k1 = f(t, x);
+    let x2: [T; N] = std::array::from_fn(|i| x[i] + half * k1[i]);
+    let k2 = f(t + half, &x2);
+    let x3: [T; N] = std::array::from_fn(|i| x[i] + half * k2[i]);
+    let k3 = f(t + half, &x3);
+    let x4: [T; N] = std::array::from_fn(|i| x[i] + dt * k3[i]);
+    let k4 = f(t + dt, &x4);
+    let sixth = dt / T::c(6.0);
+    std::array::from_fn(|i| x[i] + sixth * (k1[i] + T::c(2.0) * (k2[i] + k3[i]) + k4[i]))
+}
+
+/// A running sum with Kahan compensation: in f32 it keeps a 50 000-term integral accurate
+/// to a few ulps instead of drifting by sqrt(n) ulps per term.
+#[derive(Debug, Clone, Copy, Default, PartialEq)]
+pub struct KahanSum<T> {
+    pub sum: T,
+    pub carry: T,
+}
+
+impl<T: Real> KahanSum<T> {
+    pub fn zero() -> Self {
+        KahanSum {
+            sum: T::zero(),
+            carry: T::zero(),
+        }
+    }
+    #[inline(always)]
+    pub fn add(&mut self, v: T) {
+        let y = v - self.carry;
+        let t = self.sum + y;
+        self.carry = (t - self.sum) - y;
+        self.sum = t;
+    }
+}

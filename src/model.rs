@@ -1,0 +1,254 @@
+//! The 12-state quadrotor of eq. 3 (Najm & Ibraheem), the rotor mixing of eq. 2, and Table 2.
+//!
+//! State order (eq. 1): `[x, y, z, phi, theta, psi, u, v, w, p, q, r]`; the frame is eq. 3's
+//! own (z points down, thrust acts along -z_body, gravity along +z).
+
+use crate::real::{wrap_angle, Real};
+use serde::{Deserialize, Serialize};
+
+/// Number of states in eq. 3.
+pub const N_STATES: usize = 12;
+/// Names of the states, in state order.
+pub const STATE_NAMES: [&str; N_STATES] = [
+    "x", "y", "z", "phi", "theta", "psi", "u", "v", "w", "p", "q", "r",
+];
+
+/// Index of each state in the state vector.
+pub mod idx {
+    pub const X: usize = 0;
+    pub const Y: usize = 1;
+    pub const Z: usize = 2;
+    pub const PHI: usize = 3;
+    pub const THETA: usize = 4;
+    pub const PSI: usize = 5;
+    pub const U: usize = 6;
+    pub const V: usize = 7;
+    pub const W: usize = 8;
+    pub const P: usize = 9;
+    pub const Q: usize = 10;
+    pub const R: usize = 11;
+}
+
+/// Physical parameters (Table 2 of the paper by default).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Vehicle {
+    /// Total mass m, kg.
+    pub mass: f64,
+    /// Gravitational acceleration g, m/s^2.
+    pub gravity: f64,
+    /// Moment of inertia about x_body, kg m^2.
+    pub ix: f64,
+    /// Moment of inertia about y_body, kg m^2.
+    pub iy: f64,
+    /// Moment of inertia about z_body, kg m^2.
+    pub iz: f64,
+    /// Thrust coefficient b, N s^2.
+    pub thrust_coeff: f64,
+    /// Drag coefficient d, N m s^2.
+    pub drag_coeff: f64,
+    /// Motor-to-centre arm length l, m.
+    pub arm_length: f64,
+}
+
+impl Default for Vehicle {
+    fn default() -> Self {
+        Vehicle {
+            mass: 0.964,
+            gravity: 9.81,
+            ix: 8.5532e-3,
+            iy: 8.5532e-3,
+            iz: 1.476e-2,
+            thrust_coeff: 7.66e-5,
+            drag_coeff: 5.63e-6,
+            arm_length: 0.22,
+        }
+    }
+}
+
+impl Vehicle {
+    /// Thrust that balances gravity at level attitude, N.
+    pub fn hover_thrust(&self) -> f64 {
+        self.mass * self.gravity
+    }
+}
+
+/// Wind disturbance in eq. 3: a force (body frame, N) and a torque (body frame, N m).
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Wind {
+    pub force: [f64; 3],
+    pub torque: [f64; 3],
+}
+
+/// The four actuation inputs of eq. 3: total thrust and the three body torques.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Actuation<T> {
+    pub thrust: T,
+    pub torque: [T; 3],
+}
+
+/// Model constants in the working precision, precomputed once per simulation.
+#[derive(Debug, Clone, Copy)]
+pub struct Plant<T> {
+    pub inv_mass: T,
+    pub gravity: T,
+    pub inv_i: [T; 3],
+    /// (Iy-Iz)/Ix, (Iz-Ix)/Iy, (Ix-Iy)/Iz: the gyroscopic coefficients of eq. 3.
+    pub gyro: [T; 3],
+    pub wind_force: [T; 3],
+    pub wind_torque: [T; 3],
+}
+
+impl<T: Real> Plant<T> {
+    pub fn new(v: &Vehicle, w: &Wind) -> Self {
+        Plant {
+            inv_mass: T::c(1.0 / v.mass),
+            gravity: T::c(v.gravity),
+            inv_i: [T::c(1.0 / v.ix), T::c(1.0 / v.iy), T::c(1.0 / v.iz)],
+            gyro: [
+                T::c((v.iy - v.iz) / v.ix),
+                T::c((v.iz - v.ix) / v.iy),
+                T::c((v.ix - v.iy) / v.iz),
+            ],
+            wind_force: w.force.map(T::c),
+            wind_torque: w.torque.map(T::c),
+        }
+    }
+}
+
+/// Sines and cosines of the three Euler angles (angles wrapped first).
+#[derive(Debug, Clone, Copy)]
+pub struct Trig<T> {
+    pub sphi: T,
+    pub cphi: T,
+    pub sth: T,
+    pub cth: T,
+    pub spsi: T,
+    pub cpsi: T,
+}
+
+impl<T: Real> Trig<T> {
+    #[inline(always)]
+    pub fn of(phi: T, theta: T, psi: T) -> Self {
+        let (sphi, cphi) = wrap_angle(phi).sin_cos();
+        let (sth, cth) = wrap_angle(theta).sin_cos();
+        let (spsi, cpsi) = wrap_angle(psi).sin_cos();
+        Trig {
+            sphi,
+            cphi,
+            sth,
+            cth,
+            spsi,
+            cpsi,
+        }
+    }
+}
+
+/// Body-to-inertial rotation matrix of eq. 3 (first block), row-major.
+#[inline(always)]
+pub fn rotation<T: Real>(t: &Trig<T>) -> [[T; 3]; 3] {
+    [
+        [
+            t.cpsi * t.cth,
+            t.cpsi * t.sphi * t.sth - t.cphi * t.spsi,
+            t.sphi * t.spsi + t.cphi * t.cpsi * t.sth,
+        ],
+        [
+            t.cth * t.spsi,
+            t.cphi * t.cpsi + t.sphi * t.spsi * t.sth,
+            t.cphi * t.spsi * t.sth - t.cpsi * t.sphi,
+        ],
+        [-t.sth, t.cth * t.sphi, t.cphi * t.cth],
+    ]
+}
+
+/// Inertial velocity [x', y', z'] from the body velocity (eq. 3, first block).
+#[inline(always)]
+pub fn position_rates<T: Real>(s: &[T; N_STATES], t: &Trig<T>) -> [T; 3] {
+    let r = rotation(t);
+    let (u, v, w) = (s[idx::U], s[idx::V], s[idx::W]);
+    [
+        r[0][0] * u + r[0][1] * v + r[0][2] * w,
+        r[1][0] * u + r[1][1] * v + r[1][2] * w,
+        r[2][0] * u + r[2][1] * v + r[2][2] * w,
+    ]
+}
+
+/// Euler-angle rates [phi', theta', psi'] from the body rates (eq. 3, third block).
+#[inline(always)]
+pub fn euler_rates<T: Real>(s: &[T; N_STATES], t: &Trig<T>) -> [T; 3] {
+    let (p, q, r) = (s[idx::P], s[idx::Q], s[idx::R]);
+    let tth = t.sth / t.cth;
+    [
+        p + t.sphi * tth * q + t.cphi * tth * r,
+        t.cphi * q - t.sphi * r,
+        (t.sphi * q + t.cphi * r) / t.cth,
+    ]
+}
+
+/// The right-hand side of eq. 3.
+#[inline(always)]
+pub fn derivative<T: Real>(plant: &Plant<T>, s: &[T; N_STATES], a: &Actuation<T>) -> [T; N_STATES] {
+    let trig = Trig::of(s[idx::PHI], s[idx::THETA], s[idx::PSI]);
+    let pos = position_rates(s, &trig);
+    let eul = euler_rates(s, &trig);
+    let (u, v, w) = (s[idx::U], s[idx::V], s[idx::W]);
+    let (p, q, r) = (s[idx::P], s[idx::Q], s[idx::R]);
+    let g = plant.gravity;
+    let im = plant.inv_mass;
+    let f = plant.wind_force;
+    let tw = plant.wind_torque;
+    [
+        pos[0],
+        pos[1],
+        pos[2],
+        eul[0],
+        eul[1],
+        eul[2],
+        r * v - q * w - g * trig.sth + f[0] * im,
+        -r * u + p * w + g * trig.sphi * trig.cth + f[1] * im,
+        q * u - p * v + g * trig.cphi * trig.cth + (f[2] - a.thrust) * im,
+        plant.gyro[0] * r * q + (a.torque[0] + tw[0]) * plant.inv_i[0],
+        plant.gyro[1] * p * r + (a.torque[1] + tw[1]) * plant.inv_i[1],
+        plant.gyro[2] * p * q + (a.torque[2] + tw[2]) * plant.inv_i[2],
+    ]
+}
+
+/// Eq. 2: thrust and torques produced by the four rotor speeds (rad/s).
+pub fn rotor_mixing(v: &Vehicle, omega: [f64; 4]) -> Actuation<f64> {
+    let o2 = omega.map(|o| o * o);
+    let (b, l, d) = (v.thrust_coeff, v.arm_length, v.drag_coeff);
+    Actuation {
+        thrust: b * (o2[0] + o2[1] + o2[2] + o2[3]),
+        torque: [
+            b * l * (o2[2] - o2[0]),
+            b * l * (o2[3] - o2[1]),
+            d * (o2[1] + o2[3] - o2[0] - o2[2]),
+        ],
+    }
+}
+
+/// Inverse of eq. 2: the squared rotor speeds (rad^2/s^2) that produce a thrust and torques.
+/// A negative entry means the request is not achievable by any rotor speeds.
+pub fn rotor_speeds_squared(v: &Vehicle, a: &Actuation<f64>) -> [f64; 4] {
+    let (b, l, d) = (v.thrust_coeff, v.arm_length, v.drag_coeff);
+    let f = a.thrust / b; // sum of all four
+    let tx = a.torque[0] / (b * l); // o3 - o1
+    let ty = a.torque[1] / (b * l); // o4 - o2
+    let tz = a.torque[2] / d; // o2 + o4 - o1 - o3
+                              // o1 + o3 = (f - tz)/2, o2 + o4 = (f + tz)/2
+    let s13 = 0.5 * (f - tz);
+    let s24 = 0.5 * (f + tz);
+    [
+        0.5 * (s13 - tx),
+        0.5 * (s24 - ty),
+        0.5 * (s13 + tx),
+        0.5 * (s24 + ty),
+    ]
+}
+
+/// Inverse of eq. 2 with rotor-speed limits: each speed clamped to [0, max_speed] rad/s.
+pub fn rotor_speeds_limited(v: &Vehicle, a: &Actuation<f64>, max_speed: f64) -> [f64; 4] {
+    rotor_speeds_squared(v, a).map(|s2| s2.max(0.0).sqrt().min(max_speed))
+}
