@@ -70,6 +70,17 @@ pub enum Derivative {
     ErrorDifference,
 }
 
+/// Where the measured output rates in e' come from.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum RateSource {
+    /// The true rates of the tracked outputs: inertial velocity (eq. 3, first block) and
+    /// Euler-angle rates (eq. 3, third block).
+    Kinematic,
+    /// The body-frame states u, v, w, p, q, r, as eq. 18.6 pairs them (zeta_2 = zeta_1').
+    BodyStates,
+}
+
 /// When the controller is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -90,6 +101,7 @@ pub struct Reading {
     pub outer_mixing: OuterMixing,
     pub outer_thrust: OuterThrust,
     pub derivative: Derivative,
+    pub rates: RateSource,
     pub control_update: ControlUpdate,
     /// Floor of the thrust used in m/T, as a fraction of m g (guards the division).
     pub min_thrust_fraction: f64,
@@ -100,9 +112,10 @@ impl Default for Reading {
         Reading {
             altitude: AltitudeSign::Up,
             thrust_feedforward: false,
-            outer_mixing: OuterMixing::ExactInverse,
+            outer_mixing: OuterMixing::PaperEq15,
             outer_thrust: OuterThrust::Live,
             derivative: Derivative::MeasuredRate,
+            rates: RateSource::Kinematic,
             control_update: ControlUpdate::Zoh,
             min_thrust_fraction: 0.1,
         }

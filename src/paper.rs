@@ -95,10 +95,12 @@ pub struct Published {
     pub settle_s: [f64; 4],
     /// M_p, % (Table 6).
     pub overshoot_pct: [f64; 4],
-    /// Table 7's rows, printed as "theta" and "psi" under the caption "Roll and Pitch":
-    /// (min, max) of the first row (theta) and of the second (read as phi).
-    pub theta_peaks: (f64, f64),
+    /// Table 7, captioned "Roll and Pitch responses" but with rows printed as "theta" and
+    /// "psi": read as phi (first row) and theta (second row), the labels shifted by one;
+    /// our responses agree in sign pattern and ordering of magnitudes with that reading
+    /// (docs/reproduction.md). (min, max) in rad.
     pub phi_peaks: (f64, f64),
+    pub theta_peaks: (f64, f64),
 }
 
 /// The axes Tables 6 and 11 report, as indices into the six loops.
@@ -113,8 +115,8 @@ pub fn published(kind: &str) -> Option<Published> {
             rise_s: [6.546, 1.934, 0.194, 0.681],
             settle_s: [13.679, 9.748, 0.314, 5.660],
             overshoot_pct: [7.471, 19.375, 1.531, 19.014],
-            theta_peaks: (-8.292e-2, 3.91e-1),
-            phi_peaks: (-9.195e-1, 4.385e-1),
+            phi_peaks: (-8.292e-2, 3.91e-1),
+            theta_peaks: (-9.195e-1, 4.385e-1),
         }),
         "nlpid" => Some(Published {
             itae: [0.438883, 1.066173, 0.152148, 0.506028],
@@ -123,8 +125,8 @@ pub fn published(kind: &str) -> Option<Published> {
             rise_s: [1.152, 1.572, 0.677, 0.252],
             settle_s: [4.657, 3.023, 1.283, 3.840],
             overshoot_pct: [0.505, 0.195, 0.505, 8.152],
-            theta_peaks: (-3.951e-2, 7.402e-2),
-            phi_peaks: (-3.775e-1, 1.065e-1),
+            phi_peaks: (-3.951e-2, 7.402e-2),
+            theta_peaks: (-3.775e-1, 1.065e-1),
         }),
         _ => None,
     }

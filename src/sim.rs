@@ -8,10 +8,12 @@
 //! The state of one run is a plain [`RunState`] that can be advanced in chunks: this is the
 //! layout the GPU shader keeps between dispatches, and the CPU reference runs the same code.
 
-use crate::config::{AltitudeSign, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics};
+use crate::config::{
+    AltitudeSign, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
+};
 use crate::controller::{nlpid, LoopParams, GENOME_LEN};
 use crate::cost::divergence_penalty;
-use crate::integrator::{rk4_step, KahanSum};
+use crate::integrator::{rk4_step, trapezoid_weight, KahanSum};
 use crate::model::{self, idx, Actuation, Plant, Trig, N_STATES};
 use crate::real::Real;
 use crate::scenario::Scenario;
@@ -42,6 +44,7 @@ pub struct RunSetup<T> {
     pub mixing: OuterMixing,
     pub outer_thrust: OuterThrust,
     pub derivative: Derivative,
+    pub rates: RateSource,
     pub update: ControlUpdate,
     pub max_position: T,
     pub max_velocity: T,
@@ -71,6 +74,7 @@ impl<T: Real> RunSetup<T> {
             mixing: r.outer_mixing,
             outer_thrust: r.outer_thrust,
             derivative: r.derivative,
+            rates: r.rates,
             update: r.control_update,
             max_position: T::c(d.max_position),
             max_velocity: T::c(d.max_velocity),
@@ -138,8 +142,16 @@ pub fn control<T: Real>(
     inputs: &mut impl FnMut(usize, T, T) -> (T, T),
 ) -> ControlSample<T> {
     let trig = Trig::of(x[idx::PHI], x[idx::THETA], x[idx::PSI]);
-    let vel = model::position_rates(x, &trig);
-    let eul = model::euler_rates(x, &trig);
+    let (vel, eul) = match su.rates {
+        RateSource::Kinematic => (
+            model::position_rates(x, &trig),
+            model::euler_rates(x, &trig),
+        ),
+        RateSource::BodyStates => (
+            [x[idx::U], x[idx::V], x[idx::W]],
+            [x[idx::P], x[idx::Q], x[idx::R]],
+        ),
+    };
     let rf = su.scenario.reference(t);
     let sgn = su.altitude_sign;
     let mut error = [T::zero(); 6];
@@ -212,7 +224,6 @@ impl<T: Real> RunState<T> {
         observe: &mut impl FnMut(T, &[T; N_STATES], &ControlSample<T>),
     ) -> u32 {
         let mut taken = 0;
-        let half = T::c(0.5);
         while taken < max_samples && !self.finished(su) {
             let k = self.sample;
             let t = T::c(k as f64) * su.dt;
@@ -225,7 +236,7 @@ impl<T: Real> RunState<T> {
             };
             // Cost integrals (trapezoid: end samples weigh one half).
             let last = k == su.steps;
-            let w = if first || last { half * su.dt } else { su.dt };
+            let w = trapezoid_weight(k, su.steps, su.dt);
             for l in 0..6 {
                 self.itae[l].add(w * t * sample.error[l].abs());
                 self.usqr[l].add(w * sample.control[l] * sample.control[l]);

@@ -162,7 +162,7 @@ pub fn table(a: &Analysis, cfg: &Config) -> String {
     );
     let (phi, th) = (&a.axes[3], &a.axes[4]);
     s += &format!(
-        "phi peaks  min {:>10.4e} max {:>10.4e}   paper (Table 7 row \"psi\") {}\n",
+        "phi peaks  min {:>10.4e} max {:>10.4e}   paper (Table 7 row 1) {}\n",
         phi.min,
         phi.max,
         pubd.map_or("-".into(), |p| format!(
@@ -171,7 +171,7 @@ pub fn table(a: &Analysis, cfg: &Config) -> String {
         ))
     );
     s += &format!(
-        "theta peaks min {:>10.4e} max {:>10.4e}   paper (Table 7 row \"theta\") {}\n",
+        "theta peaks min {:>10.4e} max {:>10.4e}   paper (Table 7 row 2) {}\n",
         th.min,
         th.max,
         pubd.map_or("-".into(), |p| format!(
