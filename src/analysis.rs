@@ -69,7 +69,7 @@ pub fn analyse(
     let every = record_every.max(1);
     let total = physics.sim.steps_for(scenario) as usize;
     let costs = run_with::<f64>(physics, &gains.genome(), scenario, &mut |t, x, cs| {
-        if k % every == 0 || k == total {
+        if k.is_multiple_of(every) || k == total {
             trace.push(TracePoint {
                 t,
                 state: *x,

@@ -186,7 +186,7 @@ impl Default for Divergence {
 }
 
 /// Everything one closed-loop simulation needs besides the gains and the scenario.
-#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[derive(Debug, Clone, Copy, PartialEq, Default, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct Physics {
     pub vehicle: Vehicle,
@@ -195,19 +195,6 @@ pub struct Physics {
     pub sim: SimSettings,
     pub cost: CostWeights,
     pub divergence: Divergence,
-}
-
-impl Default for Physics {
-    fn default() -> Self {
-        Physics {
-            vehicle: Vehicle::default(),
-            wind: Wind::default(),
-            reading: Reading::default(),
-            sim: SimSettings::default(),
-            cost: CostWeights::default(),
-            divergence: Divergence::default(),
-        }
-    }
 }
 
 /// The whole configuration file.

@@ -129,6 +129,8 @@ impl<L: Copy> PerLoop<L> {
 }
 
 /// A complete controller: six NLPID loops or six LPID loops.
+// Both variants are small Copy tables (576 and 144 bytes); boxing would lose Copy.
+#[allow(clippy::large_enum_variant)]
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(tag = "controller", rename_all = "lowercase")]
 pub enum Gains {

@@ -122,7 +122,8 @@ pub struct StepMetrics {
 /// Step metrics of samples `y` at times `t` for a step from `y[0]` to `target`.
 pub fn step_metrics(t: &[f64], y: &[f64], target: f64) -> StepMetrics {
     assert_eq!(t.len(), y.len());
-    let y0 = y[0];
+    // An empty series has no step (y[0] would panic before the emptiness check below).
+    let y0 = y.first().copied().unwrap_or(target);
     let span = target - y0;
     if t.is_empty() || span == 0.0 {
         return StepMetrics {

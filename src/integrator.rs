@@ -22,6 +22,17 @@ pub fn rk4_step<T: Real, const N: usize>(
     std::array::from_fn(|i| x[i] + sixth * (k1[i] + T::c(2.0) * (k2[i] + k3[i]) + k4[i]))
 }
 
+/// Weight of sample k (at t_k = k dt, k = 0..=n) in the composite trapezoid rule over
+/// [0, n dt]: dt/2 at both ends, dt inside. The simulator's cost integrals use it.
+#[inline(always)]
+pub fn trapezoid_weight<T: Real>(k: u32, n: u32, dt: T) -> T {
+    if k == 0 || k == n {
+        T::c(0.5) * dt
+    } else {
+        dt
+    }
+}
+
 /// A running sum with Kahan compensation: in f32 it keeps a 50 000-term integral accurate
 /// to a few ulps instead of drifting by sqrt(n) ulps per term.
 #[derive(Debug, Clone, Copy, Default, PartialEq)]

@@ -1,14 +1,398 @@
-//! Tuner settings (the `[tune]` section). Filled in by the GA module.
+//! Tuner settings (the `[tune]` section): the target controller and its genes, the GA's
+//! operators and rates, the stop criteria and where the scores come from.
+//!
+//! The tuner simulates with the configuration's `[sim]` step and horizon (the built-in
+//! `configs/default.toml` uses a short horizon so that a default run takes minutes on a CPU)
+//! on the scenarios listed here; loops not listed in `loops` are held at `[gains]`.
 
+use crate::controller::{LOOPS, LPID_PARAMS, NLPID_PARAMS};
+use crate::evaluator::Backend;
+use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
+use std::collections::BTreeMap;
+
+/// Which controller the tuner searches.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum TargetController {
+    /// 12 genes per loop (eq. 6, eq. 19's Gamma).
+    #[default]
+    Nlpid,
+    /// 3 genes per loop (kp, ki, kd of eq. 5).
+    Lpid,
+}
+
+impl TargetController {
+    pub fn params(&self) -> &'static [&'static str] {
+        match self {
+            TargetController::Nlpid => &NLPID_PARAMS,
+            TargetController::Lpid => &LPID_PARAMS,
+        }
+    }
+    pub fn name(&self) -> &'static str {
+        match self {
+            TargetController::Nlpid => "nlpid",
+            TargetController::Lpid => "lpid",
+        }
+    }
+}
+
+/// Real-coded crossover.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum CrossoverKind {
+    /// Simulated binary crossover (bounded), distribution index `sbx_eta`.
+    #[default]
+    Sbx,
+    /// Blend crossover BLX-alpha, `blx_alpha`.
+    Blx,
+}
+
+/// Mutation operator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum MutationKind {
+    /// Polynomial mutation (bounded), distribution index `mutation_eta`.
+    #[default]
+    Polynomial,
+    /// Gaussian noise of `mutation_sigma` times the gene's bound width.
+    Gaussian,
+}
+
+/// An entry of `tune.bounds`: a range for a parameter, or a table of ranges for one loop.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(untagged)]
+pub enum BoundSpec {
+    Range([f64; 2]),
+    Loop(BTreeMap<String, [f64; 2]>),
+}
 
 /// The `[tune]` section of the configuration.
-#[derive(Debug, Clone, PartialEq, Serialize, Deserialize, Default)]
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
-pub struct TuneConfig {}
+pub struct TuneConfig {
+    /// The controller searched: "nlpid" (12 genes per loop) or "lpid" (3).
+    pub controller: TargetController,
+    /// Loops tuned; the others are held at the configuration's `[gains]`.
+    pub loops: Vec<String>,
+    /// Scenarios scored (fitness = mean OPI over them), with `[sim]`'s dt and horizon.
+    pub scenarios: Vec<Scenario>,
+    /// Individuals per generation.
+    pub population: usize,
+    /// Generations bred after the initial population (a stop criterion).
+    pub generations: u64,
+    /// Seed of the run's one ChaCha generator.
+    pub seed: u64,
+    /// Wall-clock budget for the whole run, s: stop before a generation that would pass it
+    /// (0: none).
+    pub time_budget_s: f64,
+    /// Stop after this many generations without improvement (0: never).
+    pub stall_generations: u64,
+    /// An improvement must lower the best OPI by more than this fraction.
+    pub stall_tolerance: f64,
+    /// Stop once the best OPI is at or below this.
+    pub target_opi: Option<f64>,
+    /// Best individuals copied unchanged into the next generation.
+    pub elitism: usize,
+    /// Individuals drawn per tournament.
+    pub tournament_size: usize,
+    pub crossover: CrossoverKind,
+    /// Probability that a pair of parents is crossed (copied otherwise).
+    pub crossover_rate: f64,
+    /// SBX distribution index (larger: children nearer the parents).
+    pub sbx_eta: f64,
+    /// BLX-alpha widening.
+    pub blx_alpha: f64,
+    pub mutation: MutationKind,
+    /// Probability that each gene of a child is mutated.
+    pub mutation_rate: f64,
+    /// Gaussian mutation: standard deviation as a fraction of the bound width.
+    pub mutation_sigma: f64,
+    /// Polynomial mutation distribution index.
+    pub mutation_eta: f64,
+    /// Bounds overriding the built-in ones: `param = [lo, hi]` for every tuned loop, or
+    /// `loop = { param = [lo, hi] }` for one loop, e.g. `k11 = [0.0, 3.0]`,
+    /// `z = { k31 = [0.0, 40.0] }` (`--set tune.bounds.z.k31=[0,40]`).
+    pub bounds: BTreeMap<String, BoundSpec>,
+    /// Put the configuration's `[gains]` (clamped to the bounds) into the initial population.
+    pub include_config_gains: bool,
+    /// Give individuals whose tuned loops fail Theorem 1 (Routh-Hurwitz on the linearised
+    /// loops, src/hurwitz.rs) the divergence penalty without simulating them.
+    pub require_hurwitz: bool,
+    /// Write a checkpoint every this many generations (0: only at the end).
+    pub checkpoint_every: u64,
+    /// Evaluator: auto | gpu | cpu.
+    pub backend: Backend,
+    /// CPU evaluator threads (0: every core).
+    pub cpu_threads: usize,
+}
+
+impl Default for TuneConfig {
+    fn default() -> Self {
+        TuneConfig {
+            controller: TargetController::Nlpid,
+            loops: LOOPS.iter().map(|s| s.to_string()).collect(),
+            scenarios: vec![Scenario::Step],
+            population: 256,
+            generations: 40,
+            seed: 1,
+            time_budget_s: 180.0,
+            stall_generations: 0,
+            stall_tolerance: 0.0,
+            target_opi: None,
+            elitism: 2,
+            tournament_size: 3,
+            crossover: CrossoverKind::Sbx,
+            crossover_rate: 0.9,
+            sbx_eta: 10.0,
+            blx_alpha: 0.5,
+            mutation: MutationKind::Polynomial,
+            mutation_rate: 0.05,
+            mutation_sigma: 0.1,
+            mutation_eta: 20.0,
+            bounds: BTreeMap::new(),
+            include_config_gains: false,
+            require_hurwitz: false,
+            checkpoint_every: 5,
+            backend: Backend::Auto,
+            cpu_threads: 0,
+        }
+    }
+}
+
+/// One tuned gene: its name ("x.k11"), its loop index and parameter index, and its bounds.
+#[derive(Debug, Clone, PartialEq)]
+pub struct GeneSpec {
+    pub name: String,
+    pub loop_index: usize,
+    pub param_index: usize,
+    pub lo: f64,
+    pub hi: f64,
+}
+
+/// The built-in bounds of a parameter in a loop: they bracket the paper's Tables 4-5 (every
+/// gain >= 0, mu in [0.01, 2], alpha in [0.5, 1.5]).
+pub fn default_bounds(controller: TargetController, loop_name: &str, param: &str) -> [f64; 2] {
+    #[derive(PartialEq)]
+    enum Group {
+        Outer,
+        Altitude,
+        Attitude,
+    }
+    let g = match loop_name {
+        "x" | "y" => Group::Outer,
+        "z" => Group::Altitude,
+        _ => Group::Attitude,
+    };
+    match controller {
+        TargetController::Nlpid => {
+            if param.starts_with("mu") {
+                return [0.01, 2.0];
+            }
+            if param.starts_with("alpha") {
+                return [0.5, 1.5];
+            }
+            // Table 5: outer k11 ~1.5, k21 ~1-2.5, tiny k3*; z k11 27.5, k21 8.8, k31 18.5;
+            // attitude k11 0.5-0.8, k21 0.1-0.2, k31 0.3-1.1.
+            match (g, param) {
+                (Group::Outer, "k11" | "k21") => [0.0, 5.0],
+                (Group::Outer, "k12" | "k22") => [0.0, 2.0],
+                (Group::Outer, _) => [0.0, 0.5],
+                (Group::Altitude, "k11") => [0.0, 60.0],
+                (Group::Altitude, "k31") => [0.0, 40.0],
+                (Group::Altitude, "k21" | "k12" | "k32") => [0.0, 20.0],
+                (Group::Altitude, _) => [0.0, 10.0],
+                (Group::Attitude, "k11" | "k31") => [0.0, 2.0],
+                (Group::Attitude, "k12" | "k21") => [0.0, 0.5],
+                (Group::Attitude, _) => [0.0, 0.3],
+            }
+        }
+        // Table 4: outer kp ~0.3, ki ~1e-5, kd ~0.6-0.9; z 184, 104, 22.5; attitude < 1.
+        TargetController::Lpid => match (g, param) {
+            (Group::Outer, "kp") => [0.0, 2.0],
+            (Group::Outer, "ki") => [0.0, 0.5],
+            (Group::Outer, _) => [0.0, 3.0],
+            (Group::Altitude, "kp") => [0.0, 300.0],
+            (Group::Altitude, "ki") => [0.0, 200.0],
+            (Group::Altitude, _) => [0.0, 50.0],
+            (Group::Attitude, "kd") => [0.0, 1.0],
+            (Group::Attitude, _) => [0.0, 2.0],
+        },
+    }
+}
+
+fn range_err(field: &str, value: impl std::fmt::Display, range: &str) -> String {
+    format!("tune.{field} = {value} is outside the allowed range {range}")
+}
 
 impl TuneConfig {
+    /// Checks every field; the error names the field and its allowed range.
     pub fn validate(&self) -> Result<(), String> {
+        if self.population < 2 {
+            return Err(range_err("population", self.population, "[2, inf)"));
+        }
+        let b = self.time_budget_s;
+        if !(b.is_finite() && b >= 0.0) {
+            return Err(range_err("time_budget_s", b, "[0, inf) s, finite (0: none)"));
+        }
+        if !(self.stall_tolerance.is_finite() && (0.0..1.0).contains(&self.stall_tolerance)) {
+            return Err(range_err("stall_tolerance", self.stall_tolerance, "[0, 1)"));
+        }
+        if let Some(t) = self.target_opi {
+            if !t.is_finite() {
+                return Err(range_err("target_opi", t, "finite numbers"));
+            }
+        }
+        if self.elitism >= self.population {
+            return Err(range_err(
+                "elitism",
+                self.elitism,
+                &format!("[0, tune.population - 1 = {}]", self.population - 1),
+            ));
+        }
+        if self.tournament_size < 1 || self.tournament_size > self.population {
+            return Err(range_err(
+                "tournament_size",
+                self.tournament_size,
+                &format!("[1, tune.population = {}]", self.population),
+            ));
+        }
+        for (f, v) in [
+            ("crossover_rate", self.crossover_rate),
+            ("mutation_rate", self.mutation_rate),
+        ] {
+            if !(v.is_finite() && (0.0..=1.0).contains(&v)) {
+                return Err(range_err(f, v, "[0, 1]"));
+            }
+        }
+        for (f, v) in [
+            ("sbx_eta", self.sbx_eta),
+            ("blx_alpha", self.blx_alpha),
+            ("mutation_eta", self.mutation_eta),
+        ] {
+            if !(v.is_finite() && v >= 0.0) {
+                return Err(range_err(f, v, "[0, inf), finite"));
+            }
+        }
+        if !(self.mutation_sigma.is_finite() && self.mutation_sigma > 0.0) {
+            return Err(range_err(
+                "mutation_sigma",
+                self.mutation_sigma,
+                "(0, inf), finite",
+            ));
+        }
+        if self.loops.is_empty() {
+            return Err(format!(
+                "tune.loops is empty: name at least one of {}",
+                LOOPS.join(", ")
+            ));
+        }
+        for (i, l) in self.loops.iter().enumerate() {
+            if !LOOPS.contains(&l.as_str()) {
+                return Err(format!(
+                    "tune.loops: unknown loop '{l}' (known: {})",
+                    LOOPS.join(", ")
+                ));
+            }
+            if self.loops[..i].contains(l) {
+                return Err(format!("tune.loops: loop '{l}' is listed twice"));
+            }
+        }
+        if self.scenarios.is_empty() {
+            return Err("tune.scenarios is empty: name at least one of step, circle, helix, square"
+                .into());
+        }
+        for (i, s) in self.scenarios.iter().enumerate() {
+            if self.scenarios[..i].contains(s) {
+                return Err(format!("tune.scenarios: '{}' is listed twice", s.name()));
+            }
+        }
+        for (key, spec) in &self.bounds {
+            match spec {
+                BoundSpec::Range(r) => self.check_bound(None, key, *r)?,
+                BoundSpec::Loop(t) => {
+                    if !LOOPS.contains(&key.as_str()) {
+                        return Err(format!(
+                            "tune.bounds.{key}: unknown loop '{key}' (known: {}; a parameter \
+                             takes [lo, hi])",
+                            LOOPS.join(", ")
+                        ));
+                    }
+                    for (p, r) in t {
+                        self.check_bound(Some(key), p, *r)?;
+                    }
+                }
+            }
+        }
         Ok(())
+    }
+
+    fn check_bound(&self, lp: Option<&str>, param: &str, [lo, hi]: [f64; 2]) -> Result<(), String> {
+        let key = match lp {
+            Some(l) => format!("{l}.{param}"),
+            None => param.to_string(),
+        };
+        let params = self.controller.params();
+        if !params.contains(&param) {
+            return Err(format!(
+                "tune.bounds.{key}: unknown gene '{param}' for tune.controller = \"{}\" \
+                 (known: {})",
+                self.controller.name(),
+                params.join(", ")
+            ));
+        }
+        if !(lo.is_finite() && hi.is_finite()) {
+            return Err(format!("tune.bounds.{key} = [{lo}, {hi}] must be finite"));
+        }
+        if lo > hi {
+            return Err(format!(
+                "tune.bounds.{key} = [{lo}, {hi}]: lo > hi (need lo <= hi)"
+            ));
+        }
+        let alpha = param.starts_with("alpha");
+        if (alpha && lo <= 0.0) || (!alpha && lo < 0.0) {
+            return Err(format!(
+                "tune.bounds.{key} = [{lo}, {hi}]: lo = {lo} is outside {} ({param} must be {})",
+                if alpha { "(0, inf)" } else { "[0, inf)" },
+                if alpha { "positive" } else { "non-negative" }
+            ));
+        }
+        Ok(())
+    }
+
+    /// Indices (in [`LOOPS`] order) of the tuned loops.
+    pub fn tuned_loops(&self) -> Vec<usize> {
+        (0..LOOPS.len())
+            .filter(|&i| self.loops.iter().any(|l| l == LOOPS[i]))
+            .collect()
+    }
+
+    /// The tuned genes in genome order (loops in [`LOOPS`] order, parameters in the
+    /// controller's order) with their bounds: built-in, then `param`, then `loop = { param }`.
+    pub fn genes(&self) -> Vec<GeneSpec> {
+        let params = self.controller.params();
+        let mut out = Vec::new();
+        for l in self.tuned_loops() {
+            let ln = LOOPS[l];
+            for (p, &pn) in params.iter().enumerate() {
+                let mut b = default_bounds(self.controller, ln, pn);
+                if let Some(BoundSpec::Range(o)) = self.bounds.get(pn) {
+                    b = *o;
+                }
+                if let Some(BoundSpec::Loop(t)) = self.bounds.get(ln) {
+                    if let Some(o) = t.get(pn) {
+                        b = *o;
+                    }
+                }
+                out.push(GeneSpec {
+                    name: format!("{ln}.{pn}"),
+                    loop_index: l,
+                    param_index: p,
+                    lo: b[0],
+                    hi: b[1],
+                });
+            }
+        }
+        out
     }
 }

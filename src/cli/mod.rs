@@ -1,8 +1,11 @@
 //! The command line: clap derive, one module per subcommand. Flags are an overlay of
 //! `Option`s on the TOML configuration; `--set key=value` reaches any field.
 
+pub mod check;
 pub mod common;
+pub mod report;
 pub mod simulate;
+pub mod tune;
 
 use clap::{Parser, Subcommand};
 
@@ -17,12 +20,23 @@ use clap::{Parser, Subcommand};
 pub struct Cli {
     #[command(subcommand)]
     pub command: Option<Command>,
+    /// With no subcommand: `tune` (`quadtune-gpu --population 4096` = `quadtune-gpu tune
+    /// --population 4096`).
+    #[command(flatten)]
+    pub tune: tune::TuneArgs,
 }
 
 #[derive(Debug, Subcommand)]
 pub enum Command {
     /// Simulate one controller on one scenario and print its figures beside the paper's.
     Simulate(simulate::SimulateArgs),
+    /// Tune the controllers with the GA (the default command).
+    Tune(tune::TuneArgs),
+    /// Run the step test and the circle, helix and square cases; write figures, report.md
+    /// and report.json.
+    Report(report::ReportArgs),
+    /// Theorem 1 (Routh-Hurwitz over the gain sectors) per loop; exit 1 when a loop fails.
+    Check(check::CheckArgs),
 }
 
 /// Runs the command line; returns the process exit code.
@@ -30,10 +44,9 @@ pub fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Simulate(a)) => simulate::run(a),
-        None => {
-            anyhow::bail!(
-                "no command given; try `quadtune-gpu simulate --config configs/paper-nlpid.toml`"
-            )
-        }
+        Some(Command::Tune(a)) => tune::run(a),
+        Some(Command::Report(a)) => report::run(a),
+        Some(Command::Check(a)) => check::run(a),
+        None => tune::run(cli.tune),
     }
 }

@@ -1,6 +1,7 @@
 //! Scoring a population: one trait, a CPU reference (rayon, f64) and a GPU implementation.
 
 pub mod cpu;
+pub mod gpu;
 
 use crate::config::Physics;
 use crate::controller::GENOME_LEN;
@@ -8,6 +9,7 @@ use crate::scenario::Scenario;
 use crate::sim::RunCosts;
 
 pub use cpu::CpuEvaluator;
+pub use gpu::{GpuEvaluator, GpuOptions};
 
 /// A 72-gene NLPID genome (see [`crate::controller::Gains::genome`]).
 pub type Genome = [f64; GENOME_LEN];
@@ -92,19 +94,36 @@ pub enum Backend {
 }
 
 /// Builds the evaluator for a backend. `cpu_threads = 0` means every core.
+///
+/// `Auto` takes a hardware GPU adapter when one exists; otherwise (none at all, or only a
+/// software one such as lavapipe, which the CPU evaluator outruns) it uses the CPU and says
+/// why, once, on stderr. `Gpu` uses any adapter, software included, and is an error listing
+/// what was found when there is none.
 pub fn make_evaluator(
     backend: Backend,
     cpu_threads: usize,
 ) -> Result<Box<dyn Evaluator + Send>, EvalError> {
+    use crate::gpu::AdapterPolicy;
     match backend {
         Backend::Cpu => Ok(Box::new(CpuEvaluator::new(cpu_threads)?)),
         Backend::Auto => {
-            // Filled in by the GPU evaluator (src/gpu): until then, auto means the CPU.
-            eprintln!("note: no GPU evaluator built in; using the CPU");
-            Ok(Box::new(CpuEvaluator::new(cpu_threads)?))
+            match GpuEvaluator::with_policy(AdapterPolicy::HardwareOnly, GpuOptions::default()) {
+                Ok(g) => Ok(Box::new(g)),
+                Err(e) => {
+                    let cpu = CpuEvaluator::new(cpu_threads)?;
+                    eprintln!(
+                        "note: --backend auto is using the CPU evaluator ({}) because no \
+                         hardware GPU is usable: {e}; --backend gpu uses a software adapter \
+                         if there is one",
+                        cpu.name()
+                    );
+                    Ok(Box::new(cpu))
+                }
+            }
         }
-        Backend::Gpu => Err(EvalError::Gpu(
-            "the GPU evaluator is not built in yet".into(),
-        )),
+        Backend::Gpu => Ok(Box::new(GpuEvaluator::with_policy(
+            AdapterPolicy::Any,
+            GpuOptions::default(),
+        )?)),
     }
 }

@@ -1,0 +1,669 @@
+// evaluate.wgsl: one invocation per (individual, scenario) pair runs the closed loop of
+// src/sim.rs in f32: the eq. 3 quadrotor, the six NLPID loops of the cascade (x, y, z, then
+// the eq. 15 mixing into phi_de / theta_de, then phi, theta, psi), RK4, and the trapezoid
+// ITAE / USQR integrals with Kahan compensation. Every line mirrors the CPU reference; the
+// host-side twins of the structs below are in src/gpu/layout.rs (same sizes and offsets,
+// checked by a test that reflects this file with naga).
+//
+// A run is split over several dispatches: each dispatch advances every instance by at most
+// `samples_per_dispatch` samples, and the whole per-instance state lives in `states` between
+// dispatches. The sample loop is the ONLY loop in this shader (everything else is written out
+// on vec3s), so one dispatch executes at most samples_per_dispatch + 1 loop iterations per
+// invocation: lavapipe silently stops any shader after 65,535 loop iterations.
+//
+// Vectors: the six loops are split as "a" = (x, y, z) and "b" = (phi, theta, psi); the plant
+// state as pos (x, y, z), eul (phi, theta, psi), vel (u, v, w), rate (p, q, r).
+
+const PI: f32 = 3.14159265358979323846;
+const TWO_PI: f32 = 6.28318530717958647692;
+const EXP_ARG_MAX: f32 = 80.0;
+const CIRCLE_RATE: f32 = 0.314159265358979323846;
+const CIRCLE_START: f32 = 5.0;
+const OUT_MAGIC: u32 = 0x51D0C0DEu;
+const GENOME_LEN: u32 = 72u;
+
+struct Params {
+    gyro: vec4<f32>,        // xyz: (Iy-Iz)/Ix, (Iz-Ix)/Iy, (Ix-Iy)/Iz
+    inv_i: vec4<f32>,       // xyz: 1/Ix, 1/Iy, 1/Iz
+    wind_force: vec4<f32>,  // xyz, body frame, N
+    wind_torque: vec4<f32>, // xyz, body frame, N m
+    inv_mass: f32,
+    gravity: f32,
+    dt: f32,
+    half_dt: f32,
+    sixth_dt: f32,
+    inv_dt: f32,
+    mass: f32,
+    hover_thrust: f32,
+    min_thrust: f32,
+    altitude_sign: f32,
+    max_position: f32,
+    max_velocity: f32,
+    max_tilt: f32,
+    max_rate: f32,
+    feedforward: u32,    // 1: f_t = m g + PID
+    mixing: u32,         // 0: exact inverse, 1: eq. 15 as printed
+    outer_thrust: u32,   // 0: live (floored), 1: hover
+    derivative: u32,     // 0: measured rate, 1: error difference
+    update: u32,         // 0: zoh, 1: every RK4 stage
+    n_scenarios: u32,
+    n_instances: u32,    // instances in this chunk (genomes of the chunk x scenarios)
+    samples_per_dispatch: u32,
+    one: f32,            // 1.0, opaque to the compiler: keeps Kahan compensation alive
+    _pad1: u32,
+}
+
+struct ScenarioEntry {
+    code: u32,   // 0 step, 1 circle, 2 helix, 3 square
+    steps: u32,  // N: samples k = 0..=N, N plant steps
+    _pad0: u32,
+    _pad1: u32,
+    init_pos: vec4<f32>, // initial x, y, z (eq. 3's z, sign already applied)
+}
+
+struct State {
+    pos: vec4<f32>,
+    eul: vec4<f32>,
+    vel: vec4<f32>,
+    rate: vec4<f32>,
+    // Kahan carries of the plant state's RK4 update.
+    pos_c: vec4<f32>,
+    eul_c: vec4<f32>,
+    vel_c: vec4<f32>,
+    rate_c: vec4<f32>,
+    // Error integrals (trapezoid under zoh, ODE states under every-stage) and their carries.
+    ei_a: vec4<f32>,
+    ei_b: vec4<f32>,
+    ei_ca: vec4<f32>,
+    ei_cb: vec4<f32>,
+    // The previous sample's errors.
+    ep_a: vec4<f32>,
+    ep_b: vec4<f32>,
+    // Cost integrals and their Kahan carries.
+    itae_a: vec4<f32>,
+    itae_b: vec4<f32>,
+    itae_ca: vec4<f32>,
+    itae_cb: vec4<f32>,
+    usqr_a: vec4<f32>,
+    usqr_b: vec4<f32>,
+    usqr_ca: vec4<f32>,
+    usqr_cb: vec4<f32>,
+    sample: u32,       // samples taken so far
+    diverged: u32,
+    initialized: u32,  // 0 after the host clears the buffer: the first dispatch initialises
+    dispatches: u32,   // dispatches that touched this instance
+}
+
+struct Output {
+    itae_a: vec4<f32>,
+    itae_b: vec4<f32>,
+    itae_ca: vec4<f32>,
+    itae_cb: vec4<f32>,
+    usqr_a: vec4<f32>,
+    usqr_b: vec4<f32>,
+    usqr_ca: vec4<f32>,
+    usqr_cb: vec4<f32>,
+    sample: u32,
+    diverged: u32,
+    magic: u32,
+    dispatches: u32,
+}
+
+@group(0) @binding(0) var<uniform> P: Params;
+@group(0) @binding(1) var<storage, read> genomes: array<f32>;
+@group(0) @binding(2) var<storage, read> scenarios: array<ScenarioEntry>;
+@group(0) @binding(3) var<storage, read_write> states: array<State>;
+@group(0) @binding(4) var<storage, read_write> outputs: array<Output>;
+
+// The invocation's genome offset and scenario code.
+var<private> gbase: u32;
+var<private> scode: u32;
+
+// ---------------------------------------------------------------- numerics ------------
+
+// Finite test that no compiler can fold away (WGSL has no isnan / isinf).
+fn finite1(v: f32) -> bool {
+    return (bitcast<u32>(v) & 0x7f800000u) != 0x7f800000u;
+}
+fn finite3(v: vec3<f32>) -> bool {
+    return finite1(v.x) && finite1(v.y) && finite1(v.z);
+}
+
+// real.rs wrap_angle: into [-pi, pi) before sin / cos.
+fn wrap_angle(a: f32) -> f32 {
+    if (a >= -PI && a < PI) {
+        return a;
+    }
+    return a - TWO_PI * floor((a + PI) / TWO_PI);
+}
+
+// Kahan: returns the new (sum, carry) for each component. Shader compilers treat float
+// arithmetic as reassociable (Mesa's NIR folds ((s + y) - s) - y to 0, which silently turns
+// compensated sums into plain ones), so the new sum goes through a multiplication by P.one:
+// exact in IEEE arithmetic, but a value the compiler cannot see through.
+struct K3 {
+    s: vec3<f32>,
+    c: vec3<f32>,
+}
+fn kahan3(sum: vec3<f32>, carry: vec3<f32>, v: vec3<f32>) -> K3 {
+    let y = v - carry;
+    let t = (sum + y) * P.one;
+    return K3(t, (t - sum) - y);
+}
+
+// ---------------------------------------------------------------- controller ----------
+
+// controller.rs nonlinear_gain: k1 + k2 / (1 + exp(min(mu beta^2, EXP_ARG_MAX))).
+fn nonlinear_gain(k1: f32, k2: f32, mu: f32, beta: f32) -> f32 {
+    let arg = min(mu * beta * beta, EXP_ARG_MAX);
+    return k1 + k2 / (1.0 + exp(arg));
+}
+
+// controller.rs signed_power: pow of |beta| only, sign restored; alpha == 1 exact.
+fn signed_power(beta: f32, alpha: f32) -> f32 {
+    let a = abs(beta);
+    var mag = 0.0;
+    if (a != 0.0) {
+        if (alpha == 1.0) {
+            mag = a;
+        } else {
+            mag = pow(a, alpha);
+        }
+    }
+    return select(mag, -mag, beta < 0.0);
+}
+
+fn nlpid_term(k1: f32, k2: f32, mu: f32, alpha: f32, beta: f32) -> f32 {
+    return nonlinear_gain(k1, k2, mu, beta) * signed_power(beta, alpha);
+}
+
+// Eq. 6 for loop l, parameters in genome order (k11 k12 k21 k22 k31 k32 mu1 mu2 mu3 a1 a2 a3).
+fn nlpid(l: u32, e: f32, ed: f32, ei: f32) -> f32 {
+    let b = gbase + l * 12u;
+    return nlpid_term(genomes[b], genomes[b + 1u], genomes[b + 6u], genomes[b + 9u], e)
+        + nlpid_term(genomes[b + 2u], genomes[b + 3u], genomes[b + 7u], genomes[b + 10u], ed)
+        + nlpid_term(genomes[b + 4u], genomes[b + 5u], genomes[b + 8u], genomes[b + 11u], ei);
+}
+
+fn nlpid3(l0: u32, e: vec3<f32>, ed: vec3<f32>, ei: vec3<f32>) -> vec3<f32> {
+    return vec3<f32>(
+        nlpid(l0, e.x, ed.x, ei.x),
+        nlpid(l0 + 1u, e.y, ed.y, ei.y),
+        nlpid(l0 + 2u, e.z, ed.z, ei.z),
+    );
+}
+
+// ---------------------------------------------------------------- model ---------------
+
+struct Trig {
+    sphi: f32,
+    cphi: f32,
+    sth: f32,
+    cth: f32,
+    spsi: f32,
+    cpsi: f32,
+}
+
+fn trig_of(eul: vec3<f32>) -> Trig {
+    let a = wrap_angle(eul.x);
+    let b = wrap_angle(eul.y);
+    let c = wrap_angle(eul.z);
+    return Trig(sin(a), cos(a), sin(b), cos(b), sin(c), cos(c));
+}
+
+// Inertial velocity from the body velocity (rotation matrix of eq. 3, row by row).
+fn position_rates(vel: vec3<f32>, t: Trig) -> vec3<f32> {
+    let u = vel.x;
+    let v = vel.y;
+    let w = vel.z;
+    let r00 = t.cpsi * t.cth;
+    let r01 = t.cpsi * t.sphi * t.sth - t.cphi * t.spsi;
+    let r02 = t.sphi * t.spsi + t.cphi * t.cpsi * t.sth;
+    let r10 = t.cth * t.spsi;
+    let r11 = t.cphi * t.cpsi + t.sphi * t.spsi * t.sth;
+    let r12 = t.cphi * t.spsi * t.sth - t.cpsi * t.sphi;
+    let r20 = -t.sth;
+    let r21 = t.cth * t.sphi;
+    let r22 = t.cphi * t.cth;
+    return vec3<f32>(
+        r00 * u + r01 * v + r02 * w,
+        r10 * u + r11 * v + r12 * w,
+        r20 * u + r21 * v + r22 * w,
+    );
+}
+
+fn euler_rates(rate: vec3<f32>, t: Trig) -> vec3<f32> {
+    let p = rate.x;
+    let q = rate.y;
+    let r = rate.z;
+    let tth = t.sth / t.cth;
+    return vec3<f32>(
+        p + t.sphi * tth * q + t.cphi * tth * r,
+        t.cphi * q - t.sphi * r,
+        (t.sphi * q + t.cphi * r) / t.cth,
+    );
+}
+
+struct Plant {
+    pos: vec3<f32>,
+    eul: vec3<f32>,
+    vel: vec3<f32>,
+    rate: vec3<f32>,
+}
+
+// Eq. 3's right-hand side; thrust = f_t, torque = (tau_x, tau_y, tau_z).
+fn derivative(s: Plant, thrust: f32, torque: vec3<f32>) -> Plant {
+    let trig = trig_of(s.eul);
+    let pos = position_rates(s.vel, trig);
+    let eul = euler_rates(s.rate, trig);
+    let u = s.vel.x;
+    let v = s.vel.y;
+    let w = s.vel.z;
+    let p = s.rate.x;
+    let q = s.rate.y;
+    let r = s.rate.z;
+    let g = P.gravity;
+    let im = P.inv_mass;
+    let f = P.wind_force.xyz;
+    let tw = P.wind_torque.xyz;
+    let dvel = vec3<f32>(
+        r * v - q * w - g * trig.sth + f.x * im,
+        -r * u + p * w + g * trig.sphi * trig.cth + f.y * im,
+        q * u - p * v + g * trig.cphi * trig.cth + (f.z - thrust) * im,
+    );
+    let drate = vec3<f32>(
+        P.gyro.x * r * q + (torque.x + tw.x) * P.inv_i.x,
+        P.gyro.y * p * r + (torque.y + tw.y) * P.inv_i.y,
+        P.gyro.z * p * q + (torque.z + tw.z) * P.inv_i.z,
+    );
+    return Plant(pos, eul, dvel, drate);
+}
+
+// ---------------------------------------------------------------- references ----------
+
+struct Reference {
+    value: vec4<f32>, // x, y, altitude, psi
+    rate: vec4<f32>,
+}
+
+fn step_at(t: f32, t0: f32) -> f32 {
+    return select(0.0, 1.0, t >= t0);
+}
+
+fn reference(t: f32) -> Reference {
+    if (scode == 0u) {
+        return Reference(vec4<f32>(1.0, 1.0, 1.0, 1.0), vec4<f32>(0.0));
+    }
+    if (scode == 3u) {
+        return Reference(
+            vec4<f32>(step_at(t, 10.0) - step_at(t, 50.0), step_at(t, 30.0) - step_at(t, 70.0), 1.0, 1.0),
+            vec4<f32>(0.0),
+        );
+    }
+    // Circle (1) and helix (2).
+    var x = 0.0;
+    var y = 0.0;
+    var dx = 0.0;
+    var dy = 0.0;
+    if (t >= CIRCLE_START) {
+        let w = CIRCLE_RATE;
+        // Wrapped: GPU sin / cos are only accurate on [-pi, pi].
+        let ph = wrap_angle(w * t);
+        let s = sin(ph);
+        let c = cos(ph);
+        x = c;
+        y = s;
+        dx = -w * s;
+        dy = w * c;
+    }
+    var z = 1.0;
+    var dz = 0.0;
+    if (scode == 2u) {
+        z = 0.2 * t;
+        dz = 0.2;
+    }
+    return Reference(vec4<f32>(x, y, z, 1.0), vec4<f32>(dx, dy, dz, 0.0));
+}
+
+// ---------------------------------------------------------------- the cascade ---------
+
+// Working copies of the integrator memory (private: the cascade updates them under zoh).
+var<private> ei_a: vec3<f32>;
+var<private> ei_b: vec3<f32>;
+var<private> ei_ca: vec3<f32>;
+var<private> ei_cb: vec3<f32>;
+var<private> ep_a: vec3<f32>;
+var<private> ep_b: vec3<f32>;
+
+struct Sample {
+    err_a: vec3<f32>,
+    err_b: vec3<f32>,
+    u_a: vec3<f32>, // U_x, U_y, f_t
+    u_b: vec3<f32>, // tau_x, tau_y, tau_z
+}
+
+// What the law is fed: (e', integral of e) for three loops.
+struct Inputs {
+    ed: vec3<f32>,
+    ei: vec3<f32>,
+}
+
+// sim.rs zoh_sample's closure for loops in half `h` (0: a, 1: b): trapezoid-updates the
+// integral (Kahan-compensated) with the new error, forms e', remembers e.
+fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
+    var prev = ep_a;
+    var sum = ei_a;
+    var carry = ei_ca;
+    if (h == 1u) {
+        prev = ep_b;
+        sum = ei_b;
+        carry = ei_cb;
+    }
+    var ed = rate;
+    if (!first) {
+        let k = kahan3(sum, carry, P.half_dt * (prev + e));
+        sum = k.s;
+        carry = k.c;
+    }
+    if (P.derivative == 1u) {
+        if (first) {
+            ed = vec3<f32>(0.0);
+        } else {
+            ed = (e - prev) * P.inv_dt;
+        }
+    }
+    if (h == 1u) {
+        ep_b = e;
+        ei_b = sum;
+        ei_cb = carry;
+    } else {
+        ep_a = e;
+        ei_a = sum;
+        ei_ca = carry;
+    }
+    return Inputs(ed, sum);
+}
+
+// sim.rs control(): mode 0 = zoh sample (updates the private integrator memory),
+// mode 1 = every-stage (e' = measured rate, integrals given in ia, ib).
+fn control(t: f32, s: Plant, zoh: bool, first: bool, ia: vec3<f32>, ib: vec3<f32>) -> Sample {
+    let trig = trig_of(s.eul);
+    let vel = position_rates(s.vel, trig);
+    let eul = euler_rates(s.rate, trig);
+    let rf = reference(t);
+    let sgn = P.altitude_sign;
+    // Outer loop (eq. 14) and altitude (eq. 7) on the measured output sgn * z. Errors are
+    // taken against the compensated state (x - carry): r - x_hi is exact near the set-point,
+    // and the carry restores the low bits f32 dropped, so late tiny errors keep their digits.
+    let e_a = vec3<f32>(
+        (rf.value.x - s.pos.x) + xc.pos.x,
+        (rf.value.y - s.pos.y) + xc.pos.y,
+        (rf.value.z - sgn * s.pos.z) + sgn * xc.pos.z,
+    );
+    let r_a = vec3<f32>(rf.rate.x - vel.x, rf.rate.y - vel.y, rf.rate.z - sgn * vel.z);
+    var in_a = Inputs(r_a, ia);
+    if (zoh) {
+        in_a = zoh_inputs(0u, e_a, r_a, first);
+    }
+    var u_a = nlpid3(0u, e_a, in_a.ed, in_a.ei);
+    if (P.feedforward == 1u) {
+        u_a.z += P.hover_thrust;
+    }
+    // Eq. 15: attitude set-points from U_x, U_y (division by a floored thrust).
+    var thrust = P.hover_thrust;
+    if (P.outer_thrust == 0u) {
+        thrust = max(u_a.z, P.min_thrust);
+    }
+    let g = P.mass / thrust;
+    let sp = trig.spsi;
+    let cp = trig.cpsi;
+    let ux = u_a.x;
+    let uy = u_a.y;
+    let phi_de = g * (-sp * ux + cp * uy);
+    var theta_de = g * (-cp * ux - sp * uy);
+    if (P.mixing == 1u) {
+        theta_de = g * (-sp * ux - cp * uy);
+    }
+    // Inner loop (eq. 8-10); the set-points' own rates are not differentiated.
+    let e_b = (vec3<f32>(phi_de, theta_de, rf.value.w) - s.eul) + xc.eul;
+    let r_b = vec3<f32>(-eul.x, -eul.y, rf.rate.w - eul.z);
+    var in_b = Inputs(r_b, ib);
+    if (zoh) {
+        in_b = zoh_inputs(1u, e_b, r_b, first);
+    }
+    let u_b = nlpid3(3u, e_b, in_b.ed, in_b.ei);
+    return Sample(e_a, e_b, u_a, u_b);
+}
+
+// ---------------------------------------------------------------- RK4 -----------------
+
+fn axpy(x: Plant, h: f32, k: Plant) -> Plant {
+    return Plant(x.pos + h * k.pos, x.eul + h * k.eul, x.vel + h * k.vel, x.rate + h * k.rate);
+}
+
+// RK4 combination k1 + 2 (k2 + k3) + k4 of one vector.
+fn comb(k1: vec3<f32>, k2: vec3<f32>, k3: vec3<f32>, k4: vec3<f32>) -> vec3<f32> {
+    return k1 + 2.0 * (k2 + k3) + k4;
+}
+
+// Plant state with carries.
+var<private> x: Plant;
+var<private> xc: Plant;
+
+// x <- x + sixth_dt * comb, Kahan-compensated per component.
+fn rk4_update(k1: Plant, k2: Plant, k3: Plant, k4: Plant) {
+    let h = P.sixth_dt;
+    let a = kahan3(x.pos, xc.pos, h * comb(k1.pos, k2.pos, k3.pos, k4.pos));
+    let b = kahan3(x.eul, xc.eul, h * comb(k1.eul, k2.eul, k3.eul, k4.eul));
+    let c = kahan3(x.vel, xc.vel, h * comb(k1.vel, k2.vel, k3.vel, k4.vel));
+    let d = kahan3(x.rate, xc.rate, h * comb(k1.rate, k2.rate, k3.rate, k4.rate));
+    x = Plant(a.s, b.s, c.s, d.s);
+    xc = Plant(a.c, b.c, c.c, d.c);
+}
+
+// Zero-order hold: the sample's actuation held over the step.
+fn zoh_step(t: f32, thrust: f32, torque: vec3<f32>) {
+    let half = P.half_dt;
+    let k1 = derivative(x, thrust, torque);
+    let k2 = derivative(axpy(x, half, k1), thrust, torque);
+    let k3 = derivative(axpy(x, half, k2), thrust, torque);
+    let k4 = derivative(axpy(x, P.dt, k3), thrust, torque);
+    rk4_update(k1, k2, k3, k4);
+}
+
+// One stage of the augmented system (plant + six integrals), controller evaluated there.
+struct Aug {
+    d: Plant,
+    ia: vec3<f32>,
+    ib: vec3<f32>,
+}
+fn aug_derivative(t: f32, s: Plant, ia: vec3<f32>, ib: vec3<f32>) -> Aug {
+    let cs = control(t, s, false, false, ia, ib);
+    return Aug(derivative(s, cs.u_a.z, cs.u_b), cs.err_a, cs.err_b);
+}
+
+fn every_stage_step(t: f32) {
+    let half = P.half_dt;
+    let dt = P.dt;
+    let k1 = aug_derivative(t, x, ei_a, ei_b);
+    let k2 = aug_derivative(t + half, axpy(x, half, k1.d), ei_a + half * k1.ia, ei_b + half * k1.ib);
+    let k3 = aug_derivative(t + half, axpy(x, half, k2.d), ei_a + half * k2.ia, ei_b + half * k2.ib);
+    let k4 = aug_derivative(t + dt, axpy(x, dt, k3.d), ei_a + dt * k3.ia, ei_b + dt * k3.ib);
+    rk4_update(k1.d, k2.d, k3.d, k4.d);
+    let h = P.sixth_dt;
+    let a = kahan3(ei_a, ei_ca, h * comb(k1.ia, k2.ia, k3.ia, k4.ia));
+    let b = kahan3(ei_b, ei_cb, h * comb(k1.ib, k2.ib, k3.ib, k4.ib));
+    ei_a = a.s;
+    ei_ca = a.c;
+    ei_b = b.s;
+    ei_cb = b.c;
+}
+
+// sim.rs within_bounds: finite and within the divergence bounds (psi is not bounded).
+fn within_bounds() -> bool {
+    if (!(finite3(x.pos) && finite3(x.eul) && finite3(x.vel) && finite3(x.rate))) {
+        return false;
+    }
+    let ap = abs(x.pos);
+    let av = abs(x.vel);
+    let ar = abs(x.rate);
+    return all(ap <= vec3<f32>(P.max_position))
+        && abs(x.eul.x) <= P.max_tilt
+        && abs(x.eul.y) <= P.max_tilt
+        && all(av <= vec3<f32>(P.max_velocity))
+        && all(ar <= vec3<f32>(P.max_rate));
+}
+
+// ---------------------------------------------------------------- entry point ---------
+
+@compute @workgroup_size(64)
+fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
+    let i = gid.x;
+    if (i >= P.n_instances) {
+        return;
+    }
+    let si = i % P.n_scenarios;
+    gbase = (i / P.n_scenarios) * GENOME_LEN;
+    let sc = scenarios[si];
+    scode = sc.code;
+    let steps = sc.steps;
+
+    var st = states[i];
+    if (st.initialized == 0u) {
+        st.pos = vec4<f32>(sc.init_pos.xyz, 0.0);
+        st.eul = vec4<f32>(0.0);
+        st.vel = vec4<f32>(0.0);
+        st.rate = vec4<f32>(0.0);
+        st.pos_c = vec4<f32>(0.0);
+        st.eul_c = vec4<f32>(0.0);
+        st.vel_c = vec4<f32>(0.0);
+        st.rate_c = vec4<f32>(0.0);
+        st.ei_a = vec4<f32>(0.0);
+        st.ei_b = vec4<f32>(0.0);
+        st.ei_ca = vec4<f32>(0.0);
+        st.ei_cb = vec4<f32>(0.0);
+        st.ep_a = vec4<f32>(0.0);
+        st.ep_b = vec4<f32>(0.0);
+        st.itae_a = vec4<f32>(0.0);
+        st.itae_b = vec4<f32>(0.0);
+        st.itae_ca = vec4<f32>(0.0);
+        st.itae_cb = vec4<f32>(0.0);
+        st.usqr_a = vec4<f32>(0.0);
+        st.usqr_b = vec4<f32>(0.0);
+        st.usqr_ca = vec4<f32>(0.0);
+        st.usqr_cb = vec4<f32>(0.0);
+        st.sample = 0u;
+        st.diverged = 0u;
+        st.initialized = 1u;
+        st.dispatches = 0u;
+    }
+    x = Plant(st.pos.xyz, st.eul.xyz, st.vel.xyz, st.rate.xyz);
+    xc = Plant(st.pos_c.xyz, st.eul_c.xyz, st.vel_c.xyz, st.rate_c.xyz);
+    ei_a = st.ei_a.xyz;
+    ei_b = st.ei_b.xyz;
+    ei_ca = st.ei_ca.xyz;
+    ei_cb = st.ei_cb.xyz;
+    ep_a = st.ep_a.xyz;
+    ep_b = st.ep_b.xyz;
+    var itae_a = st.itae_a.xyz;
+    var itae_b = st.itae_b.xyz;
+    var itae_ca = st.itae_ca.xyz;
+    var itae_cb = st.itae_cb.xyz;
+    var usqr_a = st.usqr_a.xyz;
+    var usqr_b = st.usqr_b.xyz;
+    var usqr_ca = st.usqr_ca.xyz;
+    var usqr_cb = st.usqr_cb.xyz;
+    var sample = st.sample;
+    var diverged = st.diverged;
+
+    // The only loop of the shader: one iteration per sample.
+    var taken = 0u;
+    loop {
+        if (taken >= P.samples_per_dispatch || diverged != 0u || sample > steps) {
+            break;
+        }
+        let k = sample;
+        let t = f32(k) * P.dt;
+        let first = k == 0u;
+        var cs: Sample;
+        if (P.update == 0u) {
+            cs = control(t, x, true, first, vec3<f32>(0.0), vec3<f32>(0.0));
+        } else {
+            cs = control(t, x, false, false, ei_a, ei_b);
+        }
+        // Cost integrals (trapezoid: end samples weigh one half).
+        let last = k == steps;
+        var w = P.dt;
+        if (first || last) {
+            w = P.half_dt;
+        }
+        let wt = w * t;
+        let ka = kahan3(itae_a, itae_ca, wt * abs(cs.err_a));
+        itae_a = ka.s;
+        itae_ca = ka.c;
+        let kb = kahan3(itae_b, itae_cb, wt * abs(cs.err_b));
+        itae_b = kb.s;
+        itae_cb = kb.c;
+        let qa = kahan3(usqr_a, usqr_ca, w * cs.u_a * cs.u_a);
+        usqr_a = qa.s;
+        usqr_ca = qa.c;
+        let qb = kahan3(usqr_b, usqr_cb, w * cs.u_b * cs.u_b);
+        usqr_b = qb.s;
+        usqr_cb = qb.c;
+        sample = k + 1u;
+        taken = taken + 1u;
+        if (last) {
+            break;
+        }
+        if (P.update == 0u) {
+            zoh_step(t, cs.u_a.z, cs.u_b);
+        } else {
+            every_stage_step(t);
+        }
+        if (!within_bounds()) {
+            diverged = 1u;
+        }
+    }
+
+    st.pos = vec4<f32>(x.pos, 0.0);
+    st.eul = vec4<f32>(x.eul, 0.0);
+    st.vel = vec4<f32>(x.vel, 0.0);
+    st.rate = vec4<f32>(x.rate, 0.0);
+    st.pos_c = vec4<f32>(xc.pos, 0.0);
+    st.eul_c = vec4<f32>(xc.eul, 0.0);
+    st.vel_c = vec4<f32>(xc.vel, 0.0);
+    st.rate_c = vec4<f32>(xc.rate, 0.0);
+    st.ei_a = vec4<f32>(ei_a, 0.0);
+    st.ei_b = vec4<f32>(ei_b, 0.0);
+    st.ei_ca = vec4<f32>(ei_ca, 0.0);
+    st.ei_cb = vec4<f32>(ei_cb, 0.0);
+    st.ep_a = vec4<f32>(ep_a, 0.0);
+    st.ep_b = vec4<f32>(ep_b, 0.0);
+    st.itae_a = vec4<f32>(itae_a, 0.0);
+    st.itae_b = vec4<f32>(itae_b, 0.0);
+    st.itae_ca = vec4<f32>(itae_ca, 0.0);
+    st.itae_cb = vec4<f32>(itae_cb, 0.0);
+    st.usqr_a = vec4<f32>(usqr_a, 0.0);
+    st.usqr_b = vec4<f32>(usqr_b, 0.0);
+    st.usqr_ca = vec4<f32>(usqr_ca, 0.0);
+    st.usqr_cb = vec4<f32>(usqr_cb, 0.0);
+    st.sample = sample;
+    st.diverged = diverged;
+    st.dispatches = st.dispatches + 1u;
+    states[i] = st;
+
+    var o: Output;
+    o.itae_a = st.itae_a;
+    o.itae_b = st.itae_b;
+    o.itae_ca = st.itae_ca;
+    o.itae_cb = st.itae_cb;
+    o.usqr_a = st.usqr_a;
+    o.usqr_b = st.usqr_b;
+    o.usqr_ca = st.usqr_ca;
+    o.usqr_cb = st.usqr_cb;
+    o.sample = sample;
+    o.diverged = diverged;
+    o.magic = OUT_MAGIC;
+    o.dispatches = st.dispatches;
+    outputs[i] = o;
+}

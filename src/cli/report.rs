@@ -1,0 +1,260 @@
+//! `quadtune-gpu report`: the step test and the three trajectory cases for one or more
+//! controllers, written as figures (PNG + SVG), `report.md` and `report.json`.
+//!
+//! The numbers of each run are [`super::simulate::to_json`] of [`quadtune::analysis::analyse`]
+//! with every step recorded: exactly what `simulate --json` prints for the same gains,
+//! configuration and scenario.
+
+use super::common::ConfigArgs;
+use super::simulate::{load_gains, resolve, to_json};
+use anyhow::Context;
+use clap::Args;
+use quadtune::analysis::analyse;
+use quadtune::config::Config;
+use quadtune::controller::Gains;
+use quadtune::hurwitz;
+use quadtune::paper;
+use quadtune::report::history::History;
+use quadtune::report::markdown::{markdown, MarkdownInput};
+use quadtune::report::{plot, CaseRun, ControllerReport, STEADY_WINDOW_S};
+use quadtune::scenario::ALL_SCENARIOS;
+use serde_json::json;
+use std::path::{Path, PathBuf};
+
+#[derive(Debug, Args)]
+pub struct ReportArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Gains file to report (TOML, as for `simulate --gains`), shown beside the paper's NLPID.
+    /// Without --gains and --run: the paper's LPID and NLPID gains side by side.
+    #[arg(long, conflicts_with = "run")]
+    pub gains: Option<PathBuf>,
+    /// A tuning run directory: reports its best-gains.toml (beside the paper's NLPID) and draws
+    /// the GA convergence curve from its history.csv. Its config.toml, when present and no
+    /// --config is given, is the configuration used.
+    #[arg(long)]
+    pub run: Option<PathBuf>,
+    /// With --gains or --run: leave out the paper's NLPID baseline.
+    #[arg(long)]
+    pub no_baseline: bool,
+    /// Output directory (created if missing; existing report files are overwritten).
+    #[arg(long)]
+    pub out: PathBuf,
+}
+
+fn paper_controllers() -> Vec<ControllerSpec> {
+    vec![
+        ControllerSpec {
+            label: "LPID (paper)".into(),
+            key: "paper-lpid".into(),
+            paper_kind: Some("lpid".into()),
+            gains: paper::lpid_gains(),
+        },
+        ControllerSpec {
+            label: "NLPID (paper)".into(),
+            key: "paper-nlpid".into(),
+            paper_kind: Some("nlpid".into()),
+            gains: paper::nlpid_gains(),
+        },
+    ]
+}
+
+struct ControllerSpec {
+    label: String,
+    key: String,
+    paper_kind: Option<String>,
+    gains: Gains,
+}
+
+fn file_label(p: &Path) -> String {
+    p.file_name()
+        .map(|s| s.to_string_lossy().into_owned())
+        .unwrap_or_else(|| p.display().to_string())
+}
+
+pub fn run(args: ReportArgs) -> anyhow::Result<()> {
+    let mut notes: Vec<String> = Vec::new();
+    let mut history: Option<History> = None;
+    let mut config_args = args.config.clone();
+    let (mut specs, source) = if let Some(dir) = &args.run {
+        let gp = dir.join("best-gains.toml");
+        let gains = load_gains(&gp).with_context(|| {
+            format!("--run {}: the run's best gains", dir.display())
+        })?;
+        let hp = dir.join("history.csv");
+        match History::load(&hp) {
+            Ok(h) => {
+                if h.skipped > 0 {
+                    notes.push(format!(
+                        "{}: {} unreadable lines skipped",
+                        hp.display(),
+                        h.skipped
+                    ));
+                }
+                if !h.has_curve() {
+                    notes.push(format!(
+                        "{}: no best/mean OPI values, so no convergence curve",
+                        hp.display()
+                    ));
+                }
+                history = Some(h);
+            }
+            Err(e) => notes.push(format!(
+                "no convergence curve: cannot read {}: {e}",
+                hp.display()
+            )),
+        }
+        let cp = dir.join("config.toml");
+        if config_args.config.is_none() && cp.exists() {
+            match Config::load(&cp) {
+                Ok(_) => config_args.config = Some(cp.clone()),
+                Err(e) => notes.push(format!(
+                    "the run's {} does not load ({e}); the default configuration is used",
+                    cp.display()
+                )),
+            }
+        }
+        let name = file_label(dir);
+        (
+            vec![ControllerSpec {
+                label: format!("tuned {} ({name})", gains.kind().to_uppercase()),
+                key: "tuned".into(),
+                paper_kind: None,
+                gains,
+            }],
+            format!("the tuning run `{}` (best-gains.toml)", dir.display()),
+        )
+    } else if let Some(p) = &args.gains {
+        let gains = load_gains(p)?;
+        (
+            vec![ControllerSpec {
+                label: format!("{} ({})", gains.kind().to_uppercase(), file_label(p)),
+                key: "gains".into(),
+                paper_kind: None,
+                gains,
+            }],
+            format!("the file `{}`", p.display()),
+        )
+    } else {
+        (
+            paper_controllers(),
+            "the paper's LPID (Table 4) and NLPID (Table 5)".into(),
+        )
+    };
+    if (args.run.is_some() || args.gains.is_some()) && !args.no_baseline {
+        specs.push(paper_controllers().remove(1));
+    }
+    let cfg = resolve(&config_args, None, None)?;
+    let physics = cfg.physics();
+    std::fs::create_dir_all(&args.out)
+        .with_context(|| format!("cannot create {}", args.out.display()))?;
+
+    let mut ctrls = Vec::new();
+    let mut ctrl_json = Vec::new();
+    for s in specs {
+        let hz = hurwitz::check(&s.gains, &cfg.vehicle);
+        let mut cases = serde_json::Map::new();
+        let mut runs = Vec::new();
+        for sc in ALL_SCENARIOS {
+            let a = analyse(&physics, &s.gains, sc, 1);
+            let sim = to_json(&a, &cfg);
+            let run = CaseRun::from_full(a, &physics);
+            cases.insert(
+                sc.name().into(),
+                json!({ "simulate": sim, "steady_state": run.steady }),
+            );
+            runs.push(run);
+        }
+        ctrl_json.push(json!({
+            "label": s.label,
+            "key": s.key,
+            "paper_kind": s.paper_kind,
+            "gains": s.gains,
+            "hurwitz_passes": hz.passes(),
+            "hurwitz_min_ratio": hz.min_ratio(),
+            "hurwitz": hz,
+            "cases": cases,
+            "paper": s.paper_kind.as_deref().map(paper_json),
+        }));
+        ctrls.push(ControllerReport {
+            label: s.label,
+            key: s.key,
+            paper_kind: s.paper_kind,
+            gains: s.gains,
+            hurwitz: hz,
+            runs,
+        });
+    }
+
+    let figures = plot::write_all(&ctrls, &physics, history.as_ref(), &args.out)?;
+    let command = std::env::args()
+        .enumerate()
+        .map(|(i, a)| if i == 0 { "quadtune-gpu".into() } else { a })
+        .collect::<Vec<_>>()
+        .join(" ");
+    let md = markdown(&MarkdownInput {
+        controllers: &ctrls,
+        physics: &physics,
+        figures: &figures,
+        history: history.as_ref(),
+        source: source.clone(),
+        command: command.clone(),
+        notes: &notes,
+    });
+    let md_path = args.out.join("report.md");
+    std::fs::write(&md_path, md).with_context(|| format!("cannot write {}", md_path.display()))?;
+
+    let report = json!({
+        "command": command,
+        "source": source,
+        "config": {
+            "dt": cfg.sim.dt,
+            "reading": cfg.reading,
+            "vehicle": cfg.vehicle,
+            "horizon_s": ALL_SCENARIOS.iter().map(|s| (s.name().to_string(), json!(cfg.sim.horizon_for(*s)))).collect::<serde_json::Map<_, _>>(),
+        },
+        "steady_state_window": {
+            "length_s": STEADY_WINDOW_S,
+            "definition": "[max(0, T - 20 s), T], both ends included: the last full period of the circle/helix reference; e = reference - output at every integration step in it; RMS, peak |e| and mean e in % of 1 m (1 rad for psi); axes x, y, z (altitude h = -z), psi",
+        },
+        "controllers": ctrl_json,
+        "figures": figures.iter().map(|f| json!({
+            "stem": f.stem,
+            "caption": f.caption,
+            "png": format!("{}.png", f.stem),
+            "svg": format!("{}.svg", f.stem),
+        })).collect::<Vec<_>>(),
+        "history": history.as_ref().map(|h| json!({
+            "generations": h.rows.len(),
+            "final_best": h.final_best(),
+            "skipped_lines": h.skipped,
+            "missing_columns": h.missing_columns,
+        })),
+        "notes": notes,
+    });
+    let json_path = args.out.join("report.json");
+    std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
+        .with_context(|| format!("cannot write {}", json_path.display()))?;
+    for n in &notes {
+        eprintln!("note: {n}");
+    }
+    println!(
+        "wrote {} figures (PNG + SVG), report.md and report.json to {}",
+        figures.len(),
+        args.out.display()
+    );
+    Ok(())
+}
+
+fn paper_json(kind: &str) -> serde_json::Value {
+    let Some(p) = paper::published(kind) else {
+        return serde_json::Value::Null;
+    };
+    let axes = |v: [f64; 4]| json!({ "x": v[0], "y": v[1], "z": v[2], "psi": v[3] });
+    json!({
+        "table11": { "itae": axes(p.itae), "usqr": axes(p.usqr), "opi": p.opi },
+        "table6": { "rise_s": axes(p.rise_s), "settle_s": axes(p.settle_s), "overshoot_pct": axes(p.overshoot_pct) },
+        "table7": { "phi": [p.phi_peaks.0, p.phi_peaks.1], "theta": [p.theta_peaks.0, p.theta_peaks.1] },
+        "circle_steady_state_pct": paper::circle_steady_state_pct(kind).map(|v| json!({ "x": v[0], "y": v[1], "z": v[2] })),
+    })
+}

@@ -1,0 +1,351 @@
+//! `quadtune-gpu [tune]`: the GA end to end. Also the default command: `quadtune-gpu
+//! --population 4096` is `quadtune-gpu tune --population 4096`.
+
+use super::common::ConfigArgs;
+use anyhow::Context;
+use clap::Args;
+use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
+use quadtune::config::Config;
+use quadtune::evaluator::{make_evaluator, Backend};
+use quadtune::ga::{Event, Observer, State};
+use quadtune::scenario::Scenario;
+use quadtune::tune::{self, files};
+use quadtune::tune_config::{CrossoverKind, MutationKind, TargetController};
+use std::io::IsTerminal;
+use std::path::{Path, PathBuf};
+use std::sync::atomic::{AtomicBool, Ordering};
+use std::sync::Arc;
+
+/// The configuration `tune` uses when no --config is given.
+pub const DEFAULT_CONFIG: &str = include_str!("../../configs/default.toml");
+
+/// Flags of `tune` (each overrides the `[tune]` field of the same name).
+#[derive(Debug, Args, Clone, Default)]
+pub struct TuneArgs {
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Individuals per generation (tune.population).
+    #[arg(long, short = 'p')]
+    pub population: Option<usize>,
+    /// Generations after the initial population (tune.generations).
+    #[arg(long, short = 'g')]
+    pub generations: Option<u64>,
+    /// Seed of the run's random generator (tune.seed).
+    #[arg(long)]
+    pub seed: Option<u64>,
+    /// Wall-clock budget of the whole run in seconds, 0 for none (tune.time_budget_s).
+    #[arg(long, value_name = "SECONDS", allow_negative_numbers = true)]
+    pub time_budget: Option<f64>,
+    /// Stop after this many generations without improvement, 0 for never.
+    #[arg(long)]
+    pub stall_generations: Option<u64>,
+    /// Stop once the best OPI is at or below this (tune.target_opi).
+    #[arg(long, allow_negative_numbers = true)]
+    pub target_opi: Option<f64>,
+    /// Best individuals kept unchanged each generation (tune.elitism).
+    #[arg(long)]
+    pub elitism: Option<usize>,
+    /// Individuals per tournament (tune.tournament_size).
+    #[arg(long)]
+    pub tournament_size: Option<usize>,
+    /// Crossover operator (tune.crossover).
+    #[arg(long, value_enum)]
+    pub crossover: Option<CrossoverKind>,
+    /// Probability of crossing a pair (tune.crossover_rate).
+    #[arg(long, allow_negative_numbers = true)]
+    pub crossover_rate: Option<f64>,
+    /// Mutation operator (tune.mutation).
+    #[arg(long, value_enum)]
+    pub mutation: Option<MutationKind>,
+    /// Per-gene mutation probability (tune.mutation_rate).
+    #[arg(long, allow_negative_numbers = true)]
+    pub mutation_rate: Option<f64>,
+    /// Controller to tune (tune.controller).
+    #[arg(long, value_enum)]
+    pub controller: Option<TargetController>,
+    /// Loops to tune, e.g. x,y; the others keep the config's [gains] (tune.loops).
+    #[arg(long, value_delimiter = ',')]
+    pub loops: Option<Vec<String>>,
+    /// Scenarios scored, e.g. step,circle (tune.scenarios).
+    #[arg(long, value_enum, value_delimiter = ',')]
+    pub scenarios: Option<Vec<Scenario>>,
+    /// Checkpoint every N generations, 0 for only at the end (tune.checkpoint_every).
+    #[arg(long)]
+    pub checkpoint_every: Option<u64>,
+    /// Evaluator (tune.backend).
+    #[arg(long, value_enum)]
+    pub backend: Option<Backend>,
+    /// CPU evaluator threads, 0 for every core (tune.cpu_threads).
+    #[arg(long)]
+    pub cpu_threads: Option<usize>,
+    /// Penalise individuals whose tuned loops fail Theorem 1 (tune.require_hurwitz).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    pub require_hurwitz: Option<bool>,
+    /// Start from the config's [gains] as one individual (tune.include_config_gains).
+    #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
+    pub include_config_gains: Option<bool>,
+    /// Run directory (default: runs/tune-YYYYMMDD-HHMMSS, UTC).
+    #[arg(long, short = 'o', value_name = "DIR")]
+    pub out: Option<PathBuf>,
+    /// Continue the run in DIR from its checkpoint (stop criteria may be changed).
+    #[arg(long, value_name = "DIR", conflicts_with_all = ["out", "config"])]
+    pub resume: Option<PathBuf>,
+    /// Print the resolved configuration (TOML) and exit.
+    #[arg(long)]
+    pub dump_config: bool,
+}
+
+impl TuneArgs {
+    /// Applies the tune flags over a configuration.
+    fn apply(&self, mut cfg: Config) -> anyhow::Result<Config> {
+        let t = &mut cfg.tune;
+        macro_rules! set {
+            ($($f:ident),*) => { $( if let Some(v) = self.$f.clone() { t.$f = v; } )* };
+        }
+        set!(
+            population,
+            generations,
+            seed,
+            stall_generations,
+            elitism,
+            tournament_size,
+            crossover,
+            crossover_rate,
+            mutation,
+            mutation_rate,
+            controller,
+            loops,
+            scenarios,
+            checkpoint_every,
+            backend,
+            cpu_threads,
+            require_hurwitz,
+            include_config_gains
+        );
+        if let Some(b) = self.time_budget {
+            t.time_budget_s = b;
+        }
+        if let Some(v) = self.target_opi {
+            t.target_opi = Some(v);
+        }
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// The resolved configuration, run directory and (for --resume) the saved state.
+    pub fn resolve(&self) -> anyhow::Result<(Config, PathBuf, Option<State>)> {
+        match &self.resume {
+            Some(dir) => {
+                let path = dir.join(files::CONFIG);
+                let saved = Config::load(&path)
+                    .with_context(|| format!("--resume {}: no run there", dir.display()))?;
+                let ca = ConfigArgs {
+                    config: Some(path),
+                    ..self.config.clone()
+                };
+                let cfg = self.apply(ca.resolve(DEFAULT_CONFIG)?)?;
+                tune::check_resume_compatible(&saved, &cfg)?;
+                let state = if self.dump_config {
+                    None
+                } else {
+                    Some(tune::load_checkpoint(dir)?)
+                };
+                Ok((cfg, dir.clone(), state))
+            }
+            None => {
+                let cfg = self.apply(self.config.resolve(DEFAULT_CONFIG)?)?;
+                let dir = self.out.clone().unwrap_or_else(default_run_dir);
+                Ok((cfg, dir, None))
+            }
+        }
+    }
+}
+
+/// `runs/tune-YYYYMMDD-HHMMSS` (UTC), with a suffix if it exists.
+pub fn default_run_dir() -> PathBuf {
+    let secs = std::time::SystemTime::now()
+        .duration_since(std::time::UNIX_EPOCH)
+        .map_or(0, |d| d.as_secs()) as i64;
+    let (days, rem) = (secs.div_euclid(86_400), secs.rem_euclid(86_400));
+    // Civil date from days since 1970-01-01 (H. Hinnant's algorithm).
+    let z = days + 719_468;
+    let era = z.div_euclid(146_097);
+    let doe = z - era * 146_097;
+    let yoe = (doe - doe / 1460 + doe / 36_524 - doe / 146_096) / 365;
+    let doy = doe - (365 * yoe + yoe / 4 - yoe / 100);
+    let mp = (5 * doy + 2) / 153;
+    let d = doy - (153 * mp + 2) / 5 + 1;
+    let m = if mp < 10 { mp + 3 } else { mp - 9 };
+    let y = yoe + era * 400 + i64::from(m <= 2);
+    let base = format!(
+        "runs/tune-{y:04}{m:02}{d:02}-{:02}{:02}{:02}",
+        rem / 3600,
+        rem / 60 % 60,
+        rem % 60
+    );
+    let mut p = PathBuf::from(&base);
+    let mut k = 2;
+    while p.exists() {
+        p = PathBuf::from(format!("{base}-{k}"));
+        k += 1;
+    }
+    p
+}
+
+/// A progress bar per generation on a terminal; one log line per generation otherwise.
+struct Progress {
+    bar: Option<ProgressBar>,
+    generations: u64,
+}
+
+impl Progress {
+    fn new(generations: u64) -> Self {
+        let bar = std::io::stderr().is_terminal().then(|| {
+            let b = ProgressBar::with_draw_target(Some(generations), ProgressDrawTarget::stderr());
+            b.set_style(
+                ProgressStyle::with_template(
+                    "gen {pos}/{len} [{bar:25.cyan/blue}] {elapsed_precise} (eta {eta}) {msg}",
+                )
+                .expect("template")
+                .progress_chars("=> "),
+            );
+            b
+        });
+        Progress { bar, generations }
+    }
+}
+
+impl Observer for Progress {
+    fn observe(&mut self, state: &State, event: Event) -> anyhow::Result<()> {
+        match event {
+            Event::Started { resumed } => {
+                if let Some(b) = &self.bar {
+                    b.set_position(state.generation);
+                }
+                if resumed {
+                    let msg = format!(
+                        "resuming at generation {} (best OPI {:.6})",
+                        state.generation, state.best_fitness.value
+                    );
+                    match &self.bar {
+                        Some(b) => b.println(msg),
+                        None => eprintln!("{msg}"),
+                    }
+                }
+            }
+            Event::Generation => {
+                let h = state.history.last().expect("a generation was recorded");
+                let msg = format!(
+                    "best {:.6} mean {:.6} diverged {} {:.0} evals/s",
+                    h.best, h.mean, h.diverged, h.evals_per_s
+                );
+                match &self.bar {
+                    Some(b) => {
+                        b.set_position(h.generation);
+                        b.set_message(msg);
+                    }
+                    None => eprintln!(
+                        "gen {}/{} {} std {:.3e} elapsed {:.1} s",
+                        h.generation, self.generations, msg, h.std, h.elapsed_s
+                    ),
+                }
+            }
+            Event::Finished(_) => {
+                if let Some(b) = &self.bar {
+                    b.abandon();
+                }
+            }
+        }
+        Ok(())
+    }
+}
+
+pub fn run(args: TuneArgs) -> anyhow::Result<()> {
+    let (cfg, dir, state) = args.resolve()?;
+    if args.dump_config {
+        print!("{}", cfg.to_toml());
+        return Ok(());
+    }
+    if state.is_none() && dir.join(files::CHECKPOINT).exists() {
+        anyhow::bail!(
+            "{} already holds a run: continue it with --resume {0} or pick another --out",
+            dir.display()
+        );
+    }
+    let stop = Arc::new(AtomicBool::new(false));
+    {
+        let stop = stop.clone();
+        if let Err(e) = ctrlc::set_handler(move || {
+            if stop.swap(true, Ordering::SeqCst) {
+                eprintln!("\nsecond Ctrl-C: exiting without saving the last generation");
+                std::process::exit(130);
+            }
+            eprintln!("\nCtrl-C: stopping after this generation (again to quit now)");
+        }) {
+            eprintln!("warning: cannot catch Ctrl-C: {e}");
+        }
+    }
+    let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)
+        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let t = &cfg.tune;
+    let scen: Vec<&str> = t.scenarios.iter().map(|s| s.name()).collect();
+    eprintln!(
+        "tuning {} loops [{}] ({} genes) on [{}] (dt {} s, T {}), population {}, {} generations, \
+         budget {}, seed {}, {} -> {}",
+        t.controller.name().to_uppercase(),
+        t.loops.join(", "),
+        t.genes().len(),
+        scen.join(", "),
+        cfg.sim.dt,
+        cfg.sim
+            .horizon
+            .map_or("paper's".to_string(), |h| format!("{h} s")),
+        t.population,
+        t.generations,
+        if t.time_budget_s > 0.0 {
+            format!("{} s", t.time_budget_s)
+        } else {
+            "none".to_string()
+        },
+        t.seed,
+        evaluator.name(),
+        dir.display()
+    );
+    let wall = std::time::Instant::now();
+    let progress = Progress::new(t.generations);
+    let out = tune::run_with(
+        &cfg,
+        &dir,
+        state,
+        Some(stop),
+        vec![Box::new(progress)],
+        evaluator,
+    )?;
+    let s = &out.state;
+    eprintln!(
+        "stopped at generation {}: {}; best OPI {:.6}{} after {} simulations, {:.1} s \
+         (this session {:.1} s)",
+        s.generation,
+        out.reason,
+        s.best_fitness.value,
+        if s.best_fitness.diverged {
+            " (diverged)"
+        } else {
+            ""
+        },
+        s.evaluations,
+        s.elapsed_s,
+        wall.elapsed().as_secs_f64()
+    );
+    let best = dir.join(files::BEST_GAINS);
+    eprintln!(
+        "score on the paper's 50 s step: quadtune-gpu simulate --gains {}",
+        display(&best)
+    );
+    println!("{}", dir.display());
+    Ok(())
+}
+
+fn display(p: &Path) -> String {
+    p.display().to_string()
+}

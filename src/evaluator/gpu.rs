@@ -1,0 +1,448 @@
+//! The GPU evaluator: `shaders/evaluate.wgsl` on a wgpu device, f32, one invocation per
+//! (genome, scenario) pair, long runs split over several dispatches.
+
+use super::{check_inputs, EvalError, Evaluator, Genome};
+use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics};
+use crate::gpu::kernel::{
+    loop_iterations_per_dispatch, EvaluateKernel, DEFAULT_SAMPLES_PER_DISPATCH,
+    LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
+};
+use crate::gpu::layout::{
+    Output, Params, ScenarioEntry, State, GENOME_FLOATS, OUT_MAGIC, WORKGROUP_SIZE,
+};
+use crate::gpu::{AdapterPolicy, GpuContext};
+use crate::scenario::Scenario;
+use crate::sim::{RunCosts, RunSetup};
+use std::mem::size_of;
+use std::sync::Arc;
+
+/// Tuning knobs of the GPU evaluator.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub struct GpuOptions {
+    /// Samples each dispatch advances every instance by (at most
+    /// [`MAX_SAMPLES_PER_DISPATCH`], far below lavapipe's 65,535 loop iterations).
+    pub samples_per_dispatch: u32,
+    /// Genomes per chunk (0: as many as the device's limits allow).
+    pub max_genomes_per_chunk: usize,
+    /// Accept samples_per_dispatch above the safe maximum (only to show, in a test, that the
+    /// step check catches a run cut short). Never set this in production.
+    #[doc(hidden)]
+    pub unchecked_split: bool,
+    /// Run at most this many of the dispatches a run needs (tests of the output checks:
+    /// `Some(0)` leaves the outputs poisoned). Never set this in production.
+    #[doc(hidden)]
+    pub debug_max_dispatches: Option<u32>,
+}
+
+impl Default for GpuOptions {
+    fn default() -> Self {
+        GpuOptions {
+            samples_per_dispatch: DEFAULT_SAMPLES_PER_DISPATCH,
+            max_genomes_per_chunk: 0,
+            unchecked_split: false,
+            debug_max_dispatches: None,
+        }
+    }
+}
+
+/// What the last evaluation did on the device.
+#[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+pub struct GpuRunStats {
+    pub chunks: usize,
+    pub genomes_per_chunk: usize,
+    pub dispatches_per_chunk: u32,
+    pub samples_per_dispatch: u32,
+}
+
+/// Buffers for one (genomes per chunk, scenario count), reused across evaluations.
+struct Buffers {
+    genomes_per_chunk: usize,
+    n_scenarios: usize,
+    params: wgpu::Buffer,
+    genomes: wgpu::Buffer,
+    scenarios: wgpu::Buffer,
+    states: wgpu::Buffer,
+    outputs: wgpu::Buffer,
+    staging: wgpu::Buffer,
+    bind_group: wgpu::BindGroup,
+    poison: Vec<Output>,
+}
+
+/// Scores populations on a GPU adapter.
+pub struct GpuEvaluator {
+    ctx: Arc<GpuContext>,
+    kernel: EvaluateKernel,
+    options: GpuOptions,
+    buffers: Option<Buffers>,
+    stats: GpuRunStats,
+    buffer_builds: usize,
+}
+
+impl GpuEvaluator {
+    /// On the best adapter the policy allows.
+    pub fn with_policy(policy: AdapterPolicy, options: GpuOptions) -> Result<Self, EvalError> {
+        let ctx = GpuContext::new(policy).map_err(|e| EvalError::Gpu(e.to_string()))?;
+        Self::new(Arc::new(ctx), options)
+    }
+
+    /// On an existing context (compiles the kernel once).
+    pub fn new(ctx: Arc<GpuContext>, options: GpuOptions) -> Result<Self, EvalError> {
+        let kernel = EvaluateKernel::new(&ctx).map_err(EvalError::Gpu)?;
+        let mut ev = GpuEvaluator {
+            ctx,
+            kernel,
+            options: GpuOptions::default(),
+            buffers: None,
+            stats: GpuRunStats::default(),
+            buffer_builds: 0,
+        };
+        ev.set_options(options)?;
+        Ok(ev)
+    }
+
+    /// Changes the options (checked: samples_per_dispatch in 1..=MAX_SAMPLES_PER_DISPATCH).
+    pub fn set_options(&mut self, options: GpuOptions) -> Result<(), EvalError> {
+        let s = options.samples_per_dispatch;
+        if s == 0 || (s > MAX_SAMPLES_PER_DISPATCH && !options.unchecked_split) {
+            return Err(EvalError::Invalid(format!(
+                "samples_per_dispatch = {s} is outside 1..={MAX_SAMPLES_PER_DISPATCH}: a \
+                 dispatch runs {} loop iterations per invocation and lavapipe silently stops \
+                 shader loops after {LAVAPIPE_LOOP_LIMIT}",
+                loop_iterations_per_dispatch(s)
+            )));
+        }
+        if options.max_genomes_per_chunk != self.options.max_genomes_per_chunk {
+            self.buffers = None;
+        }
+        self.options = options;
+        Ok(())
+    }
+
+    pub fn options(&self) -> GpuOptions {
+        self.options
+    }
+
+    pub fn context(&self) -> &Arc<GpuContext> {
+        &self.ctx
+    }
+
+    /// What the last evaluation did.
+    pub fn stats(&self) -> GpuRunStats {
+        self.stats
+    }
+
+    /// How many times the buffers were (re)built (once per population size).
+    pub fn buffer_builds(&self) -> usize {
+        self.buffer_builds
+    }
+
+    /// The most genomes one chunk can hold under the device's limits.
+    pub fn max_genomes_per_chunk(&self, n_scenarios: usize) -> usize {
+        let l = &self.ctx.limits;
+        let binding = l.max_storage_buffer_binding_size as u64;
+        let max_buf = l.max_buffer_size;
+        let per_buffer = |bytes_per_genome: u64| (binding.min(max_buf) / bytes_per_genome) as usize;
+        let ns = n_scenarios as u64;
+        let by_state = per_buffer(size_of::<State>() as u64 * ns);
+        let by_output = per_buffer(size_of::<Output>() as u64 * ns);
+        let by_genome = per_buffer((GENOME_FLOATS * 4) as u64);
+        let by_groups = (l.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64
+            / ns) as usize;
+        let mut cap = by_state.min(by_output).min(by_genome).min(by_groups).max(1);
+        if self.options.max_genomes_per_chunk > 0 {
+            cap = cap.min(self.options.max_genomes_per_chunk);
+        }
+        cap
+    }
+
+    fn ensure_buffers(&mut self, genomes_per_chunk: usize, n_scenarios: usize) {
+        if let Some(b) = &self.buffers {
+            if b.genomes_per_chunk == genomes_per_chunk && b.n_scenarios == n_scenarios {
+                return;
+            }
+        }
+        let device = &self.ctx.device;
+        let n_inst = (genomes_per_chunk * n_scenarios) as u64;
+        let buf = |label: &str, size: u64, usage: wgpu::BufferUsages| {
+            device.create_buffer(&wgpu::BufferDescriptor {
+                label: Some(label),
+                size,
+                usage,
+                mapped_at_creation: false,
+            })
+        };
+        use wgpu::BufferUsages as U;
+        let params = buf("params", size_of::<Params>() as u64, U::UNIFORM | U::COPY_DST);
+        let genomes = buf(
+            "genomes",
+            (genomes_per_chunk * GENOME_FLOATS * 4) as u64,
+            U::STORAGE | U::COPY_DST,
+        );
+        let scenarios = buf(
+            "scenarios",
+            (n_scenarios * size_of::<ScenarioEntry>()) as u64,
+            U::STORAGE | U::COPY_DST,
+        );
+        let states = buf(
+            "states",
+            n_inst * size_of::<State>() as u64,
+            U::STORAGE | U::COPY_DST,
+        );
+        let out_bytes = n_inst * size_of::<Output>() as u64;
+        let outputs = buf("outputs", out_bytes, U::STORAGE | U::COPY_DST | U::COPY_SRC);
+        let staging = buf("staging", out_bytes, U::MAP_READ | U::COPY_DST);
+        let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
+            label: Some("evaluate"),
+            layout: &self.kernel.layout,
+            entries: &[
+                wgpu::BindGroupEntry {
+                    binding: 0,
+                    resource: params.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 1,
+                    resource: genomes.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 2,
+                    resource: scenarios.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 3,
+                    resource: states.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 4,
+                    resource: outputs.as_entire_binding(),
+                },
+            ],
+        });
+        self.buffers = Some(Buffers {
+            genomes_per_chunk,
+            n_scenarios,
+            params,
+            genomes,
+            scenarios,
+            states,
+            outputs,
+            staging,
+            bind_group,
+            poison: vec![Output::poison(); n_inst as usize],
+        });
+        self.buffer_builds += 1;
+    }
+}
+
+/// The uniform for a run, built from the same f32 setup the CPU's f32 path uses.
+pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
+    let su = RunSetup::<f32>::new(physics, &[0.0; GENOME_FLOATS], Scenario::Step);
+    let p = &su.plant;
+    let v4 = |a: [f32; 3]| [a[0], a[1], a[2], 0.0];
+    Params {
+        gyro: v4(p.gyro),
+        inv_i: v4(p.inv_i),
+        wind_force: v4(p.wind_force),
+        wind_torque: v4(p.wind_torque),
+        inv_mass: p.inv_mass,
+        gravity: p.gravity,
+        dt: su.dt,
+        half_dt: 0.5f32 * su.dt,
+        sixth_dt: su.dt / 6.0f32,
+        inv_dt: 1.0f32 / su.dt,
+        mass: su.mass,
+        hover_thrust: su.hover_thrust,
+        min_thrust: su.min_thrust,
+        altitude_sign: su.altitude_sign,
+        max_position: su.max_position,
+        max_velocity: su.max_velocity,
+        max_tilt: su.max_tilt,
+        max_rate: su.max_rate,
+        feedforward: su.feedforward as u32,
+        mixing: match su.mixing {
+            OuterMixing::ExactInverse => 0,
+            OuterMixing::PaperEq15 => 1,
+        },
+        outer_thrust: match su.outer_thrust {
+            OuterThrust::Live => 0,
+            OuterThrust::Hover => 1,
+        },
+        derivative: match su.derivative {
+            Derivative::MeasuredRate => 0,
+            Derivative::ErrorDifference => 1,
+        },
+        update: match su.update {
+            ControlUpdate::Zoh => 0,
+            ControlUpdate::EveryStage => 1,
+        },
+        n_scenarios: 0,
+        n_instances: 0,
+        samples_per_dispatch,
+        one: 1.0,
+        _pad1: 0,
+    }
+}
+
+/// The scenario table row of a scenario.
+pub fn scenario_entry(physics: &Physics, s: Scenario) -> ScenarioEntry {
+    let su = RunSetup::<f32>::new(physics, &[0.0; GENOME_FLOATS], s);
+    let x = su.initial_state();
+    ScenarioEntry {
+        code: s.code(),
+        steps: su.steps,
+        _pad0: 0,
+        _pad1: 0,
+        init_pos: [x[0], x[1], x[2], 0.0],
+    }
+}
+
+impl Evaluator for GpuEvaluator {
+    fn name(&self) -> String {
+        format!("gpu (f32, {})", self.ctx.summary)
+    }
+
+    fn evaluate(
+        &mut self,
+        physics: &Physics,
+        genomes: &[Genome],
+        scenarios: &[Scenario],
+    ) -> Result<Vec<RunCosts>, EvalError> {
+        check_inputs(physics, genomes, scenarios)?;
+        self.ctx.check_health().map_err(EvalError::Gpu)?;
+        if genomes.is_empty() {
+            return Ok(Vec::new());
+        }
+        let ns = scenarios.len();
+        let entries: Vec<ScenarioEntry> =
+            scenarios.iter().map(|&s| scenario_entry(physics, s)).collect();
+        let max_steps = entries.iter().map(|e| e.steps).max().unwrap_or(0);
+        if max_steps == u32::MAX {
+            return Err(EvalError::Invalid("too many steps for the GPU counter".into()));
+        }
+        let spd = self.options.samples_per_dispatch;
+        // Samples k = 0..=N: N + 1 of them.
+        let dispatches = (max_steps as u64 + 1).div_ceil(spd as u64) as u32;
+        let cap = self.max_genomes_per_chunk(ns);
+        let per_chunk = genomes.len().min(cap);
+        self.ensure_buffers(per_chunk, ns);
+        let mut params = params_for(physics, spd);
+        params.n_scenarios = ns as u32;
+        let ctx = self.ctx.clone();
+        let b = self.buffers.as_ref().expect("buffers built");
+        let (device, queue) = (&ctx.device, &ctx.queue);
+        queue.write_buffer(&b.scenarios, 0, bytemuck::cast_slice(&entries));
+        let mut out = Vec::with_capacity(genomes.len() * ns);
+        let mut chunks = 0;
+        let mut flat: Vec<f32> = Vec::with_capacity(per_chunk * GENOME_FLOATS);
+        for (ci, chunk) in genomes.chunks(per_chunk).enumerate() {
+            let n_inst = chunk.len() * ns;
+            flat.clear();
+            flat.extend(chunk.iter().flat_map(|g| g.iter().map(|&v| v as f32)));
+            params.n_instances = n_inst as u32;
+            queue.write_buffer(&b.params, 0, bytemuck::bytes_of(&params));
+            queue.write_buffer(&b.genomes, 0, bytemuck::cast_slice(&flat));
+            // Poison the outputs: every element must be overwritten by this run.
+            queue.write_buffer(&b.outputs, 0, bytemuck::cast_slice(&b.poison[..n_inst]));
+            let out_bytes = (n_inst * size_of::<Output>()) as u64;
+            let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let mut enc = device.create_command_encoder(&wgpu::CommandEncoderDescriptor {
+                label: Some("evaluate"),
+            });
+            // Zeroed states: the first dispatch initialises them (State::initialized == 0).
+            enc.clear_buffer(
+                &b.states,
+                0,
+                Some((n_inst * size_of::<State>()) as u64),
+            );
+            let groups = (n_inst as u32).div_ceil(WORKGROUP_SIZE);
+            let run = self.options.debug_max_dispatches.unwrap_or(dispatches).min(dispatches);
+            for _ in 0..run {
+                let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
+                    label: Some("evaluate"),
+                    timestamp_writes: None,
+                });
+                pass.set_pipeline(&self.kernel.pipeline);
+                pass.set_bind_group(0, &b.bind_group, &[]);
+                pass.dispatch_workgroups(groups, 1, 1);
+            }
+            enc.copy_buffer_to_buffer(&b.outputs, 0, &b.staging, 0, out_bytes);
+            queue.submit([enc.finish()]);
+            let (tx, rx) = std::sync::mpsc::channel();
+            let slice = b.staging.slice(..out_bytes);
+            slice.map_async(wgpu::MapMode::Read, move |r| {
+                let _ = tx.send(r);
+            });
+            let polled = device.poll(wgpu::PollType::wait_indefinitely());
+            if let Some(e) = pollster::block_on(scope.pop()) {
+                return Err(EvalError::Gpu(format!("evaluation failed: {e}")));
+            }
+            polled.map_err(|e| EvalError::Gpu(format!("waiting for the device: {e}")))?;
+            ctx.check_health().map_err(EvalError::Gpu)?;
+            match rx.recv() {
+                Ok(Ok(())) => {}
+                Ok(Err(e)) => return Err(EvalError::Gpu(format!("reading results back: {e}"))),
+                Err(_) => {
+                    return Err(EvalError::Gpu(
+                        "reading results back: the map callback never ran".into(),
+                    ))
+                }
+            }
+            let outputs: Vec<Output> = {
+                let view = slice
+                    .get_mapped_range()
+                    .map_err(|e| EvalError::Gpu(format!("reading results back: {e}")))?;
+                bytemuck::cast_slice(&view).to_vec()
+            };
+            b.staging.unmap();
+            for (j, o) in outputs.iter().enumerate() {
+                let g = ci * per_chunk + j / ns;
+                let e = &entries[j % ns];
+                let scen = scenarios[j % ns].name();
+                if o.magic != OUT_MAGIC {
+                    return Err(EvalError::Gpu(format!(
+                        "output of genome {g} on {scen} was not written by the shader \
+                         (still poisoned)"
+                    )));
+                }
+                if o.dispatches != dispatches {
+                    return Err(EvalError::Gpu(format!(
+                        "genome {g} on {scen}: {} of {dispatches} dispatches ran",
+                        o.dispatches
+                    )));
+                }
+                let diverged = o.diverged != 0;
+                let samples_ok = if diverged {
+                    o.sample >= 1 && o.sample <= e.steps
+                } else {
+                    o.sample == e.steps + 1
+                };
+                if !samples_ok {
+                    return Err(EvalError::Gpu(format!(
+                        "step mismatch: genome {g} on {scen} took {} samples, expected {} \
+                         ({} steps{}); the shader loop was cut short (lavapipe stops loops \
+                         after {LAVAPIPE_LOOP_LIMIT} iterations; samples_per_dispatch = {spd})",
+                        o.sample,
+                        e.steps + 1,
+                        e.steps,
+                        if diverged { ", diverged" } else { "" },
+                    )));
+                }
+                out.push(RunCosts::score(
+                    physics,
+                    o.itae(),
+                    o.usqr(),
+                    diverged,
+                    o.sample.min(e.steps),
+                    e.steps,
+                ));
+            }
+            chunks += 1;
+        }
+        self.stats = GpuRunStats {
+            chunks,
+            genomes_per_chunk: per_chunk,
+            dispatches_per_chunk: dispatches,
+            samples_per_dispatch: spd,
+        };
+        Ok(out)
+    }
+}

@@ -1,0 +1,112 @@
+//! Scores, their order (diverged last) and population statistics that never hold NaN.
+
+use serde::{Deserialize, Serialize};
+use std::cmp::Ordering;
+
+/// The score of one individual: lower is better; a diverged individual ranks after every
+/// individual that did not diverge, whatever the values.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+pub struct Fitness {
+    pub value: f64,
+    pub diverged: bool,
+}
+
+impl Fitness {
+    /// A score; a non-finite value counts as diverged.
+    pub fn new(value: f64, diverged: bool) -> Self {
+        Fitness {
+            value,
+            diverged: diverged || !value.is_finite(),
+        }
+    }
+
+    /// Total order: not diverged before diverged, then by value (NaN last).
+    pub fn total_cmp(&self, other: &Fitness) -> Ordering {
+        let key = |f: &Fitness| {
+            let v = if f.value.is_nan() {
+                f64::INFINITY
+            } else {
+                f.value
+            };
+            (f.diverged || !f.value.is_finite(), v)
+        };
+        let (da, va) = key(self);
+        let (db, vb) = key(other);
+        da.cmp(&db).then(va.total_cmp(&vb))
+    }
+
+    /// Strictly better.
+    pub fn better_than(&self, other: &Fitness) -> bool {
+        self.total_cmp(other) == Ordering::Less
+    }
+}
+
+/// Summary of one population.
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct Statistics {
+    /// The best value (a diverged one only when every individual diverged).
+    pub best: f64,
+    /// Mean and standard deviation over the individuals that did not diverge (over every
+    /// finite value when all diverged; 0 when none is finite).
+    pub mean: f64,
+    pub std: f64,
+    /// Individuals that diverged.
+    pub diverged: usize,
+    /// Index of the best.
+    pub best_index: usize,
+}
+
+/// Statistics of a population's scores (an empty one gives zeros).
+pub fn statistics(fitness: &[Fitness]) -> Statistics {
+    let mut best_index = 0;
+    for (i, f) in fitness.iter().enumerate() {
+        if f.better_than(&fitness[best_index]) {
+            best_index = i;
+        }
+    }
+    let diverged = fitness.iter().filter(|f| f.diverged).count();
+    let pick: Vec<f64> = if diverged < fitness.len() {
+        fitness
+            .iter()
+            .filter(|f| !f.diverged && f.value.is_finite())
+            .map(|f| f.value)
+            .collect()
+    } else {
+        fitness
+            .iter()
+            .filter(|f| f.value.is_finite())
+            .map(|f| f.value)
+            .collect()
+    };
+    let (mean, std) = mean_std(&pick);
+    let best = fitness
+        .get(best_index)
+        .map(|f| f.value)
+        .filter(|v| v.is_finite())
+        .unwrap_or(0.0);
+    Statistics {
+        best,
+        mean,
+        std,
+        diverged,
+        best_index,
+    }
+}
+
+/// Mean and population standard deviation (Welford); zeros for an empty slice, and a
+/// non-finite result (overflow) is reported as 0 rather than inf/NaN.
+fn mean_std(v: &[f64]) -> (f64, f64) {
+    if v.is_empty() {
+        return (0.0, 0.0);
+    }
+    let mut mean = 0.0;
+    let mut m2 = 0.0;
+    for (k, &x) in v.iter().enumerate() {
+        let d = x - mean;
+        mean += d / (k + 1) as f64;
+        m2 += d * (x - mean);
+    }
+    let std = (m2 / v.len() as f64).max(0.0).sqrt();
+    let fin = |x: f64| if x.is_finite() { x } else { 0.0 };
+    (fin(mean), fin(std))
+}

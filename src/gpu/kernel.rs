@@ -1,0 +1,100 @@
+//! The evaluation kernel: `shaders/evaluate.wgsl`'s pipeline and bind-group layout, compiled
+//! once per context inside an error scope (a WGSL error is an `Err`, not a panic).
+
+use super::context::GpuContext;
+use super::layout::{Output, Params, ScenarioEntry, State};
+use std::num::NonZeroU64;
+
+/// The shader source (compiled into the binary).
+pub const EVALUATE_WGSL: &str = include_str!("../../shaders/evaluate.wgsl");
+
+/// Loop iterations one dispatch runs per invocation for `samples` samples: the sample loop is
+/// the shader's only loop (model, controllers, RK4 and costs are written out on vec3s), and
+/// it runs one extra iteration to find it is done.
+pub const fn loop_iterations_per_dispatch(samples: u32) -> u32 {
+    samples.saturating_add(1)
+}
+
+/// Mesa's lavapipe stops any shader loop after this many iterations per invocation (all loops
+/// counted together) and returns plausible but wrong numbers.
+pub const LAVAPIPE_LOOP_LIMIT: u32 = 65_535;
+/// The default samples per dispatch: a quarter of lavapipe's limit.
+pub const DEFAULT_SAMPLES_PER_DISPATCH: u32 = 16_384;
+/// The largest samples per dispatch accepted: under half of lavapipe's limit.
+pub const MAX_SAMPLES_PER_DISPATCH: u32 = 32_000;
+
+const _: () = assert!(loop_iterations_per_dispatch(MAX_SAMPLES_PER_DISPATCH) < LAVAPIPE_LOOP_LIMIT / 2);
+
+/// The compiled kernel.
+#[derive(Debug)]
+pub struct EvaluateKernel {
+    pub pipeline: wgpu::ComputePipeline,
+    pub layout: wgpu::BindGroupLayout,
+}
+
+fn storage(binding: u32, read_only: bool, min: u64) -> wgpu::BindGroupLayoutEntry {
+    wgpu::BindGroupLayoutEntry {
+        binding,
+        visibility: wgpu::ShaderStages::COMPUTE,
+        ty: wgpu::BindingType::Buffer {
+            ty: wgpu::BufferBindingType::Storage { read_only },
+            has_dynamic_offset: false,
+            min_binding_size: NonZeroU64::new(min),
+        },
+        count: None,
+    }
+}
+
+impl EvaluateKernel {
+    /// Compiles `EVALUATE_WGSL`.
+    pub fn new(ctx: &GpuContext) -> Result<Self, String> {
+        Self::from_source(ctx, EVALUATE_WGSL)
+    }
+
+    /// Compiles a kernel from source (tests feed broken WGSL here).
+    pub fn from_source(ctx: &GpuContext, source: &str) -> Result<Self, String> {
+        let device = &ctx.device;
+        let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
+        let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
+            label: Some("evaluate.wgsl"),
+            source: wgpu::ShaderSource::Wgsl(source.into()),
+        });
+        let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
+            label: Some("evaluate"),
+            entries: &[
+                wgpu::BindGroupLayoutEntry {
+                    binding: 0,
+                    visibility: wgpu::ShaderStages::COMPUTE,
+                    ty: wgpu::BindingType::Buffer {
+                        ty: wgpu::BufferBindingType::Uniform,
+                        has_dynamic_offset: false,
+                        min_binding_size: NonZeroU64::new(size_of::<Params>() as u64),
+                    },
+                    count: None,
+                },
+                storage(1, true, 4),
+                storage(2, true, size_of::<ScenarioEntry>() as u64),
+                storage(3, false, size_of::<State>() as u64),
+                storage(4, false, size_of::<Output>() as u64),
+            ],
+        });
+        let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {
+            label: Some("evaluate"),
+            bind_group_layouts: &[Some(&layout)],
+            immediate_size: 0,
+        });
+        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+            label: Some("evaluate"),
+            layout: Some(&pipeline_layout),
+            module: &module,
+            entry_point: Some("main"),
+            compilation_options: Default::default(),
+            cache: None,
+        });
+        if let Some(e) = pollster::block_on(scope.pop()) {
+            return Err(format!("shaders/evaluate.wgsl does not compile: {e}"));
+        }
+        ctx.check_health()?;
+        Ok(EvaluateKernel { pipeline, layout })
+    }
+}

@@ -1,0 +1,319 @@
+//! The tuner on the real simulator (CPU backend, short horizons, dt = 2 ms): reproducibility,
+//! resume, progress over generations, run files, configuration errors.
+
+use quadtune::config::Config;
+use quadtune::controller::{Gains, LOOPS};
+use quadtune::evaluator::{CpuEvaluator, Evaluator};
+use quadtune::ga::{Problem, TerminationReason};
+use quadtune::tune::{self, files, GenomeMap, QuadProblem};
+use std::path::PathBuf;
+
+const DEFAULT: &str = include_str!("../configs/default.toml");
+
+fn cfg(sets: &[&str]) -> Config {
+    let base = Config::from_toml_str(DEFAULT, "configs/default.toml").unwrap();
+    let mut all = vec![
+        "sim.dt=0.002".to_string(),
+        "sim.horizon=3.0".to_string(),
+        "tune.backend=\"cpu\"".to_string(),
+        "tune.time_budget_s=600.0".to_string(),
+    ];
+    all.extend(sets.iter().map(|s| s.to_string()));
+    base.with_overrides(&all).unwrap()
+}
+
+fn tmp(name: &str) -> PathBuf {
+    let d = std::env::temp_dir().join(format!("qt-ga-{}-{name}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&d);
+    d
+}
+
+fn cpu() -> Box<dyn Evaluator + Send> {
+    Box::new(CpuEvaluator::new(0).unwrap())
+}
+
+/// history.csv without the timing columns (evals_per_s, elapsed_s).
+fn history_without_timing(dir: &std::path::Path) -> Vec<String> {
+    std::fs::read_to_string(dir.join(files::HISTORY))
+        .unwrap()
+        .lines()
+        .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
+        .collect()
+}
+
+fn read(dir: &std::path::Path, f: &str) -> String {
+    std::fs::read_to_string(dir.join(f)).unwrap()
+}
+
+#[test]
+fn same_seed_gives_the_same_history_and_gains() {
+    let c = cfg(&["tune.population=24", "tune.generations=4"]);
+    let (a, b) = (tmp("seed-a"), tmp("seed-b"));
+    let ra = tune::run_with(&c, &a, None, None, vec![], cpu()).unwrap();
+    let rb = tune::run_with(&c, &b, None, None, vec![], cpu()).unwrap();
+    assert_eq!(ra.reason, TerminationReason::MaxGenerations);
+    assert_eq!(history_without_timing(&a), history_without_timing(&b));
+    assert_eq!(history_without_timing(&a).len(), 6); // header + generations 0..=4
+    assert_eq!(read(&a, files::BEST_GAINS), read(&b, files::BEST_GAINS));
+    assert_eq!(read(&a, files::POPULATION), read(&b, files::POPULATION));
+    assert_eq!(ra.best_gains, rb.best_gains);
+    // Another seed: another run.
+    let c2 = cfg(&["tune.population=24", "tune.generations=4", "tune.seed=2"]);
+    let d = tmp("seed-d");
+    tune::run_with(&c2, &d, None, None, vec![], cpu()).unwrap();
+    assert_ne!(read(&a, files::POPULATION), read(&d, files::POPULATION));
+    for p in [a, b, d] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}
+
+#[test]
+fn resume_equals_uninterrupted() {
+    let full = cfg(&[
+        "tune.population=24",
+        "tune.generations=7",
+        "tune.checkpoint_every=2",
+    ]);
+    let a = tmp("resume-a");
+    tune::run_with(&full, &a, None, None, vec![], cpu()).unwrap();
+
+    // The same run stopped at generation 3, then resumed (from the files) to 7.
+    let part = cfg(&[
+        "tune.population=24",
+        "tune.generations=3",
+        "tune.checkpoint_every=2",
+    ]);
+    let b = tmp("resume-b");
+    let r = tune::run_with(&part, &b, None, None, vec![], cpu()).unwrap();
+    assert_eq!(r.state.generation, 3);
+    let saved = Config::load(&b.join(files::CONFIG)).unwrap();
+    assert_eq!(saved, part);
+    let mut more = saved.clone();
+    more.tune.generations = 7;
+    tune::check_resume_compatible(&saved, &more).unwrap();
+    let state = tune::load_checkpoint(&b).unwrap();
+    assert_eq!(state.generation, 3);
+    let r = tune::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
+    assert_eq!(r.state.generation, 7);
+
+    assert_eq!(history_without_timing(&a), history_without_timing(&b));
+    assert_eq!(read(&a, files::BEST_GAINS), read(&b, files::BEST_GAINS));
+    assert_eq!(read(&a, files::POPULATION), read(&b, files::POPULATION));
+
+    // Only the stop criteria and the evaluator may change on resume.
+    let mut other = saved.clone();
+    other.tune.mutation_rate = 0.5;
+    let e = tune::check_resume_compatible(&saved, &other).unwrap_err();
+    assert!(e.to_string().contains("tune.mutation_rate"), "{e}");
+    for p in [a, b] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}
+
+#[test]
+fn small_tuning_beats_its_initial_best() {
+    let c = cfg(&[
+        "tune.population=64",
+        "tune.generations=15",
+        "sim.horizon=5.0",
+    ]);
+    let d = tmp("small");
+    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let h = &r.state.history;
+    assert_eq!(h.len(), 16);
+    let (first, last) = (h[0].best, h[15].best);
+    eprintln!("initial best {first}, final best {last}");
+    assert!(
+        last < 0.7 * first,
+        "best OPI went from {first} to {last} only"
+    );
+    assert!(!r.state.best_fitness.diverged);
+    for w in h.windows(2) {
+        assert!(w[1].best <= w[0].best);
+    }
+    for row in h {
+        assert!(row.best.is_finite() && row.mean.is_finite() && row.std.is_finite());
+    }
+    // The best gains load back (as simulate --gains does) and score what the tuner said.
+    let text = read(&d, files::BEST_GAINS);
+    let gains: Gains = toml::from_str(&text).unwrap();
+    gains.validate().unwrap();
+    let costs = quadtune::sim::run::<f64>(
+        &c.physics(),
+        &gains.genome(),
+        quadtune::scenario::Scenario::Step,
+    );
+    assert_eq!(costs.opi, r.state.best_fitness.value);
+    // Every run file is there.
+    for f in [
+        files::CONFIG,
+        files::HISTORY,
+        files::POPULATION,
+        files::CHECKPOINT,
+        files::GENES,
+        files::SUMMARY,
+    ] {
+        assert!(d.join(f).exists(), "{f} missing");
+    }
+    let pop = read(&d, files::POPULATION);
+    assert_eq!(pop.lines().count(), 65);
+    assert!(pop.starts_with("rank,opi,diverged,x.k11,x.k12"));
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn held_loops_keep_the_config_gains_and_lpid_targets_write_lpid() {
+    // Tune only x and y of an LPID controller; the rest is held at the paper's LPID gains.
+    let mut c = cfg(&[
+        "tune.controller=\"lpid\"",
+        "tune.loops=[\"x\", \"y\"]",
+        "tune.population=16",
+        "tune.generations=2",
+    ]);
+    c.gains = quadtune::paper::lpid_gains();
+    let map = GenomeMap::new(&c);
+    assert_eq!(map.len(), 6);
+    assert_eq!(
+        map.names(),
+        ["x.kp", "x.ki", "x.kd", "y.kp", "y.ki", "y.kd"]
+    );
+    let genes = vec![0.5, 0.01, 1.0, 0.6, 0.02, 1.1];
+    let g = map.genome(&genes);
+    let held = c.gains.genome();
+    assert_eq!(&g[24..], &held[24..]);
+    assert_eq!(
+        &g[..12],
+        &[0.5, 0.0, 1.0, 0.0, 0.01, 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0]
+    );
+    match map.gains(&genes) {
+        Gains::Lpid(p) => {
+            assert_eq!((p.x.kp, p.x.ki, p.x.kd), (0.5, 0.01, 1.0));
+            assert_eq!(p.z, match quadtune::paper::lpid_gains() {
+                Gains::Lpid(q) => q.z,
+                _ => unreachable!(),
+            });
+        }
+        other => panic!("expected LPID gains, got {other:?}"),
+    }
+    assert_eq!(map.genes_of(&map.gains(&genes)), genes);
+    let d = tmp("lpid");
+    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let back: Gains = toml::from_str(&read(&d, files::BEST_GAINS)).unwrap();
+    assert_eq!(back, r.best_gains);
+    assert!(matches!(back, Gains::Lpid(_)));
+    let _ = std::fs::remove_dir_all(d);
+
+    // NLPID with held NLPID loops: 12 genes per tuned loop, held loops untouched.
+    let c = cfg(&["tune.loops=[\"z\"]"]);
+    let map = GenomeMap::new(&c);
+    assert_eq!(map.len(), 12);
+    assert!(map.names().iter().all(|n| n.starts_with("z.")));
+    let g = map.genome(&vec![1.0; 12]);
+    let held = c.gains.genome();
+    assert_eq!(&g[..24], &held[..24]);
+    assert_eq!(&g[36..], &held[36..]);
+    assert_eq!(&g[24..36], &[1.0; 12]);
+}
+
+#[test]
+fn default_bounds_bracket_the_papers_gains() {
+    for (kind, gains) in [
+        ("nlpid", quadtune::paper::nlpid_gains()),
+        ("lpid", quadtune::paper::lpid_gains()),
+    ] {
+        let c = cfg(&[&format!("tune.controller=\"{kind}\"")]);
+        let map = GenomeMap::new(&c);
+        assert_eq!(map.len(), if kind == "nlpid" { 72 } else { 18 });
+        let b = map.bounds();
+        let genes = map.genes_of(&gains);
+        for (i, s) in map.specs().iter().enumerate() {
+            assert!(
+                genes[i] >= b.lo(i) && genes[i] <= b.hi(i),
+                "{kind} {}: paper value {} outside [{}, {}]",
+                s.name,
+                genes[i],
+                b.lo(i),
+                b.hi(i)
+            );
+            assert!(b.lo(i) >= 0.0);
+            if s.name.contains("alpha") {
+                assert_eq!((b.lo(i), b.hi(i)), (0.5, 1.5));
+            }
+            if s.name.contains("mu") {
+                assert!(b.lo(i) > 0.0);
+            }
+        }
+    }
+    // Overrides: all loops, then one loop.
+    let c = cfg(&["tune.bounds.k11=[0.0, 3.0]", "tune.bounds.z.k11=[1.0, 50.0]"]);
+    let map = GenomeMap::new(&c);
+    let b = map.bounds();
+    let i = |n: &str| map.names().iter().position(|x| x == n).unwrap();
+    assert_eq!((b.lo(i("x.k11")), b.hi(i("x.k11"))), (0.0, 3.0));
+    assert_eq!((b.lo(i("z.k11")), b.hi(i("z.k11"))), (1.0, 50.0));
+}
+
+#[test]
+fn bad_input_names_the_field() {
+    let base = Config::from_toml_str(DEFAULT, "default").unwrap();
+    let err = |set: &str| -> String {
+        match base.with_overrides(&[set.to_string()]) {
+            Ok(_) => panic!("{set} was accepted"),
+            Err(e) => e.to_string(),
+        }
+    };
+    for (set, want) in [
+        ("tune.population=0", "tune.population = 0"),
+        ("tune.population=1", "tune.population = 1"),
+        ("tune.bounds.k11=[2.0, 1.0]", "tune.bounds.k11 = [2, 1]: lo > hi"),
+        ("tune.bounds.z.k31=[5.0, 1.0]", "tune.bounds.z.k31"),
+        ("tune.bounds.kq=[0.0, 1.0]", "unknown gene 'kq'"),
+        ("tune.bounds.kp=[0.0, 1.0]", "unknown gene 'kp'"),
+        ("tune.bounds.w.k11=[0.0, 1.0]", "unknown loop 'w'"),
+        ("tune.bounds.k11=[-1.0, 1.0]", "tune.bounds.k11"),
+        ("tune.bounds.alpha1=[0.0, 1.0]", "alpha1 must be positive"),
+        ("tune.loops=[\"x\", \"w\"]", "unknown loop 'w'"),
+        ("tune.loops=[]", "tune.loops is empty"),
+        ("tune.loops=[\"x\", \"x\"]", "listed twice"),
+        ("tune.scenarios=[]", "tune.scenarios is empty"),
+        ("tune.mutation_rate=-0.1", "tune.mutation_rate = -0.1"),
+        ("tune.crossover_rate=-1.0", "tune.crossover_rate = -1"),
+        ("tune.crossover_rate=1.5", "tune.crossover_rate = 1.5"),
+        ("tune.mutation_sigma=0.0", "tune.mutation_sigma"),
+        ("tune.sbx_eta=-1.0", "tune.sbx_eta"),
+        ("tune.elitism=256", "tune.elitism = 256"),
+        ("tune.tournament_size=0", "tune.tournament_size = 0"),
+        ("tune.time_budget_s=-5.0", "tune.time_budget_s = -5"),
+        ("tune.stall_tolerance=-0.5", "tune.stall_tolerance"),
+        ("tune.popsize=10", "popsize"),
+    ] {
+        let e = err(set);
+        assert!(e.contains(want), "{set}: error '{e}' does not contain '{want}'");
+    }
+    // LPID genes are only valid for an LPID target.
+    let lp = base
+        .with_overrides(&[
+            "tune.controller=\"lpid\"".into(),
+            "tune.bounds.kp=[0.0, 1.0]".into(),
+        ])
+        .unwrap();
+    assert_eq!(lp.tune.genes().len(), 18);
+}
+
+#[test]
+fn hurwitz_failures_get_the_penalty_without_simulating() {
+    let c = cfg(&["tune.require_hurwitz=true", "tune.loops=[\"x\"]"]);
+    let mut p = QuadProblem::new(&c, cpu());
+    // k21 = 0 (no derivative) fails Delta1; the paper's x loop passes.
+    let paper = p.map().genes_of(&c.gains);
+    let mut bad = paper.clone();
+    bad[2] = 0.0;
+    bad[3] = 0.0;
+    let f = p.evaluate(&[paper.clone(), bad]).unwrap();
+    assert!(!f[0].diverged, "{f:?}");
+    assert!(f[1].diverged);
+    assert_eq!(f[1].value, 2.0 * c.divergence.penalty);
+    let rep = quadtune::hurwitz::check(&p.map().gains(&paper), &c.vehicle);
+    assert!(rep.loops[0].passes);
+    assert_eq!(LOOPS[0], "x");
+}

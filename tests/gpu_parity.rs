@@ -1,0 +1,633 @@
+//! GPU (f32, WGSL) against the CPU reference (f64) on random valid populations, the paper's
+//! gains and adversarial genomes, on whatever adapter exists (lavapipe in CI).
+//!
+//! Without an adapter these tests skip with a printed reason; with `CI` set they fail.
+//! Every random test draws a fresh seed (printed; `GPU_PARITY_SEED=<n>` replays one).
+
+use quadtune::config::{
+    AltitudeSign, Config, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics,
+};
+use quadtune::controller::{Gains, GENOME_LEN};
+use quadtune::cost::AXES;
+use quadtune::evaluator::{CpuEvaluator, Evaluator, Genome, GpuEvaluator, GpuOptions};
+use quadtune::gpu::test_context;
+use quadtune::scenario::{Scenario, ALL_SCENARIOS};
+use quadtune::sim::RunCosts;
+use rand::{Rng, SeedableRng};
+use rand_chacha::ChaCha8Rng;
+
+const PAPER_NLPID: &str = include_str!("../configs/paper-nlpid.toml");
+const PAPER_LPID: &str = include_str!("../configs/paper-lpid.toml");
+
+/// OPI tolerance (relative) for runs that did not diverge.
+const OPI_TOL: f64 = 1e-3;
+/// Per-axis ITAE / USQR tolerance (relative) for runs that did not diverge.
+const AXIS_TOL: f64 = 2e-2;
+
+fn seed() -> u64 {
+    std::env::var("GPU_PARITY_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_nanos() as u64)
+                .unwrap_or(1)
+        })
+}
+
+fn config(text: &str) -> Config {
+    Config::from_toml_str(text, "test").expect("config")
+}
+
+/// Physics of the paper's NLPID configuration with a short horizon.
+fn physics(horizon: f64, dt: f64) -> Physics {
+    let mut p = config(PAPER_NLPID).physics();
+    p.sim.horizon = Some(horizon);
+    p.sim.dt = dt;
+    p
+}
+
+/// The GA's default box (tune_config's defaults): mu in [0.01, 2], alpha in [0.5, 1.5],
+/// gains per loop group.
+fn gene_box(i: usize) -> (f64, f64) {
+    let (l, p) = (i / 12, i % 12);
+    match p {
+        6..=8 => return (0.01, 2.0),
+        9..=11 => return (0.5, 1.5),
+        _ => {}
+    }
+    let hi = match (l, p) {
+        (0 | 1, 0 | 2) => 5.0,
+        (0 | 1, 1 | 3) => 2.0,
+        (0 | 1, _) => 0.5,
+        (2, 0) => 60.0,
+        (2, 4) => 40.0,
+        (2, 2 | 1 | 5) => 20.0,
+        (2, _) => 10.0,
+        (_, 0 | 4) => 2.0,
+        (_, 1 | 2) => 0.5,
+        _ => 0.3,
+    };
+    (0.0, hi)
+}
+
+/// A valid random population: a half of perturbed paper NLPID gains, a quarter of perturbed
+/// paper LPID gains (exact k_i2 = 0, alpha = 1), a quarter uniform in the GA's box.
+fn population(rng: &mut impl Rng, n: usize) -> Vec<Genome> {
+    let nl = config(PAPER_NLPID).gains.genome();
+    let lp = config(PAPER_LPID).gains.genome();
+    (0..n)
+        .map(|k| {
+            let mut g = [0.0; GENOME_LEN];
+            for i in 0..GENOME_LEN {
+                let (lo, hi) = gene_box(i);
+                let mut jitter = || (rng.random::<f64>() * 0.6 - 0.3).exp();
+                g[i] = match k % 4 {
+                    0 | 1 => (nl[i] * jitter()).clamp(lo, hi.max(nl[i])),
+                    2 => {
+                        if i % 12 >= 9 {
+                            1.0
+                        } else {
+                            lp[i] * jitter()
+                        }
+                    }
+                    _ => lo + rng.random::<f64>() * (hi - lo),
+                };
+            }
+            g
+        })
+        .collect()
+}
+
+/// Worst relative errors against the f64 reference, per metric, and the failures.
+///
+/// A run that misses a tolerance counts as *ill-conditioned* (instead of failing) only when
+/// the CPU's own f32 twin (`sim::run::<f32>`, the reference's code in the GPU's precision)
+/// also misses the f64 result by more than half that tolerance: chattering of |e|^alpha
+/// (alpha < 1) near e = 0 makes a few random genomes sensitive to any rounding. Those runs are
+/// held to "no worse than f32 arithmetic itself" (gpu error <= max(tol, 4 x f32 error)),
+/// counted (at most 5 % of the runs) and reported; the worst errors are over all other runs.
+#[derive(Default)]
+struct Compare {
+    opi: f64,
+    itae: [f64; 6],
+    usqr: [f64; 6],
+    converged: usize,
+    diverged: usize,
+    ill_conditioned: usize,
+    failures: Vec<String>,
+}
+
+fn rel(a: f64, b: f64) -> f64 {
+    if a == b {
+        0.0
+    } else {
+        (a - b).abs() / b.abs().max(1e-300)
+    }
+}
+
+/// (name, gpu, f64, f32 twin, tolerance) of every compared metric of a run.
+fn metrics(g: &RunCosts, r: &RunCosts, f: &RunCosts, axis_tol: f64) -> Vec<(String, f64, f64, f64, f64)> {
+    let mut m = vec![("OPI".to_string(), g.opi, r.opi, f.opi, OPI_TOL)];
+    for a in 0..6 {
+        m.push((format!("ITAE_{}", AXES[a]), g.itae[a], r.itae[a], f.itae[a], axis_tol));
+        m.push((format!("USQR_{}", AXES[a]), g.usqr[a], r.usqr[a], f.usqr[a], axis_tol));
+    }
+    m
+}
+
+fn compare(
+    gpu: &[RunCosts],
+    cpu: &[RunCosts],
+    twin: &[RunCosts],
+    scenarios: &[Scenario],
+    axis_tol: f64,
+) -> Compare {
+    let mut c = Compare::default();
+    for (i, ((g, r), f)) in gpu.iter().zip(cpu).zip(twin).enumerate() {
+        let what = format!(
+            "genome {} on {}",
+            i / scenarios.len(),
+            scenarios[i % scenarios.len()].name()
+        );
+        if g.diverged != r.diverged {
+            if f.diverged != r.diverged {
+                // f32 itself flips this run: ill-conditioned at the divergence boundary.
+                c.ill_conditioned += 1;
+            } else {
+                c.failures.push(format!(
+                    "{what}: diverged gpu {} (after {} steps) vs cpu {} (after {} steps)",
+                    g.diverged, g.steps, r.diverged, r.steps
+                ));
+            }
+            continue;
+        }
+        if r.diverged {
+            c.diverged += 1;
+            continue;
+        }
+        c.converged += 1;
+        if g.steps != r.steps {
+            c.failures
+                .push(format!("{what}: steps gpu {} vs cpu {}", g.steps, r.steps));
+        }
+        let m = metrics(g, r, f, axis_tol);
+        let strict_ok = m.iter().all(|(_, gv, rv, _, tol)| rel(*gv, *rv) <= *tol);
+        let ill = !strict_ok
+            && (f.diverged || m.iter().any(|(_, _, rv, fv, tol)| rel(*fv, *rv) > tol / 2.0));
+        if ill {
+            c.ill_conditioned += 1;
+        }
+        for (k, (name, gv, rv, fv, tol)) in m.iter().enumerate() {
+            let e = rel(*gv, *rv);
+            let limit = if ill { tol.max(4.0 * rel(*fv, *rv)) } else { *tol };
+            if !ill {
+                match k {
+                    0 => c.opi = c.opi.max(e),
+                    _ if k % 2 == 1 => c.itae[(k - 1) / 2] = c.itae[(k - 1) / 2].max(e),
+                    _ => c.usqr[(k - 2) / 2] = c.usqr[(k - 2) / 2].max(e),
+                }
+            }
+            if e > limit || e.is_nan() {
+                c.failures.push(format!(
+                    "{what}: {name} gpu {gv} cpu {rv} (rel {e:.2e} > {limit:.1e}; f32 twin {fv}){}",
+                    if ill { ", ill-conditioned" } else { "" }
+                ));
+            }
+        }
+    }
+    c
+}
+
+impl Compare {
+    fn report(&self, label: &str) -> String {
+        let mut s = format!(
+            "{label}: {} converged ({} ill-conditioned), {} diverged; worst rel. error of \
+             the well-conditioned runs: OPI {:.2e}\n",
+            self.converged, self.ill_conditioned, self.diverged, self.opi
+        );
+        for a in 0..6 {
+            s += &format!(
+                "  {:<5} ITAE {:.2e}  USQR {:.2e}\n",
+                AXES[a], self.itae[a], self.usqr[a]
+            );
+        }
+        s
+    }
+    fn assert_ok(&self, label: &str, seed: u64) {
+        let report = self.report(label);
+        eprintln!("{report}");
+        assert!(
+            self.failures.is_empty(),
+            "{label} (seed {seed}; replay with GPU_PARITY_SEED={seed}): {} mismatches, first \
+             ones:\n{}\n{report}",
+            self.failures.len(),
+            self.failures
+                .iter()
+                .take(12)
+                .cloned()
+                .collect::<Vec<_>>()
+                .join("\n")
+        );
+        assert!(
+            self.ill_conditioned * 20 <= self.converged + self.diverged,
+            "{label} (seed {seed}): {} of {} runs are ill-conditioned (over 5 %)",
+            self.ill_conditioned,
+            self.converged + self.diverged
+        );
+    }
+}
+
+/// The CPU's f32 twin of the reference (same code, f32), for the conditioning of each run.
+fn f32_twin(ph: &Physics, pop: &[Genome], scenarios: &[Scenario]) -> Vec<RunCosts> {
+    use rayon::prelude::*;
+    (0..pop.len() * scenarios.len())
+        .into_par_iter()
+        .map(|i| {
+            quadtune::sim::run::<f32>(ph, &pop[i / scenarios.len()], scenarios[i % scenarios.len()])
+        })
+        .collect()
+}
+
+fn gpu(test: &str, options: GpuOptions) -> Option<GpuEvaluator> {
+    let ctx = test_context(test)?;
+    Some(GpuEvaluator::new(ctx, options).expect("GPU evaluator"))
+}
+
+fn cpu() -> CpuEvaluator {
+    CpuEvaluator::new(0).expect("cpu")
+}
+
+/// 256 random valid individuals over all four scenarios, horizon 6 s at dt = 2 ms (3001
+/// samples) split over 4 dispatches of 800 samples.
+#[test]
+fn parity_random_population() {
+    let options = GpuOptions {
+        samples_per_dispatch: 800,
+        ..Default::default()
+    };
+    let Some(mut g) = gpu("parity_random_population", options) else {
+        return;
+    };
+    let seed = seed();
+    eprintln!("parity_random_population: seed {seed} on {}", g.name());
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let pop = population(&mut rng, 256);
+    let ph = physics(6.0, 2e-3);
+    let t0 = std::time::Instant::now();
+    let gc = g.evaluate(&ph, &pop, &ALL_SCENARIOS).expect("gpu evaluate");
+    let tg = t0.elapsed();
+    let t0 = std::time::Instant::now();
+    let cc = cpu().evaluate(&ph, &pop, &ALL_SCENARIOS).expect("cpu evaluate");
+    eprintln!("gpu {tg:?}, cpu {:?}, stats {:?}", t0.elapsed(), g.stats());
+    assert!(g.stats().dispatches_per_chunk >= 3, "{:?}", g.stats());
+    let tw = f32_twin(&ph, &pop, &ALL_SCENARIOS);
+    let c = compare(&gc, &cc, &tw, &ALL_SCENARIOS, AXIS_TOL);
+    assert!(c.converged >= 256, "too few converged runs to compare: {}", c.converged);
+    c.assert_ok("random population", seed);
+}
+
+/// Every reading option of `Reading`, one at a time against the paper's reading, on a
+/// smaller random population (64 individuals x 4 scenarios, 4 s at dt = 2 ms, 3 dispatches).
+#[test]
+fn parity_reading_options() {
+    let options = GpuOptions {
+        samples_per_dispatch: 700,
+        ..Default::default()
+    };
+    let Some(mut g) = gpu("parity_reading_options", options) else {
+        return;
+    };
+    let seed = seed();
+    eprintln!("parity_reading_options: seed {seed}");
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let pop = population(&mut rng, 64);
+    let base = physics(4.0, 2e-3);
+    let variants: Vec<(&str, Physics)> = vec![
+        ("paper reading", base),
+        ("altitude = down-literal", {
+            let mut p = base;
+            p.reading.altitude = AltitudeSign::DownLiteral;
+            p
+        }),
+        ("thrust_feedforward = true", {
+            let mut p = base;
+            p.reading.thrust_feedforward = true;
+            p
+        }),
+        ("outer_mixing = exact-inverse", {
+            let mut p = base;
+            p.reading.outer_mixing = OuterMixing::ExactInverse;
+            p
+        }),
+        ("outer_thrust = hover", {
+            let mut p = base;
+            p.reading.outer_thrust = OuterThrust::Hover;
+            p
+        }),
+        ("derivative = error-difference", {
+            let mut p = base;
+            p.reading.derivative = Derivative::ErrorDifference;
+            p
+        }),
+        ("control_update = every-stage", {
+            let mut p = base;
+            p.reading.control_update = ControlUpdate::EveryStage;
+            p
+        }),
+        ("min_thrust_fraction = 0.5, wind", {
+            let mut p = base;
+            p.reading.min_thrust_fraction = 0.5;
+            p.wind.force = [0.2, -0.1, 0.3];
+            p.wind.torque = [1e-3, -2e-3, 5e-4];
+            p
+        }),
+    ];
+    let mut failed = Vec::new();
+    for (label, ph) in &variants {
+        let gc = g.evaluate(ph, &pop, &ALL_SCENARIOS).expect("gpu evaluate");
+        let cc = cpu().evaluate(ph, &pop, &ALL_SCENARIOS).expect("cpu evaluate");
+        let tw = f32_twin(ph, &pop, &ALL_SCENARIOS);
+        let c = compare(&gc, &cc, &tw, &ALL_SCENARIOS, AXIS_TOL);
+        eprintln!("{}", c.report(label));
+        if !c.failures.is_empty() || c.ill_conditioned * 20 > c.converged + c.diverged {
+            failed.push(format!(
+                "{label}: {} mismatches, {} ill-conditioned: {}",
+                c.failures.len(),
+                c.ill_conditioned,
+                c.failures.iter().take(4).cloned().collect::<Vec<_>>().join("; ")
+            ));
+        }
+    }
+    assert!(
+        failed.is_empty(),
+        "seed {seed} (replay with GPU_PARITY_SEED={seed}):\n{}",
+        failed.join("\n")
+    );
+}
+
+/// The paper's gains (Tables 4, 5) under the paper's configuration and full step horizon
+/// (50 s at dt = 1 ms: 50,001 samples, 4 dispatches) give the same OPI on both backends.
+#[test]
+fn paper_gains_same_opi() {
+    let Some(mut g) = gpu("paper_gains_same_opi", GpuOptions::default()) else {
+        return;
+    };
+    for (name, text) in [("NLPID", PAPER_NLPID), ("LPID", PAPER_LPID)] {
+        let cfg = config(text);
+        let ph = cfg.physics();
+        let genome = cfg.gains.genome();
+        let scen = [ph.sim.scenario];
+        let gc = g.evaluate(&ph, &[genome], &scen).expect("gpu")[0];
+        let cc = cpu().evaluate(&ph, &[genome], &scen).expect("cpu")[0];
+        eprintln!(
+            "paper {name}: OPI gpu {:.6} cpu {:.6} (rel {:.2e}), {} dispatches",
+            gc.opi,
+            cc.opi,
+            rel(gc.opi, cc.opi),
+            g.stats().dispatches_per_chunk
+        );
+        for a in 0..6 {
+            eprintln!(
+                "  {:<5} ITAE rel {:.2e}  USQR rel {:.2e}",
+                AXES[a],
+                rel(gc.itae[a], cc.itae[a]),
+                rel(gc.usqr[a], cc.usqr[a])
+            );
+        }
+        assert!(!gc.diverged && !cc.diverged, "paper {name} diverged");
+        assert_eq!(gc.steps, cc.steps);
+        assert!(g.stats().dispatches_per_chunk >= 3);
+        assert!(
+            rel(gc.opi, cc.opi) <= OPI_TOL,
+            "paper {name}: OPI gpu {} cpu {}",
+            gc.opi,
+            cc.opi
+        );
+        for a in 0..6 {
+            assert!(rel(gc.itae[a], cc.itae[a]) <= AXIS_TOL, "paper {name} ITAE_{}", AXES[a]);
+            assert!(rel(gc.usqr[a], cc.usqr[a]) <= AXIS_TOL, "paper {name} USQR_{}", AXES[a]);
+        }
+    }
+}
+
+/// Genomes that break naive numerics: huge gains, alpha at its bounds and far outside them,
+/// beta = 0 terms (zero gains, zero initial errors), huge mu. Every result is finite or
+/// flagged, the GPU flags agree with the CPU, and nothing panics.
+#[test]
+fn adversarial_genomes_finite_or_flagged() {
+    let Some(mut g) = gpu("adversarial_genomes_finite_or_flagged", GpuOptions::default()) else {
+        return;
+    };
+    let paper = config(PAPER_NLPID).gains.genome();
+    let mut pop: Vec<Genome> = Vec::new();
+    let set = |base: &Genome, f: &dyn Fn(usize, f64) -> f64| {
+        let mut g = *base;
+        for (i, v) in g.iter_mut().enumerate() {
+            *v = f(i, *v);
+        }
+        g
+    };
+    pop.push([0.0; GENOME_LEN]); // every term beta * 0
+    pop.push(set(&paper, &|i, v| if i % 12 < 6 { v * 1e6 } else { v })); // huge gains
+    pop.push(set(&paper, &|i, v| if i % 12 < 6 { 1e30 } else { v })); // f32 overflow
+    pop.push(set(&paper, &|i, v| if i % 12 < 6 { 3e38 } else { v })); // f32 max
+    pop.push(set(&paper, &|i, v| if i % 12 >= 9 { 0.5 } else { v })); // alpha at lower bound
+    pop.push(set(&paper, &|i, v| if i % 12 >= 9 { 1.5 } else { v })); // alpha at upper bound
+    pop.push(set(&paper, &|i, v| if i % 12 >= 9 { 1e-3 } else { v })); // alpha ~ 0
+    pop.push(set(&paper, &|i, v| if i % 12 >= 9 { 20.0 } else { v })); // alpha huge
+    pop.push(set(&paper, &|i, v| if (6..9).contains(&(i % 12)) { 1e30 } else { v })); // exp arg
+    pop.push(set(&paper, &|i, v| if (6..9).contains(&(i % 12)) { 0.0 } else { v })); // mu = 0
+    pop.push(set(&paper, &|i, v| if i % 12 < 6 && i / 12 == 2 { 0.0 } else { v })); // no thrust
+    pop.push(set(&paper, &|i, v| if i / 12 >= 3 && i % 12 < 6 { v * 1e4 } else { v }));
+    let mut ph = physics(3.0, 2e-3);
+    for (label, update) in [("zoh", ControlUpdate::Zoh), ("every-stage", ControlUpdate::EveryStage)] {
+        ph.reading.control_update = update;
+        let gc = g.evaluate(&ph, &pop, &ALL_SCENARIOS).expect("gpu evaluate");
+        let cc = cpu().evaluate(&ph, &pop, &ALL_SCENARIOS).expect("cpu evaluate");
+        let mut flagged = 0;
+        for (i, (r, c)) in gc.iter().zip(&cc).enumerate() {
+            let what = format!("{label}: adversarial genome {} on {}", i / 4, ALL_SCENARIOS[i % 4].name());
+            assert!(r.opi.is_finite(), "{what}: OPI {}", r.opi);
+            if r.diverged {
+                flagged += 1;
+                assert!(r.opi >= ph.divergence.penalty, "{what}: diverged but OPI {}", r.opi);
+            } else {
+                assert!(
+                    r.itae.iter().chain(&r.usqr).all(|v| v.is_finite() && *v >= 0.0),
+                    "{what}: not flagged yet non-finite or negative: {r:?}"
+                );
+            }
+            // f32 overflows where f64 does not (gains near f32::MAX): the GPU may flag more.
+            let f32_overflow = i / 4 == 2 || i / 4 == 3;
+            if !f32_overflow {
+                assert_eq!(r.diverged, c.diverged, "{what}: gpu {r:?} cpu {c:?}");
+            }
+        }
+        eprintln!("{label}: {flagged} of {} adversarial runs flagged", gc.len());
+    }
+}
+
+/// The output buffer is poisoned before each run and every element must be overwritten:
+/// with the dispatches suppressed the evaluation is an error, never stale numbers; with one
+/// dispatch short it is an error too; then a full run on the same buffers is fine.
+#[test]
+fn output_poisoned_and_checked() {
+    let Some(mut g) = gpu("output_poisoned_and_checked", GpuOptions::default()) else {
+        return;
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed());
+    let pop = population(&mut rng, 8);
+    let ph = physics(2.0, 2e-3);
+    let good = g.evaluate(&ph, &pop, &ALL_SCENARIOS).expect("first run");
+    let opts = g.options();
+    g.set_options(GpuOptions {
+        debug_max_dispatches: Some(0),
+        ..opts
+    })
+    .unwrap();
+    let e = g.evaluate(&ph, &pop, &ALL_SCENARIOS).expect_err("poisoned outputs must be an error");
+    assert!(e.to_string().contains("poisoned"), "{e}");
+    g.set_options(GpuOptions {
+        samples_per_dispatch: 300,
+        debug_max_dispatches: Some(2),
+        ..opts
+    })
+    .unwrap();
+    let e = g.evaluate(&ph, &pop, &ALL_SCENARIOS).expect_err("a missing dispatch must be an error");
+    assert!(e.to_string().contains("dispatches ran"), "{e}");
+    g.set_options(opts).unwrap();
+    let again = g.evaluate(&ph, &pop, &ALL_SCENARIOS).expect("full run after the errors");
+    assert_eq!(good, again, "same inputs, same buffers: bit-identical results");
+    assert_eq!(g.buffer_builds(), 1, "buffers are built once per population size");
+}
+
+/// The dispatch split is what keeps long runs right on lavapipe: 70 s at dt = 1 ms is 70,001
+/// samples. Split (default), the step counter equals the steps requested and the costs match
+/// the CPU; unsplit (one dispatch, forced past the safety check), lavapipe cuts the loop at
+/// 65,535 iterations and the evaluator reports the step mismatch. Samples per dispatch past
+/// the safe maximum are rejected.
+#[test]
+fn dispatch_split_is_required() {
+    let Some(mut g) = gpu("dispatch_split_is_required", GpuOptions::default()) else {
+        return;
+    };
+    let cfg = config(PAPER_NLPID);
+    let mut ph = cfg.physics();
+    ph.sim.horizon = Some(70.0);
+    let genome = cfg.gains.genome();
+    let scen = [Scenario::Step];
+    let split = g.evaluate(&ph, &[genome], &scen).expect("split run")[0];
+    assert_eq!(split.steps, 70_000);
+    assert!(!split.diverged);
+    assert!(g.stats().dispatches_per_chunk >= 5, "{:?}", g.stats());
+    let cc = cpu().evaluate(&ph, &[genome], &scen).unwrap()[0];
+    assert!(rel(split.opi, cc.opi) <= OPI_TOL, "split {} cpu {}", split.opi, cc.opi);
+
+    let too_many = GpuOptions {
+        samples_per_dispatch: 70_001,
+        ..Default::default()
+    };
+    let e = g.set_options(too_many).expect_err("unsafe samples_per_dispatch accepted");
+    assert!(e.to_string().contains("65535"), "{e}");
+    g.set_options(GpuOptions {
+        unchecked_split: true,
+        ..too_many
+    })
+    .unwrap();
+    let unsplit = g.evaluate(&ph, &[genome], &scen);
+    assert_eq!(g.stats().dispatches_per_chunk, 1);
+    let lavapipe = g.context().summary.name.contains("llvmpipe");
+    match unsplit {
+        Err(e) => {
+            eprintln!("unsplit run rejected: {e}");
+            assert!(e.to_string().contains("step mismatch"), "{e}");
+        }
+        Ok(r) => {
+            assert!(
+                !lavapipe,
+                "lavapipe ran 70,001 loop iterations in one dispatch: {r:?}; the split is \
+                 no longer tested"
+            );
+            eprintln!("{} runs unsplit loops to the end", g.name());
+        }
+    }
+}
+
+/// Large populations are chunked: a chunked run (5 genomes per chunk) is bit-identical to
+/// an unchunked one.
+#[test]
+fn chunking_is_transparent() {
+    let Some(mut g) = gpu("chunking_is_transparent", GpuOptions::default()) else {
+        return;
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed());
+    let pop = population(&mut rng, 23);
+    let ph = physics(1.0, 2e-3);
+    let whole = g.evaluate(&ph, &pop, &ALL_SCENARIOS).unwrap();
+    assert_eq!(g.stats().chunks, 1);
+    g.set_options(GpuOptions {
+        max_genomes_per_chunk: 5,
+        ..g.options()
+    })
+    .unwrap();
+    let chunked = g.evaluate(&ph, &pop, &ALL_SCENARIOS).unwrap();
+    assert_eq!(g.stats().chunks, 5);
+    assert_eq!(whole, chunked);
+    assert!(g.max_genomes_per_chunk(4) == 5);
+    g.set_options(GpuOptions::default()).unwrap();
+    eprintln!(
+        "limits allow {} genomes x 4 scenarios per chunk",
+        g.max_genomes_per_chunk(4)
+    );
+}
+
+/// A WGSL error is an `Err` naming the shader, not a panic.
+#[test]
+fn wgsl_error_is_an_error() {
+    let Some(ctx) = test_context("wgsl_error_is_an_error") else {
+        return;
+    };
+    let broken = quadtune::gpu::kernel::EVALUATE_WGSL.replace("fn main(", "fn main(((");
+    let e = quadtune::gpu::kernel::EvaluateKernel::from_source(&ctx, &broken)
+        .expect_err("broken WGSL compiled");
+    assert!(e.contains("does not compile"), "{e}");
+    // The context is still usable afterwards.
+    quadtune::gpu::kernel::EvaluateKernel::new(&ctx).expect("good WGSL compiles");
+}
+
+/// A lost device is an error on the next evaluation, not a panic or stale numbers.
+#[test]
+fn device_loss_is_an_error() {
+    if test_context("device_loss_is_an_error").is_none() {
+        return;
+    }
+    // A context of its own: the shared one must survive.
+    let ctx = std::sync::Arc::new(
+        quadtune::gpu::GpuContext::new(quadtune::gpu::AdapterPolicy::Any).unwrap(),
+    );
+    let mut g = GpuEvaluator::new(ctx.clone(), GpuOptions::default()).unwrap();
+    let ph = physics(0.5, 2e-3);
+    let genome = config(PAPER_NLPID).gains.genome();
+    g.evaluate(&ph, &[genome], &[Scenario::Step]).expect("healthy device");
+    ctx.device.destroy();
+    let e = g
+        .evaluate(&ph, &[genome], &[Scenario::Step])
+        .expect_err("a destroyed device evaluated");
+    eprintln!("after device loss: {e}");
+}
+
+#[test]
+#[ignore]
+fn debug_paper() {
+    let cfg = config(PAPER_NLPID);
+    let mut ph = cfg.physics();
+    if let Ok(h) = std::env::var("H") { ph.sim.horizon = Some(h.parse().unwrap()); }
+    let genome = cfg.gains.genome();
+    let mut ge = gpu("debug", GpuOptions::default()).unwrap();
+    let gg = ge.evaluate(&ph, &[genome], &[Scenario::Step]).unwrap()[0];
+    let a = quadtune::sim::run::<f64>(&ph, &genome, Scenario::Step);
+    let b = quadtune::sim::run::<f32>(&ph, &genome, Scenario::Step);
+    eprintln!("f64 {:?}\nf32 {:?}\ngpu {:?}", a, b, gg);
+}
