@@ -10,6 +10,20 @@ pub fn rk4_step<T: Real, const N: usize>(
     x: &[T; N],
     dt: T,
 ) -> [T; N] {
+    let d = rk4_increment(f, t, x, dt);
+    std::array::from_fn(|i| x[i] + d[i])
+}
+
+/// The increment x(t + dt) - x(t) of one RK4 step, so that callers can add it with
+/// compensation ([`compensated_add`]): in f32 a settled state's tiny increments would
+/// otherwise be rounded away against its size.
+#[inline(always)]
+pub fn rk4_increment<T: Real, const N: usize>(
+    f: &mut impl FnMut(T, &[T; N]) -> [T; N],
+    t: T,
+    x: &[T; N],
+    dt: T,
+) -> [T; N] {
     let half = T::c(0.5) * dt;
     let k1 = f(t, x);
     let x2: [T; N] = std::array::from_fn(|i| x[i] + half * k1[i]);
@@ -19,7 +33,16 @@ pub fn rk4_step<T: Real, const N: usize>(
     let x4: [T; N] = std::array::from_fn(|i| x[i] + dt * k3[i]);
     let k4 = f(t + dt, &x4);
     let sixth = dt / T::c(6.0);
-    std::array::from_fn(|i| x[i] + sixth * (k1[i] + T::c(2.0) * (k2[i] + k3[i]) + k4[i]))
+    std::array::from_fn(|i| sixth * (k1[i] + T::c(2.0) * (k2[i] + k3[i]) + k4[i]))
+}
+
+/// Kahan's compensated `sum += v`: `carry` keeps the low-order part that rounding dropped.
+#[inline(always)]
+pub fn compensated_add<T: Real>(sum: &mut T, carry: &mut T, v: T) {
+    let y = v - *carry;
+    let t = *sum + y;
+    *carry = (t - *sum) - y;
+    *sum = t;
 }
 
 /// Weight of sample k (at t_k = k dt, k = 0..=n) in the composite trapezoid rule over
@@ -50,9 +73,6 @@ impl<T: Real> KahanSum<T> {
     }
     #[inline(always)]
     pub fn add(&mut self, v: T) {
-        let y = v - self.carry;
-        let t = self.sum + y;
-        self.carry = (t - self.sum) - y;
-        self.sum = t;
+        compensated_add(&mut self.sum, &mut self.carry, v);
     }
 }

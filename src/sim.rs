@@ -13,7 +13,7 @@ use crate::config::{
 };
 use crate::controller::{nlpid, LoopParams, GENOME_LEN};
 use crate::cost::divergence_penalty;
-use crate::integrator::{rk4_step, trapezoid_weight, KahanSum};
+use crate::integrator::{compensated_add, rk4_increment, trapezoid_weight, KahanSum};
 use crate::model::{self, idx, Actuation, Plant, Trig, N_STATES};
 use crate::real::Real;
 use crate::scenario::Scenario;
@@ -98,8 +98,14 @@ impl<T: Real> RunSetup<T> {
 #[derive(Debug, Clone, Copy)]
 pub struct RunState<T> {
     pub x: [T; N_STATES],
+    /// Kahan carries of `x`: each RK4 increment is added with compensation, so f32 keeps the
+    /// small late increments of a settled state.
+    pub x_carry: [T; N_STATES],
     /// Trapezoid error integrals (ZOH) or the integral ODE states (every-stage).
     pub e_int: [T; 6],
+    /// Kahan carries of `e_int` (in f32 an uncompensated integral of ~0.4 ignores errors
+    /// below ~1.5e-5 at dt = 1 ms, which leaves a steady altitude error).
+    pub e_int_carry: [T; 6],
     /// The previous sample's errors (for the trapezoid and the error difference).
     pub e_prev: [T; 6],
     pub itae: [KahanSum<T>; 6],
@@ -196,7 +202,9 @@ impl<T: Real> RunState<T> {
     pub fn new(su: &RunSetup<T>) -> Self {
         RunState {
             x: su.initial_state(),
+            x_carry: [T::zero(); N_STATES],
             e_int: [T::zero(); 6],
+            e_int_carry: [T::zero(); 6],
             e_prev: [T::zero(); 6],
             itae: [KahanSum::zero(); 6],
             usqr: [KahanSum::zero(); 6],
@@ -247,10 +255,10 @@ impl<T: Real> RunState<T> {
             if last {
                 break;
             }
-            self.x = match su.update {
+            let dx = match su.update {
                 ControlUpdate::Zoh => {
                     let a = sample.actuation();
-                    rk4_step(
+                    rk4_increment(
                         &mut |_, s| model::derivative(&su.plant, s, &a),
                         t,
                         &self.x,
@@ -259,6 +267,9 @@ impl<T: Real> RunState<T> {
                 }
                 ControlUpdate::EveryStage => self.every_stage_step(su, t),
             };
+            for (i, d) in dx.into_iter().enumerate() {
+                compensated_add(&mut self.x[i], &mut self.x_carry[i], d);
+            }
             if !self.within_bounds(su) {
                 self.diverged = true;
             }
@@ -273,11 +284,12 @@ impl<T: Real> RunState<T> {
         let inv_dt = T::one() / su.dt;
         let difference = su.derivative == Derivative::ErrorDifference;
         let e_int = &mut self.e_int;
+        let e_int_carry = &mut self.e_int_carry;
         let e_prev = &mut self.e_prev;
         control(su, t, &self.x, &mut |l, e, rate| {
             let mut ed = rate;
             if !first {
-                e_int[l] += half_dt * (e_prev[l] + e);
+                compensated_add(&mut e_int[l], &mut e_int_carry[l], half_dt * (e_prev[l] + e));
             }
             if difference {
                 ed = if first {
@@ -292,12 +304,12 @@ impl<T: Real> RunState<T> {
     }
 
     /// One RK4 step of the plant augmented with the six error integrals, the controller
-    /// evaluated at every stage.
+    /// evaluated at every stage. Adds the integrals' increments; returns the plant's.
     fn every_stage_step(&mut self, su: &RunSetup<T>, t: T) -> [T; N_STATES] {
         let mut aug = [T::zero(); N_STATES + 6];
         aug[..N_STATES].copy_from_slice(&self.x);
         aug[N_STATES..].copy_from_slice(&self.e_int);
-        let next = rk4_step(
+        let d = rk4_increment(
             &mut |ts, s: &[T; N_STATES + 6]| {
                 let xs: [T; N_STATES] = s[..N_STATES].try_into().unwrap();
                 let ints: [T; 6] = s[N_STATES..].try_into().unwrap();
@@ -312,8 +324,10 @@ impl<T: Real> RunState<T> {
             &aug,
             su.dt,
         );
-        self.e_int.copy_from_slice(&next[N_STATES..]);
-        next[..N_STATES].try_into().unwrap()
+        for l in 0..6 {
+            compensated_add(&mut self.e_int[l], &mut self.e_int_carry[l], d[N_STATES + l]);
+        }
+        d[..N_STATES].try_into().unwrap()
     }
 
     /// Finite and within the divergence bounds.

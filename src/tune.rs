@@ -121,16 +121,13 @@ impl GenomeMap {
                 Gains::Nlpid(_) if self.tuned.len() == LOOPS.len() => None,
                 Gains::Nlpid(_) => return Gains::from_genome(&genome),
             };
-            let loops: [LpidLoop; 6] = std::array::from_fn(|l| {
-                if self.tuned.contains(&l) || held.is_none() {
-                    LpidLoop {
-                        kp: genome[l * 12],
-                        ki: genome[l * 12 + 4],
-                        kd: genome[l * 12 + 2],
-                    }
-                } else {
-                    held.unwrap()[l]
-                }
+            let loops: [LpidLoop; 6] = std::array::from_fn(|l| match held {
+                Some(h) if !self.tuned.contains(&l) => h[l],
+                _ => LpidLoop {
+                    kp: genome[l * 12],
+                    ki: genome[l * 12 + 4],
+                    kd: genome[l * 12 + 2],
+                },
             });
             return Gains::Lpid(PerLoop::from_array(loops));
         }
@@ -239,9 +236,7 @@ pub fn solver(cfg: &Config, map: &GenomeMap) -> TuneSolver {
         },
         crossover: match t.crossover {
             CrossoverKind::Sbx => AnyCrossover::Sbx(Sbx { eta: t.sbx_eta }),
-            CrossoverKind::Blx => AnyCrossover::Blx(BlxAlpha {
-                alpha: t.blx_alpha,
-            }),
+            CrossoverKind::Blx => AnyCrossover::Blx(BlxAlpha { alpha: t.blx_alpha }),
         },
         crossover_rate: t.crossover_rate,
         mutation: match t.mutation {
@@ -354,7 +349,6 @@ pub fn best_gains_toml(cfg: &Config, map: &GenomeMap, state: &State) -> String {
         state
             .history
             .iter()
-            .rev()
             .find(|h| h.best == state.best_fitness.value)
             .map_or(state.generation, |h| h.generation),
         scen.join(", "),
@@ -498,7 +492,7 @@ impl Observer for RunFiles {
                 write_atomic(&self.path(files::HISTORY), &history_csv(state))?;
                 self.best(state)?;
                 let every = self.cfg.tune.checkpoint_every;
-                if every > 0 && state.generation % every == 0 {
+                if every > 0 && state.generation.is_multiple_of(every) {
                     self.checkpoint(state)?;
                 }
             }

@@ -233,7 +233,11 @@ impl TuneConfig {
         }
         let b = self.time_budget_s;
         if !(b.is_finite() && b >= 0.0) {
-            return Err(range_err("time_budget_s", b, "[0, inf) s, finite (0: none)"));
+            return Err(range_err(
+                "time_budget_s",
+                b,
+                "[0, inf) s, finite (0: none)",
+            ));
         }
         if !(self.stall_tolerance.is_finite() && (0.0..1.0).contains(&self.stall_tolerance)) {
             return Err(range_err("stall_tolerance", self.stall_tolerance, "[0, 1)"));
@@ -299,8 +303,9 @@ impl TuneConfig {
             }
         }
         if self.scenarios.is_empty() {
-            return Err("tune.scenarios is empty: name at least one of step, circle, helix, square"
-                .into());
+            return Err(
+                "tune.scenarios is empty: name at least one of step, circle, helix, square".into(),
+            );
         }
         for (i, s) in self.scenarios.iter().enumerate() {
             if self.scenarios[..i].contains(s) {

@@ -277,17 +277,14 @@ fn run_takes_n_plus_one_samples() {
 }
 
 /// Measured on the paper's gains (dt = 1 ms, default reading), f32 against f64, worst case over
-/// both controllers and all four scenarios:
-///   USQR, per axis:     relative 1.4e-4 (LPID helix, x)        -> tolerance 1e-3
-///   OPI:                relative 1.6e-3 (LPID step)            -> tolerance 1e-2
-///   ITAE, per axis:     |diff| <= 3.3e-5 * T^2/2 (NLPID step, y; z is ~1.4e-5 * T^2/2)
-///                                                              -> 1e-4 * T^2/2 + 1e-3 ITAE
-///   states (step case): 7e-5 max |diff| (w)                    -> tolerance 1e-3
-/// ITAE's difference is an error floor, not a relative one: in f32 the ZOH error integral
-/// e_int += dt/2 (e_prev + e) stops moving once dt |e| drops below half an ulp of e_int
-/// (e_int_z ~ 0.4: ulp 3e-8, so |e_z| < ~1.5e-5 is never integrated), and ITAE weighs that
-/// floor by t, giving ~floor * T^2 / 2. On z, whose f64 ITAE is small (0.05-0.6), this is a
-/// 5-22 % relative difference.
+/// both controllers and all four scenarios (`cargo run --release --example f32_vs_f64`), with
+/// the plant state, the error integrals and the cost sums all Kahan-compensated:
+///   USQR, per axis:  relative 1.0e-6                                  -> tolerance 1e-4
+///   OPI:             relative 2.5e-6                                  -> tolerance 1e-4
+///   ITAE, per axis:  relative 1.3e-4 (NLPID step, phi), except z on the helix, whose reference
+///                    grows to 20 m (5.5e-3): ITAE relative 1e-3, z on the helix 2e-2
+/// Without compensation the f32 error integral of z (~0.4, ulp 3e-8) stopped moving once
+/// dt |e_z| fell below half an ulp, leaving a steady error: ITAE_z was off by 5-22 %.
 #[test]
 fn f32_and_f64_runs_agree() {
     let physics = Physics::default();
@@ -298,9 +295,9 @@ fn f32_and_f64_runs_agree() {
             let name = format!("{} on {}", g.kind(), s.name());
             assert!(!a.diverged && !b.diverged, "{name}");
             assert_eq!(a.steps, b.steps);
-            let t_f = physics.sim.horizon_for(s);
             for ax in 0..6 {
-                let tol = 1e-4 * t_f * t_f / 2.0 + 1e-3 * a.itae[ax];
+                let helix_z = s == Scenario::Helix && ax == 2;
+                let tol = if helix_z { 2e-2 } else { 1e-3 } * a.itae[ax];
                 let d = (a.itae[ax] - b.itae[ax]).abs();
                 assert!(
                     d < tol,
@@ -310,14 +307,14 @@ fn f32_and_f64_runs_agree() {
                 );
                 let d = (a.usqr[ax] - b.usqr[ax]).abs();
                 assert!(
-                    d < 1e-3 * a.usqr[ax],
+                    d < 1e-4 * a.usqr[ax],
                     "{name} axis {ax}: USQR {} vs {}",
                     a.usqr[ax],
                     b.usqr[ax]
                 );
             }
             assert!(
-                (a.opi - b.opi).abs() < 1e-2 * a.opi,
+                (a.opi - b.opi).abs() < 1e-4 * a.opi,
                 "{name}: OPI {} vs {}",
                 a.opi,
                 b.opi
@@ -546,4 +543,36 @@ fn controller_error_integral_of_a_varying_error_is_the_trapezoid() {
         x_seen.iter().all(|&x| (x - 0.1).abs() < 1e-12),
         "the vehicle moved"
     );
+}
+
+#[test]
+fn zoh_converges_at_first_order_to_the_continuous_controller() {
+    // The zero-order hold delays the control by up to one step, an O(dt) perturbation; the
+    // every-stage controller at a fine step is the continuous limit. Halving dt must halve the
+    // ZOH's distance to it.
+    for g in paper_gains() {
+        let costs = |dt: f64, update: quadtune::config::ControlUpdate| {
+            let mut p = Physics::default();
+            p.sim.dt = dt;
+            p.reading.control_update = update;
+            let c = run::<f64>(&p, &g.genome(), Scenario::Step);
+            assert!(!c.diverged);
+            [c.itae[LZ], c.usqr[LZ], c.itae[LPSI]]
+        };
+        use quadtune::config::ControlUpdate::{EveryStage, Zoh};
+        let limit = costs(5e-4, EveryStage);
+        let coarse = costs(2e-3, Zoh);
+        let fine = costs(1e-3, Zoh);
+        for i in 0..3 {
+            let ratio = (coarse[i] - limit[i]) / (fine[i] - limit[i]);
+            assert!(
+                (1.7..2.3).contains(&ratio),
+                "{} quantity {i}: error ratio {ratio} ({} {} -> {})",
+                g.kind(),
+                coarse[i],
+                fine[i],
+                limit[i]
+            );
+        }
+    }
 }

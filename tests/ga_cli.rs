@@ -23,7 +23,16 @@ fn s(p: &Path) -> &str {
 }
 
 /// A tiny, fast tuning: 1 s horizon at 2 ms on the CPU.
-const TINY: &[&str] = &["--horizon", "1", "--dt", "0.002", "--backend", "cpu", "-p", "8"];
+const TINY: &[&str] = &[
+    "--horizon",
+    "1",
+    "--dt",
+    "0.002",
+    "--backend",
+    "cpu",
+    "-p",
+    "8",
+];
 
 #[test]
 fn the_default_command_is_tune() {
@@ -65,7 +74,10 @@ fn bad_flags_name_the_field() {
         (&["--population", "1"][..], "tune.population = 1"),
         (&["--population", "0"][..], "tune.population = 0"),
         (&["--loops", "x,w"][..], "unknown loop 'w'"),
-        (&["--mutation-rate", "-0.5"][..], "tune.mutation_rate = -0.5"),
+        (
+            &["--mutation-rate", "-0.5"][..],
+            "tune.mutation_rate = -0.5",
+        ),
         (&["--set", "tune.bounds.k11=[3.0,1.0]"][..], "lo > hi"),
     ] {
         let o = run(args);
@@ -85,7 +97,10 @@ fn run_directory_loads_back_and_resumes() {
     assert_eq!(String::from_utf8_lossy(&o.stdout).trim(), s(&d));
     let err = String::from_utf8_lossy(&o.stderr);
     // Not a terminal: one line per generation.
-    assert!(err.contains("gen 0/2 best") && err.contains("gen 2/2 best"), "{err}");
+    assert!(
+        err.contains("gen 0/2 best") && err.contains("gen 2/2 best"),
+        "{err}"
+    );
     let hist = std::fs::read_to_string(d.join("history.csv")).unwrap();
     assert_eq!(
         hist.lines().next().unwrap(),

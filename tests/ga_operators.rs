@@ -74,14 +74,23 @@ fn every_operator_keeps_genes_inside_bounds() {
         assert!(b.contains(&s), "seed {seed}: sample {s:?} outside");
         for c in &crossovers {
             let (c1, c2) = c.crossover(&p1, &p2, &b, &mut rng);
-            assert!(b.contains(&c1), "seed {seed}: {c:?} gave {c1:?} outside {b:?}");
-            assert!(b.contains(&c2), "seed {seed}: {c:?} gave {c2:?} outside {b:?}");
+            assert!(
+                b.contains(&c1),
+                "seed {seed}: {c:?} gave {c1:?} outside {b:?}"
+            );
+            assert!(
+                b.contains(&c2),
+                "seed {seed}: {c:?} gave {c2:?} outside {b:?}"
+            );
         }
         for m in &mutations {
             let mut g = p1.clone();
             for _ in 0..5 {
                 m.mutate(&mut g, &b, &mut rng);
-                assert!(b.contains(&g), "seed {seed}: {m:?} gave {g:?} outside {b:?}");
+                assert!(
+                    b.contains(&g),
+                    "seed {seed}: {m:?} gave {g:?} outside {b:?}"
+                );
             }
         }
     }

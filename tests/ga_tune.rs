@@ -188,10 +188,13 @@ fn held_loops_keep_the_config_gains_and_lpid_targets_write_lpid() {
     match map.gains(&genes) {
         Gains::Lpid(p) => {
             assert_eq!((p.x.kp, p.x.ki, p.x.kd), (0.5, 0.01, 1.0));
-            assert_eq!(p.z, match quadtune::paper::lpid_gains() {
-                Gains::Lpid(q) => q.z,
-                _ => unreachable!(),
-            });
+            assert_eq!(
+                p.z,
+                match quadtune::paper::lpid_gains() {
+                    Gains::Lpid(q) => q.z,
+                    _ => unreachable!(),
+                }
+            );
         }
         other => panic!("expected LPID gains, got {other:?}"),
     }
@@ -208,7 +211,7 @@ fn held_loops_keep_the_config_gains_and_lpid_targets_write_lpid() {
     let map = GenomeMap::new(&c);
     assert_eq!(map.len(), 12);
     assert!(map.names().iter().all(|n| n.starts_with("z.")));
-    let g = map.genome(&vec![1.0; 12]);
+    let g = map.genome(&[1.0; 12]);
     let held = c.gains.genome();
     assert_eq!(&g[..24], &held[..24]);
     assert_eq!(&g[36..], &held[36..]);
@@ -245,7 +248,10 @@ fn default_bounds_bracket_the_papers_gains() {
         }
     }
     // Overrides: all loops, then one loop.
-    let c = cfg(&["tune.bounds.k11=[0.0, 3.0]", "tune.bounds.z.k11=[1.0, 50.0]"]);
+    let c = cfg(&[
+        "tune.bounds.k11=[0.0, 3.0]",
+        "tune.bounds.z.k11=[1.0, 50.0]",
+    ]);
     let map = GenomeMap::new(&c);
     let b = map.bounds();
     let i = |n: &str| map.names().iter().position(|x| x == n).unwrap();
@@ -265,7 +271,10 @@ fn bad_input_names_the_field() {
     for (set, want) in [
         ("tune.population=0", "tune.population = 0"),
         ("tune.population=1", "tune.population = 1"),
-        ("tune.bounds.k11=[2.0, 1.0]", "tune.bounds.k11 = [2, 1]: lo > hi"),
+        (
+            "tune.bounds.k11=[2.0, 1.0]",
+            "tune.bounds.k11 = [2, 1]: lo > hi",
+        ),
         ("tune.bounds.z.k31=[5.0, 1.0]", "tune.bounds.z.k31"),
         ("tune.bounds.kq=[0.0, 1.0]", "unknown gene 'kq'"),
         ("tune.bounds.kp=[0.0, 1.0]", "unknown gene 'kp'"),
@@ -288,7 +297,10 @@ fn bad_input_names_the_field() {
         ("tune.popsize=10", "popsize"),
     ] {
         let e = err(set);
-        assert!(e.contains(want), "{set}: error '{e}' does not contain '{want}'");
+        assert!(
+            e.contains(want),
+            "{set}: error '{e}' does not contain '{want}'"
+        );
     }
     // LPID genes are only valid for an LPID target.
     let lp = base

@@ -27,8 +27,15 @@ fn layout_matches_shader() {
             panic!("{name} is not a struct in the shader");
         };
         assert_eq!(*span as usize, size, "size of {name}");
-        assert_eq!(layouter[handle].size as usize, size, "layout size of {name}");
-        assert_eq!(shader_members.len(), members.len(), "member count of {name}");
+        assert_eq!(
+            layouter[handle].size as usize, size,
+            "layout size of {name}"
+        );
+        assert_eq!(
+            shader_members.len(),
+            members.len(),
+            "member count of {name}"
+        );
         for (sm, (mname, off)) in shader_members.iter().zip(&members) {
             assert_eq!(sm.name.as_deref(), Some(*mname), "member order of {name}");
             assert_eq!(sm.offset as usize, *off, "offset of {name}.{mname}");

@@ -3,6 +3,7 @@
 
 pub mod check;
 pub mod common;
+pub mod info;
 pub mod report;
 pub mod simulate;
 pub mod tune;
@@ -31,12 +32,14 @@ pub enum Command {
     /// Simulate one controller on one scenario and print its figures beside the paper's.
     Simulate(simulate::SimulateArgs),
     /// Tune the controllers with the GA (the default command).
-    Tune(tune::TuneArgs),
+    Tune(Box<tune::TuneArgs>),
     /// Run the step test and the circle, helix and square cases; write figures, report.md
     /// and report.json.
     Report(report::ReportArgs),
     /// Theorem 1 (Routh-Hurwitz over the gain sectors) per loop; exit 1 when a loop fails.
     Check(check::CheckArgs),
+    /// The GPU adapters, the backend `--backend auto` picks, and the limits that matter.
+    Info(info::InfoArgs),
 }
 
 /// Runs the command line; returns the process exit code.
@@ -44,9 +47,10 @@ pub fn main() -> anyhow::Result<()> {
     let cli = Cli::parse();
     match cli.command {
         Some(Command::Simulate(a)) => simulate::run(a),
-        Some(Command::Tune(a)) => tune::run(a),
+        Some(Command::Tune(a)) => tune::run(*a),
         Some(Command::Report(a)) => report::run(a),
         Some(Command::Check(a)) => check::run(a),
+        Some(Command::Info(a)) => info::run(a),
         None => tune::run(cli.tune),
     }
 }

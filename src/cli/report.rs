@@ -78,9 +78,8 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     let mut config_args = args.config.clone();
     let (mut specs, source) = if let Some(dir) = &args.run {
         let gp = dir.join("best-gains.toml");
-        let gains = load_gains(&gp).with_context(|| {
-            format!("--run {}: the run's best gains", dir.display())
-        })?;
+        let gains = load_gains(&gp)
+            .with_context(|| format!("--run {}: the run's best gains", dir.display()))?;
         let hp = dir.join("history.csv");
         match History::load(&hp) {
             Ok(h) => {
@@ -221,6 +220,8 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         "figures": figures.iter().map(|f| json!({
             "stem": f.stem,
             "caption": f.caption,
+            "width": f.size[0],
+            "height": f.size[1],
             "png": format!("{}.png", f.stem),
             "svg": format!("{}.svg", f.stem),
         })).collect::<Vec<_>>(),

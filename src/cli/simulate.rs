@@ -33,6 +33,11 @@ pub struct SimulateArgs {
     /// Write the time series (t, 12 states, references, 6 controls) to this CSV file.
     #[arg(long)]
     pub csv: Option<PathBuf>,
+    /// Evaluator for the costs (ITAE, USQR, OPI): auto (a hardware GPU, else the CPU), gpu
+    /// (any adapter, lavapipe included) or cpu (f64 reference). Trace-based figures (rise,
+    /// settling, overshoot, peaks, --csv) always come from the CPU f64 trace.
+    #[arg(long, value_enum, default_value_t = quadtune::evaluator::Backend::Auto)]
+    pub backend: quadtune::evaluator::Backend,
 }
 
 /// Loads a gains file, naming the file and the field at fault.
@@ -65,16 +70,48 @@ pub fn resolve(
 
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let cfg = resolve(&args.config, args.gains.as_deref(), args.scenario)?;
-    let a = analyse(&cfg.physics(), &cfg.gains, cfg.sim.scenario, 1);
+    let mut a = analyse(&cfg.physics(), &cfg.gains, cfg.sim.scenario, 1);
     if let Some(p) = &args.csv {
         write_csv(p, &a).with_context(|| format!("cannot write {}", p.display()))?;
     }
+    let evaluator = backend_costs(&mut a, &cfg, args.backend)?;
     if args.json {
-        println!("{}", serde_json::to_string_pretty(&to_json(&a, &cfg))?);
+        let mut j = to_json(&a, &cfg);
+        j["costs_from"] = serde_json::json!(evaluator);
+        j["trace_metrics_from"] = serde_json::json!("cpu f64 trace");
+        println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         print!("{}", table(&a, &cfg));
+        println!(
+            "costs (ITAE, USQR, OPI) from {evaluator}; rise, settling, overshoot and peaks \
+             from the CPU f64 trace"
+        );
     }
     Ok(())
+}
+
+/// Replaces the analysis' costs with the chosen evaluator's; returns the evaluator's name.
+/// (The CPU evaluator runs the same f64 code as the trace, so `cpu` keeps them as they are.)
+fn backend_costs(
+    a: &mut Analysis,
+    cfg: &Config,
+    backend: quadtune::evaluator::Backend,
+) -> anyhow::Result<String> {
+    use quadtune::evaluator::{make_evaluator, Backend};
+    if backend == Backend::Cpu {
+        return Ok("cpu (f64 reference)".into());
+    }
+    let physics = cfg.physics();
+    let mut ev = make_evaluator(backend, 0)?;
+    let c = ev.evaluate(&physics, &[cfg.gains.genome()], &[a.scenario])?[0];
+    let axis_opi = physics.cost.axis_opi(&c.itae, &c.usqr);
+    for (i, ax) in a.axes.iter_mut().enumerate() {
+        ax.itae = c.itae[i];
+        ax.usqr = c.usqr[i];
+        ax.opi = axis_opi[i];
+    }
+    a.costs = c;
+    Ok(ev.name())
 }
 
 /// The JSON summary of a run.

@@ -241,8 +241,8 @@ impl Observer for Progress {
                 );
                 match &self.bar {
                     Some(b) => {
-                        b.set_position(h.generation);
                         b.set_message(msg);
+                        b.set_position(h.generation);
                     }
                     None => eprintln!(
                         "gen {}/{} {} std {:.3e} elapsed {:.1} s",

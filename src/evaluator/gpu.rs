@@ -139,15 +139,15 @@ impl GpuEvaluator {
     /// The most genomes one chunk can hold under the device's limits.
     pub fn max_genomes_per_chunk(&self, n_scenarios: usize) -> usize {
         let l = &self.ctx.limits;
-        let binding = l.max_storage_buffer_binding_size as u64;
+        let binding = l.max_storage_buffer_binding_size;
         let max_buf = l.max_buffer_size;
         let per_buffer = |bytes_per_genome: u64| (binding.min(max_buf) / bytes_per_genome) as usize;
         let ns = n_scenarios as u64;
         let by_state = per_buffer(size_of::<State>() as u64 * ns);
         let by_output = per_buffer(size_of::<Output>() as u64 * ns);
         let by_genome = per_buffer((GENOME_FLOATS * 4) as u64);
-        let by_groups = (l.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64
-            / ns) as usize;
+        let by_groups =
+            (l.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64 / ns) as usize;
         let mut cap = by_state.min(by_output).min(by_genome).min(by_groups).max(1);
         if self.options.max_genomes_per_chunk > 0 {
             cap = cap.min(self.options.max_genomes_per_chunk);
@@ -172,7 +172,11 @@ impl GpuEvaluator {
             })
         };
         use wgpu::BufferUsages as U;
-        let params = buf("params", size_of::<Params>() as u64, U::UNIFORM | U::COPY_DST);
+        let params = buf(
+            "params",
+            size_of::<Params>() as u64,
+            U::UNIFORM | U::COPY_DST,
+        );
         let genomes = buf(
             "genomes",
             (genomes_per_chunk * GENOME_FLOATS * 4) as u64,
@@ -312,11 +316,15 @@ impl Evaluator for GpuEvaluator {
             return Ok(Vec::new());
         }
         let ns = scenarios.len();
-        let entries: Vec<ScenarioEntry> =
-            scenarios.iter().map(|&s| scenario_entry(physics, s)).collect();
+        let entries: Vec<ScenarioEntry> = scenarios
+            .iter()
+            .map(|&s| scenario_entry(physics, s))
+            .collect();
         let max_steps = entries.iter().map(|e| e.steps).max().unwrap_or(0);
         if max_steps == u32::MAX {
-            return Err(EvalError::Invalid("too many steps for the GPU counter".into()));
+            return Err(EvalError::Invalid(
+                "too many steps for the GPU counter".into(),
+            ));
         }
         let spd = self.options.samples_per_dispatch;
         // Samples k = 0..=N: N + 1 of them.
@@ -348,13 +356,13 @@ impl Evaluator for GpuEvaluator {
                 label: Some("evaluate"),
             });
             // Zeroed states: the first dispatch initialises them (State::initialized == 0).
-            enc.clear_buffer(
-                &b.states,
-                0,
-                Some((n_inst * size_of::<State>()) as u64),
-            );
+            enc.clear_buffer(&b.states, 0, Some((n_inst * size_of::<State>()) as u64));
             let groups = (n_inst as u32).div_ceil(WORKGROUP_SIZE);
-            let run = self.options.debug_max_dispatches.unwrap_or(dispatches).min(dispatches);
+            let run = self
+                .options
+                .debug_max_dispatches
+                .unwrap_or(dispatches)
+                .min(dispatches);
             for _ in 0..run {
                 let mut pass = enc.begin_compute_pass(&wgpu::ComputePassDescriptor {
                     label: Some("evaluate"),

@@ -54,9 +54,15 @@ impl std::fmt::Display for AdapterSummary {
 pub fn is_software(info: &wgpu::AdapterInfo) -> bool {
     let name = info.name.to_lowercase();
     info.device_type == wgpu::DeviceType::Cpu
-        || ["llvmpipe", "lavapipe", "softpipe", "swiftshader", "basic render"]
-            .iter()
-            .any(|s| name.contains(s))
+        || [
+            "llvmpipe",
+            "lavapipe",
+            "softpipe",
+            "swiftshader",
+            "basic render",
+        ]
+        .iter()
+        .any(|s| name.contains(s))
 }
 
 /// Which adapters may be chosen.
@@ -79,12 +85,16 @@ pub enum ContextError {
     },
     #[error("cannot open a device on {adapter}: {message}")]
     Device {
-        adapter: AdapterSummary,
+        adapter: Box<AdapterSummary>,
         message: String,
     },
 }
 
-fn describe_found(found: &[AdapterSummary], policy: &AdapterPolicy, filter: Option<&str>) -> String {
+fn describe_found(
+    found: &[AdapterSummary],
+    policy: &AdapterPolicy,
+    filter: Option<&str>,
+) -> String {
     let mut s = if found.is_empty() {
         "wgpu found no adapter at all (Vulkan / Metal / DX12; on Linux install a Vulkan \
          driver, e.g. mesa-vulkan-drivers for lavapipe)"
@@ -205,7 +215,7 @@ impl GpuContext {
             ..Default::default()
         }))
         .map_err(|e| ContextError::Device {
-            adapter: summary.clone(),
+            adapter: Box::new(summary.clone()),
             message: e.to_string(),
         })?;
         let lost = Arc::new(Mutex::new(None));

@@ -23,7 +23,8 @@ pub const DEFAULT_SAMPLES_PER_DISPATCH: u32 = 16_384;
 /// The largest samples per dispatch accepted: under half of lavapipe's limit.
 pub const MAX_SAMPLES_PER_DISPATCH: u32 = 32_000;
 
-const _: () = assert!(loop_iterations_per_dispatch(MAX_SAMPLES_PER_DISPATCH) < LAVAPIPE_LOOP_LIMIT / 2);
+const _: () =
+    assert!(loop_iterations_per_dispatch(MAX_SAMPLES_PER_DISPATCH) < LAVAPIPE_LOOP_LIMIT / 2);
 
 /// The compiled kernel.
 #[derive(Debug)]

@@ -135,9 +135,12 @@ fn split6(a: [f32; 4], b: [f32; 4], ca: [f32; 4], cb: [f32; 4]) -> [f64; 6] {
     std::array::from_fn(|i| s[i] as f64 - c[i] as f64)
 }
 
+/// (name, size, members as (name, offset)) of one struct.
+pub type StructLayout = (&'static str, usize, Vec<(&'static str, usize)>);
+
 /// (name, size) of every shared struct, and (struct, member, offset) of every member, as the
 /// host lays them out: the layout test compares these with the shader's.
-pub fn host_layout() -> Vec<(&'static str, usize, Vec<(&'static str, usize)>)> {
+pub fn host_layout() -> Vec<StructLayout> {
     macro_rules! members {
         ($t:ty; $($f:ident),* $(,)?) => {
             vec![$((stringify!($f), offset_of!($t, $f))),*]

@@ -64,11 +64,21 @@ impl History {
                 .collect()
         };
         // Column index of each expected field.
-        let mut index: [Option<usize>; 7] = [Some(0), Some(1), Some(2), Some(3), Some(4), Some(5), Some(6)];
+        let mut index: [Option<usize>; 7] = [
+            Some(0),
+            Some(1),
+            Some(2),
+            Some(3),
+            Some(4),
+            Some(5),
+            Some(6),
+        ];
         let mut missing = Vec::new();
         if let Some(first) = lines.peek() {
             let cells = split(first);
-            let is_header = cells.iter().any(|c| !c.is_empty() && num(Some(c)).is_none());
+            let is_header = cells
+                .iter()
+                .any(|c| !c.is_empty() && num(Some(c)).is_none());
             if is_header {
                 let names: Vec<String> = cells.iter().map(|c| c.to_ascii_lowercase()).collect();
                 for (i, col) in COLUMNS.iter().enumerate() {
@@ -134,6 +144,8 @@ impl History {
 
     /// Whether there is anything to plot.
     pub fn has_curve(&self) -> bool {
-        self.rows.iter().any(|r| r.best.is_some() || r.mean.is_some())
+        self.rows
+            .iter()
+            .any(|r| r.best.is_some() || r.mean.is_some())
     }
 }

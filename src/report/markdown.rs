@@ -24,7 +24,8 @@ pub struct MarkdownInput<'a> {
     pub notes: &'a [String],
 }
 
-/// A number in a table: 4 significant digits, scientific outside [1e-3, 1e5).
+/// A number in a table: 4 significant digits (trailing zeros dropped), scientific outside
+/// [1e-3, 1e5).
 pub fn g(v: f64) -> String {
     if v == 0.0 {
         return "0".into();
@@ -37,7 +38,12 @@ pub fn g(v: f64) -> String {
         return format!("{v:.3e}");
     }
     let digits = (3 - a.log10().floor() as i32).clamp(0, 6) as usize;
-    format!("{v:.digits$}")
+    let s = format!("{v:.digits$}");
+    if s.contains('.') {
+        s.trim_end_matches('0').trim_end_matches('.').to_string()
+    } else {
+        s
+    }
 }
 
 fn opt(v: Option<f64>) -> String {
@@ -98,7 +104,11 @@ pub fn markdown(inp: &MarkdownInput) -> String {
     let ph = inp.physics;
     let mut md = String::new();
     let names: Vec<&str> = ctrls.iter().map(|c| c.label.as_str()).collect();
-    let _ = writeln!(md, "# Quadrotor controller report: {}\n", names.join(" vs "));
+    let _ = writeln!(
+        md,
+        "# Quadrotor controller report: {}\n",
+        names.join(" vs ")
+    );
     let _ = writeln!(
         md,
         "Gains: {}. Made by `{}`; the numbers are those `quadtune-gpu simulate --json` prints \
@@ -121,7 +131,10 @@ pub fn markdown(inp: &MarkdownInput) -> String {
     }
 
     // Theorem 1.
-    let _ = writeln!(md, "## Stability: Theorem 1 (Routh-Hurwitz over the gain sectors)\n");
+    let _ = writeln!(
+        md,
+        "## Stability: Theorem 1 (Routh-Hurwitz over the gain sectors)\n"
+    );
     let _ = writeln!(
         md,
         "Each loop of the linearised model is η'' = h·U with h = 1 (x, y), 1/m (z), 1/Ix, 1/Iy, \
@@ -300,7 +313,9 @@ pub fn markdown(inp: &MarkdownInput) -> String {
         for c in ctrls {
             let Some(r) = c.run(s) else { continue };
             let pp = if s == Scenario::Circle {
-                c.paper_kind.as_deref().and_then(paper::circle_steady_state_pct)
+                c.paper_kind
+                    .as_deref()
+                    .and_then(paper::circle_steady_state_pct)
             } else {
                 None
             };
@@ -359,8 +374,18 @@ pub fn markdown(inp: &MarkdownInput) -> String {
                 "| {} | {} | {} | {} |",
                 s.name(),
                 c.label,
-                r.analysis.axes.iter().map(|a| g(a.itae)).collect::<Vec<_>>().join(" | "),
-                r.analysis.axes.iter().map(|a| g(a.usqr)).collect::<Vec<_>>().join(" | "),
+                r.analysis
+                    .axes
+                    .iter()
+                    .map(|a| g(a.itae))
+                    .collect::<Vec<_>>()
+                    .join(" | "),
+                r.analysis
+                    .axes
+                    .iter()
+                    .map(|a| g(a.usqr))
+                    .collect::<Vec<_>>()
+                    .join(" | "),
             );
         }
     }

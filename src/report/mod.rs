@@ -165,4 +165,6 @@ impl ControllerReport {
 pub struct FigureRef {
     pub stem: String,
     pub caption: String,
+    /// Width and height in pixels (PNG) and user units (SVG).
+    pub size: [u32; 2],
 }

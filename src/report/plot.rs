@@ -155,6 +155,27 @@ fn tick_format(lo: f64, hi: f64) -> impl Fn(&f64) -> String {
     }
 }
 
+/// A tick label on a log axis: plain between 0.01 and 1e4, else "3.2e5" (mantissa trimmed).
+fn log_tick(v: f64) -> String {
+    let trim = |s: String| {
+        if s.contains('.') {
+            s.trim_end_matches('0').trim_end_matches('.').to_string()
+        } else {
+            s
+        }
+    };
+    if (1e-2..1e4).contains(&v.abs()) {
+        let digits = (2 - v.abs().log10().floor() as i32).clamp(0, 4) as usize;
+        trim(format!("{v:.digits$}"))
+    } else {
+        let s = format!("{v:.2e}");
+        match s.split_once('e') {
+            Some((m, e)) => format!("{}e{e}", trim(m.to_string())),
+            None => s,
+        }
+    }
+}
+
 /// Data range of the curves' points whose x lies in `xr`, padded.
 fn y_range(lines: &[Line], xr: (f64, f64)) -> (f64, f64) {
     let (mut lo, mut hi) = (f64::INFINITY, f64::NEG_INFINITY);
@@ -253,7 +274,10 @@ fn visible(l: &Line, xr: Option<(f64, f64)>) -> Vec<(f64, f64)> {
         .collect()
 }
 
-fn draw_legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[LegendEntry]) -> DrawResult {
+fn draw_legend<DB: DrawingBackend>(
+    area: &DrawingArea<DB, Shift>,
+    entries: &[LegendEntry],
+) -> DrawResult {
     let font = TextStyle::from((FONT, 17).into_font());
     let (w, _) = area.dim_in_pixel();
     let sample = 34i32;
@@ -261,7 +285,9 @@ fn draw_legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[Leg
     let widths: Vec<i32> = entries
         .iter()
         .map(|e| {
-            let (tw, _) = area.estimate_text_size(&e.label, &font).unwrap_or((100, 16));
+            let (tw, _) = area
+                .estimate_text_size(&e.label, &font)
+                .unwrap_or((100, 16));
             sample + 8 + tw as i32
         })
         .collect();
@@ -285,8 +311,11 @@ fn draw_legend<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[Leg
         for &i in row {
             let e = &entries[i];
             if e.shade {
-                area.draw(&Rectangle::new([(x, y - 7), (x + sample, y + 7)], SHADE.filled()))
-                    .map_err(err)?;
+                area.draw(&Rectangle::new(
+                    [(x, y - 7), (x + sample, y + 7)],
+                    SHADE.filled(),
+                ))
+                .map_err(err)?;
             } else if e.dash == Dash::Solid {
                 area.draw(&PathElement::new(
                     vec![(x, y), (x + sample, y)],
@@ -322,7 +351,9 @@ fn legend_rows<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[Leg
     let mut rows = 1;
     let mut used = 0i32;
     for e in entries {
-        let (tw, _) = area.estimate_text_size(&e.label, &font).unwrap_or((100, 16));
+        let (tw, _) = area
+            .estimate_text_size(&e.label, &font)
+            .unwrap_or((100, 16));
         let wd = 42 + tw as i32;
         let need = if used == 0 { wd } else { used + 26 + wd };
         if need > w as i32 - 20 && used > 0 {
@@ -339,11 +370,21 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
     let mut xr = x_range(p);
     let time_axis = p.x_range.is_some();
     let clip = if time_axis { Some(xr) } else { None };
-    let mut lines: Vec<(Line, Vec<(f64, f64)>)> =
-        p.lines.iter().map(|l| (l.clone(), visible(l, clip))).collect();
+    let mut lines: Vec<(Line, Vec<(f64, f64)>)> = p
+        .lines
+        .iter()
+        .map(|l| (l.clone(), visible(l, clip)))
+        .collect();
     // References on top of the responses (they are dashed, so the curves show through).
     lines.sort_by_key(|(l, _)| l.color == REFERENCE);
-    let mut yr = y_range(&p.lines, if time_axis { xr } else { (f64::NEG_INFINITY, f64::INFINITY) });
+    let mut yr = y_range(
+        &p.lines,
+        if time_axis {
+            xr
+        } else {
+            (f64::NEG_INFINITY, f64::INFINITY)
+        },
+    );
     let (pw, ph) = area.dim_in_pixel();
     let (x_label_area, y_label_area) = (52u32, 84u32);
     if p.equal_aspect {
@@ -382,7 +423,9 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
             .iter()
             .flat_map(|l| l.pts.iter())
             .filter(|&&(x, y)| y.is_finite() && (!time_axis || (x >= xr.0 && x <= xr.1)))
-            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(_, y)| (a.min(y), b.max(y)));
+            .fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), &(_, y)| {
+                (a.min(y), b.max(y))
+            });
         let (lo, hi) = if lo.is_finite() && hi > lo {
             (lo / 1.3, hi * 1.3)
         } else {
@@ -391,7 +434,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
         let mut chart = builder
             .build_cartesian_2d(xr.0..xr.1, (lo..hi).log_scale())
             .map_err(err)?;
-        let yfmt = |v: &f64| format!("{v:.3e}");
+        let yfmt = |v: &f64| log_tick(*v);
         chart
             .configure_mesh()
             .x_desc(&p.x_desc)
@@ -433,7 +476,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
         .label_style((FONT, 15))
         .axis_desc_style((FONT, 17))
         .light_line_style(RGBColor(244, 244, 244))
-            .max_light_lines(4)
+        .max_light_lines(4)
         .bold_line_style(RGBColor(215, 215, 215))
         .x_labels(8)
         .y_labels(7)
@@ -741,7 +784,10 @@ pub fn trajectory_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scena
         xz.push(Line {
             color: REFERENCE,
             dash: Dash::Dashed,
-            pts: tr.iter().map(|p| (p.reference[0], p.reference[2])).collect(),
+            pts: tr
+                .iter()
+                .map(|p| (p.reference[0], p.reference[2]))
+                .collect(),
             break_above: (s != Scenario::Square).then_some(0.1),
         });
     }
@@ -963,17 +1009,22 @@ pub fn write_all(
         out.push(FigureRef {
             stem,
             caption: f.title.clone(),
+            size: [f.size.0, f.size.1],
         });
     }
     for s in [Scenario::Circle, Scenario::Helix, Scenario::Square] {
         for (stem, f) in [
-            (format!("{}_paths", s.name()), trajectory_figure(ctrls, physics, s)),
+            (
+                format!("{}_paths", s.name()),
+                trajectory_figure(ctrls, physics, s),
+            ),
             (format!("{}_time", s.name()), time_figure(ctrls, physics, s)),
         ] {
             f.save(dir, &stem)?;
             out.push(FigureRef {
                 stem,
                 caption: f.title.clone(),
+                size: [f.size.0, f.size.1],
             });
         }
     }
@@ -984,6 +1035,7 @@ pub fn write_all(
         out.push(FigureRef {
             stem,
             caption: f.title.clone(),
+            size: [f.size.0, f.size.1],
         });
     }
     Ok(out)
