@@ -744,3 +744,4 @@ fn device_loss_is_an_error() {
         .expect_err("a destroyed device evaluated");
     eprintln!("after device loss: {e}");
 }
+

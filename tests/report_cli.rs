@@ -53,6 +53,24 @@ fn read_json(p: &Path) -> serde_json::Value {
     serde_json::from_str(&std::fs::read_to_string(p).unwrap()).unwrap()
 }
 
+/// A JSON object without the provenance keys (which evaluator computed the costs): the
+/// numbers themselves.
+fn strip(v: &serde_json::Value) -> serde_json::Value {
+    let mut v = v.clone();
+    if let Some(o) = v.as_object_mut() {
+        o.remove("costs_from");
+        o.remove("trace_metrics_from");
+    }
+    v
+}
+
+/// `simulate --json --backend cpu` with these arguments, provenance keys removed.
+fn simulate_json(args: &[&str]) -> serde_json::Value {
+    let mut a = vec!["simulate", "--json", "--backend", "cpu"];
+    a.extend_from_slice(args);
+    strip(&serde_json::from_str(&run_ok(&a)).unwrap())
+}
+
 /// The paper's report, made once for the tests of this file.
 fn paper_report() -> &'static PathBuf {
     static DIR: OnceLock<PathBuf> = OnceLock::new();
@@ -172,16 +190,12 @@ fn report_numbers_equal_simulate_json() {
         assert_eq!(c["hurwitz_passes"], true);
         for s in SCENARIOS {
             let cfg = format!("configs/paper-{kind}.toml");
-            let sim: serde_json::Value = serde_json::from_str(&run_ok(&[
-                "simulate",
-                "--config",
-                &cfg,
-                "--scenario",
-                s,
-                "--json",
-            ]))
-            .unwrap();
-            assert_eq!(c["cases"][s]["simulate"], sim, "{kind} {s}");
+            let sim = simulate_json(&["--config", &cfg, "--scenario", s]);
+            assert_eq!(strip(&c["cases"][s]["simulate"]), sim, "{kind} {s}");
+            assert_eq!(
+                c["cases"][s]["simulate"]["costs_from"],
+                "cpu (f64 reference)"
+            );
         }
     }
     // The Markdown's Table 11 shows the same OPI (formatted).
@@ -270,18 +284,15 @@ fn report_from_a_tuning_run_directory() {
     // Its numbers are simulate's for the run's gains and config.
     let g = run_dir.join("best-gains.toml");
     let c = run_dir.join("config.toml");
-    let sim: serde_json::Value = serde_json::from_str(&run_ok(&[
-        "simulate",
+    let sim = simulate_json(&[
         "--config",
         c.to_str().unwrap(),
         "--gains",
         g.to_str().unwrap(),
         "--scenario",
         "circle",
-        "--json",
-    ]))
-    .unwrap();
-    assert_eq!(ctrls[0]["cases"]["circle"]["simulate"], sim);
+    ]);
+    assert_eq!(strip(&ctrls[0]["cases"]["circle"]["simulate"]), sim);
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("## GA convergence"));
     assert!(md.contains("](convergence.png)"));
@@ -356,4 +367,42 @@ fn check_exit_codes_and_verdicts() {
 
     let out = run(&["check", "--gains", "/nonexistent/gains.toml"]);
     assert_eq!(out.status.code(), Some(2));
+}
+
+#[test]
+fn report_with_gains_that_diverge_still_writes_everything() {
+    let d = tmp("diverge");
+    let g = d.join("bad.toml");
+    std::fs::write(
+        &g,
+        "controller = \"lpid\"\n\
+         x = { kp = 5.0, ki = 2.0, kd = 0.01 }\n\
+         y = { kp = 0.36, ki = 1.56e-5, kd = 0.88 }\n\
+         z = { kp = 184.02, ki = 103.73, kd = 22.5 }\n\
+         phi = { kp = 0.88, ki = 0.9, kd = 0.3 }\n\
+         theta = { kp = 0.62, ki = 0.81, kd = 0.001 }\n\
+         psi = { kp = 0.99, ki = 0.49, kd = 0.56 }\n",
+    )
+    .unwrap();
+    let out = d.join("out");
+    run_ok(&[
+        "report",
+        "--gains",
+        g.to_str().unwrap(),
+        "--no-baseline",
+        "--out",
+        out.to_str().unwrap(),
+    ]);
+    let report = read_json(&out.join("report.json"));
+    let c = &report["controllers"][0];
+    assert_eq!(c["hurwitz_passes"], false);
+    assert_eq!(c["cases"]["step"]["simulate"]["diverged"], true);
+    assert!(c["cases"]["circle"]["steady_state"].is_null());
+    for stem in STEMS {
+        png_size(&out.join(format!("{stem}.png")));
+        svg_size(&out.join(format!("{stem}.svg")));
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    assert!(md.contains("diverged on the step test"));
+    assert!(md.contains("FAILS in x, theta"));
 }

@@ -2,8 +2,9 @@
 //! controllers, written as figures (PNG + SVG), `report.md` and `report.json`.
 //!
 //! The numbers of each run are [`super::simulate::to_json`] of [`quadtune::analysis::analyse`]
-//! with every step recorded: exactly what `simulate --json` prints for the same gains,
-//! configuration and scenario.
+//! with every step recorded: exactly what `simulate --json --backend cpu` prints for the same
+//! gains, configuration and scenario (the report always uses the CPU f64 reference, so its
+//! costs and its trace-based figures come from the same run).
 
 use super::common::ConfigArgs;
 use super::simulate::{load_gains, resolve, to_json};
@@ -156,7 +157,10 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         let mut runs = Vec::new();
         for sc in ALL_SCENARIOS {
             let a = analyse(&physics, &s.gains, sc, 1);
-            let sim = to_json(&a, &cfg);
+            let mut sim = to_json(&a, &cfg);
+            // Provenance, as `simulate --json --backend cpu` states it.
+            sim["costs_from"] = json!("cpu (f64 reference)");
+            sim["trace_metrics_from"] = json!("cpu f64 trace");
             let run = CaseRun::from_full(a, &physics);
             cases.insert(
                 sc.name().into(),

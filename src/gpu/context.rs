@@ -68,7 +68,9 @@ pub fn is_software(info: &wgpu::AdapterInfo) -> bool {
 /// Which adapters may be chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AdapterPolicy {
-    /// Hardware GPUs only (what `--backend auto` wants: on a CPU, the CPU evaluator is faster).
+    /// Hardware GPUs only (what `--backend auto` wants: a software adapter runs on the same
+    /// CPU cores as the CPU evaluator, at about the same speed (measured on lavapipe: 1.2x),
+    /// in f32 instead of the f64 reference).
     HardwareOnly,
     /// Any adapter, software ones included (`--backend gpu`, the CI's lavapipe).
     Any,
@@ -104,7 +106,8 @@ fn describe_found(
         format!("wgpu found {}: {}", found.len(), list.join("; "))
     };
     if *policy == AdapterPolicy::HardwareOnly && found.iter().any(|a| a.software) {
-        s += " (software adapters are skipped here: the CPU evaluator is faster than them)";
+        s += " (software adapters are skipped here: they run on the same CPU cores at about \
+              the CPU evaluator's speed, in f32 instead of the f64 reference)";
     }
     if let Some(f) = filter {
         s += &format!(" ({ADAPTER_ENV}={f:?} filters them by name)");

@@ -111,8 +111,8 @@ pub fn markdown(inp: &MarkdownInput) -> String {
     );
     let _ = writeln!(
         md,
-        "Gains: {}. Made by `{}`; the numbers are those `quadtune-gpu simulate --json` prints \
-         for the same gains, configuration and scenario (`report.json` has them all).\n",
+        "Gains: {}. Made by `{}`; the numbers are those `quadtune-gpu simulate --json \
+         --backend cpu` prints for the same gains, configuration and scenario (`report.json` has them all).\n",
         inp.source, inp.command
     );
     let _ = writeln!(
@@ -298,17 +298,14 @@ pub fn markdown(inp: &MarkdownInput) -> String {
          step in the window (altitude h = −z); we give its RMS and its peak |e| in % of 1 m \
          (1 rad for ψ: the circle's radius and the height of the steps). The paper quotes one \
          percentage per axis for the circle without saying which statistic; we show its values \
-         beside our RMS.\n",
+         beside ours.\n",
         w = STEADY_WINDOW_S
     );
     let _ = writeln!(
         md,
-        "| case | controller | window (s) | e_x RMS % | paper e_x % | e_x peak % | e_y RMS % | paper e_y % | e_y peak % | e_z RMS % | paper e_z % | e_z peak % | e_ψ RMS % | OPI |"
+        "| case | controller | window (s) | e_x % RMS / peak | paper e_x % | e_y % RMS / peak | paper e_y % | e_z % RMS / peak | paper e_z % | e_ψ % RMS / peak | OPI |"
     );
-    let _ = writeln!(
-        md,
-        "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|---:|"
-    );
+    let _ = writeln!(md, "|---|---|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for s in [Scenario::Circle, Scenario::Helix, Scenario::Square] {
         for c in ctrls {
             let Some(r) = c.run(s) else { continue };
@@ -326,30 +323,28 @@ pub fn markdown(inp: &MarkdownInput) -> String {
             };
             match &r.steady {
                 Some(ss) => {
+                    let e = |k: usize| format!("{} / {}", g(ss.rms_pct[k]), g(ss.peak_pct[k]));
                     let _ = writeln!(
                         md,
-                        "| {} | {} | [{}, {}] | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
+                        "| {} | {} | [{}, {}] | {} | {} | {} | {} | {} | {} | {} | {} |",
                         s.name(),
                         c.label,
                         g(ss.window_s[0]),
                         g(ss.window_s[1]),
-                        g(ss.rms_pct[0]),
+                        e(0),
                         opt(pp.map(|p| p[0])),
-                        g(ss.peak_pct[0]),
-                        g(ss.rms_pct[1]),
+                        e(1),
                         opt(pp.map(|p| p[1])),
-                        g(ss.peak_pct[1]),
-                        g(ss.rms_pct[2]),
+                        e(2),
                         opt(pp.map(|p| p[2])),
-                        g(ss.peak_pct[2]),
-                        g(ss.rms_pct[3]),
+                        e(3),
                         opi
                     );
                 }
                 None => {
                     let _ = writeln!(
                         md,
-                        "| {} | {} | – | no samples in the window (diverged) | | | | | | | | | | {} |",
+                        "| {} | {} | – | no samples in the window (diverged) | | | | | | | {} |",
                         s.name(),
                         c.label,
                         opi

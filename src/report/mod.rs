@@ -4,7 +4,8 @@
 //! This module holds what does not depend on the command line: the steady-state tracking
 //! errors ([`SteadyState`], window in [`steady_window`]), the tuning history reader
 //! ([`history`]), the figures ([`plot`]) and the Markdown ([`markdown`]). The numbers of each
-//! run come from [`crate::analysis::analyse`], the same code `simulate --json` prints.
+//! run come from [`crate::analysis::analyse`], the same code `simulate --json --backend cpu`
+//! prints.
 
 pub mod history;
 pub mod markdown;

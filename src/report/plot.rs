@@ -6,7 +6,7 @@
 //! freetype needed).
 
 use super::history::History;
-use super::{altitude_sign, ControllerReport, FigureRef, STEADY_WINDOW_S};
+use super::{altitude_sign, CaseRun, ControllerReport, FigureRef, STEADY_WINDOW_S};
 use crate::analysis::{tracked_outputs, TracePoint};
 use crate::config::Physics;
 use crate::scenario::{Scenario, CIRCLE_START};
@@ -636,12 +636,28 @@ fn step_window(ctrls: &[ControllerReport], axis: usize, horizon: f64) -> f64 {
     nice_end((factor * worst).max(2.0), horizon)
 }
 
-fn controller_legend(ctrls: &[ControllerReport]) -> Vec<LegendEntry> {
+/// The run whose trace is longest (the references are common to all controllers, but a run
+/// that diverged stops early).
+fn reference_run(ctrls: &[ControllerReport], s: Scenario) -> Option<&CaseRun> {
+    ctrls
+        .iter()
+        .filter_map(|c| c.run(s))
+        .max_by_key(|r| r.analysis.trace.len())
+}
+
+fn controller_legend(ctrls: &[ControllerReport], s: Scenario) -> Vec<LegendEntry> {
     ctrls
         .iter()
         .enumerate()
         .map(|(i, c)| LegendEntry {
-            label: c.label.clone(),
+            label: match c.run(s) {
+                Some(r) if r.analysis.costs.diverged => format!(
+                    "{} (diverged at t = {} s)",
+                    c.label,
+                    r.analysis.trace.last().map_or(0.0, |p| p.t)
+                ),
+                _ => c.label.clone(),
+            },
             color: controller_color(c, i),
             dash: Dash::Solid,
             shade: false,
@@ -663,7 +679,7 @@ pub fn step_figure(ctrls: &[ControllerReport], physics: &Physics, axis: usize) -
     let sign = altitude_sign(physics);
     let horizon = physics.sim.horizon_for(Scenario::Step);
     let t_end = step_window(ctrls, axis, horizon);
-    let mut legend = controller_legend(ctrls);
+    let mut legend = controller_legend(ctrls, Scenario::Step);
     let mut top = Vec::new();
     let mut bottom = Vec::new();
     let attitude = axis == 3 || axis == 4;
@@ -704,7 +720,7 @@ pub fn step_figure(ctrls: &[ControllerReport], physics: &Physics, axis: usize) -
             dash: Dash::Dashed,
             shade: false,
         });
-    } else if let Some(r) = ctrls.iter().find_map(|c| c.run(Scenario::Step)) {
+    } else if let Some(r) = reference_run(ctrls, Scenario::Step) {
         let k = [0, 1, 2, 9, 9, 3][axis];
         top.insert(
             0,
@@ -762,7 +778,7 @@ pub fn trajectory_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scena
     let sign = altitude_sign(physics);
     let mut xy = Vec::new();
     let mut xz = Vec::new();
-    if let Some(r) = ctrls.iter().find_map(|c| c.run(s)) {
+    if let Some(r) = reference_run(ctrls, s) {
         let tr = &r.analysis.trace;
         xy.push(Line {
             color: REFERENCE,
@@ -820,7 +836,7 @@ pub fn trajectory_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scena
             break_above: None,
         });
     }
-    let mut legend = controller_legend(ctrls);
+    let mut legend = controller_legend(ctrls, s);
     legend.push(reference_entry("reference trajectory"));
     let horizon = physics.sim.horizon_for(s);
     Figure {
@@ -857,7 +873,7 @@ pub fn time_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scenario) -
     let mut panels = Vec::new();
     for (k, axis) in [0usize, 1, 2].into_iter().enumerate() {
         let mut lines = Vec::new();
-        if let Some(r) = ctrls.iter().find_map(|c| c.run(s)) {
+        if let Some(r) = reference_run(ctrls, s) {
             lines.push(Line {
                 color: REFERENCE,
                 dash: Dash::Dashed,
@@ -884,7 +900,7 @@ pub fn time_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scenario) -
             ..Default::default()
         });
     }
-    let mut legend = controller_legend(ctrls);
+    let mut legend = controller_legend(ctrls, s);
     legend.push(reference_entry("reference"));
     legend.push(LegendEntry {
         label: format!(
