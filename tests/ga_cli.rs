@@ -177,3 +177,43 @@ fn ctrl_c_stops_after_the_generation_and_saves() {
     assert_eq!(st.generation, g);
     let _ = std::fs::remove_dir_all(d);
 }
+
+#[test]
+fn tunes_on_the_gpu_backend_when_an_adapter_exists() {
+    let d = tmp("gpu");
+    let o = run(&[
+        "-p",
+        "8",
+        "-g",
+        "1",
+        "--horizon",
+        "1",
+        "--dt",
+        "0.002",
+        "--backend",
+        "gpu",
+        "--out",
+        s(&d),
+    ]);
+    let err = String::from_utf8_lossy(&o.stderr);
+    if !o.status.success() && err.contains("adapter") && std::env::var_os("CI").is_none() {
+        eprintln!("skipped: no GPU adapter ({err})");
+        return;
+    }
+    assert!(o.status.success(), "{err}");
+    let summary: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert!(
+        summary["evaluator"].as_str().unwrap().starts_with("gpu"),
+        "{summary}"
+    );
+    let o = run(&[
+        "simulate",
+        "--gains",
+        s(&d.join("best-gains.toml")),
+        "--horizon",
+        "1",
+    ]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let _ = std::fs::remove_dir_all(d);
+}

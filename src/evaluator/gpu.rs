@@ -45,6 +45,41 @@ impl Default for GpuOptions {
     }
 }
 
+/// Environment variable overriding [`GpuOptions::samples_per_dispatch`].
+pub const SAMPLES_PER_DISPATCH_ENV: &str = "QUADTUNE_SAMPLES_PER_DISPATCH";
+/// Environment variable overriding [`GpuOptions::max_genomes_per_chunk`].
+pub const GENOMES_PER_CHUNK_ENV: &str = "QUADTUNE_GENOMES_PER_CHUNK";
+
+impl GpuOptions {
+    /// The defaults, with `QUADTUNE_SAMPLES_PER_DISPATCH` and `QUADTUNE_GENOMES_PER_CHUNK`
+    /// applied when set (the range is checked when the options reach an evaluator).
+    pub fn from_env() -> Result<Self, EvalError> {
+        let mut o = GpuOptions::default();
+        let read = |k: &str| -> Result<Option<u64>, EvalError> {
+            match std::env::var(k) {
+                Ok(v) => v.trim().parse().map(Some).map_err(|_| {
+                    EvalError::Invalid(format!("{k} = {v:?} is not a non-negative integer"))
+                }),
+                Err(_) => Ok(None),
+            }
+        };
+        if let Some(v) = read(SAMPLES_PER_DISPATCH_ENV)? {
+            if v == 0 || v > MAX_SAMPLES_PER_DISPATCH as u64 {
+                return Err(EvalError::Invalid(format!(
+                    "{SAMPLES_PER_DISPATCH_ENV} = {v} is outside 1..={MAX_SAMPLES_PER_DISPATCH} \
+                     (lavapipe silently stops shader loops after {LAVAPIPE_LOOP_LIMIT} \
+                     iterations)"
+                )));
+            }
+            o.samples_per_dispatch = v as u32;
+        }
+        if let Some(v) = read(GENOMES_PER_CHUNK_ENV)? {
+            o.max_genomes_per_chunk = v as usize;
+        }
+        Ok(o)
+    }
+}
+
 /// What the last evaluation did on the device.
 #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
 pub struct GpuRunStats {

@@ -107,8 +107,10 @@ pub fn make_evaluator(
     match backend {
         Backend::Cpu => Ok(Box::new(CpuEvaluator::new(cpu_threads)?)),
         Backend::Auto => {
-            match GpuEvaluator::with_policy(AdapterPolicy::HardwareOnly, GpuOptions::default()) {
+            match GpuEvaluator::with_policy(AdapterPolicy::HardwareOnly, GpuOptions::from_env()?) {
                 Ok(g) => Ok(Box::new(g)),
+                // Bad options are the caller's error, not a reason to fall back.
+                Err(e @ EvalError::Invalid(_)) => Err(e),
                 Err(e) => {
                     let cpu = CpuEvaluator::new(cpu_threads)?;
                     eprintln!(
@@ -123,7 +125,7 @@ pub fn make_evaluator(
         }
         Backend::Gpu => Ok(Box::new(GpuEvaluator::with_policy(
             AdapterPolicy::Any,
-            GpuOptions::default(),
+            GpuOptions::from_env()?,
         )?)),
     }
 }

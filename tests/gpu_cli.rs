@@ -1,0 +1,81 @@
+//! The command line's GPU path: `simulate --backend gpu` gives the CPU's numbers for the
+//! paper's gains, `auto` says once why it fell back, `info` lists the adapters.
+//! Skips without an adapter (fails with `CI` set).
+
+use quadtune::gpu::{list_adapters, test_context};
+use std::process::Command;
+
+fn bin() -> Command {
+    Command::new(env!("CARGO_BIN_EXE_quadtune-gpu"))
+}
+
+fn simulate_json(backend: &str, extra: &[&str]) -> serde_json::Value {
+    let out = bin()
+        .args(["simulate", "--json", "--backend", backend])
+        .args(extra)
+        .output()
+        .expect("run simulate");
+    assert!(
+        out.status.success(),
+        "simulate --backend {backend}: {}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    serde_json::from_slice(&out.stdout).expect("json")
+}
+
+#[test]
+fn simulate_gpu_matches_cpu_on_paper_gains() {
+    if test_context("simulate_gpu_matches_cpu_on_paper_gains").is_none() {
+        return;
+    }
+    for config in ["configs/paper-nlpid.toml", "configs/paper-lpid.toml"] {
+        let g = simulate_json("gpu", &["--config", config]);
+        let c = simulate_json("cpu", &["--config", config]);
+        let (go, co) = (g["opi"].as_f64().unwrap(), c["opi"].as_f64().unwrap());
+        assert!(g["costs_from"].as_str().unwrap().starts_with("gpu"));
+        assert!(c["costs_from"].as_str().unwrap().starts_with("cpu"));
+        let rel = (go - co).abs() / co;
+        eprintln!("{config}: OPI gpu {go} cpu {co} (rel {rel:.1e})");
+        assert!(rel < 1e-5, "{config}: OPI gpu {go} cpu {co}");
+        // Printed at 6 digits, the table's costs are the same.
+        for axis in ["x", "y", "z", "psi"] {
+            for k in ["itae", "usqr"] {
+                let (a, b) = (
+                    g["axes"][axis][k].as_f64().unwrap(),
+                    c["axes"][axis][k].as_f64().unwrap(),
+                );
+                assert!((a - b).abs() <= 1e-4 * b.abs(), "{config} {axis}.{k}: {a} vs {b}");
+            }
+        }
+    }
+}
+
+#[test]
+fn auto_falls_back_once_with_a_reason() {
+    let adapters = list_adapters();
+    let out = bin()
+        .args(["simulate", "--backend", "auto", "--horizon", "1"])
+        .output()
+        .expect("run simulate");
+    assert!(out.status.success());
+    let stderr = String::from_utf8_lossy(&out.stderr);
+    let notes = stderr.lines().filter(|l| l.contains("--backend auto")).count();
+    if adapters.iter().all(|a| a.software) {
+        assert_eq!(notes, 1, "one fallback note expected:\n{stderr}");
+        assert!(stderr.contains("CPU evaluator"), "{stderr}");
+    } else {
+        assert_eq!(notes, 0, "a hardware adapter exists, yet:\n{stderr}");
+    }
+}
+
+#[test]
+fn info_lists_adapters() {
+    let out = bin().arg("info").output().expect("run info");
+    assert!(out.status.success());
+    let stdout = String::from_utf8_lossy(&out.stdout);
+    assert!(stdout.contains("adapters ("), "{stdout}");
+    assert!(stdout.contains("backend (auto)"), "{stdout}");
+    for a in list_adapters() {
+        assert!(stdout.contains(&a.name), "{} missing:\n{stdout}", a.name);
+    }
+}
