@@ -50,7 +50,7 @@ struct Params {
     n_instances: u32,    // instances in this chunk (genomes of the chunk x scenarios)
     samples_per_dispatch: u32,
     one: f32,            // 1.0, opaque to the compiler: keeps Kahan compensation alive
-    _pad1: u32,
+    rates: u32,          // 0: kinematic output rates, 1: body-frame states u..r
 }
 
 struct ScenarioEntry {
@@ -388,8 +388,12 @@ fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
 // mode 1 = every-stage (e' = measured rate, integrals given in ia, ib).
 fn control(t: f32, s: Plant, zoh: bool, first: bool, ia: vec3<f32>, ib: vec3<f32>) -> Sample {
     let trig = trig_of(s.eul);
-    let vel = position_rates(s.vel, trig);
-    let eul = euler_rates(s.rate, trig);
+    var vel = s.vel;
+    var eul = s.rate;
+    if (P.rates == 0u) {
+        vel = position_rates(s.vel, trig);
+        eul = euler_rates(s.rate, trig);
+    }
     let rf = reference(t);
     let sgn = P.altitude_sign;
     // Outer loop (eq. 14) and altitude (eq. 7) on the measured output sgn * z. Errors are

@@ -140,11 +140,14 @@ impl<T: Real> ControlSample<T> {
 /// Evaluates the cascade at time t, loop by loop in the order x, y, z, phi, theta, psi
 /// (the attitude errors need phi_de, theta_de from the first three). For each loop,
 /// `inputs(loop, e, measured_rate)` returns (e', integral of e) to feed the law.
+/// `carry` is the Kahan carry of `x` (the true state is x - carry): errors are formed as
+/// (r - x) + carry, so a settled axis keeps the low digits of its tiny late error in f32.
 #[inline(always)]
 pub fn control<T: Real>(
     su: &RunSetup<T>,
     t: T,
     x: &[T; N_STATES],
+    carry: &[T; N_STATES],
     inputs: &mut impl FnMut(usize, T, T) -> (T, T),
 ) -> ControlSample<T> {
     let trig = Trig::of(x[idx::PHI], x[idx::THETA], x[idx::PSI]);
@@ -167,10 +170,22 @@ pub fn control<T: Real>(
         (e, nlpid(&su.params[l], e, ed, ei))
     };
     // Outer loop (eq. 14.0, 14.1): virtual accelerations.
-    (error[LX], control[LX]) = law(LX, rf.value[0] - x[idx::X], rf.rate[0] - vel[0]);
-    (error[LY], control[LY]) = law(LY, rf.value[1] - x[idx::Y], rf.rate[1] - vel[1]);
+    (error[LX], control[LX]) = law(
+        LX,
+        (rf.value[0] - x[idx::X]) + carry[idx::X],
+        rf.rate[0] - vel[0],
+    );
+    (error[LY], control[LY]) = law(
+        LY,
+        (rf.value[1] - x[idx::Y]) + carry[idx::Y],
+        rf.rate[1] - vel[1],
+    );
     // Altitude (eq. 7) on the measured output sgn * z.
-    (error[LZ], control[LZ]) = law(LZ, rf.value[2] - sgn * x[idx::Z], rf.rate[2] - sgn * vel[2]);
+    (error[LZ], control[LZ]) = law(
+        LZ,
+        (rf.value[2] - sgn * x[idx::Z]) + sgn * carry[idx::Z],
+        rf.rate[2] - sgn * vel[2],
+    );
     if su.feedforward {
         control[LZ] += su.hover_thrust;
     }
@@ -187,9 +202,17 @@ pub fn control<T: Real>(
         OuterMixing::PaperEq15 => (g * (-s * ux + c * uy), g * (-s * ux - c * uy)),
     };
     // Inner loop (eq. 8-10). The set-points' own rates are not differentiated.
-    (error[LPHI], control[LPHI]) = law(LPHI, phi_de - x[idx::PHI], -eul[0]);
-    (error[LTHETA], control[LTHETA]) = law(LTHETA, theta_de - x[idx::THETA], -eul[1]);
-    (error[LPSI], control[LPSI]) = law(LPSI, rf.value[3] - x[idx::PSI], rf.rate[3] - eul[2]);
+    (error[LPHI], control[LPHI]) = law(LPHI, (phi_de - x[idx::PHI]) + carry[idx::PHI], -eul[0]);
+    (error[LTHETA], control[LTHETA]) = law(
+        LTHETA,
+        (theta_de - x[idx::THETA]) + carry[idx::THETA],
+        -eul[1],
+    );
+    (error[LPSI], control[LPSI]) = law(
+        LPSI,
+        (rf.value[3] - x[idx::PSI]) + carry[idx::PSI],
+        rf.rate[3] - eul[2],
+    );
     ControlSample {
         error,
         control,
@@ -239,7 +262,9 @@ impl<T: Real> RunState<T> {
             let sample = match su.update {
                 ControlUpdate::Zoh => self.zoh_sample(su, t, first),
                 ControlUpdate::EveryStage => {
-                    control(su, t, &self.x, &mut |l, _, rate| (rate, self.e_int[l]))
+                    control(su, t, &self.x, &self.x_carry, &mut |l, _, rate| {
+                        (rate, self.e_int[l])
+                    })
                 }
             };
             // Cost integrals (trapezoid: end samples weigh one half).
@@ -286,10 +311,14 @@ impl<T: Real> RunState<T> {
         let e_int = &mut self.e_int;
         let e_int_carry = &mut self.e_int_carry;
         let e_prev = &mut self.e_prev;
-        control(su, t, &self.x, &mut |l, e, rate| {
+        control(su, t, &self.x, &self.x_carry, &mut |l, e, rate| {
             let mut ed = rate;
             if !first {
-                compensated_add(&mut e_int[l], &mut e_int_carry[l], half_dt * (e_prev[l] + e));
+                compensated_add(
+                    &mut e_int[l],
+                    &mut e_int_carry[l],
+                    half_dt * (e_prev[l] + e),
+                );
             }
             if difference {
                 ed = if first {
@@ -306,6 +335,7 @@ impl<T: Real> RunState<T> {
     /// One RK4 step of the plant augmented with the six error integrals, the controller
     /// evaluated at every stage. Adds the integrals' increments; returns the plant's.
     fn every_stage_step(&mut self, su: &RunSetup<T>, t: T) -> [T; N_STATES] {
+        let carry = self.x_carry;
         let mut aug = [T::zero(); N_STATES + 6];
         aug[..N_STATES].copy_from_slice(&self.x);
         aug[N_STATES..].copy_from_slice(&self.e_int);
@@ -313,7 +343,7 @@ impl<T: Real> RunState<T> {
             &mut |ts, s: &[T; N_STATES + 6]| {
                 let xs: [T; N_STATES] = s[..N_STATES].try_into().unwrap();
                 let ints: [T; 6] = s[N_STATES..].try_into().unwrap();
-                let cs = control(su, ts, &xs, &mut |l, _, rate| (rate, ints[l]));
+                let cs = control(su, ts, &xs, &carry, &mut |l, _, rate| (rate, ints[l]));
                 let dx = model::derivative(&su.plant, &xs, &cs.actuation());
                 let mut out = [T::zero(); N_STATES + 6];
                 out[..N_STATES].copy_from_slice(&dx);
@@ -325,7 +355,11 @@ impl<T: Real> RunState<T> {
             su.dt,
         );
         for l in 0..6 {
-            compensated_add(&mut self.e_int[l], &mut self.e_int_carry[l], d[N_STATES + l]);
+            compensated_add(
+                &mut self.e_int[l],
+                &mut self.e_int_carry[l],
+                d[N_STATES + l],
+            );
         }
         d[..N_STATES].try_into().unwrap()
     }

@@ -281,8 +281,8 @@ fn run_takes_n_plus_one_samples() {
 /// the plant state, the error integrals and the cost sums all Kahan-compensated:
 ///   USQR, per axis:  relative 1.0e-6                                  -> tolerance 1e-4
 ///   OPI:             relative 2.5e-6                                  -> tolerance 1e-4
-///   ITAE, per axis:  relative 1.3e-4 (NLPID step, phi), except z on the helix, whose reference
-///                    grows to 20 m (5.5e-3): ITAE relative 1e-3, z on the helix 2e-2
+///   ITAE, per axis:  relative 5.7e-5 (LPID square, z), except z on the helix, whose reference
+///                    grows to 20 m (8.6e-3): ITAE relative 1e-3, z on the helix 2e-2
 /// Without compensation the f32 error integral of z (~0.4, ulp 3e-8) stopped moving once
 /// dt |e_z| fell below half an ulp, leaving a steady error: ITAE_z was off by 5-22 %.
 #[test]
@@ -384,7 +384,9 @@ fn outer_loop_inverts_the_small_angle_translational_dynamics() {
             x[idx::X] = 1.0 - ux; // step reference 1: e_x = U_x
             x[idx::Y] = 1.0 - uy;
             x[idx::PSI] = psi;
-            let cs = control(&su, 0.0, &x, &mut |_, _, rate| (rate, 0.0));
+            let cs = control(&su, 0.0, &x, &[0.0; N_STATES], &mut |_, _, rate| {
+                (rate, 0.0)
+            });
             assert!((cs.control[LX] - ux).abs() < 1e-15 && (cs.control[LY] - uy).abs() < 1e-15);
             assert!(
                 (cs.control[LZ] - mg).abs() < 1e-12,
@@ -416,7 +418,9 @@ fn printed_eq15_is_not_the_inverse_and_cannot_steer_x_at_zero_yaw() {
         x[idx::X] = 1.0 - ux;
         x[idx::Y] = 1.0 - uy;
         x[idx::PSI] = psi;
-        let cs = control(&su, 0.0, &x, &mut |_, _, rate| (rate, 0.0));
+        let cs = control(&su, 0.0, &x, &[0.0; N_STATES], &mut |_, _, rate| {
+            (rate, 0.0)
+        });
         let [phi_de, theta_de] = cs.attitude_setpoint;
         (
             phi_de,

@@ -44,7 +44,10 @@ fn simulate_gpu_matches_cpu_on_paper_gains() {
                     g["axes"][axis][k].as_f64().unwrap(),
                     c["axes"][axis][k].as_f64().unwrap(),
                 );
-                assert!((a - b).abs() <= 1e-4 * b.abs(), "{config} {axis}.{k}: {a} vs {b}");
+                assert!(
+                    (a - b).abs() <= 1e-4 * b.abs(),
+                    "{config} {axis}.{k}: {a} vs {b}"
+                );
             }
         }
     }
@@ -59,7 +62,10 @@ fn auto_falls_back_once_with_a_reason() {
         .expect("run simulate");
     assert!(out.status.success());
     let stderr = String::from_utf8_lossy(&out.stderr);
-    let notes = stderr.lines().filter(|l| l.contains("--backend auto")).count();
+    let notes = stderr
+        .lines()
+        .filter(|l| l.contains("--backend auto"))
+        .count();
     if adapters.iter().all(|a| a.software) {
         assert_eq!(notes, 1, "one fallback note expected:\n{stderr}");
         assert!(stderr.contains("CPU evaluator"), "{stderr}");

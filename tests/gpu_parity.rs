@@ -8,7 +8,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use quadtune::config::{
-    AltitudeSign, Config, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics,
+    AltitudeSign, Config, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
 };
 use quadtune::controller::GENOME_LEN;
 use quadtune::cost::AXES;
@@ -26,6 +26,14 @@ const PAPER_LPID: &str = include_str!("../configs/paper-lpid.toml");
 const OPI_TOL: f64 = 1e-3;
 /// Per-axis ITAE / USQR tolerance (relative) for runs that did not diverge.
 const AXIS_TOL: f64 = 2e-2;
+/// Tighter tolerances reached (measured on lavapipe with 40x margin or more) for the
+/// perturbed paper gains under every reading but error-difference: OPI up to ~3e-6 and
+/// per-axis up to ~1.4e-5 relative.
+const TIGHT_OPI_TOL: f64 = 1e-4;
+const TIGHT_AXIS_TOL: f64 = 2e-3;
+/// The paper's gains (50 s): OPI measured to 3e-7, per-axis to 2e-5 (ITAE_z).
+const PAPER_OPI_TOL: f64 = 1e-5;
+const PAPER_AXIS_TOL: f64 = 1e-3;
 
 fn seed() -> u64 {
     std::env::var("GPU_PARITY_SEED")
@@ -135,9 +143,9 @@ fn metrics(
     g: &RunCosts,
     r: &RunCosts,
     f: &RunCosts,
-    axis_tol: f64,
+    (opi_tol, axis_tol): (f64, f64),
 ) -> Vec<(String, f64, f64, f64, f64)> {
-    let mut m = vec![("OPI".to_string(), g.opi, r.opi, f.opi, OPI_TOL)];
+    let mut m = vec![("OPI".to_string(), g.opi, r.opi, f.opi, opi_tol)];
     for a in 0..6 {
         m.push((
             format!("ITAE_{}", AXES[a]),
@@ -162,7 +170,7 @@ fn compare(
     cpu: &[RunCosts],
     twin: &[RunCosts],
     scenarios: &[Scenario],
-    axis_tol: f64,
+    tol: (f64, f64),
 ) -> Compare {
     let mut c = Compare::default();
     for (i, ((g, r), f)) in gpu.iter().zip(cpu).zip(twin).enumerate() {
@@ -192,7 +200,7 @@ fn compare(
             c.failures
                 .push(format!("{what}: steps gpu {} vs cpu {}", g.steps, r.steps));
         }
-        let m = metrics(g, r, f, axis_tol);
+        let m = metrics(g, r, f, tol);
         let strict_ok = m.iter().all(|(_, gv, rv, _, tol)| rel(*gv, *rv) <= *tol);
         let ill = !strict_ok
             && (f.diverged
@@ -315,7 +323,7 @@ fn parity_random_population() {
     eprintln!("gpu {tg:?}, cpu {:?}, stats {:?}", t0.elapsed(), g.stats());
     assert!(g.stats().dispatches_per_chunk >= 3, "{:?}", g.stats());
     let tw = f32_twin(&ph, &pop, &ALL_SCENARIOS);
-    let c = compare(&gc, &cc, &tw, &ALL_SCENARIOS, AXIS_TOL);
+    let c = compare(&gc, &cc, &tw, &ALL_SCENARIOS, (OPI_TOL, AXIS_TOL));
     assert!(
         c.converged >= 256,
         "too few converged runs to compare: {}",
@@ -326,7 +334,7 @@ fn parity_random_population() {
 
 /// Every reading option of `Reading`, one at a time against the paper's reading, on a
 /// smaller random population (64 perturbed paper NLPID / LPID individuals x 4 scenarios,
-/// 4 s at dt = 2 ms, 3 dispatches).
+/// 4 s at dt = 2 ms, 3 dispatches), at the tight tolerances (error-difference: the issue's).
 #[test]
 fn parity_reading_options() {
     let options = GpuOptions {
@@ -371,6 +379,11 @@ fn parity_reading_options() {
             p.reading.outer_thrust = OuterThrust::Hover;
             p
         }),
+        ("rates = body-states", {
+            let mut p = base;
+            p.reading.rates = RateSource::BodyStates;
+            p
+        }),
         ("derivative = error-difference", {
             let mut p = base;
             p.reading.derivative = Derivative::ErrorDifference;
@@ -396,9 +409,22 @@ fn parity_reading_options() {
             .evaluate(ph, &pop, &ALL_SCENARIOS)
             .expect("cpu evaluate");
         let tw = f32_twin(ph, &pop, &ALL_SCENARIOS);
-        let c = compare(&gc, &cc, &tw, &ALL_SCENARIOS, AXIS_TOL);
+        // The tolerances for error-difference (it differentiates f32 rounding noise);
+        // tighter ones, from measurement, everywhere else.
+        let tol = if ph.reading.derivative == Derivative::ErrorDifference {
+            (OPI_TOL, AXIS_TOL)
+        } else {
+            (TIGHT_OPI_TOL, TIGHT_AXIS_TOL)
+        };
+        let c = compare(&gc, &cc, &tw, &ALL_SCENARIOS, tol);
+        // Ill-conditioned runs allowed: 10 %, 20 % under error-difference (measured: up to 8 %).
+        let cap = if ph.reading.derivative == Derivative::ErrorDifference {
+            5
+        } else {
+            10
+        };
         eprintln!("{}", c.report(label));
-        if !c.failures.is_empty() || c.ill_conditioned * 10 > c.converged + c.diverged {
+        if !c.failures.is_empty() || c.ill_conditioned * cap > c.converged + c.diverged {
             failed.push(format!(
                 "{label}: {} mismatches, {} ill-conditioned: {}",
                 c.failures.len(),
@@ -452,19 +478,19 @@ fn paper_gains_same_opi() {
         assert_eq!(gc.steps, cc.steps);
         assert!(g.stats().dispatches_per_chunk >= 3);
         assert!(
-            rel(gc.opi, cc.opi) <= OPI_TOL,
+            rel(gc.opi, cc.opi) <= PAPER_OPI_TOL,
             "paper {name}: OPI gpu {} cpu {}",
             gc.opi,
             cc.opi
         );
         for a in 0..6 {
             assert!(
-                rel(gc.itae[a], cc.itae[a]) <= AXIS_TOL,
+                rel(gc.itae[a], cc.itae[a]) <= PAPER_AXIS_TOL,
                 "paper {name} ITAE_{}",
                 AXES[a]
             );
             assert!(
-                rel(gc.usqr[a], cc.usqr[a]) <= AXIS_TOL,
+                rel(gc.usqr[a], cc.usqr[a]) <= PAPER_AXIS_TOL,
                 "paper {name} USQR_{}",
                 AXES[a]
             );
@@ -744,4 +770,3 @@ fn device_loss_is_an_error() {
         .expect_err("a destroyed device evaluated");
     eprintln!("after device loss: {e}");
 }
-

@@ -2,7 +2,7 @@
 //! (genome, scenario) pair, long runs split over several dispatches.
 
 use super::{check_inputs, EvalError, Evaluator, Genome};
-use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics};
+use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource};
 use crate::gpu::kernel::{
     loop_iterations_per_dispatch, EvaluateKernel, DEFAULT_SAMPLES_PER_DISPATCH,
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
@@ -317,7 +317,10 @@ pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
         n_instances: 0,
         samples_per_dispatch,
         one: 1.0,
-        _pad1: 0,
+        rates: match su.rates {
+            RateSource::Kinematic => 0,
+            RateSource::BodyStates => 1,
+        },
     }
 }
 

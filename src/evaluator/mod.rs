@@ -113,12 +113,16 @@ pub fn make_evaluator(
                 Err(e @ EvalError::Invalid(_)) => Err(e),
                 Err(e) => {
                     let cpu = CpuEvaluator::new(cpu_threads)?;
-                    eprintln!(
-                        "note: --backend auto is using the CPU evaluator ({}) because no \
+                    // Said once per process, however many evaluators a command builds.
+                    static NOTE: std::sync::Once = std::sync::Once::new();
+                    NOTE.call_once(|| {
+                        eprintln!(
+                            "note: --backend auto is using the CPU evaluator ({}) because no \
                          hardware GPU is usable: {e}; --backend gpu uses a software adapter \
                          if there is one",
-                        cpu.name()
-                    );
+                            cpu.name()
+                        )
+                    });
                     Ok(Box::new(cpu))
                 }
             }

@@ -48,7 +48,8 @@ pub struct Params {
     pub samples_per_dispatch: u32,
     /// Always 1.0: multiplied into Kahan sums so compilers cannot fold the compensation.
     pub one: f32,
-    pub _pad1: u32,
+    /// 0: kinematic output rates, 1: body-frame states (reading.rates).
+    pub rates: u32,
 }
 
 /// One row of the scenario table.
@@ -154,7 +155,7 @@ pub fn host_layout() -> Vec<StructLayout> {
                 half_dt, sixth_dt, inv_dt, mass, hover_thrust, min_thrust, altitude_sign,
                 max_position, max_velocity, max_tilt, max_rate, feedforward, mixing,
                 outer_thrust, derivative, update, n_scenarios, n_instances,
-                samples_per_dispatch, one, _pad1),
+                samples_per_dispatch, one, rates),
         ),
         (
             "ScenarioEntry",
