@@ -3,58 +3,30 @@
 
 use crate::controller::{Gains, LpidLoop, NlpidLoop, PerLoop};
 
-#[allow(clippy::too_many_arguments)]
-const fn nl(
-    k11: f64,
-    k12: f64,
-    k21: f64,
-    k22: f64,
-    k31: f64,
-    k32: f64,
-    mu1: f64,
-    mu2: f64,
-    mu3: f64,
-    alpha1: f64,
-    alpha2: f64,
-    alpha3: f64,
-) -> NlpidLoop {
-    NlpidLoop {
-        k11,
-        k12,
-        k21,
-        k22,
-        k31,
-        k32,
-        mu1,
-        mu2,
-        mu3,
-        alpha1,
-        alpha2,
-        alpha3,
-    }
-}
-
 /// Table 5.
 pub fn nlpid_gains() -> Gains {
+    // The 12 parameters of each loop in eq. 19's order (k11, k12, k21, k22, k31, k32, mu1-3,
+    // alpha1-3).
+    let nl = NlpidLoop::from_array;
     Gains::Nlpid(PerLoop {
-        x: nl(
+        x: nl([
             1.51, 0.04, 1.13, 0.18, 1.81e-6, 1e-6, 0.11, 0.08, 0.18, 0.93, 0.93, 0.95,
-        ),
-        y: nl(
+        ]),
+        y: nl([
             1.38, 0.03, 2.51, 0.04, 5.72e-5, 8.69e-6, 0.08, 0.36, 0.6, 0.93, 0.92, 0.93,
-        ),
-        z: nl(
+        ]),
+        z: nl([
             27.5, 8.76, 8.8, 4.71, 18.49, 10.02, 0.31, 0.36, 0.98, 0.96, 0.97, 0.97,
-        ),
-        phi: nl(
+        ]),
+        phi: nl([
             0.77, 0.06, 0.2, 0.04, 1.08, 0.08, 0.07, 0.56, 0.58, 0.96, 0.96, 0.97,
-        ),
-        theta: nl(
+        ]),
+        theta: nl([
             0.48, 0.03, 0.08, 0.12, 0.88, 0.11, 0.84, 1.43, 0.28, 0.96, 1.0, 0.97,
-        ),
-        psi: nl(
+        ]),
+        psi: nl([
             0.76, 0.16, 0.17, 0.11, 0.27, 0.08, 0.25, 0.46, 0.81, 0.98, 0.95, 0.92,
-        ),
+        ]),
     })
 }
 

@@ -8,7 +8,8 @@ use std::path::PathBuf;
 /// Configuration source and overrides.
 #[derive(Debug, Args, Clone, Default)]
 pub struct ConfigArgs {
-    /// TOML configuration file (default: the paper's NLPID configuration, built in).
+    /// TOML configuration file (default: the command's built-in one: configs/default.toml for
+    /// tune, configs/paper-nlpid.toml for simulate and report).
     #[arg(long, short = 'c')]
     pub config: Option<PathBuf>,
     /// Override any config field: --set reading.thrust_feedforward=true (repeatable).

@@ -2,7 +2,7 @@
 //! and the figures, with the paper's values beside ours where it has them.
 
 use super::history::History;
-use super::{ControllerReport, FigureRef, STEADY_NAMES, STEADY_WINDOW_S};
+use super::{CaseRun, ControllerReport, FigureRef, STEADY_NAMES, STEADY_WINDOW_S};
 use crate::config::Physics;
 use crate::cost::AXES;
 use crate::hurwitz::HurwitzReport;
@@ -52,6 +52,13 @@ fn opt(v: Option<f64>) -> String {
 
 fn paper_of(c: &ControllerReport) -> Option<paper::Published> {
     c.paper_kind.as_deref().and_then(paper::published)
+}
+
+/// The controllers that have a step-test run, with that run.
+fn step_runs(ctrls: &[ControllerReport]) -> impl Iterator<Item = (&ControllerReport, &CaseRun)> {
+    ctrls
+        .iter()
+        .filter_map(|c| c.run(Scenario::Step).map(|r| (c, r)))
 }
 
 fn figure(md: &mut String, figs: &[FigureRef], stem: &str) {
@@ -165,16 +172,14 @@ pub fn markdown(inp: &MarkdownInput) -> String {
          paper's published value for its own gains (shown only for the paper's controllers).\n",
         ph.sim.horizon_for(Scenario::Step)
     );
-    for c in ctrls {
-        if let Some(r) = c.run(Scenario::Step) {
-            if r.analysis.costs.diverged {
-                let _ = writeln!(
-                    md,
-                    "> **{}** diverged on the step test after {} steps; its numbers cover the \
-                     run up to then and its OPI is the divergence penalty.\n",
-                    c.label, r.analysis.costs.steps
-                );
-            }
+    for (c, r) in step_runs(ctrls) {
+        if r.analysis.costs.diverged {
+            let _ = writeln!(
+                md,
+                "> **{}** diverged on the step test after {} steps; its numbers cover the run \
+                 up to then and its OPI is the divergence penalty.\n",
+                c.label, r.analysis.costs.steps
+            );
         }
     }
     let _ = writeln!(md, "### Table 11: performance indices per axis\n");
@@ -185,10 +190,7 @@ pub fn markdown(inp: &MarkdownInput) -> String {
     let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---:|");
     for (a, name) in AXES.iter().enumerate() {
         let col = paper::TABLE_AXES.iter().position(|&k| k == a);
-        for c in ctrls {
-            let Some(r) = c.run(Scenario::Step) else {
-                continue;
-            };
+        for (c, r) in step_runs(ctrls) {
             let ax = &r.analysis.axes[a];
             let p = paper_of(c);
             let _ = writeln!(
@@ -203,16 +205,14 @@ pub fn markdown(inp: &MarkdownInput) -> String {
             );
         }
     }
-    for c in ctrls {
-        if let Some(r) = c.run(Scenario::Step) {
-            let _ = writeln!(
-                md,
-                "| **OPI** | {} | | | | {} | **{}** |",
-                c.label,
-                opt(paper_of(c).map(|p| p.opi)),
-                g(r.analysis.costs.opi)
-            );
-        }
+    for (c, r) in step_runs(ctrls) {
+        let _ = writeln!(
+            md,
+            "| **OPI** | {} | | | | {} | **{}** |",
+            c.label,
+            opt(paper_of(c).map(|p| p.opi)),
+            g(r.analysis.costs.opi)
+        );
     }
     let _ = writeln!(md, "\n(The OPI row's \"paper\" value is Table 11's OPI.)\n");
 
@@ -223,10 +223,7 @@ pub fn markdown(inp: &MarkdownInput) -> String {
     );
     let _ = writeln!(md, "|---|---|---:|---:|---:|---:|---:|---:|");
     for (col, &a) in paper::TABLE_AXES.iter().enumerate() {
-        for c in ctrls {
-            let Some(r) = c.run(Scenario::Step) else {
-                continue;
-            };
+        for (c, r) in step_runs(ctrls) {
             let ax = &r.analysis.axes[a];
             let p = paper_of(c);
             let _ = writeln!(
@@ -250,10 +247,7 @@ pub fn markdown(inp: &MarkdownInput) -> String {
         "| controller | φ min | paper | φ max | paper | θ min | paper | θ max | paper |"
     );
     let _ = writeln!(md, "|---|---:|---:|---:|---:|---:|---:|---:|---:|");
-    for c in ctrls {
-        let Some(r) = c.run(Scenario::Step) else {
-            continue;
-        };
+    for (c, r) in step_runs(ctrls) {
         let (phi, th) = (&r.analysis.axes[3], &r.analysis.axes[4]);
         let p = paper_of(c);
         let _ = writeln!(
@@ -275,14 +269,7 @@ pub fn markdown(inp: &MarkdownInput) -> String {
         "\n(Table 7 labels its rows \"θ\" and \"ψ\" under the caption \"Roll and Pitch\"; we read \
          the first as θ and the second as φ.)\n"
     );
-    for stem in [
-        "step_x",
-        "step_y",
-        "step_z",
-        "step_psi",
-        "step_phi",
-        "step_theta",
-    ] {
+    for (stem, _) in super::plot::STEP_FIGURES {
         figure(&mut md, inp.figures, stem);
     }
 

@@ -10,6 +10,7 @@ use super::{altitude_sign, CaseRun, ControllerReport, FigureRef, STEADY_WINDOW_S
 use crate::analysis::{tracked_outputs, TracePoint};
 use crate::config::Physics;
 use crate::scenario::{Scenario, CIRCLE_START};
+use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
 use plotters::prelude::*;
 use plotters::style::text_anchor::{HPos, Pos, VPos};
@@ -366,6 +367,58 @@ fn legend_rows<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, entries: &[Leg
     rows
 }
 
+/// Draws a panel's grid, tick labels and axis descriptions (the same style on linear and
+/// logarithmic y axes).
+fn draw_mesh<DB, X, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+    p: &Panel,
+    y_labels: usize,
+    xfmt: &dyn Fn(&f64) -> String,
+    yfmt: &dyn Fn(&f64) -> String,
+) -> DrawResult
+where
+    DB: DrawingBackend,
+    X: Ranged<ValueType = f64> + ValueFormatter<f64>,
+    Y: Ranged<ValueType = f64> + ValueFormatter<f64>,
+{
+    chart
+        .configure_mesh()
+        .x_desc(&p.x_desc)
+        .y_desc(&p.y_desc)
+        .label_style((FONT, 15))
+        .axis_desc_style((FONT, 17))
+        .light_line_style(RGBColor(244, 244, 244))
+        .max_light_lines(4)
+        .bold_line_style(RGBColor(215, 215, 215))
+        .x_labels(8)
+        .y_labels(y_labels)
+        .x_label_formatter(xfmt)
+        .y_label_formatter(yfmt)
+        .draw()
+        .map_err(err)
+}
+
+/// Draws one curve (or one segment of it) in the line's colour and dash.
+fn draw_curve<DB, X, Y>(
+    chart: &mut ChartContext<'_, DB, Cartesian2d<X, Y>>,
+    l: &Line,
+    pts: Vec<(f64, f64)>,
+) -> DrawResult
+where
+    DB: DrawingBackend,
+    X: Ranged<ValueType = f64>,
+    Y: Ranged<ValueType = f64>,
+{
+    let style = l.color.stroke_width(2);
+    match l.dash {
+        Dash::Solid => chart.draw_series(LineSeries::new(pts, style)).map(|_| ()),
+        Dash::Dashed => chart
+            .draw_series(DashedLineSeries::new(pts, 8, 6, style))
+            .map(|_| ()),
+    }
+    .map_err(err)
+}
+
 fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> DrawResult {
     let mut xr = x_range(p);
     let time_axis = p.x_range.is_some();
@@ -435,33 +488,10 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
             .build_cartesian_2d(xr.0..xr.1, (lo..hi).log_scale())
             .map_err(err)?;
         let yfmt = |v: &f64| log_tick(*v);
-        chart
-            .configure_mesh()
-            .x_desc(&p.x_desc)
-            .y_desc(&p.y_desc)
-            .label_style((FONT, 15))
-            .axis_desc_style((FONT, 17))
-            .light_line_style(RGBColor(244, 244, 244))
-            .max_light_lines(4)
-            .bold_line_style(RGBColor(215, 215, 215))
-            .x_labels(8)
-            .y_labels(8)
-            .x_label_formatter(&xfmt)
-            .y_label_formatter(&yfmt)
-            .draw()
-            .map_err(err)?;
+        draw_mesh(&mut chart, p, 8, &xfmt, &yfmt)?;
         for (l, pts) in &lines {
             let pts: Vec<(f64, f64)> = pts.iter().copied().filter(|p| p.1 > 0.0).collect();
-            match l.dash {
-                Dash::Solid => chart
-                    .draw_series(LineSeries::new(pts, l.color.stroke_width(2)))
-                    .map(|_| ())
-                    .map_err(err)?,
-                Dash::Dashed => chart
-                    .draw_series(DashedLineSeries::new(pts, 8, 6, l.color.stroke_width(2)))
-                    .map(|_| ())
-                    .map_err(err)?,
-            }
+            draw_curve(&mut chart, l, pts)?;
         }
         return Ok(());
     }
@@ -469,21 +499,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
     let mut chart = builder
         .build_cartesian_2d(xr.0..xr.1, yr.0..yr.1)
         .map_err(err)?;
-    chart
-        .configure_mesh()
-        .x_desc(&p.x_desc)
-        .y_desc(&p.y_desc)
-        .label_style((FONT, 15))
-        .axis_desc_style((FONT, 17))
-        .light_line_style(RGBColor(244, 244, 244))
-        .max_light_lines(4)
-        .bold_line_style(RGBColor(215, 215, 215))
-        .x_labels(8)
-        .y_labels(7)
-        .x_label_formatter(&xfmt)
-        .y_label_formatter(&yfmt)
-        .draw()
-        .map_err(err)?;
+    draw_mesh(&mut chart, p, 7, &xfmt, &yfmt)?;
     if let Some((a, b)) = p.shade {
         let (a, b) = (a.max(xr.0), b.min(xr.1));
         if b > a {
@@ -497,16 +513,7 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
     }
     for (l, pts) in lines {
         for seg in segments(pts, l.break_above) {
-            match l.dash {
-                Dash::Solid => chart
-                    .draw_series(LineSeries::new(seg, l.color.stroke_width(2)))
-                    .map(|_| ())
-                    .map_err(err)?,
-                Dash::Dashed => chart
-                    .draw_series(DashedLineSeries::new(seg, 8, 6, l.color.stroke_width(2)))
-                    .map(|_| ())
-                    .map_err(err)?,
-            }
+            draw_curve(&mut chart, &l, seg)?;
         }
     }
     Ok(())
@@ -540,21 +547,25 @@ impl Figure {
     pub fn save(&self, dir: &Path, stem: &str) -> anyhow::Result<[PathBuf; 2]> {
         let png = dir.join(format!("{stem}.png"));
         let svg = dir.join(format!("{stem}.svg"));
-        {
-            let root = super::raster::PngBackend::new(&png, self.size).into_drawing_area();
-            self.draw(&root)
-                .map_err(|e| anyhow::anyhow!("drawing {}: {e}", png.display()))?;
-            root.present()
-                .map_err(|e| anyhow::anyhow!("writing {}: {e:?}", png.display()))?;
-        }
-        {
-            let root = SVGBackend::new(&svg, self.size).into_drawing_area();
-            self.draw(&root)
-                .map_err(|e| anyhow::anyhow!("drawing {}: {e}", svg.display()))?;
-            root.present()
-                .map_err(|e| anyhow::anyhow!("writing {}: {e:?}", svg.display()))?;
-        }
+        self.render(
+            super::raster::PngBackend::new(&png, self.size).into_drawing_area(),
+            &png,
+        )?;
+        self.render(SVGBackend::new(&svg, self.size).into_drawing_area(), &svg)?;
         Ok([png, svg])
+    }
+
+    /// Draws the figure on `root` and writes it out (`path` names the file in errors).
+    fn render<DB: DrawingBackend>(
+        &self,
+        root: DrawingArea<DB, Shift>,
+        path: &Path,
+    ) -> anyhow::Result<()> {
+        self.draw(&root)
+            .map_err(|e| anyhow::anyhow!("drawing {}: {e}", path.display()))?;
+        root.present()
+            .map_err(|e| anyhow::anyhow!("writing {}: {e:?}", path.display()))?;
+        Ok(())
     }
 }
 
@@ -811,30 +822,23 @@ pub fn trajectory_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scena
         let Some(r) = c.run(s) else { continue };
         let tr = &r.analysis.trace;
         let color = controller_color(c, i);
-        xy.push(Line {
-            color,
-            dash: Dash::Solid,
-            pts: tr
-                .iter()
-                .map(|p| {
-                    let y = tracked_outputs(p, sign);
-                    (y[0], y[1])
-                })
-                .collect(),
-            break_above: None,
-        });
-        xz.push(Line {
-            color,
-            dash: Dash::Solid,
-            pts: tr
-                .iter()
-                .map(|p| {
-                    let y = tracked_outputs(p, sign);
-                    (y[0], y[2])
-                })
-                .collect(),
-            break_above: None,
-        });
+        // x against output `k` (1: y, top view; 2: altitude, side view).
+        let path = |k: usize| -> Line {
+            Line {
+                color,
+                dash: Dash::Solid,
+                pts: tr
+                    .iter()
+                    .map(|p| {
+                        let y = tracked_outputs(p, sign);
+                        (y[0], y[k])
+                    })
+                    .collect(),
+                break_above: None,
+            }
+        };
+        xy.push(path(1));
+        xz.push(path(2));
     }
     let mut legend = controller_legend(ctrls, s);
     legend.push(reference_entry("reference trajectory"));
@@ -936,31 +940,23 @@ pub fn convergence_figure(h: &History) -> Figure {
     let mean_c = RGBColor(255, 127, 14);
     let mut legend = Vec::new();
     let mut lines = Vec::new();
-    if !best.is_empty() {
+    for (pts, color, dash, label) in [
+        (best, best_c, Dash::Solid, "best OPI of the generation"),
+        (mean, mean_c, Dash::Dashed, "population mean OPI"),
+    ] {
+        if pts.is_empty() {
+            continue;
+        }
         legend.push(LegendEntry {
-            label: "best OPI of the generation".into(),
-            color: best_c,
-            dash: Dash::Solid,
+            label: label.into(),
+            color,
+            dash,
             shade: false,
         });
         lines.push(Line {
-            color: best_c,
-            dash: Dash::Solid,
-            pts: best,
-            break_above: None,
-        });
-    }
-    if !mean.is_empty() {
-        legend.push(LegendEntry {
-            label: "population mean OPI".into(),
-            color: mean_c,
-            dash: Dash::Dashed,
-            shade: false,
-        });
-        lines.push(Line {
-            color: mean_c,
-            dash: Dash::Dashed,
-            pts: mean,
+            color,
+            dash,
+            pts,
             break_above: None,
         });
     }
@@ -1008,6 +1004,17 @@ pub fn convergence_figure(h: &History) -> Figure {
     }
 }
 
+/// The step-test figures in the order [`write_all`] writes them (and the report shows them):
+/// file stem and the axis drawn.
+pub const STEP_FIGURES: [(&str, usize); 6] = [
+    ("step_x", 0),
+    ("step_y", 1),
+    ("step_z", 2),
+    ("step_psi", 5),
+    ("step_phi", 3),
+    ("step_theta", 4),
+];
+
 /// Draws every figure of a report into `dir`; returns them in the order written.
 pub fn write_all(
     ctrls: &[ControllerReport],
@@ -1016,43 +1023,27 @@ pub fn write_all(
     dir: &Path,
 ) -> anyhow::Result<Vec<FigureRef>> {
     let mut out = Vec::new();
-    let names = ["x", "y", "z", "psi", "phi", "theta"];
-    let order = [0usize, 1, 2, 5, 3, 4];
-    for (name, &axis) in names.iter().zip(order.iter()) {
-        let f = step_figure(ctrls, physics, axis);
-        let stem = format!("step_{name}");
+    let mut save = |f: Figure, stem: String| -> anyhow::Result<()> {
         f.save(dir, &stem)?;
         out.push(FigureRef {
             stem,
             caption: f.title.clone(),
             size: [f.size.0, f.size.1],
         });
+        Ok(())
+    };
+    for (stem, axis) in STEP_FIGURES {
+        save(step_figure(ctrls, physics, axis), stem.to_string())?;
     }
     for s in [Scenario::Circle, Scenario::Helix, Scenario::Square] {
-        for (stem, f) in [
-            (
-                format!("{}_paths", s.name()),
-                trajectory_figure(ctrls, physics, s),
-            ),
-            (format!("{}_time", s.name()), time_figure(ctrls, physics, s)),
-        ] {
-            f.save(dir, &stem)?;
-            out.push(FigureRef {
-                stem,
-                caption: f.title.clone(),
-                size: [f.size.0, f.size.1],
-            });
-        }
+        save(
+            trajectory_figure(ctrls, physics, s),
+            format!("{}_paths", s.name()),
+        )?;
+        save(time_figure(ctrls, physics, s), format!("{}_time", s.name()))?;
     }
     if let Some(h) = history.filter(|h| h.has_curve()) {
-        let f = convergence_figure(h);
-        let stem = "convergence".to_string();
-        f.save(dir, &stem)?;
-        out.push(FigureRef {
-            stem,
-            caption: f.title.clone(),
-            size: [f.size.0, f.size.1],
-        });
+        save(convergence_figure(h), "convergence".to_string())?;
     }
     Ok(out)
 }
