@@ -154,7 +154,11 @@ fn kahan3(sum: vec3<f32>, carry: vec3<f32>, v: vec3<f32>) -> K3 {
 // ---------------------------------------------------------------- controller ----------
 
 // controller.rs nonlinear_gain: k1 + k2 / (1 + exp(min(mu beta^2, EXP_ARG_MAX))).
+// k2 == 0 (every LPID gain) skips the exp: the same value, exactly.
 fn nonlinear_gain(k1: f32, k2: f32, mu: f32, beta: f32) -> f32 {
+    if (k2 == 0.0) {
+        return k1;
+    }
     let arg = min(mu * beta * beta, EXP_ARG_MAX);
     return k1 + k2 / (1.0 + exp(arg));
 }

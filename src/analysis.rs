@@ -57,6 +57,15 @@ pub fn tracked_outputs(p: &TracePoint, altitude_sign: f64) -> [f64; 6] {
     ]
 }
 
+/// Most samples a trace keeps (about 50 MB); longer runs are recorded every k-th sample.
+pub const MAX_TRACE_POINTS: usize = 200_000;
+
+/// The recording stride that keeps a run's trace within [`MAX_TRACE_POINTS`]: 1 (every
+/// sample) up to 200,000 steps, so the paper's cases at dt = 1 ms are recorded in full.
+pub fn trace_stride(physics: &Physics, scenario: Scenario) -> usize {
+    (physics.sim.steps_for(scenario) as usize + 1).div_ceil(MAX_TRACE_POINTS)
+}
+
 /// Simulates `gains` on `scenario` in f64, recording every `record_every`-th sample.
 pub fn analyse(
     physics: &Physics,

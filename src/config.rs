@@ -13,7 +13,7 @@ use std::path::Path;
 /// A configuration problem, naming the field at fault.
 #[derive(Debug, thiserror::Error)]
 pub enum ConfigError {
-    #[error("cannot read config {path}: {source}")]
+    #[error("cannot read config {path}")]
     Io {
         path: String,
         source: std::io::Error,
@@ -306,11 +306,21 @@ impl Physics {
                 h,
                 &format!("[sim.dt = {}, inf) s", s.dt),
             )?;
+        }
+        // Whatever the horizon (set, or each scenario's paper t_f), at most 1e8 steps.
+        for sc in crate::scenario::ALL_SCENARIOS {
+            let h = s.horizon_for(sc);
+            let field = if s.horizon.is_some() {
+                "sim.horizon"
+            } else {
+                "sim.dt"
+            };
+            let value = if s.horizon.is_some() { h } else { s.dt };
             check(
                 h / s.dt <= 1e8,
-                "sim.horizon",
-                h,
-                "at most 1e8 steps of sim.dt",
+                field,
+                value,
+                &format!("at most 1e8 steps (the {} case runs {h} s)", sc.name()),
             )?;
         }
         self.cost.validate()?;
@@ -386,6 +396,12 @@ impl Config {
                 .split_once('=')
                 .ok_or_else(|| ConfigError::Override(ov.clone(), "expected key=value".into()))?;
             let key = key.trim();
+            if key.is_empty() || key.split('.').any(str::is_empty) {
+                return Err(ConfigError::Override(
+                    ov.clone(),
+                    "empty key (expected section.field=value)".into(),
+                ));
+            }
             let value = parse_value(raw.trim());
             set_path(&mut root, key, value).map_err(|m| ConfigError::Override(ov.clone(), m))?;
         }

@@ -215,6 +215,10 @@ pub type LoopParams<T> = [T; 12];
 /// with the exp argument clamped to [`EXP_ARG_MAX`].
 #[inline(always)]
 pub fn nonlinear_gain<T: Real>(k1: T, k2: T, mu: T, beta: T) -> T {
+    // k2 = 0 (every LPID gain) skips the exp: the same value, exactly.
+    if k2 == T::zero() {
+        return k1;
+    }
     let arg = (mu * beta * beta).min(T::c(EXP_ARG_MAX));
     k1 + k2 / (T::one() + arg.exp())
 }

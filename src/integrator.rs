@@ -71,6 +71,11 @@ impl<T: Real> KahanSum<T> {
             carry: T::zero(),
         }
     }
+    /// The compensated total in f64: sum - carry (the carry holds the negated lost low part),
+    /// read out the same way as the GPU's sums.
+    pub fn value(&self) -> f64 {
+        self.sum.f64() - self.carry.f64()
+    }
     #[inline(always)]
     pub fn add(&mut self, v: T) {
         compensated_add(&mut self.sum, &mut self.carry, v);

@@ -92,7 +92,8 @@ impl Scenario {
             Scenario::Circle | Scenario::Helix => {
                 let (x, y, dx, dy) = if t >= T::c(CIRCLE_START) {
                     let w = T::c(CIRCLE_RATE);
-                    let (s, c) = (w * t).sin_cos();
+                    // Wrapped first, as on the GPU: f32 sin/cos of a large phase lose digits.
+                    let (s, c) = crate::real::wrap_angle(w * t).sin_cos();
                     (c, s, -w * s, w * c)
                 } else {
                     (zero, zero, zero, zero)

@@ -445,8 +445,8 @@ impl<T: Real> RunState<T> {
     pub fn costs(&self, physics: &Physics, su: &RunSetup<T>) -> RunCosts {
         RunCosts::score(
             physics,
-            self.itae.map(|k| k.sum.f64()),
-            self.usqr.map(|k| k.sum.f64()),
+            self.itae.map(|k| k.value()),
+            self.usqr.map(|k| k.value()),
             self.diverged,
             self.steps_taken(su),
             su.steps,

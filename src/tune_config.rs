@@ -61,11 +61,17 @@ pub enum MutationKind {
 
 /// An entry of `tune.bounds`: a range for a parameter, or a table of ranges for one loop.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-#[serde(untagged)]
+#[serde(
+    untagged,
+    expecting = "a range [lo, hi] (for one gene in every tuned loop) or a loop table { gene = [lo, hi], ... }"
+)]
 pub enum BoundSpec {
     Range([f64; 2]),
     Loop(BTreeMap<String, [f64; 2]>),
 }
+
+/// Most CPU threads `tune.cpu_threads` accepts (a rayon pool of millions never starts).
+pub const MAX_CPU_THREADS: usize = 1024;
 
 /// The `[tune]` section of the configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -231,6 +237,13 @@ impl TuneConfig {
         if self.population < 2 {
             return Err(range_err("population", self.population, "[2, inf)"));
         }
+        if self.cpu_threads > MAX_CPU_THREADS {
+            return Err(range_err(
+                "cpu_threads",
+                self.cpu_threads,
+                &format!("[0, {MAX_CPU_THREADS}] (0: every core)"),
+            ));
+        }
         let b = self.time_budget_s;
         if !(b.is_finite() && b >= 0.0) {
             return Err(range_err(
@@ -354,12 +367,13 @@ impl TuneConfig {
                 "tune.bounds.{key} = [{lo}, {hi}]: lo > hi (need lo <= hi)"
             ));
         }
-        let alpha = param.starts_with("alpha");
-        if (alpha && lo <= 0.0) || (!alpha && lo < 0.0) {
+        // alpha and mu must be positive (eq. 6: alpha_i, mu_i in R+); gains may reach 0.
+        let positive = param.starts_with("alpha") || param.starts_with("mu");
+        if (positive && lo <= 0.0) || (!positive && lo < 0.0) {
             return Err(format!(
                 "tune.bounds.{key} = [{lo}, {hi}]: lo = {lo} is outside {} ({param} must be {})",
-                if alpha { "(0, inf)" } else { "[0, inf)" },
-                if alpha { "positive" } else { "non-negative" }
+                if positive { "(0, inf)" } else { "[0, inf)" },
+                if positive { "positive" } else { "non-negative" }
             ));
         }
         Ok(())

@@ -452,48 +452,64 @@ fn paper_gains_same_opi() {
     let Some(mut g) = gpu("paper_gains_same_opi", GpuOptions::default()) else {
         return;
     };
+    // All four cases at the paper's horizons (50, 50, 100, 100 s at dt = 1 ms): the circle's
+    // start at 5 s, the helix's climb and the square's corners at 10-70 s all run on the GPU.
+    let scen = ALL_SCENARIOS;
     for (name, text) in [("NLPID", PAPER_NLPID), ("LPID", PAPER_LPID)] {
         let cfg = config(text);
         let ph = cfg.physics();
         let genome = cfg.gains.genome();
-        let scen = [ph.sim.scenario];
-        let gc = g.evaluate(&ph, &[genome], &scen).expect("gpu")[0];
-        let cc = cpu().evaluate(&ph, &[genome], &scen).expect("cpu")[0];
-        eprintln!(
-            "paper {name}: OPI gpu {:.6} cpu {:.6} (rel {:.2e}), {} dispatches",
-            gc.opi,
-            cc.opi,
-            rel(gc.opi, cc.opi),
-            g.stats().dispatches_per_chunk
-        );
-        for a in 0..6 {
+        let gpu_costs = g.evaluate(&ph, &[genome], &scen).expect("gpu");
+        let cpu_costs = cpu().evaluate(&ph, &[genome], &scen).expect("cpu");
+        assert!(g.stats().dispatches_per_chunk >= 4);
+        for ((gc, cc), sc) in gpu_costs.iter().zip(&cpu_costs).zip(scen) {
+            let what = format!("paper {name} on {}", sc.name());
             eprintln!(
-                "  {:<5} ITAE rel {:.2e}  USQR rel {:.2e}",
-                AXES[a],
-                rel(gc.itae[a], cc.itae[a]),
-                rel(gc.usqr[a], cc.usqr[a])
+                "{what}: OPI gpu {:.6} cpu {:.6} (rel {:.2e})",
+                gc.opi,
+                cc.opi,
+                rel(gc.opi, cc.opi),
             );
-        }
-        assert!(!gc.diverged && !cc.diverged, "paper {name} diverged");
-        assert_eq!(gc.steps, cc.steps);
-        assert!(g.stats().dispatches_per_chunk >= 3);
-        assert!(
-            rel(gc.opi, cc.opi) <= PAPER_OPI_TOL,
-            "paper {name}: OPI gpu {} cpu {}",
-            gc.opi,
-            cc.opi
-        );
-        for a in 0..6 {
+            for a in 0..6 {
+                eprintln!(
+                    "  {:<5} ITAE rel {:.2e}  USQR rel {:.2e}",
+                    AXES[a],
+                    rel(gc.itae[a], cc.itae[a]),
+                    rel(gc.usqr[a], cc.usqr[a])
+                );
+            }
+            assert!(!gc.diverged && !cc.diverged, "{what} diverged");
+            assert_eq!(gc.steps, cc.steps, "{what}");
             assert!(
-                rel(gc.itae[a], cc.itae[a]) <= PAPER_AXIS_TOL,
-                "paper {name} ITAE_{}",
-                AXES[a]
+                rel(gc.opi, cc.opi) <= PAPER_OPI_TOL,
+                "{what}: OPI gpu {} cpu {}",
+                gc.opi,
+                cc.opi
             );
-            assert!(
-                rel(gc.usqr[a], cc.usqr[a]) <= PAPER_AXIS_TOL,
-                "paper {name} USQR_{}",
-                AXES[a]
-            );
+            for a in 0..6 {
+                // The helix's altitude reference grows to 20 m: its settled error is a
+                // difference of two ~20 m numbers, ~2e-6 m in f32, and ITAE_z weighs it by t
+                // (measured 2e-3 to 9e-3 relative, f32 on the CPU alike).
+                let tol = if sc == Scenario::Helix && a == 2 {
+                    2e-2
+                } else {
+                    PAPER_AXIS_TOL
+                };
+                assert!(
+                    rel(gc.itae[a], cc.itae[a]) <= tol,
+                    "{what} ITAE_{}: gpu {} cpu {}",
+                    AXES[a],
+                    gc.itae[a],
+                    cc.itae[a]
+                );
+                assert!(
+                    rel(gc.usqr[a], cc.usqr[a]) <= PAPER_AXIS_TOL,
+                    "{what} USQR_{}: gpu {} cpu {}",
+                    AXES[a],
+                    gc.usqr[a],
+                    cc.usqr[a]
+                );
+            }
         }
     }
 }
@@ -769,4 +785,39 @@ fn device_loss_is_an_error() {
         .evaluate(&ph, &[genome], &[Scenario::Step])
         .expect_err("a destroyed device evaluated");
     eprintln!("after device loss: {e}");
+}
+
+/// A GA re-scores fewer genomes some generations (elites and duplicates are skipped): smaller
+/// batches reuse the buffers, and only a larger one grows them.
+#[test]
+fn buffers_are_reused_when_the_batch_shrinks() {
+    let Some(mut g) = gpu(
+        "buffers_are_reused_when_the_batch_shrinks",
+        GpuOptions::default(),
+    ) else {
+        return;
+    };
+    let mut rng = ChaCha8Rng::seed_from_u64(seed());
+    let pop = population(&mut rng, 24);
+    let ph = physics(0.5, 2e-3);
+    let scen = [Scenario::Step];
+    let full = g.evaluate(&ph, &pop[..16], &scen).expect("16 genomes");
+    let fewer = g.evaluate(&ph, &pop[..11], &scen).expect("11 genomes");
+    assert_eq!(
+        &full[..11],
+        &fewer[..],
+        "a smaller batch in larger buffers: same results"
+    );
+    g.evaluate(&ph, &pop[..16], &scen)
+        .expect("16 genomes again");
+    assert_eq!(g.buffer_builds(), 1, "no rebuild for a batch that fits");
+    g.evaluate(&ph, &pop, &scen).expect("24 genomes");
+    assert_eq!(
+        g.buffer_builds(),
+        2,
+        "a larger batch grows the buffers once"
+    );
+    g.evaluate(&ph, &pop[..16], &scen)
+        .expect("16 genomes after growing");
+    assert_eq!(g.buffer_builds(), 2);
 }

@@ -243,7 +243,11 @@ fn report_from_a_tuning_run_directory() {
         format!("# best of generation 5\n{gains}"),
     )
     .unwrap();
-    std::fs::write(run_dir.join("config.toml"), &nlpid).unwrap();
+    // The tuner's config carries its short tuning case; the report must still run the
+    // paper's cases at their own horizons and dt = 1 ms.
+    assert!(nlpid.contains("[sim]\ndt = 0.001"));
+    let tuner_config = nlpid.replace("[sim]\ndt = 0.001", "[sim]\ndt = 0.002\nhorizon = 15.0");
+    std::fs::write(run_dir.join("config.toml"), &tuner_config).unwrap();
     std::fs::write(
         run_dir.join("history.csv"),
         "generation,best,mean,std,diverged,evals_per_s,elapsed_s\n\
@@ -291,8 +295,25 @@ fn report_from_a_tuning_run_directory() {
         g.to_str().unwrap(),
         "--scenario",
         "circle",
+        "--dt",
+        "0.001",
+        "--horizon",
+        "50",
     ]);
     assert_eq!(strip(&ctrls[0]["cases"]["circle"]["simulate"]), sim);
+    for (case, t_f) in [
+        ("step", 50.0),
+        ("circle", 50.0),
+        ("helix", 100.0),
+        ("square", 100.0),
+    ] {
+        let c = &ctrls[0]["cases"][case]["simulate"];
+        assert_eq!(
+            c["horizon"], t_f,
+            "{case}: the paper's horizon, not the tuner's"
+        );
+        assert_eq!(c["dt"], 0.001, "{case}");
+    }
     let md = std::fs::read_to_string(out.join("report.md")).unwrap();
     assert!(md.contains("## GA convergence"));
     assert!(md.contains("](convergence.png)"));

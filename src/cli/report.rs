@@ -144,7 +144,19 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     if (args.run.is_some() || args.gains.is_some()) && !args.no_baseline {
         specs.push(paper_controllers().remove(1));
     }
-    let cfg = resolve(&config_args, None, None)?;
+    let mut cfg = resolve(&config_args, None, None)?;
+    if args.run.is_some() && args.config.config.is_none() {
+        // The run's config.toml carries the tuner's short case (e.g. 15 s at dt = 2 ms); the
+        // report runs the paper's cases: each scenario's own t_f at dt = 1 ms, unless
+        // --horizon / --dt say otherwise.
+        if args.config.horizon.is_none() {
+            cfg.sim.horizon = None;
+        }
+        if args.config.dt.is_none() {
+            cfg.sim.dt = quadtune::config::SimSettings::default().dt;
+        }
+        cfg.validate()?;
+    }
     let physics = cfg.physics();
     std::fs::create_dir_all(&args.out)
         .with_context(|| format!("cannot create {}", args.out.display()))?;
@@ -156,7 +168,12 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         let mut cases = serde_json::Map::new();
         let mut runs = Vec::new();
         for sc in ALL_SCENARIOS {
-            let a = analyse(&physics, &s.gains, sc, 1);
+            let a = analyse(
+                &physics,
+                &s.gains,
+                sc,
+                quadtune::analysis::trace_stride(&physics, sc),
+            );
             let mut sim = to_json(&a, &cfg);
             // Provenance, as `simulate --json --backend cpu` states it.
             sim["costs_from"] = json!("cpu (f64 reference)");

@@ -30,7 +30,8 @@ pub struct SimulateArgs {
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
-    /// Write the time series (t, 12 states, references, 6 controls) to this CSV file.
+    /// Write the time series (t, 12 states, references, 6 controls) to this CSV file: every
+    /// sample up to 200,000 steps, evenly thinned beyond (the trace kept in memory is bounded).
     #[arg(long)]
     pub csv: Option<PathBuf>,
     /// Evaluator for the costs (ITAE, USQR, OPI): auto (a hardware GPU, else the CPU), gpu
@@ -70,7 +71,12 @@ pub fn resolve(
 
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let cfg = resolve(&args.config, args.gains.as_deref(), args.scenario)?;
-    let mut a = analyse(&cfg.physics(), &cfg.gains, cfg.sim.scenario, 1);
+    let mut a = analyse(
+        &cfg.physics(),
+        &cfg.gains,
+        cfg.sim.scenario,
+        quadtune::analysis::trace_stride(&cfg.physics(), cfg.sim.scenario),
+    );
     if let Some(p) = &args.csv {
         write_csv(p, &a).with_context(|| format!("cannot write {}", p.display()))?;
     }

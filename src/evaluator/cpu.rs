@@ -14,6 +14,12 @@ pub struct CpuEvaluator {
 impl CpuEvaluator {
     /// `threads = 0` uses every core.
     pub fn new(threads: usize) -> Result<Self, EvalError> {
+        if threads > crate::tune_config::MAX_CPU_THREADS {
+            return Err(EvalError::Invalid(format!(
+                "cpu threads = {threads} is outside the allowed range [0, {}] (0: every core)",
+                crate::tune_config::MAX_CPU_THREADS
+            )));
+        }
         let pool = rayon::ThreadPoolBuilder::new()
             .num_threads(threads)
             .build()

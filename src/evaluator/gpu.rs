@@ -111,6 +111,8 @@ pub struct GpuEvaluator {
     buffers: Option<Buffers>,
     stats: GpuRunStats,
     buffer_builds: usize,
+    /// Set while the staging buffer may be mapped (between map_async and unmap).
+    readback_open: bool,
 }
 
 impl GpuEvaluator {
@@ -130,6 +132,7 @@ impl GpuEvaluator {
             buffers: None,
             stats: GpuRunStats::default(),
             buffer_builds: 0,
+            readback_open: false,
         };
         ev.set_options(options)?;
         Ok(ev)
@@ -190,10 +193,18 @@ impl GpuEvaluator {
         cap
     }
 
-    fn ensure_buffers(&mut self, genomes_per_chunk: usize, n_scenarios: usize) {
+    /// Makes sure the buffers hold at least `genomes` genomes on `n_scenarios` scenarios.
+    /// Buffers are reused whenever they are large enough (a GA's batch shrinks by the elites
+    /// and duplicates it does not re-score, so it varies by a few genomes every generation);
+    /// when they must grow, they grow to cover the previous size as well, up to `cap`.
+    fn ensure_buffers(&mut self, genomes: usize, n_scenarios: usize, cap: usize) {
+        let mut genomes_per_chunk = genomes;
         if let Some(b) = &self.buffers {
-            if b.genomes_per_chunk == genomes_per_chunk && b.n_scenarios == n_scenarios {
+            if b.genomes_per_chunk >= genomes_per_chunk && b.n_scenarios >= n_scenarios {
                 return;
+            }
+            if b.n_scenarios == n_scenarios {
+                genomes_per_chunk = genomes_per_chunk.max(b.genomes_per_chunk).min(cap);
             }
         }
         let device = &self.ctx.device;
@@ -337,12 +348,33 @@ pub fn scenario_entry(physics: &Physics, s: Scenario) -> ScenarioEntry {
     }
 }
 
+/// Most steps per run on the GPU (2^24: sample indices stay exact in f32).
+pub const MAX_GPU_STEPS: u32 = 1 << 24;
+
 impl Evaluator for GpuEvaluator {
     fn name(&self) -> String {
         format!("gpu (f32, {})", self.ctx.summary)
     }
 
     fn evaluate(
+        &mut self,
+        physics: &Physics,
+        genomes: &[Genome],
+        scenarios: &[Scenario],
+    ) -> Result<Vec<RunCosts>, EvalError> {
+        let result = self.evaluate_on_device(physics, genomes, scenarios);
+        if self.readback_open {
+            // The run failed while reading back: the staging buffer may still be mapped, and
+            // copying into a mapped buffer would fail every later run. Build fresh buffers.
+            self.buffers = None;
+            self.readback_open = false;
+        }
+        result
+    }
+}
+
+impl GpuEvaluator {
+    fn evaluate_on_device(
         &mut self,
         physics: &Physics,
         genomes: &[Genome],
@@ -359,17 +391,20 @@ impl Evaluator for GpuEvaluator {
             .map(|&s| scenario_entry(physics, s))
             .collect();
         let max_steps = entries.iter().map(|e| e.steps).max().unwrap_or(0);
-        if max_steps == u32::MAX {
-            return Err(EvalError::Invalid(
-                "too many steps for the GPU counter".into(),
-            ));
+        // The shader's time is f32(k) * dt: exact sample indices need k < 2^24.
+        if max_steps >= MAX_GPU_STEPS {
+            return Err(EvalError::Invalid(format!(
+                "sim.horizon / sim.dt = {max_steps} steps: the GPU evaluator takes fewer than \
+                 {MAX_GPU_STEPS} (2^24, where f32 sample times stop being exact); use \
+                 --backend cpu or a larger sim.dt"
+            )));
         }
         let spd = self.options.samples_per_dispatch;
         // Samples k = 0..=N: N + 1 of them.
         let dispatches = (max_steps as u64 + 1).div_ceil(spd as u64) as u32;
         let cap = self.max_genomes_per_chunk(ns);
         let per_chunk = genomes.len().min(cap);
-        self.ensure_buffers(per_chunk, ns);
+        self.ensure_buffers(per_chunk, ns, cap);
         let mut params = params_for(physics, spd);
         params.n_scenarios = ns as u32;
         let ctx = self.ctx.clone();
@@ -414,6 +449,7 @@ impl Evaluator for GpuEvaluator {
             queue.submit([enc.finish()]);
             let (tx, rx) = std::sync::mpsc::channel();
             let slice = b.staging.slice(..out_bytes);
+            self.readback_open = true;
             slice.map_async(wgpu::MapMode::Read, move |r| {
                 let _ = tx.send(r);
             });
@@ -439,6 +475,7 @@ impl Evaluator for GpuEvaluator {
                 bytemuck::cast_slice(&view).to_vec()
             };
             b.staging.unmap();
+            self.readback_open = false;
             for (j, o) in outputs.iter().enumerate() {
                 let g = ci * per_chunk + j / ns;
                 let e = &entries[j % ns];

@@ -267,7 +267,8 @@ pub fn markdown(inp: &MarkdownInput) -> String {
     let _ = writeln!(
         md,
         "\n(Table 7 labels its rows \"θ\" and \"ψ\" under the caption \"Roll and Pitch\"; we read \
-         the first as θ and the second as φ.)\n"
+         the first as φ and the second as θ: the labels shifted by one, as the sign pattern of \
+         our responses suggests; see docs/reproduction.md.)\n"
     );
     for (stem, _) in super::plot::STEP_FIGURES {
         figure(&mut md, inp.figures, stem);
@@ -279,14 +280,22 @@ pub fn markdown(inp: &MarkdownInput) -> String {
         md,
         "Start at x = y = z = 0.1 m (height 0.1 m), the rest of the states zero. \
          **Steady-state window:** the last {w:.0} s of each run, [T − {w:.0} s, T] with both ends \
-         included — one full period (2π/0.1π = {w:.0} s) of the circle and the helix: \
-         [30, 50] s for the circle, [80, 100] s for the helix, and for the square [80, 100] s, \
-         10 s after its last corner. The error is e = reference − output at every integration \
+         included — one full period (2π/0.1π = {w:.0} s) of the circle and the helix \
+         (with these horizons: {windows}). The error is e = reference − output at every integration \
          step in the window (altitude h = −z); we give its RMS and its peak |e| in % of 1 m \
          (1 rad for ψ: the circle's radius and the height of the steps). The paper quotes one \
          percentage per axis for the circle without saying which statistic; we show its values \
          beside ours.\n",
-        w = STEADY_WINDOW_S
+        w = STEADY_WINDOW_S,
+        windows = ALL_SCENARIOS
+            .iter()
+            .filter(|&&sc| sc != Scenario::Step)
+            .map(|&sc| {
+                let [a, b] = super::steady_window(ph.sim.horizon_for(sc));
+                format!("[{a:.0}, {b:.0}] s for the {}", sc.name())
+            })
+            .collect::<Vec<_>>()
+            .join(", ")
     );
     let _ = writeln!(
         md,
