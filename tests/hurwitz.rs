@@ -1,16 +1,50 @@
 //! Theorem 1 (src/hurwitz.rs) against a numeric eigen-decomposition of A_c (nalgebra).
 
 use nalgebra::Matrix3;
-use quadtune::controller::{Gains, LpidLoop, NlpidLoop, PerLoop};
+use quadtune::controller::{nlpid, Gains, LpidLoop, NlpidLoop, PerLoop};
 use quadtune::hurwitz::{check, closed_loop_matrix, deltas, loop_h, LoopHurwitz};
 use quadtune::model::Vehicle;
 use quadtune::paper;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
+/// A_c built independently of src/hurwitz.rs: the error dynamics of the proof,
+/// e0' = e1, e1' = e2, e2' = -h U, with U the simulator's own control law (eq. 6 with
+/// alpha = 1 and k_i2 = 0, parameters in genome order) applied to each unit error. A wrong
+/// gain-to-coefficient mapping in the Hurwitz check would disagree with it.
+fn a_c_from_the_law(h: f64, k: [f64; 3]) -> [[f64; 3]; 3] {
+    let p = [
+        k[0], 0.0, k[1], 0.0, k[2], 0.0, 0.0, 0.0, 0.0, 1.0, 1.0, 1.0,
+    ];
+    // nlpid(p, e, e', integral of e) with the state (e0, e1, e2) = (integral, e, e').
+    let u = |e0: f64, e1: f64, e2: f64| nlpid(&p, e1, e2, e0);
+    [
+        [0.0, 1.0, 0.0],
+        [0.0, 0.0, 1.0],
+        [
+            -h * u(1.0, 0.0, 0.0),
+            -h * u(0.0, 1.0, 0.0),
+            -h * u(0.0, 0.0, 1.0),
+        ],
+    ]
+}
+
+#[test]
+fn closed_loop_matrix_is_the_law_s() {
+    let mut rng = ChaCha8Rng::seed_from_u64(7);
+    for _ in 0..100 {
+        let h = log_uniform(&mut rng, 1e-2, 1e3);
+        let k = [0, 1, 2].map(|_| log_uniform(&mut rng, 1e-4, 1e2));
+        assert_eq!(
+            closed_loop_matrix(h, k[0], k[1], k[2]),
+            a_c_from_the_law(h, k)
+        );
+    }
+}
+
 /// Largest real part of the eigenvalues of A_c(h, k1, k2, k3).
 fn abscissa(h: f64, k: [f64; 3]) -> f64 {
-    let a = closed_loop_matrix(h, k[0], k[1], k[2]);
+    let a = a_c_from_the_law(h, k);
     let m = Matrix3::from_row_slice(&[
         a[0][0], a[0][1], a[0][2], a[1][0], a[1][1], a[1][2], a[2][0], a[2][1], a[2][2],
     ]);
