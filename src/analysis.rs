@@ -2,7 +2,7 @@
 
 use crate::config::Physics;
 use crate::controller::Gains;
-use crate::cost::{step_metrics, StepMetrics, AXES};
+use crate::cost::{step_metrics, StepMetrics};
 use crate::model::{idx, N_STATES};
 use crate::scenario::Scenario;
 use crate::sim::{run_with, RunCosts};
@@ -96,10 +96,7 @@ pub fn analyse(
         }
         k += 1;
     });
-    let sign = match physics.reading.altitude {
-        crate::config::AltitudeSign::Up => -1.0,
-        crate::config::AltitudeSign::DownLiteral => 1.0,
-    };
+    let sign = physics.reading.altitude.factor();
     let axis_opi = physics.cost.axis_opi(&costs.itae, &costs.usqr);
     let t: Vec<f64> = trace.iter().map(|p| p.t).collect();
     let axes = std::array::from_fn(|a| {
@@ -124,7 +121,6 @@ pub fn analyse(
             max,
         }
     });
-    let _ = AXES;
     Analysis {
         controller: gains.kind().into(),
         scenario,

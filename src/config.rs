@@ -37,6 +37,16 @@ pub enum AltitudeSign {
     DownLiteral,
 }
 
+impl AltitudeSign {
+    /// The factor turning eq. 3's z into the altitude loop's output: -1 (height) or +1.
+    pub fn factor(self) -> f64 {
+        match self {
+            AltitudeSign::Up => -1.0,
+            AltitudeSign::DownLiteral => 1.0,
+        }
+    }
+}
+
 /// How the outer loop turns U_x, U_y into phi_de, theta_de.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]

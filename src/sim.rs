@@ -8,9 +8,7 @@
 //! The state of one run is a plain [`RunState`] that can be advanced in chunks: this is the
 //! layout the GPU shader keeps between dispatches, and the CPU reference runs the same code.
 
-use crate::config::{
-    AltitudeSign, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
-};
+use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource};
 use crate::controller::{nlpid, LoopParams, GENOME_LEN};
 use crate::cost::divergence_penalty;
 use crate::integrator::{compensated_add, rk4_increment, trapezoid_weight, KahanSum};
@@ -66,10 +64,7 @@ impl<T: Real> RunSetup<T> {
             mass: T::c(v.mass),
             hover_thrust: T::c(v.hover_thrust()),
             min_thrust: T::c(r.min_thrust_fraction * v.hover_thrust()),
-            altitude_sign: T::c(match r.altitude {
-                AltitudeSign::Up => -1.0,
-                AltitudeSign::DownLiteral => 1.0,
-            }),
+            altitude_sign: T::c(r.altitude.factor()),
             feedforward: r.thrust_feedforward,
             mixing: r.outer_mixing,
             outer_thrust: r.outer_thrust,

@@ -13,7 +13,7 @@ pub mod plot;
 pub mod raster;
 
 use crate::analysis::{tracked_outputs, Analysis, TracePoint};
-use crate::config::{AltitudeSign, Physics};
+use crate::config::Physics;
 use crate::controller::Gains;
 use crate::hurwitz::HurwitzReport;
 use crate::scenario::{Scenario, CIRCLE_RATE};
@@ -39,10 +39,7 @@ pub fn steady_window(horizon: f64) -> [f64; 2] {
 
 /// -1 when the altitude loop tracks -z (the default reading), +1 for the literal reading.
 pub fn altitude_sign(physics: &Physics) -> f64 {
-    match physics.reading.altitude {
-        AltitudeSign::Up => -1.0,
-        AltitudeSign::DownLiteral => 1.0,
-    }
+    physics.reading.altitude.factor()
 }
 
 /// Steady-state tracking errors of one run over [`steady_window`].
