@@ -248,6 +248,19 @@ fn euler_rates(rate: vec3<f32>, t: Trig) -> vec3<f32> {
     );
 }
 
+// model.rs Kinematics: what the controller and the plant derivative share at one state
+// (computed once per RK4 stage: the trigonometry is the model's costliest part).
+struct Kin {
+    trig: Trig,
+    vel: vec3<f32>, // inertial velocity (x', y', z')
+    eul: vec3<f32>, // Euler-angle rates
+}
+
+fn kin_of(eul: vec3<f32>, vel: vec3<f32>, rate: vec3<f32>) -> Kin {
+    let trig = trig_of(eul);
+    return Kin(trig, position_rates(vel, trig), euler_rates(rate, trig));
+}
+
 struct Plant {
     pos: vec3<f32>,
     eul: vec3<f32>,
@@ -257,9 +270,14 @@ struct Plant {
 
 // Eq. 3's right-hand side; thrust = f_t, torque = (tau_x, tau_y, tau_z).
 fn derivative(s: Plant, thrust: f32, torque: vec3<f32>) -> Plant {
-    let trig = trig_of(s.eul);
-    let pos = position_rates(s.vel, trig);
-    let eul = euler_rates(s.rate, trig);
+    return derivative_k(s, kin_of(s.eul, s.vel, s.rate), thrust, torque);
+}
+
+// Eq. 3's right-hand side given the state's kinematics.
+fn derivative_k(s: Plant, k: Kin, thrust: f32, torque: vec3<f32>) -> Plant {
+    let trig = k.trig;
+    let pos = k.vel;
+    let eul = k.eul;
     let u = s.vel.x;
     let v = s.vel.y;
     let w = s.vel.z;
@@ -390,13 +408,13 @@ fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
 
 // sim.rs control(): mode 0 = zoh sample (updates the private integrator memory),
 // mode 1 = every-stage (e' = measured rate, integrals given in ia, ib).
-fn control(t: f32, s: Plant, zoh: bool, first: bool, ia: vec3<f32>, ib: vec3<f32>) -> Sample {
-    let trig = trig_of(s.eul);
+fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: vec3<f32>) -> Sample {
+    let trig = k.trig;
     var vel = s.vel;
     var eul = s.rate;
     if (P.rates == 0u) {
-        vel = position_rates(s.vel, trig);
-        eul = euler_rates(s.rate, trig);
+        vel = k.vel;
+        eul = k.eul;
     }
     let rf = reference(t);
     let sgn = P.altitude_sign;
@@ -469,31 +487,55 @@ fn rk4_update(k1: Plant, k2: Plant, k3: Plant, k4: Plant) {
     xc = Plant(a.c, b.c, c.c, d.c);
 }
 
-// Zero-order hold: the sample's actuation held over the step.
-fn zoh_step(t: f32, thrust: f32, torque: vec3<f32>) {
+// Zero-order hold: the sample's actuation held over the step; the first stage reuses the
+// sample's kinematics.
+fn zoh_step(k0: Kin, thrust: f32, torque: vec3<f32>) {
     let half = P.half_dt;
-    let k1 = derivative(x, thrust, torque);
+    let k1 = derivative_k(x, k0, thrust, torque);
     let k2 = derivative(axpy(x, half, k1), thrust, torque);
     let k3 = derivative(axpy(x, half, k2), thrust, torque);
     let k4 = derivative(axpy(x, P.dt, k3), thrust, torque);
     rk4_update(k1, k2, k3, k4);
 }
 
-// One stage of the augmented system (plant + six integrals), controller evaluated there.
+// One stage of the augmented system (plant + six error integrals + the cost integrands
+// t |e| and U^2), controller evaluated there.
 struct Aug {
     d: Plant,
     ia: vec3<f32>,
     ib: vec3<f32>,
+    ta: vec3<f32>, // t |e|, loops x y z
+    tb: vec3<f32>, // t |e|, loops phi theta psi
+    qa: vec3<f32>, // U^2
+    qb: vec3<f32>,
+}
+fn aug_of(t: f32, s: Plant, k: Kin, cs: Sample) -> Aug {
+    return Aug(
+        derivative_k(s, k, cs.u_a.z, cs.u_b),
+        cs.err_a,
+        cs.err_b,
+        t * abs(cs.err_a),
+        t * abs(cs.err_b),
+        cs.u_a * cs.u_a,
+        cs.u_b * cs.u_b,
+    );
 }
 fn aug_derivative(t: f32, s: Plant, ia: vec3<f32>, ib: vec3<f32>) -> Aug {
-    let cs = control(t, s, false, false, ia, ib);
-    return Aug(derivative(s, cs.u_a.z, cs.u_b), cs.err_a, cs.err_b);
+    let k = kin_of(s.eul, s.vel, s.rate);
+    return aug_of(t, s, k, control(t, s, k, false, false, ia, ib));
 }
 
-fn every_stage_step(t: f32) {
+// The cost integrals' RK4 increments over the step (written by every_stage_step).
+var<private> inc_ta: vec3<f32>;
+var<private> inc_tb: vec3<f32>;
+var<private> inc_qa: vec3<f32>;
+var<private> inc_qb: vec3<f32>;
+
+// sim.rs every_stage_step: the first stage is the sample already taken (k0, cs).
+fn every_stage_step(t: f32, k0: Kin, cs: Sample) {
     let half = P.half_dt;
     let dt = P.dt;
-    let k1 = aug_derivative(t, x, ei_a, ei_b);
+    let k1 = aug_of(t, x, k0, cs);
     let k2 = aug_derivative(t + half, axpy(x, half, k1.d), ei_a + half * k1.ia, ei_b + half * k1.ib);
     let k3 = aug_derivative(t + half, axpy(x, half, k2.d), ei_a + half * k2.ia, ei_b + half * k2.ib);
     let k4 = aug_derivative(t + dt, axpy(x, dt, k3.d), ei_a + dt * k3.ia, ei_b + dt * k3.ib);
@@ -505,6 +547,10 @@ fn every_stage_step(t: f32) {
     ei_ca = a.c;
     ei_b = b.s;
     ei_cb = b.c;
+    inc_ta = h * comb(k1.ta, k2.ta, k3.ta, k4.ta);
+    inc_tb = h * comb(k1.tb, k2.tb, k3.tb, k4.tb);
+    inc_qa = h * comb(k1.qa, k2.qa, k3.qa, k4.qa);
+    inc_qb = h * comb(k1.qb, k2.qb, k3.qb, k4.qb);
 }
 
 // sim.rs within_bounds: finite and within the divergence bounds (psi is not bounded).
@@ -593,40 +639,53 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let k = sample;
         let t = f32(k) * P.dt;
         let first = k == 0u;
-        var cs: Sample;
-        if (P.update == 0u) {
-            cs = control(t, x, true, first, vec3<f32>(0.0), vec3<f32>(0.0));
-        } else {
-            cs = control(t, x, false, false, ei_a, ei_b);
-        }
-        // Cost integrals (trapezoid: end samples weigh one half).
         let last = k == steps;
-        var w = P.dt;
-        if (first || last) {
-            w = P.half_dt;
+        // One kinematics per state: the sample's controller and the first RK4 stage share it.
+        let k0 = kin_of(x.eul, x.vel, x.rate);
+        if (P.update == 0u) {
+            let cs = control(t, x, k0, true, first, vec3<f32>(0.0), vec3<f32>(0.0));
+            // Cost integrals (trapezoid: end samples weigh one half).
+            var w = P.dt;
+            if (first || last) {
+                w = P.half_dt;
+            }
+            let wt = w * t;
+            let ka = kahan3(itae_a, itae_ca, wt * abs(cs.err_a));
+            itae_a = ka.s;
+            itae_ca = ka.c;
+            let kb = kahan3(itae_b, itae_cb, wt * abs(cs.err_b));
+            itae_b = kb.s;
+            itae_cb = kb.c;
+            let qa = kahan3(usqr_a, usqr_ca, w * cs.u_a * cs.u_a);
+            usqr_a = qa.s;
+            usqr_ca = qa.c;
+            let qb = kahan3(usqr_b, usqr_cb, w * cs.u_b * cs.u_b);
+            usqr_b = qb.s;
+            usqr_cb = qb.c;
+            if (!last) {
+                zoh_step(k0, cs.u_a.z, cs.u_b);
+            }
+        } else if (!last) {
+            // Every stage: the cost integrals are RK4 states like the trajectory.
+            let cs = control(t, x, k0, false, false, ei_a, ei_b);
+            every_stage_step(t, k0, cs);
+            let ka = kahan3(itae_a, itae_ca, inc_ta);
+            itae_a = ka.s;
+            itae_ca = ka.c;
+            let kb = kahan3(itae_b, itae_cb, inc_tb);
+            itae_b = kb.s;
+            itae_cb = kb.c;
+            let qa = kahan3(usqr_a, usqr_ca, inc_qa);
+            usqr_a = qa.s;
+            usqr_ca = qa.c;
+            let qb = kahan3(usqr_b, usqr_cb, inc_qb);
+            usqr_b = qb.s;
+            usqr_cb = qb.c;
         }
-        let wt = w * t;
-        let ka = kahan3(itae_a, itae_ca, wt * abs(cs.err_a));
-        itae_a = ka.s;
-        itae_ca = ka.c;
-        let kb = kahan3(itae_b, itae_cb, wt * abs(cs.err_b));
-        itae_b = kb.s;
-        itae_cb = kb.c;
-        let qa = kahan3(usqr_a, usqr_ca, w * cs.u_a * cs.u_a);
-        usqr_a = qa.s;
-        usqr_ca = qa.c;
-        let qb = kahan3(usqr_b, usqr_cb, w * cs.u_b * cs.u_b);
-        usqr_b = qb.s;
-        usqr_cb = qb.c;
         sample = k + 1u;
         taken = taken + 1u;
         if (last) {
             break;
-        }
-        if (P.update == 0u) {
-            zoh_step(t, cs.u_a.z, cs.u_b);
-        } else {
-            every_stage_step(t);
         }
         if (!within_bounds()) {
             diverged = 1u;

@@ -1,6 +1,6 @@
 //! The NLPID law of eq. 6, the LPID law of eq. 5, and the gain sets of the six loops.
 
-use crate::real::Real;
+use crate::num::{Mask, Real};
 use serde::{Deserialize, Serialize};
 
 /// The six control loops, in the order of eq. 19's Gamma.
@@ -215,31 +215,29 @@ pub type LoopParams<T> = [T; 12];
 /// with the exp argument clamped to [`EXP_ARG_MAX`].
 #[inline(always)]
 pub fn nonlinear_gain<T: Real>(k1: T, k2: T, mu: T, beta: T) -> T {
-    // k2 = 0 (every LPID gain) skips the exp: the same value, exactly.
-    if k2 == T::zero() {
+    // k2 = 0 (every LPID gain) gives k1 exactly; the exp is skipped when every lane has it.
+    let linear = k2.eq(T::zero());
+    if linear.all() {
         return k1;
     }
     let arg = (mu * beta * beta).min(T::c(EXP_ARG_MAX));
-    k1 + k2 / (T::one() + arg.exp())
+    T::select(linear, k1, k1 + k2 / (T::one() + arg.exp()))
 }
 
-/// |beta|^alpha sign(beta), taking pow only of |beta| (pow of a negative base is undefined
-/// in WGSL) and short-cutting alpha = 1 so that LPID gains reproduce eq. 5 exactly.
+/// |beta|^alpha sign(beta), taking the power only of |beta| (pow of a negative base is
+/// undefined in WGSL) and short-cutting alpha = 1 so that LPID gains reproduce eq. 5 exactly.
 #[inline(always)]
 pub fn signed_power<T: Real>(beta: T, alpha: T) -> T {
     let a = beta.abs();
-    let mag = if a == T::zero() {
-        T::zero()
-    } else if alpha == T::one() {
+    let unit = alpha.eq(T::one());
+    let mag = if unit.all() {
         a
     } else {
-        a.powf(alpha)
+        // 0^alpha = 0 (alpha > 0); ln 0 = -inf would give exp(-inf) = 0 too, but not for NaN.
+        let p = T::select(a.eq(T::zero()), T::zero(), a.powf_pos(alpha));
+        T::select(unit, a, p)
     };
-    if beta < T::zero() {
-        -mag
-    } else {
-        mag
-    }
+    T::select(beta.lt(T::zero()), -mag, mag)
 }
 
 /// f_i(beta) of eq. 6.

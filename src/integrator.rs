@@ -1,11 +1,25 @@
 //! Classic fixed-step fourth-order Runge-Kutta.
 
-use crate::real::Real;
+use crate::num::Real;
+
+/// The right-hand side f(t, x) of an ODE. A trait (with a blanket impl for closures) so that
+/// the simulator's own right-hand sides are inlined methods: a closure is compiled apart from
+/// the instruction-set copies that inline the integrator, and would not be vectorised.
+pub trait Rhs<T, const N: usize> {
+    fn slope(&mut self, t: T, x: &[T; N]) -> [T; N];
+}
+
+impl<T, const N: usize, F: FnMut(T, &[T; N]) -> [T; N]> Rhs<T, N> for F {
+    #[inline(always)]
+    fn slope(&mut self, t: T, x: &[T; N]) -> [T; N] {
+        self(t, x)
+    }
+}
 
 /// One RK4 step of x' = f(t, x) from (t, x) over dt.
 #[inline(always)]
 pub fn rk4_step<T: Real, const N: usize>(
-    f: &mut impl FnMut(T, &[T; N]) -> [T; N],
+    f: &mut impl Rhs<T, N>,
     t: T,
     x: &[T; N],
     dt: T,
@@ -19,21 +33,47 @@ pub fn rk4_step<T: Real, const N: usize>(
 /// otherwise be rounded away against its size.
 #[inline(always)]
 pub fn rk4_increment<T: Real, const N: usize>(
-    f: &mut impl FnMut(T, &[T; N]) -> [T; N],
+    f: &mut impl Rhs<T, N>,
+    t: T,
+    x: &[T; N],
+    dt: T,
+) -> [T; N] {
+    let k1 = f.slope(t, x);
+    rk4_increment_from(k1, f, t, x, dt)
+}
+
+/// [`rk4_increment`] with the first stage's slope `k1 = f(t, x)` already known (the
+/// simulator computes it together with the controller's sample).
+#[inline(always)]
+pub fn rk4_increment_from<T: Real, const N: usize>(
+    k1: [T; N],
+    f: &mut impl Rhs<T, N>,
     t: T,
     x: &[T; N],
     dt: T,
 ) -> [T; N] {
     let half = T::c(0.5) * dt;
-    let k1 = f(t, x);
-    let x2: [T; N] = std::array::from_fn(|i| x[i] + half * k1[i]);
-    let k2 = f(t + half, &x2);
-    let x3: [T; N] = std::array::from_fn(|i| x[i] + half * k2[i]);
-    let k3 = f(t + half, &x3);
-    let x4: [T; N] = std::array::from_fn(|i| x[i] + dt * k3[i]);
-    let k4 = f(t + dt, &x4);
+    // Stages 2-4 in a loop, not written out: the right-hand side (the whole closed loop, for
+    // the controller at every stage) is then inlined once instead of three times.
+    let mut k = [k1; 4];
+    for (s, (ts, h)) in [(t + half, half), (t + half, half), (t + dt, dt)]
+        .into_iter()
+        .enumerate()
+    {
+        let mut xs = *x;
+        for i in 0..N {
+            xs[i] += h * k[s][i];
+        }
+        k[s + 1] = f.slope(ts, &xs);
+    }
+    let [k1, k2, k3, k4] = k;
     let sixth = dt / T::c(6.0);
-    std::array::from_fn(|i| sixth * (k1[i] + T::c(2.0) * (k2[i] + k3[i]) + k4[i]))
+    // Loops, not `array::from_fn`: its closure is compiled apart from the SIMD copies.
+    let mut out = k1;
+    for i in 0..N {
+        out[i] = sixth * (k1[i] + T::c(2.0) * (k2[i] + k3[i]) + k4[i]);
+    }
+    out
 }
 
 /// Kahan's compensated `sum += v`: `carry` keeps the low-order part that rounding dropped.
@@ -74,10 +114,23 @@ impl<T: Real> KahanSum<T> {
     /// The compensated total in f64: sum - carry (the carry holds the negated lost low part),
     /// read out the same way as the GPU's sums.
     pub fn value(&self) -> f64 {
-        self.sum.f64() - self.carry.f64()
+        self.lane_value(0)
+    }
+    /// [`KahanSum::value`] of lane i.
+    pub fn lane_value(&self, lane: usize) -> f64 {
+        self.sum.lane(lane) - self.carry.lane(lane)
     }
     #[inline(always)]
     pub fn add(&mut self, v: T) {
         compensated_add(&mut self.sum, &mut self.carry, v);
+    }
+    /// Adds `v` in the lanes of `m` only (a frozen lane's sum stays as it is: adding 0 would
+    /// still fold its carry in).
+    #[inline(always)]
+    pub fn add_where(&mut self, m: T::Mask, v: T) {
+        let mut next = *self;
+        next.add(v);
+        self.sum = T::select(m, next.sum, self.sum);
+        self.carry = T::select(m, next.carry, self.carry);
     }
 }

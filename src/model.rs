@@ -3,7 +3,7 @@
 //! State order (eq. 1): `[x, y, z, phi, theta, psi, u, v, w, p, q, r]`; the frame is eq. 3's
 //! own (z points down, thrust acts along -z_body, gravity along +z).
 
-use crate::real::{wrap_angle, Real};
+use crate::num::{wrap_angle, Real};
 use serde::{Deserialize, Serialize};
 
 /// Number of states in eq. 3.
@@ -187,12 +187,47 @@ pub fn euler_rates<T: Real>(s: &[T; N_STATES], t: &Trig<T>) -> [T; 3] {
     ]
 }
 
+/// What both the controller and the plant derivative need of a state: the Euler angles'
+/// sines and cosines, the inertial velocity and the Euler-angle rates. Computed once per RK4
+/// stage and shared (the trigonometry is the costliest part of the model).
+#[derive(Debug, Clone, Copy)]
+pub struct Kinematics<T> {
+    pub trig: Trig<T>,
+    /// [x', y', z'] (eq. 3, first block).
+    pub position_rates: [T; 3],
+    /// [phi', theta', psi'] (eq. 3, third block).
+    pub euler_rates: [T; 3],
+}
+
+impl<T: Real> Kinematics<T> {
+    #[inline(always)]
+    pub fn of(s: &[T; N_STATES]) -> Self {
+        let trig = Trig::of(s[idx::PHI], s[idx::THETA], s[idx::PSI]);
+        Kinematics {
+            trig,
+            position_rates: position_rates(s, &trig),
+            euler_rates: euler_rates(s, &trig),
+        }
+    }
+}
+
 /// The right-hand side of eq. 3.
 #[inline(always)]
 pub fn derivative<T: Real>(plant: &Plant<T>, s: &[T; N_STATES], a: &Actuation<T>) -> [T; N_STATES] {
-    let trig = Trig::of(s[idx::PHI], s[idx::THETA], s[idx::PSI]);
-    let pos = position_rates(s, &trig);
-    let eul = euler_rates(s, &trig);
+    derivative_with(plant, s, &Kinematics::of(s), a)
+}
+
+/// The right-hand side of eq. 3, given the state's [`Kinematics`].
+#[inline(always)]
+pub fn derivative_with<T: Real>(
+    plant: &Plant<T>,
+    s: &[T; N_STATES],
+    kin: &Kinematics<T>,
+    a: &Actuation<T>,
+) -> [T; N_STATES] {
+    let trig = &kin.trig;
+    let pos = kin.position_rates;
+    let eul = kin.euler_rates;
     let (u, v, w) = (s[idx::U], s[idx::V], s[idx::W]);
     let (p, q, r) = (s[idx::P], s[idx::Q], s[idx::R]);
     let g = plant.gravity;

@@ -1,6 +1,6 @@
 //! Reference signals: the unit-step tuning case and the trajectories of Tables 8-10.
 
-use crate::real::Real;
+use crate::num::{Mask, Real};
 use serde::{Deserialize, Serialize};
 
 /// A reference scenario of the paper.
@@ -83,18 +83,21 @@ impl Scenario {
     pub fn reference<T: Real>(&self, t: T) -> Reference<T> {
         let one = T::one();
         let zero = T::zero();
-        let step = |t0: f64| if t >= T::c(t0) { one } else { zero };
+        // Every lane shares the time; the masks keep one source for scalars and lanes.
+        let step = |t0: f64| T::select(t.ge(T::c(t0)), one, zero);
         match self {
             Scenario::Step => Reference {
                 value: [one, one, one, one],
                 rate: [zero; 4],
             },
             Scenario::Circle | Scenario::Helix => {
-                let (x, y, dx, dy) = if t >= T::c(CIRCLE_START) {
+                let started = t.ge(T::c(CIRCLE_START));
+                let (x, y, dx, dy) = if started.any() {
                     let w = T::c(CIRCLE_RATE);
                     // Wrapped first, as on the GPU: f32 sin/cos of a large phase lose digits.
-                    let (s, c) = crate::real::wrap_angle(w * t).sin_cos();
-                    (c, s, -w * s, w * c)
+                    let (s, c) = crate::num::wrap_angle(w * t).sin_cos();
+                    let on = |v: T| T::select(started, v, zero);
+                    (on(c), on(s), on(-w * s), on(w * c))
                 } else {
                     (zero, zero, zero, zero)
                 };

@@ -1,19 +1,27 @@
 //! The closed loop: quadrotor (eq. 3) + inner loop (eq. 7-10) + outer loop (eq. 13-15),
 //! integrated by RK4, with the ITAE/USQR integrals of Table 3 accumulated along the way.
 //!
-//! Quadrature: every integral (the controllers' error integrals and the cost integrals) is
-//! the composite trapezoid rule over the step samples t_k = k dt, k = 0..=N. With the
-//! zero-order-hold controller the samples are taken once per step, before the plant moves.
+//! Quadrature matches the integrator. With the zero-order-hold controller (`zoh`) the samples
+//! are taken once per step, before the plant moves, and every integral (the controllers'
+//! error integrals and the cost integrals) is the composite trapezoid rule over the step
+//! samples t_k = k dt, k = 0..=N. With the controller at every RK4 stage (`every-stage`) the
+//! error integrals are extra ODE states and the cost integrals are integrated by the same RK4
+//! stages (Simpson-like, fourth order), so the costs converge with the trajectory.
 //!
 //! The state of one run is a plain [`RunState`] that can be advanced in chunks: this is the
 //! layout the GPU shader keeps between dispatches, and the CPU reference runs the same code.
+//!
+//! One source for every CPU path: `T` is `f64` (the reference), `f32` (the shader's twin) or
+//! [`crate::num::Lanes`] (one genome per lane, all of one scenario, in lock-step). Branches
+//! on values are masks; a lane that diverges is frozen (state, costs, step count) while the
+//! others go on, and the run ends when every lane has diverged or finished.
 
 use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource};
 use crate::controller::{nlpid, LoopParams, GENOME_LEN};
 use crate::cost::divergence_penalty;
-use crate::integrator::{compensated_add, rk4_increment, trapezoid_weight, KahanSum};
-use crate::model::{self, idx, Actuation, Plant, Trig, N_STATES};
-use crate::real::Real;
+use crate::integrator::{compensated_add, rk4_increment_from, trapezoid_weight, KahanSum, Rhs};
+use crate::model::{self, idx, Actuation, Kinematics, Plant, N_STATES};
+use crate::num::{Mask, Real};
 use crate::scenario::Scenario;
 use serde::Serialize;
 
@@ -52,12 +60,25 @@ pub struct RunSetup<T> {
 
 impl<T: Real> RunSetup<T> {
     pub fn new(physics: &Physics, genome: &[f64; GENOME_LEN], scenario: Scenario) -> Self {
+        Self::for_lanes(physics, &[genome], scenario)
+    }
+
+    /// The setup with genome i in lane i; lanes beyond `genomes.len()` repeat the last one
+    /// (padding whose results are discarded).
+    pub fn for_lanes(
+        physics: &Physics,
+        genomes: &[&[f64; GENOME_LEN]],
+        scenario: Scenario,
+    ) -> Self {
+        assert!(!genomes.is_empty() && genomes.len() <= T::LANES);
+        let gene =
+            |l: usize, p: usize| T::from_lanes(|i| genomes[i.min(genomes.len() - 1)][l * 12 + p]);
         let r = &physics.reading;
         let v = &physics.vehicle;
         let d = &physics.divergence;
         RunSetup {
             plant: Plant::new(v, &physics.wind),
-            params: std::array::from_fn(|l| std::array::from_fn(|p| T::c(genome[l * 12 + p]))),
+            params: std::array::from_fn(|l| std::array::from_fn(|p| gene(l, p))),
             scenario,
             dt: T::c(physics.sim.dt),
             steps: physics.sim.steps_for(scenario),
@@ -91,7 +112,7 @@ impl<T: Real> RunSetup<T> {
 
 /// Everything that evolves during one run. The GPU keeps the same fields between dispatches.
 #[derive(Debug, Clone, Copy)]
-pub struct RunState<T> {
+pub struct RunState<T: Real> {
     pub x: [T; N_STATES],
     /// Kahan carries of `x`: each RK4 increment is added with compensation, so f32 keeps the
     /// small late increments of a settled state.
@@ -107,8 +128,14 @@ pub struct RunState<T> {
     pub usqr: [KahanSum<T>; 6],
     /// Samples taken so far (sample k is at t = k dt; the run is done after N + 1 samples).
     pub sample: u32,
-    pub diverged: bool,
+    /// Lanes that left the divergence bounds (frozen since).
+    pub diverged: T::Mask,
+    /// The sample count at which each diverged lane stopped.
+    pub diverged_at: [u32; MAX_LANES],
 }
+
+/// Most lanes a [`RunState`] carries.
+pub const MAX_LANES: usize = 16;
 
 /// What the controllers produce at one sample.
 #[derive(Debug, Clone, Copy)]
@@ -132,6 +159,62 @@ impl<T: Real> ControlSample<T> {
     }
 }
 
+/// What each loop's law is fed besides its error: `inputs(loop, e, measured_rate)` returns
+/// (e', integral of e). A trait (with a blanket impl for closures) so that the simulator's own
+/// inputs are inlined methods.
+pub trait LawInputs<T> {
+    fn inputs(&mut self, l: usize, e: T, measured_rate: T) -> (T, T);
+}
+
+impl<T, F: FnMut(usize, T, T) -> (T, T)> LawInputs<T> for F {
+    #[inline(always)]
+    fn inputs(&mut self, l: usize, e: T, measured_rate: T) -> (T, T) {
+        self(l, e, measured_rate)
+    }
+}
+
+/// Every-stage inputs: e' is the measured rate, the integrals are ODE states.
+struct StageInputs<T>([T; 6]);
+
+impl<T: Real> LawInputs<T> for StageInputs<T> {
+    #[inline(always)]
+    fn inputs(&mut self, l: usize, _: T, measured_rate: T) -> (T, T) {
+        (measured_rate, self.0[l])
+    }
+}
+
+/// ZOH inputs: each loop's integral trapezoid-updated with its new error (compensated),
+/// e' the measured rate or the error difference.
+struct ZohInputs<'a, T> {
+    e_int: &'a mut [T; 6],
+    e_int_carry: &'a mut [T; 6],
+    e_prev: &'a mut [T; 6],
+    first: bool,
+    difference: bool,
+    half_dt: T,
+    inv_dt: T,
+}
+
+impl<T: Real> LawInputs<T> for ZohInputs<'_, T> {
+    #[inline(always)]
+    fn inputs(&mut self, l: usize, e: T, rate: T) -> (T, T) {
+        let mut ed = rate;
+        if !self.first {
+            let inc = self.half_dt * (self.e_prev[l] + e);
+            compensated_add(&mut self.e_int[l], &mut self.e_int_carry[l], inc);
+        }
+        if self.difference {
+            ed = if self.first {
+                T::zero()
+            } else {
+                (e - self.e_prev[l]) * self.inv_dt
+            };
+        }
+        self.e_prev[l] = e;
+        (ed, self.e_int[l])
+    }
+}
+
 /// Evaluates the cascade at time t, loop by loop in the order x, y, z, phi, theta, psi
 /// (the attitude errors need phi_de, theta_de from the first three). For each loop,
 /// `inputs(loop, e, measured_rate)` returns (e', integral of e) to feed the law.
@@ -143,14 +226,24 @@ pub fn control<T: Real>(
     t: T,
     x: &[T; N_STATES],
     carry: &[T; N_STATES],
-    inputs: &mut impl FnMut(usize, T, T) -> (T, T),
+    inputs: &mut impl LawInputs<T>,
 ) -> ControlSample<T> {
-    let trig = Trig::of(x[idx::PHI], x[idx::THETA], x[idx::PSI]);
+    control_with(su, t, x, &Kinematics::of(x), carry, inputs)
+}
+
+/// [`control`] given the state's [`Kinematics`] (shared with the plant derivative).
+#[inline(always)]
+pub fn control_with<T: Real>(
+    su: &RunSetup<T>,
+    t: T,
+    x: &[T; N_STATES],
+    kin: &Kinematics<T>,
+    carry: &[T; N_STATES],
+    inputs: &mut impl LawInputs<T>,
+) -> ControlSample<T> {
+    let trig = &kin.trig;
     let (vel, eul) = match su.rates {
-        RateSource::Kinematic => (
-            model::position_rates(x, &trig),
-            model::euler_rates(x, &trig),
-        ),
+        RateSource::Kinematic => (kin.position_rates, kin.euler_rates),
         RateSource::BodyStates => (
             [x[idx::U], x[idx::V], x[idx::W]],
             [x[idx::P], x[idx::Q], x[idx::R]],
@@ -160,23 +253,28 @@ pub fn control<T: Real>(
     let sgn = su.altitude_sign;
     let mut error = [T::zero(); 6];
     let mut control = [T::zero(); 6];
-    let mut law = |l: usize, e: T, measured_rate: T| -> (T, T) {
-        let (ed, ei) = inputs(l, e, measured_rate);
-        (e, nlpid(&su.params[l], e, ed, ei))
-    };
+    // A macro, not a closure: closures are compiled apart from the instruction-set copies
+    // that inline this function, and would not be vectorised.
+    macro_rules! law {
+        ($l:expr, $e:expr, $rate:expr $(,)?) => {{
+            let e = $e;
+            let (ed, ei) = inputs.inputs($l, e, $rate);
+            (e, nlpid(&su.params[$l], e, ed, ei))
+        }};
+    }
     // Outer loop (eq. 14.0, 14.1): virtual accelerations.
-    (error[LX], control[LX]) = law(
+    (error[LX], control[LX]) = law!(
         LX,
         (rf.value[0] - x[idx::X]) + carry[idx::X],
         rf.rate[0] - vel[0],
     );
-    (error[LY], control[LY]) = law(
+    (error[LY], control[LY]) = law!(
         LY,
         (rf.value[1] - x[idx::Y]) + carry[idx::Y],
         rf.rate[1] - vel[1],
     );
     // Altitude (eq. 7) on the measured output sgn * z.
-    (error[LZ], control[LZ]) = law(
+    (error[LZ], control[LZ]) = law!(
         LZ,
         (rf.value[2] - sgn * x[idx::Z]) + sgn * carry[idx::Z],
         rf.rate[2] - sgn * vel[2],
@@ -197,13 +295,13 @@ pub fn control<T: Real>(
         OuterMixing::PaperEq15 => (g * (-s * ux + c * uy), g * (-s * ux - c * uy)),
     };
     // Inner loop (eq. 8-10). The set-points' own rates are not differentiated.
-    (error[LPHI], control[LPHI]) = law(LPHI, (phi_de - x[idx::PHI]) + carry[idx::PHI], -eul[0]);
-    (error[LTHETA], control[LTHETA]) = law(
+    (error[LPHI], control[LPHI]) = law!(LPHI, (phi_de - x[idx::PHI]) + carry[idx::PHI], -eul[0]);
+    (error[LTHETA], control[LTHETA]) = law!(
         LTHETA,
         (theta_de - x[idx::THETA]) + carry[idx::THETA],
         -eul[1],
     );
-    (error[LPSI], control[LPSI]) = law(
+    (error[LPSI], control[LPSI]) = law!(
         LPSI,
         (rf.value[3] - x[idx::PSI]) + carry[idx::PSI],
         rf.rate[3] - eul[2],
@@ -227,71 +325,103 @@ impl<T: Real> RunState<T> {
             itae: [KahanSum::zero(); 6],
             usqr: [KahanSum::zero(); 6],
             sample: 0,
-            diverged: false,
+            diverged: T::Mask::splat(false),
+            diverged_at: [0; MAX_LANES],
         }
     }
 
-    /// Whether the run has nothing left to do.
+    /// Whether the run has nothing left to do (every lane diverged, or all samples taken).
     pub fn finished(&self, su: &RunSetup<T>) -> bool {
-        self.diverged || self.sample > su.steps
+        self.diverged.all() || self.sample > su.steps
     }
 
-    /// Plant steps taken so far.
+    /// Plant steps taken so far by lane i.
+    pub fn steps_taken_lane(&self, su: &RunSetup<T>, lane: usize) -> u32 {
+        let samples = if self.diverged.lane(lane) {
+            self.diverged_at[lane]
+        } else {
+            self.sample
+        };
+        samples.min(su.steps)
+    }
+
+    /// Plant steps taken so far (lane 0).
     pub fn steps_taken(&self, su: &RunSetup<T>) -> u32 {
-        self.sample.min(su.steps)
+        self.steps_taken_lane(su, 0)
     }
 
     /// Takes up to `max_samples` samples (each followed by one plant step, except the last
     /// sample of the run), calling `observe` with each sample. Returns the samples taken.
+    #[inline(always)]
     pub fn advance(
         &mut self,
         su: &RunSetup<T>,
         max_samples: u32,
         observe: &mut impl FnMut(T, &[T; N_STATES], &ControlSample<T>),
     ) -> u32 {
+        assert!(T::LANES <= MAX_LANES);
         let mut taken = 0;
         while taken < max_samples && !self.finished(su) {
             let k = self.sample;
             let t = T::c(k as f64) * su.dt;
-            let first = k == 0;
-            let sample = match su.update {
-                ControlUpdate::Zoh => self.zoh_sample(su, t, first),
-                ControlUpdate::EveryStage => {
-                    control(su, t, &self.x, &self.x_carry, &mut |l, _, rate| {
-                        (rate, self.e_int[l])
-                    })
-                }
-            };
-            // Cost integrals (trapezoid: end samples weigh one half).
             let last = k == su.steps;
-            let w = trapezoid_weight(k, su.steps, su.dt);
-            for l in 0..6 {
-                self.itae[l].add(w * t * sample.error[l].abs());
-                self.usqr[l].add(w * sample.control[l] * sample.control[l]);
+            let active = !self.diverged;
+            // One evaluation of the trigonometry per state: the controller and the plant's
+            // first RK4 stage share it.
+            let kin = Kinematics::of(&self.x);
+            let x_old = self.x;
+            let carry_old = self.x_carry;
+            match su.update {
+                ControlUpdate::Zoh => {
+                    let sample = self.zoh_sample(su, t, k == 0, &kin);
+                    // Cost integrals (trapezoid: end samples weigh one half).
+                    let w = trapezoid_weight(k, su.steps, su.dt);
+                    for l in 0..6 {
+                        self.itae[l].add_where(active, w * t * sample.error[l].abs());
+                        self.usqr[l].add_where(active, w * sample.control[l] * sample.control[l]);
+                    }
+                    observe(t, &self.x, &sample);
+                    if !last {
+                        let a = sample.actuation();
+                        let dx = rk4_increment_from(
+                            model::derivative_with(&su.plant, &self.x, &kin, &a),
+                            &mut HeldActuation(&su.plant, a),
+                            t,
+                            &self.x,
+                            su.dt,
+                        );
+                        for (i, d) in dx.into_iter().enumerate() {
+                            compensated_add(&mut self.x[i], &mut self.x_carry[i], d);
+                        }
+                    }
+                }
+                ControlUpdate::EveryStage => {
+                    let mut inputs = StageInputs(self.e_int);
+                    let sample = control_with(su, t, &self.x, &kin, &self.x_carry, &mut inputs);
+                    observe(t, &self.x, &sample);
+                    if !last {
+                        self.every_stage_step(su, t, &kin, &sample, active);
+                    }
+                }
             }
-            observe(t, &self.x, &sample);
             self.sample += 1;
             taken += 1;
             if last {
                 break;
             }
-            let dx = match su.update {
-                ControlUpdate::Zoh => {
-                    let a = sample.actuation();
-                    rk4_increment(
-                        &mut |_, s| model::derivative(&su.plant, s, &a),
-                        t,
-                        &self.x,
-                        su.dt,
-                    )
-                }
-                ControlUpdate::EveryStage => self.every_stage_step(su, t),
-            };
-            for (i, d) in dx.into_iter().enumerate() {
-                compensated_add(&mut self.x[i], &mut self.x_carry[i], d);
+            // Frozen lanes keep the state they diverged with.
+            for i in 0..N_STATES {
+                self.x[i] = T::select(active, self.x[i], x_old[i]);
+                self.x_carry[i] = T::select(active, self.x_carry[i], carry_old[i]);
             }
-            if !self.within_bounds(su) {
-                self.diverged = true;
+            let newly = !self.within_bounds(su) & active;
+            if newly.any() {
+                self.diverged = self.diverged | newly;
+                for lane in 0..T::LANES {
+                    if newly.lane(lane) {
+                        self.diverged_at[lane] = self.sample;
+                    }
+                }
             }
         }
         taken
@@ -299,79 +429,162 @@ impl<T: Real> RunState<T> {
 
     /// The ZOH sample: trapezoid-updates each loop's integral with its new error, then
     /// evaluates the law.
-    fn zoh_sample(&mut self, su: &RunSetup<T>, t: T, first: bool) -> ControlSample<T> {
-        let half_dt = T::c(0.5) * su.dt;
-        let inv_dt = T::one() / su.dt;
-        let difference = su.derivative == Derivative::ErrorDifference;
-        let e_int = &mut self.e_int;
-        let e_int_carry = &mut self.e_int_carry;
-        let e_prev = &mut self.e_prev;
-        control(su, t, &self.x, &self.x_carry, &mut |l, e, rate| {
-            let mut ed = rate;
-            if !first {
-                compensated_add(
-                    &mut e_int[l],
-                    &mut e_int_carry[l],
-                    half_dt * (e_prev[l] + e),
-                );
-            }
-            if difference {
-                ed = if first {
-                    T::zero()
-                } else {
-                    (e - e_prev[l]) * inv_dt
-                };
-            }
-            e_prev[l] = e;
-            (ed, e_int[l])
-        })
+    #[inline(always)]
+    fn zoh_sample(
+        &mut self,
+        su: &RunSetup<T>,
+        t: T,
+        first: bool,
+        kin: &Kinematics<T>,
+    ) -> ControlSample<T> {
+        let mut inputs = ZohInputs {
+            e_int: &mut self.e_int,
+            e_int_carry: &mut self.e_int_carry,
+            e_prev: &mut self.e_prev,
+            first,
+            difference: su.derivative == Derivative::ErrorDifference,
+            half_dt: T::c(0.5) * su.dt,
+            inv_dt: T::one() / su.dt,
+        };
+        control_with(su, t, &self.x, kin, &self.x_carry, &mut inputs)
     }
 
     /// One RK4 step of the plant augmented with the six error integrals, the controller
-    /// evaluated at every stage. Adds the integrals' increments; returns the plant's.
-    fn every_stage_step(&mut self, su: &RunSetup<T>, t: T) -> [T; N_STATES] {
-        let carry = self.x_carry;
-        let mut aug = [T::zero(); N_STATES + 6];
+    /// evaluated at every stage; the first stage is the sample already taken (`kin`,
+    /// `first`). Adds the plant's increment to the integrals' and the cost integrals'
+    /// (the same four stages weighted 1, 2, 2, 1: fourth order like the trajectory).
+    #[inline(always)]
+    fn every_stage_step(
+        &mut self,
+        su: &RunSetup<T>,
+        t: T,
+        kin: &Kinematics<T>,
+        first: &ControlSample<T>,
+        active: T::Mask,
+    ) {
+        let mut aug = [T::zero(); AUG];
         aug[..N_STATES].copy_from_slice(&self.x);
-        aug[N_STATES..].copy_from_slice(&self.e_int);
-        let d = rk4_increment(
-            &mut |ts, s: &[T; N_STATES + 6]| {
-                let xs: [T; N_STATES] = s[..N_STATES].try_into().unwrap();
-                let ints: [T; 6] = s[N_STATES..].try_into().unwrap();
-                let cs = control(su, ts, &xs, &carry, &mut |l, _, rate| (rate, ints[l]));
-                let dx = model::derivative(&su.plant, &xs, &cs.actuation());
-                let mut out = [T::zero(); N_STATES + 6];
-                out[..N_STATES].copy_from_slice(&dx);
-                out[N_STATES..].copy_from_slice(&cs.error);
-                out
-            },
-            t,
-            &aug,
-            su.dt,
-        );
+        aug[N_STATES..N_STATES + 6].copy_from_slice(&self.e_int);
+        // The cost states start at 0 each step: only their increments are needed.
+        let k1 = stage_slope(su, t, &self.x, kin, first);
+        let mut rhs = ClosedLoop {
+            su,
+            carry: self.x_carry,
+            last_error: [T::zero(); 6],
+        };
+        let d = rk4_increment_from(k1, &mut rhs, t, &aug, su.dt);
+        for i in 0..N_STATES {
+            compensated_add(&mut self.x[i], &mut self.x_carry[i], d[i]);
+        }
         for l in 0..6 {
             compensated_add(
                 &mut self.e_int[l],
                 &mut self.e_int_carry[l],
                 d[N_STATES + l],
             );
+            let itae = itae_across_a_crossing(
+                t,
+                su.dt,
+                first.error[l],
+                rhs.last_error[l],
+                d[N_STATES + 6 + l],
+            );
+            self.itae[l].add_where(active, itae);
+            self.usqr[l].add_where(active, d[N_STATES + 12 + l]);
         }
-        d[..N_STATES].try_into().unwrap()
     }
 
-    /// Finite and within the divergence bounds.
-    pub fn within_bounds(&self, su: &RunSetup<T>) -> bool {
+    /// Lanes that are finite and within the divergence bounds.
+    #[inline(always)]
+    pub fn within_bounds(&self, su: &RunSetup<T>) -> T::Mask {
         let x = &self.x;
-        if x.iter().any(|v| !v.is_finite()) {
-            return false;
+        let mut ok = T::Mask::splat(true);
+        for v in x {
+            ok = ok & v.finite();
         }
-        let within =
-            |range: std::ops::Range<usize>, bound: T| x[range].iter().all(|v| v.abs() <= bound);
-        within(0..3, su.max_position)
-            && x[idx::PHI].abs() <= su.max_tilt
-            && x[idx::THETA].abs() <= su.max_tilt
-            && within(6..9, su.max_velocity)
-            && within(9..12, su.max_rate)
+        for i in 0..3 {
+            ok = ok & x[i].abs().le(su.max_position);
+            ok = ok & x[idx::U + i].abs().le(su.max_velocity);
+            ok = ok & x[idx::P + i].abs().le(su.max_rate);
+        }
+        ok & x[idx::PHI].abs().le(su.max_tilt) & x[idx::THETA].abs().le(su.max_tilt)
+    }
+}
+
+/// The every-stage augmented state: the plant, the six error integrals, then the six ITAE
+/// and six USQR integrals (their increments over a step).
+const AUG: usize = N_STATES + 18;
+
+/// The augmented slope at a stage whose controller output `cs` is known.
+#[inline(always)]
+fn stage_slope<T: Real>(
+    su: &RunSetup<T>,
+    ts: T,
+    xs: &[T; N_STATES],
+    kin: &Kinematics<T>,
+    cs: &ControlSample<T>,
+) -> [T; AUG] {
+    let dx = model::derivative_with(&su.plant, xs, kin, &cs.actuation());
+    let mut out = [T::zero(); AUG];
+    out[..N_STATES].copy_from_slice(&dx);
+    for l in 0..6 {
+        out[N_STATES + l] = cs.error[l];
+        out[N_STATES + 6 + l] = ts * cs.error[l].abs();
+        out[N_STATES + 12 + l] = cs.control[l] * cs.control[l];
+    }
+    out
+}
+
+/// The plant under an actuation held over the step (ZOH).
+struct HeldActuation<'a, T>(&'a Plant<T>, Actuation<T>);
+
+impl<T: Real> Rhs<T, N_STATES> for HeldActuation<'_, T> {
+    #[inline(always)]
+    fn slope(&mut self, _: T, s: &[T; N_STATES]) -> [T; N_STATES] {
+        model::derivative(self.0, s, &self.1)
+    }
+}
+
+/// The ITAE increment over a step [t, t + dt] whose error goes from `a` to `b`: the RK4
+/// (Simpson) increment `rk4`, unless e changes sign inside the step. There |e| has a kink that
+/// Simpson's rule integrates to O(dt^2) only (the LPID's ITAE_x at 1 ms was 1.4e-5 off its
+/// 0.1 ms value); instead, t |e| is integrated exactly for e linear between the ends (two
+/// triangles meeting at the crossing), O(dt^3) for the one step.
+#[inline(always)]
+fn itae_across_a_crossing<T: Real>(t: T, dt: T, a: T, b: T, rk4: T) -> T {
+    let crossing = a.lt(T::zero()) ^ b.lt(T::zero());
+    if !crossing.any() {
+        return rk4;
+    }
+    let (aa, ab) = (a.abs(), b.abs());
+    // Crossing at t + s0; the other lanes may divide by zero, and are not selected.
+    let s0 = dt * aa / (aa + ab);
+    let rest = dt - s0;
+    let half = T::c(0.5);
+    let sixth = T::c(1.0 / 6.0);
+    let third = T::c(1.0 / 3.0);
+    let before = aa * (t * s0 * half + s0 * s0 * sixth);
+    let after = ab * ((t + s0) * rest * half + rest * rest * third);
+    T::select(crossing, before + after, rk4)
+}
+
+/// The plant with the controller evaluated at every stage (errors against the step's
+/// Kahan carry, e' the measured rate). Keeps the last stage's errors (the step's end).
+struct ClosedLoop<'a, T> {
+    su: &'a RunSetup<T>,
+    carry: [T; N_STATES],
+    last_error: [T; 6],
+}
+
+impl<T: Real> Rhs<T, AUG> for ClosedLoop<'_, T> {
+    #[inline(always)]
+    fn slope(&mut self, ts: T, s: &[T; AUG]) -> [T; AUG] {
+        let xs: [T; N_STATES] = s[..N_STATES].try_into().unwrap();
+        let ints: [T; 6] = s[N_STATES..N_STATES + 6].try_into().unwrap();
+        let kin = Kinematics::of(&xs);
+        let cs = control_with(self.su, ts, &xs, &kin, &self.carry, &mut StageInputs(ints));
+        self.last_error = cs.error;
+        stage_slope(self.su, ts, &xs, &kin, &cs)
     }
 }
 
@@ -436,15 +649,20 @@ pub fn run<T: Real>(physics: &Physics, genome: &[f64; GENOME_LEN], scenario: Sce
 }
 
 impl<T: Real> RunState<T> {
-    /// The scored result of the run so far.
-    pub fn costs(&self, physics: &Physics, su: &RunSetup<T>) -> RunCosts {
+    /// The scored result of lane i's run so far.
+    pub fn lane_costs(&self, physics: &Physics, su: &RunSetup<T>, lane: usize) -> RunCosts {
         RunCosts::score(
             physics,
-            self.itae.map(|k| k.value()),
-            self.usqr.map(|k| k.value()),
-            self.diverged,
-            self.steps_taken(su),
+            self.itae.map(|k| k.lane_value(lane)),
+            self.usqr.map(|k| k.lane_value(lane)),
+            self.diverged.lane(lane),
+            self.steps_taken_lane(su, lane),
             su.steps,
         )
+    }
+
+    /// The scored result of the run so far (lane 0).
+    pub fn costs(&self, physics: &Physics, su: &RunSetup<T>) -> RunCosts {
+        self.lane_costs(physics, su, 0)
     }
 }

@@ -6,8 +6,8 @@ use quadtune::config::{AltitudeSign, OuterMixing, Physics};
 use quadtune::controller::{Gains, GENOME_LEN};
 use quadtune::evaluator::{mean_opi, CpuEvaluator, Evaluator};
 use quadtune::model::{self, idx, Actuation, Trig, N_STATES};
+use quadtune::num::Real;
 use quadtune::paper;
-use quadtune::real::Real;
 use quadtune::scenario::{Scenario, ALL_SCENARIOS};
 use quadtune::sim::{control, run, run_with, RunSetup, RunState, LPSI, LX, LY, LZ};
 
@@ -205,7 +205,14 @@ fn divergence_bounds_stop_the_run() {
     assert_eq!(samples, c.steps);
 }
 
-fn chunked<T: Real>(physics: &Physics, genome: &[f64; GENOME_LEN], s: Scenario, chunk: u32) {
+fn chunked<T: Real + PartialEq>(
+    physics: &Physics,
+    genome: &[f64; GENOME_LEN],
+    s: Scenario,
+    chunk: u32,
+) where
+    T::Mask: PartialEq,
+{
     let su = RunSetup::<T>::new(physics, genome, s);
     let mut one = RunState::new(&su);
     let mut trace_one = Vec::new();
@@ -579,4 +586,57 @@ fn zoh_converges_at_first_order_to_the_continuous_controller() {
             );
         }
     }
+}
+
+#[test]
+fn every_stage_costs_converge_with_the_integrator() {
+    // With the controller at every stage, the cost integrals are integrated by the same RK4
+    // stages as the trajectory: every ITAE and USQR at dt = 1 ms is within 1e-5 relative of
+    // the same cost at dt = 0.1 ms (the trapezoid over step samples left the LPID's USQR_psi
+    // 7.5e-4 away). Where the dynamics are smooth: the NLPID under the default reading, and
+    // both controllers with m/T at the hover thrust. (The paper's LPID commands thrust down to
+    // -19.6 N, below the floor of the live m/T: that kink in the dynamics limits any fixed-step
+    // integrator to low order, whatever the quadrature; see docs/performance.md.)
+    use quadtune::config::ControlUpdate::EveryStage;
+    use quadtune::config::OuterThrust;
+    let [nlpid, lpid] = paper_gains();
+    let costs = |g: &Gains, hover: bool, dt: f64| {
+        let mut p = Physics::default();
+        p.sim.dt = dt;
+        p.reading.control_update = EveryStage;
+        if hover {
+            p.reading.outer_thrust = OuterThrust::Hover;
+        }
+        let c = run::<f64>(&p, &g.genome(), Scenario::Step);
+        assert!(!c.diverged);
+        c
+    };
+    let rel = |a: f64, b: f64| (a - b).abs() / b.abs();
+    for (g, hover) in [(&nlpid, false), (&nlpid, true), (&lpid, true)] {
+        let (coarse, fine) = (costs(g, hover, 1e-3), costs(g, hover, 1e-4));
+        for a in 0..6 {
+            for (what, c, f) in [
+                ("ITAE", coarse.itae[a], fine.itae[a]),
+                ("USQR", coarse.usqr[a], fine.usqr[a]),
+            ] {
+                assert!(
+                    rel(c, f) <= 1e-5,
+                    "{} (hover m/T: {hover}) {what}_{}: {c} at 1 ms vs {f} at 0.1 ms (rel {:.2e})",
+                    g.kind(),
+                    quadtune::cost::AXES[a],
+                    rel(c, f)
+                );
+            }
+        }
+        assert!(rel(coarse.opi, fine.opi) <= 1e-5);
+    }
+    // Fourth order: halving dt divides the LPID's USQR_psi error by about 16 (a trapezoid: 4).
+    let reference = costs(&lpid, true, 1e-4).usqr[5];
+    let e2 = (costs(&lpid, true, 2e-3).usqr[5] - reference).abs();
+    let e1 = (costs(&lpid, true, 1e-3).usqr[5] - reference).abs();
+    assert!(
+        (10.0..24.0).contains(&(e2 / e1)),
+        "error ratio {} ({e2:.3e} -> {e1:.3e})",
+        e2 / e1
+    );
 }

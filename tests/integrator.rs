@@ -1,7 +1,7 @@
 //! RK4's order, the Kahan sum, and the composite trapezoid the simulator's cost integrals use.
 
 use quadtune::integrator::{rk4_step, trapezoid_weight, KahanSum};
-use quadtune::real::Real;
+use quadtune::num::Real;
 
 /// x' = x cos t, x(0) = 1: x(t) = exp(sin t). Depends on both t and x.
 fn solve<T: Real>(dt: f64, t_end: f64) -> T {
@@ -59,7 +59,12 @@ fn rk4_is_exact_on_cubics() {
     let dt = 0.1;
     let mut x = [0.0_f64];
     for k in 0..30 {
-        x = rk4_step(&mut |t, _| [3.0 * t * t], k as f64 * dt, &x, dt);
+        x = rk4_step(
+            &mut |t: f64, _: &[f64; 1]| [3.0 * t * t],
+            k as f64 * dt,
+            &x,
+            dt,
+        );
     }
     assert!((x[0] - 27.0).abs() < 1e-12, "{}", x[0]);
 }

@@ -2,7 +2,7 @@
 //! limits that bound the GPU evaluator.
 
 use clap::Args;
-use quadtune::evaluator::{Backend, CpuEvaluator, Evaluator};
+use quadtune::evaluator::{Backend, CpuEvaluator, Evaluator, LanesEvaluator};
 use quadtune::gpu::kernel::{
     loop_iterations_per_dispatch, DEFAULT_SAMPLES_PER_DISPATCH, LAVAPIPE_LOOP_LIMIT,
     MAX_SAMPLES_PER_DISPATCH,
@@ -26,10 +26,14 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
     for a in &adapters {
         println!("  {a}");
     }
-    let cpu = CpuEvaluator::new(0)?;
+    let cpu = LanesEvaluator::new(0)?;
     let policy = match args.backend {
         Backend::Cpu => {
             println!("backend (cpu): {}", cpu.name());
+            return Ok(());
+        }
+        Backend::Reference => {
+            println!("backend (reference): {}", CpuEvaluator::new(0)?.name());
             return Ok(());
         }
         Backend::Auto => AdapterPolicy::HardwareOnly,

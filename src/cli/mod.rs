@@ -1,6 +1,7 @@
 //! The command line: clap derive, one module per subcommand. Flags are an overlay of
 //! `Option`s on the TOML configuration; `--set key=value` reaches any field.
 
+pub mod bench;
 pub mod check;
 pub mod common;
 pub mod info;
@@ -40,6 +41,9 @@ pub enum Command {
     Check(check::CheckArgs),
     /// The GPU adapters, the backend `--backend auto` picks, and the limits that matter.
     Info(info::InfoArgs),
+    /// Throughput of every backend present: evaluations/s and instance-steps/s by population
+    /// size and update mode, with the machine, CPU features and adapter.
+    Bench(bench::BenchArgs),
 }
 
 /// Runs the command line; returns the process exit code.
@@ -51,6 +55,7 @@ pub fn main() -> anyhow::Result<()> {
         Some(Command::Report(a)) => report::run(a),
         Some(Command::Check(a)) => check::run(a),
         Some(Command::Info(a)) => info::run(a),
+        Some(Command::Bench(a)) => bench::run(a),
         None => tune::run(cli.tune),
     }
 }

@@ -34,10 +34,11 @@ pub struct SimulateArgs {
     /// sample up to 200,000 steps, evenly thinned beyond (the trace kept in memory is bounded).
     #[arg(long)]
     pub csv: Option<PathBuf>,
-    /// Evaluator for the costs (ITAE, USQR, OPI): auto (a hardware GPU, else the CPU), gpu
-    /// (any adapter, lavapipe included) or cpu (f64 reference). Trace-based figures (rise,
-    /// settling, overshoot, peaks, --csv) always come from the CPU f64 trace.
-    #[arg(long, value_enum, default_value_t = quadtune::evaluator::Backend::Auto)]
+    /// Evaluator for the costs (ITAE, USQR, OPI): reference (f64, the default: one run takes
+    /// milliseconds), cpu (f32 SIMD lanes), gpu (any adapter, lavapipe included) or auto (a
+    /// hardware GPU, else the f32 lanes). Trace-based figures (rise, settling, overshoot,
+    /// peaks, --csv) always come from the CPU f64 trace.
+    #[arg(long, value_enum, default_value_t = quadtune::evaluator::Backend::Reference)]
     pub backend: quadtune::evaluator::Backend,
 }
 
@@ -97,15 +98,15 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
 }
 
 /// Replaces the analysis' costs with the chosen evaluator's; returns the evaluator's name.
-/// (The CPU evaluator runs the same f64 code as the trace, so `cpu` keeps them as they are.)
+/// (The reference runs the same f64 code as the trace, so `reference` keeps them as they are.)
 fn backend_costs(
     a: &mut Analysis,
     cfg: &Config,
     backend: quadtune::evaluator::Backend,
 ) -> anyhow::Result<String> {
     use quadtune::evaluator::{make_evaluator, Backend};
-    if backend == Backend::Cpu {
-        return Ok("cpu (f64 reference)".into());
+    if backend == Backend::Reference {
+        return Ok("reference (cpu f64)".into());
     }
     let physics = cfg.physics();
     let mut ev = make_evaluator(backend, 0)?;

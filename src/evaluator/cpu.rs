@@ -6,6 +6,22 @@ use crate::scenario::Scenario;
 use crate::sim::{run, RunCosts};
 use rayon::prelude::*;
 
+/// Most CPU threads an evaluator accepts (a rayon pool of millions never starts).
+pub const MAX_CPU_THREADS: usize = 1024;
+
+/// A rayon pool of `threads` threads (0: every core).
+pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, EvalError> {
+    if threads > MAX_CPU_THREADS {
+        return Err(EvalError::Invalid(format!(
+            "cpu threads = {threads} is outside the allowed range [0, {MAX_CPU_THREADS}] (0: every core)"
+        )));
+    }
+    rayon::ThreadPoolBuilder::new()
+        .num_threads(threads)
+        .build()
+        .map_err(|e| EvalError::Invalid(format!("cannot start {threads} CPU threads: {e}")))
+}
+
 /// Evaluates on the CPU in f64 (the reference), on a pool of `threads` threads.
 pub struct CpuEvaluator {
     pool: rayon::ThreadPool,
@@ -14,17 +30,9 @@ pub struct CpuEvaluator {
 impl CpuEvaluator {
     /// `threads = 0` uses every core.
     pub fn new(threads: usize) -> Result<Self, EvalError> {
-        if threads > crate::tune_config::MAX_CPU_THREADS {
-            return Err(EvalError::Invalid(format!(
-                "cpu threads = {threads} is outside the allowed range [0, {}] (0: every core)",
-                crate::tune_config::MAX_CPU_THREADS
-            )));
-        }
-        let pool = rayon::ThreadPoolBuilder::new()
-            .num_threads(threads)
-            .build()
-            .map_err(|e| EvalError::Invalid(format!("cannot start {threads} CPU threads: {e}")))?;
-        Ok(CpuEvaluator { pool })
+        Ok(CpuEvaluator {
+            pool: thread_pool(threads)?,
+        })
     }
 
     pub fn threads(&self) -> usize {

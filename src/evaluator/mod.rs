@@ -1,7 +1,9 @@
-//! Scoring a population: one trait, a CPU reference (rayon, f64) and a GPU implementation.
+//! Scoring a population: one trait, three implementations: the f64 reference (rayon, one run
+//! per task), the lane-parallel f32 CPU evaluator (SIMD lanes x rayon) and the WGSL/wgpu one.
 
 pub mod cpu;
 pub mod gpu;
+pub mod lanes;
 
 use crate::config::Physics;
 use crate::controller::GENOME_LEN;
@@ -10,6 +12,7 @@ use crate::sim::RunCosts;
 
 pub use cpu::CpuEvaluator;
 pub use gpu::{GpuEvaluator, GpuOptions};
+pub use lanes::{Isa, LanesEvaluator};
 
 /// A 72-gene NLPID genome (see [`crate::controller::Gains::genome`]).
 pub type Genome = [f64; GENOME_LEN];
@@ -84,20 +87,23 @@ pub fn mean_opi(costs: &[RunCosts], n_scenarios: usize) -> Vec<f64> {
 )]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
-    /// A GPU adapter when one exists, else the CPU (said once on stderr, with the reason).
+    /// A hardware GPU adapter when one exists, else the fast CPU path (said once on stderr,
+    /// with the reason).
     #[default]
     Auto,
     /// The wgpu/WGSL evaluator; an error if no adapter exists.
     Gpu,
-    /// The CPU reference (rayon, f64).
+    /// The fastest CPU path: f32 SIMD lanes (AVX-512, AVX2 or baseline, chosen at run time).
     Cpu,
+    /// The f64 reference every other path is checked against (rayon, one run per task).
+    Reference,
 }
 
 /// Builds the evaluator for a backend. `cpu_threads = 0` means every core.
 ///
 /// `Auto` takes a hardware GPU adapter when one exists; otherwise (none at all, or only a
-/// software one such as lavapipe, which the CPU evaluator outruns) it uses the CPU and says
-/// why, once, on stderr. `Gpu` uses any adapter, software included, and is an error listing
+/// software one such as lavapipe, which the lane evaluator outruns on the same cores) it uses
+/// the lane-parallel CPU evaluator and says which and why, once, on stderr. `Gpu` uses any adapter, software included, and is an error listing
 /// what was found when there is none.
 pub fn make_evaluator(
     backend: Backend,
@@ -105,14 +111,15 @@ pub fn make_evaluator(
 ) -> Result<Box<dyn Evaluator + Send>, EvalError> {
     use crate::gpu::AdapterPolicy;
     match backend {
-        Backend::Cpu => Ok(Box::new(CpuEvaluator::new(cpu_threads)?)),
+        Backend::Reference => Ok(Box::new(CpuEvaluator::new(cpu_threads)?)),
+        Backend::Cpu => Ok(Box::new(LanesEvaluator::new(cpu_threads)?)),
         Backend::Auto => {
             match GpuEvaluator::with_policy(AdapterPolicy::HardwareOnly, GpuOptions::from_env()?) {
                 Ok(g) => Ok(Box::new(g)),
                 // Bad options are the caller's error, not a reason to fall back.
                 Err(e @ EvalError::Invalid(_)) => Err(e),
                 Err(e) => {
-                    let cpu = CpuEvaluator::new(cpu_threads)?;
+                    let cpu = LanesEvaluator::new(cpu_threads)?;
                     // Said once per process, however many evaluators a command builds.
                     static NOTE: std::sync::Once = std::sync::Once::new();
                     NOTE.call_once(|| {

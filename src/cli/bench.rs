@@ -1,0 +1,301 @@
+//! `quadtune-gpu bench`: evaluations per second (one individual over one scenario) and
+//! instance-steps per second of every backend present, for a range of population sizes and
+//! both controller-update modes, with the machine, the CPU features and the adapter used.
+//!
+//! The population is the paper's NLPID gains perturbed by +-20 % (deterministic): realistic,
+//! converging individuals. Each timed evaluation is preceded by an untimed one-step warm-up
+//! of the same size (buffers, pipelines); GPU times include uploading the genomes and reading
+//! the costs back, as a tuning generation pays them.
+
+use super::common::ConfigArgs;
+use anyhow::Context;
+use clap::Args;
+use quadtune::config::{ControlUpdate, Physics};
+use quadtune::evaluator::{
+    CpuEvaluator, Evaluator, Genome, GpuEvaluator, GpuOptions, Isa, LanesEvaluator,
+};
+use quadtune::gpu::{AdapterPolicy, GpuContext};
+use quadtune::scenario::Scenario;
+use serde::Serialize;
+use std::time::Instant;
+
+const DEFAULT_CONFIG: &str = include_str!("../../configs/paper-nlpid.toml");
+
+#[derive(Debug, Args, Clone)]
+pub struct BenchArgs {
+    /// Configuration (default: configs/paper-nlpid.toml, the paper's reading) and overrides;
+    /// the horizon defaults to 10 s.
+    #[command(flatten)]
+    pub config: ConfigArgs,
+    /// Population sizes.
+    #[arg(
+        long,
+        value_delimiter = ',',
+        default_value = "256,1024,4096,16384,65536"
+    )]
+    pub sizes: Vec<usize>,
+    /// Backends: reference (f64), cpu (f32 lanes, the widest instruction set), cpu-avx2,
+    /// cpu-baseline (narrower lane copies), gpu (any adapter, lavapipe included).
+    /// Default: reference, cpu and, when an adapter exists, gpu.
+    #[arg(long, value_delimiter = ',')]
+    pub backends: Vec<String>,
+    /// Controller-update modes.
+    #[arg(long, value_delimiter = ',', default_value = "zoh,every-stage")]
+    pub modes: Vec<String>,
+    /// Skip a size when the previous size's time, scaled, predicts more than this, s.
+    #[arg(long, default_value_t = 60.0)]
+    pub budget_s: f64,
+    /// CPU threads (0: every core).
+    #[arg(long, default_value_t = 0)]
+    pub threads: usize,
+    /// Print one JSON object instead of the table.
+    #[arg(long)]
+    pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct Machine {
+    cpu: String,
+    logical_cpus: usize,
+    /// The SIMD features the CPU reports that the lane evaluator can use.
+    cpu_features: Vec<&'static str>,
+    /// The instruction set the `cpu` backend runs.
+    lanes_isa: &'static str,
+    lanes: usize,
+    adapter: Option<String>,
+}
+
+#[derive(Debug, Serialize)]
+struct Row {
+    backend: String,
+    mode: String,
+    population: usize,
+    seconds: Option<f64>,
+    evaluations_per_s: Option<f64>,
+    instance_steps_per_s: Option<f64>,
+    diverged: usize,
+    /// Why a cell was not run.
+    skipped: Option<String>,
+}
+
+fn cpu_model() -> String {
+    std::fs::read_to_string("/proc/cpuinfo")
+        .ok()
+        .and_then(|t| {
+            t.lines()
+                .find(|l| l.starts_with("model name"))
+                .and_then(|l| l.split(':').nth(1))
+                .map(|s| s.trim().to_string())
+        })
+        .unwrap_or_else(|| std::env::consts::ARCH.to_string())
+}
+
+fn cpu_features() -> Vec<&'static str> {
+    let mut f = Vec::new();
+    #[cfg(target_arch = "x86_64")]
+    {
+        macro_rules! probe {
+            ($($name:tt),*) => {$(
+                if std::arch::is_x86_feature_detected!($name) {
+                    f.push($name);
+                }
+            )*};
+        }
+        probe!("sse4.1", "avx", "avx2", "fma", "avx512f", "avx512vl", "avx512dq");
+    }
+    f
+}
+
+/// The paper's gains, each k and mu scaled by a factor in [0.8, 1.2] (golden-ratio sequence).
+fn population(paper: &Genome, n: usize) -> Vec<Genome> {
+    (0..n)
+        .map(|k| {
+            let mut g = *paper;
+            for (i, v) in g.iter_mut().enumerate() {
+                if i % 12 < 9 {
+                    let u = ((k * 72 + i) as f64 * 0.618_033_988_75).fract();
+                    *v *= 0.8 + 0.4 * u;
+                }
+            }
+            g
+        })
+        .collect()
+}
+
+fn parse_mode(m: &str) -> anyhow::Result<ControlUpdate> {
+    match m {
+        "zoh" => Ok(ControlUpdate::Zoh),
+        "every-stage" => Ok(ControlUpdate::EveryStage),
+        _ => anyhow::bail!("--modes: '{m}' is not a mode (allowed: zoh, every-stage)"),
+    }
+}
+
+/// The evaluators asked for, by name, with their display names.
+fn evaluators(
+    names: &[String],
+    threads: usize,
+    adapter: &mut Option<String>,
+) -> anyhow::Result<Vec<(String, Box<dyn Evaluator>)>> {
+    let default = vec!["reference".to_string(), "cpu".into(), "gpu?".into()];
+    let names = if names.is_empty() { &default } else { names };
+    let mut out: Vec<(String, Box<dyn Evaluator>)> = Vec::new();
+    for n in names {
+        match n.as_str() {
+            "reference" => out.push(("reference".into(), Box::new(CpuEvaluator::new(threads)?))),
+            "cpu" => out.push(("cpu".into(), Box::new(LanesEvaluator::new(threads)?))),
+            "cpu-avx2" => out.push((
+                n.clone(),
+                Box::new(LanesEvaluator::with_isa(threads, Isa::Avx2)?),
+            )),
+            "cpu-baseline" => out.push((
+                n.clone(),
+                Box::new(LanesEvaluator::with_isa(threads, Isa::Baseline)?),
+            )),
+            "gpu" | "gpu?" => match GpuContext::new(AdapterPolicy::Any) {
+                Ok(ctx) => {
+                    *adapter = Some(ctx.summary.to_string());
+                    let e = GpuEvaluator::new(std::sync::Arc::new(ctx), GpuOptions::from_env()?)?;
+                    out.push(("gpu".into(), Box::new(e)));
+                }
+                Err(e) if n == "gpu?" => eprintln!("bench: no GPU adapter ({e}); GPU rows skipped"),
+                Err(e) => return Err(e).context("--backends gpu"),
+            },
+            other => anyhow::bail!(
+                "--backends: '{other}' is not a backend (allowed: reference, cpu, cpu-avx2, \
+                 cpu-baseline, gpu)"
+            ),
+        }
+    }
+    Ok(out)
+}
+
+pub fn run(args: BenchArgs) -> anyhow::Result<()> {
+    let mut config = args.config.clone();
+    if config.horizon.is_none() {
+        config.horizon = Some(10.0);
+    }
+    let cfg = config.resolve(DEFAULT_CONFIG)?;
+    if args.sizes.iter().any(|&n| n == 0) {
+        anyhow::bail!("--sizes: every size must be at least 1");
+    }
+    if !(args.budget_s.is_finite() && args.budget_s > 0.0) {
+        anyhow::bail!("--budget-s = {} is outside (0, inf)", args.budget_s);
+    }
+    let modes = args
+        .modes
+        .iter()
+        .map(|m| parse_mode(m))
+        .collect::<anyhow::Result<Vec<_>>>()?;
+    let mut adapter = None;
+    let mut evs = evaluators(&args.backends, args.threads, &mut adapter)?;
+    let isa = Isa::detect();
+    let machine = Machine {
+        cpu: cpu_model(),
+        logical_cpus: std::thread::available_parallelism().map_or(0, |n| n.get()),
+        cpu_features: cpu_features(),
+        lanes_isa: isa.name(),
+        lanes: isa.lanes(),
+        adapter,
+    };
+    let scenario = Scenario::Step;
+    let paper = cfg.gains.genome();
+    let base: Physics = cfg.physics();
+    let steps = base.sim.steps_for(scenario);
+    if !args.json {
+        println!(
+            "machine: {} ({} logical CPUs); CPU features: {}",
+            machine.cpu,
+            machine.logical_cpus,
+            machine.cpu_features.join(" ")
+        );
+        println!(
+            "cpu backend: {} x {} f32 lanes; reference: f64 scalar",
+            machine.lanes_isa, machine.lanes
+        );
+        if let Some(a) = &machine.adapter {
+            println!("adapter: {a}");
+        }
+        println!(
+            "settings: {} gains +-20 %, {} scenario, T = {} s, dt = {} s ({steps} steps per run), threads = {}",
+            cfg.gains.kind(), scenario.name(), base.sim.horizon_for(scenario), base.sim.dt,
+            if args.threads == 0 { "all".to_string() } else { args.threads.to_string() }
+        );
+        println!();
+        println!("| backend | mode | population | time s | evaluations/s | instance-steps/s |");
+        println!("|---|---|---:|---:|---:|---:|");
+    }
+    let mut rows = Vec::new();
+    for (name, ev) in evs.iter_mut() {
+        for (&mode, mode_name) in modes.iter().zip(&args.modes) {
+            let mut physics = base;
+            physics.reading.control_update = mode;
+            let mut last: Option<(usize, f64)> = None;
+            for &n in &args.sizes {
+                let mut row = Row {
+                    backend: name.clone(),
+                    mode: mode_name.clone(),
+                    population: n,
+                    seconds: None,
+                    evaluations_per_s: None,
+                    instance_steps_per_s: None,
+                    diverged: 0,
+                    skipped: None,
+                };
+                let predicted = last.map(|(m, t)| t * n as f64 / m as f64);
+                if let Some(p) = predicted.filter(|&p| p > args.budget_s) {
+                    row.skipped =
+                        Some(format!("predicted {p:.0} s > --budget-s {}", args.budget_s));
+                } else {
+                    let pop = population(&paper, n);
+                    let mut warm = physics;
+                    warm.sim.horizon = Some(physics.sim.dt);
+                    ev.evaluate(&warm, &pop, &[scenario]).context("warm-up")?;
+                    let t0 = Instant::now();
+                    let r = ev.evaluate(&physics, &pop, &[scenario])?;
+                    let t = t0.elapsed().as_secs_f64();
+                    row.seconds = Some(t);
+                    row.evaluations_per_s = Some(n as f64 / t);
+                    row.instance_steps_per_s = Some(n as f64 * steps as f64 / t);
+                    row.diverged = r.iter().filter(|c| c.diverged).count();
+                    last = Some((n, t));
+                }
+                if !args.json {
+                    match (&row.skipped, row.seconds) {
+                        (Some(why), _) => {
+                            println!("| {name} | {mode_name} | {n} | skipped ({why}) | | |")
+                        }
+                        (None, Some(t)) => println!(
+                            "| {name} | {mode_name} | {n} | {t:.2} | {:.0} | {:.3e} |{}",
+                            n as f64 / t,
+                            n as f64 * steps as f64 / t,
+                            if row.diverged > 0 {
+                                format!(" ({} diverged)", row.diverged)
+                            } else {
+                                String::new()
+                            }
+                        ),
+                        _ => unreachable!("a row is timed or skipped"),
+                    }
+                }
+                rows.push(row);
+            }
+        }
+    }
+    if args.json {
+        let j = serde_json::json!({
+            "machine": machine,
+            "settings": {
+                "gains": cfg.gains.kind(),
+                "scenario": scenario.name(),
+                "horizon_s": base.sim.horizon_for(scenario),
+                "dt_s": base.sim.dt,
+                "steps": steps,
+                "threads": args.threads,
+                "reading": base.reading,
+            },
+            "rows": rows,
+        });
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    }
+    Ok(())
+}

@@ -1,0 +1,217 @@
+//! The lane-parallel CPU evaluator: f32, one genome per SIMD lane, every lane of a block on
+//! the same scenario in lock-step (time, references and reading branches are shared), blocks
+//! spread over a rayon pool. The closed loop is the same generic source as the f64 reference
+//! (`sim.rs` over a lane type); it is compiled once per instruction set and the widest one
+//! this CPU has is chosen at run time: 16 lanes on AVX-512, 8 on AVX2, 4 on the x86-64
+//! baseline (SSE2) and (portable arrays) on other architectures.
+
+use super::{check_inputs, EvalError, Evaluator, Genome};
+use crate::config::Physics;
+use crate::num::Real;
+use crate::scenario::Scenario;
+use crate::sim::{RunCosts, RunSetup, RunState};
+use rayon::prelude::*;
+
+/// An instruction set the closed loop is compiled for.
+#[derive(Debug, Clone, Copy, PartialEq, Eq)]
+pub enum Isa {
+    /// AVX-512 F/VL/DQ: 16 lanes.
+    Avx512,
+    /// AVX2 (+ FMA, which the kernel does not use: every path rounds alike): 8 lanes.
+    Avx2,
+    /// The architecture's baseline: 4 lanes.
+    Baseline,
+}
+
+impl Isa {
+    /// The widest instruction set this CPU runs.
+    pub fn detect() -> Isa {
+        #[cfg(target_arch = "x86_64")]
+        {
+            if std::arch::is_x86_feature_detected!("avx512f")
+                && std::arch::is_x86_feature_detected!("avx512vl")
+                && std::arch::is_x86_feature_detected!("avx512dq")
+            {
+                return Isa::Avx512;
+            }
+            if std::arch::is_x86_feature_detected!("avx2")
+                && std::arch::is_x86_feature_detected!("fma")
+            {
+                return Isa::Avx2;
+            }
+        }
+        Isa::Baseline
+    }
+
+    /// Every instruction set this CPU runs, widest first.
+    pub fn available() -> Vec<Isa> {
+        let best = Isa::detect();
+        [Isa::Avx512, Isa::Avx2, Isa::Baseline]
+            .into_iter()
+            .filter(|i| i.lanes() <= best.lanes())
+            .collect()
+    }
+
+    pub fn lanes(self) -> usize {
+        match self {
+            Isa::Avx512 => 16,
+            Isa::Avx2 => 8,
+            Isa::Baseline => 4,
+        }
+    }
+
+    pub fn name(self) -> &'static str {
+        match self {
+            Isa::Avx512 => "avx512",
+            Isa::Avx2 => "avx2",
+            Isa::Baseline => "baseline",
+        }
+    }
+
+    /// Scores up to `lanes()` genomes on one scenario.
+    fn run_block(
+        self,
+        physics: &Physics,
+        genomes: &[&Genome],
+        scenario: Scenario,
+    ) -> Vec<RunCosts> {
+        match self {
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: `detect` found these features on this CPU before this value existed.
+            Isa::Avx512 => unsafe { block_avx512(physics, genomes, scenario) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Isa::Avx2 => unsafe { block_avx2(physics, genomes, scenario) },
+            #[cfg(target_arch = "x86_64")]
+            Isa::Baseline => block::<crate::num::F32x4>(physics, genomes, scenario),
+            #[cfg(not(target_arch = "x86_64"))]
+            _ => block::<crate::num::Lanes<4>>(physics, genomes, scenario),
+        }
+    }
+}
+
+/// The whole run of one block (inlined into each instruction-set copy below).
+#[inline(always)]
+fn block<T: Real>(physics: &Physics, genomes: &[&Genome], scenario: Scenario) -> Vec<RunCosts> {
+    let su = RunSetup::<T>::for_lanes(physics, genomes, scenario);
+    let mut st = RunState::new(&su);
+    st.advance(&su, u32::MAX, &mut |_, _, _| {});
+    (0..genomes.len())
+        .map(|lane| st.lane_costs(physics, &su, lane))
+        .collect()
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+unsafe fn block_avx512(
+    physics: &Physics,
+    genomes: &[&Genome],
+    scenario: Scenario,
+) -> Vec<RunCosts> {
+    block::<crate::num::F32x16>(physics, genomes, scenario)
+}
+
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn block_avx2(physics: &Physics, genomes: &[&Genome], scenario: Scenario) -> Vec<RunCosts> {
+    block::<crate::num::F32x8>(physics, genomes, scenario)
+}
+
+/// The lane-parallel f32 evaluator on a pool of `threads` threads.
+pub struct LanesEvaluator {
+    pool: rayon::ThreadPool,
+    isa: Isa,
+}
+
+impl LanesEvaluator {
+    /// `threads = 0` uses every core; the instruction set is the widest this CPU has.
+    pub fn new(threads: usize) -> Result<Self, EvalError> {
+        Self::with_isa(threads, Isa::detect())
+    }
+
+    /// A chosen instruction set (an error if this CPU lacks it).
+    pub fn with_isa(threads: usize, isa: Isa) -> Result<Self, EvalError> {
+        if !Isa::available().contains(&isa) {
+            return Err(EvalError::Invalid(format!(
+                "instruction set {} is not available on this CPU (available: {})",
+                isa.name(),
+                Isa::available()
+                    .iter()
+                    .map(|i| i.name())
+                    .collect::<Vec<_>>()
+                    .join(", ")
+            )));
+        }
+        Ok(LanesEvaluator {
+            pool: super::cpu::thread_pool(threads)?,
+            isa,
+        })
+    }
+
+    pub fn threads(&self) -> usize {
+        self.pool.current_num_threads()
+    }
+
+    pub fn isa(&self) -> Isa {
+        self.isa
+    }
+}
+
+impl Evaluator for LanesEvaluator {
+    fn name(&self) -> String {
+        format!(
+            "cpu lanes (f32, {} x {} lanes, {} threads)",
+            self.isa.name(),
+            self.isa.lanes(),
+            self.threads()
+        )
+    }
+
+    fn evaluate(
+        &mut self,
+        physics: &Physics,
+        genomes: &[Genome],
+        scenarios: &[Scenario],
+    ) -> Result<Vec<RunCosts>, EvalError> {
+        check_inputs(physics, genomes, scenarios)?;
+        // f32 sample times k dt stop being exact beyond 2^24 steps (as on the GPU).
+        for &s in scenarios {
+            let steps = physics.sim.steps_for(s);
+            if steps >= 1 << 24 {
+                return Err(EvalError::Invalid(format!(
+                    "the {} case needs {steps} steps; the f32 evaluators take fewer than 2^24 \
+                     (use --backend reference)",
+                    s.name()
+                )));
+            }
+        }
+        let width = self.isa.lanes();
+        let isa = self.isa;
+        let n = scenarios.len();
+        // Work items: (scenario, first genome of the block).
+        let blocks: Vec<(usize, usize)> = (0..n)
+            .flat_map(|s| (0..genomes.len()).step_by(width).map(move |g| (s, g)))
+            .collect();
+        let results: Vec<Vec<RunCosts>> = self.pool.install(|| {
+            blocks
+                .par_iter()
+                .map(|&(s, g0)| {
+                    let members: Vec<&Genome> = genomes[g0..(g0 + width).min(genomes.len())]
+                        .iter()
+                        .collect();
+                    isa.run_block(physics, &members, scenarios[s])
+                })
+                .collect()
+        });
+        let mut out = vec![None; genomes.len() * n];
+        for (&(s, g0), costs) in blocks.iter().zip(results) {
+            for (j, c) in costs.into_iter().enumerate() {
+                out[(g0 + j) * n + s] = Some(c);
+            }
+        }
+        Ok(out
+            .into_iter()
+            .map(|c| c.expect("every pair scored"))
+            .collect())
+    }
+}

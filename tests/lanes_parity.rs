@@ -1,0 +1,176 @@
+//! The lane-parallel f32 CPU evaluator against the f64 reference, with the GPU's tolerances
+//! (tests/parity), and lane by lane against the scalar f32 run of the same source.
+//!
+//! Every random test draws a fresh seed (printed; `GPU_PARITY_SEED=<n>` replays one).
+
+mod parity;
+
+use parity::*;
+use quadtune::config::ControlUpdate;
+use quadtune::evaluator::{Evaluator, Genome, Isa, LanesEvaluator};
+use quadtune::scenario::{Scenario, ALL_SCENARIOS};
+use quadtune::sim::RunCosts;
+use rand::SeedableRng;
+use rand_chacha::ChaCha8Rng;
+
+fn lanes() -> LanesEvaluator {
+    LanesEvaluator::new(0).expect("lanes evaluator")
+}
+
+/// 256 random valid individuals over all four scenarios (6 s at dt = 2 ms), both update
+/// modes, at the tolerances: OPI 1e-3, per axis 2e-2.
+#[test]
+fn parity_random_population() {
+    let seed = seed();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let pop = population(&mut rng, 256);
+    for update in [ControlUpdate::Zoh, ControlUpdate::EveryStage] {
+        let mut ph = physics(6.0, 2e-3);
+        ph.reading.control_update = update;
+        let mut ev = lanes();
+        let lc = ev.evaluate(&ph, &pop, &ALL_SCENARIOS).expect("lanes");
+        let cc = cpu()
+            .evaluate(&ph, &pop, &ALL_SCENARIOS)
+            .expect("reference");
+        let tw = f32_twin(&ph, &pop, &ALL_SCENARIOS);
+        let c = compare(&lc, &cc, &tw, &ALL_SCENARIOS, (OPI_TOL, AXIS_TOL));
+        assert!(
+            c.converged >= 256,
+            "too few converged runs: {}",
+            c.converged
+        );
+        c.assert_ok(&format!("lanes ({}), {update:?}", ev.name()), seed);
+    }
+}
+
+/// Every reading option at the tight tolerances (error-difference: the issue's), as the GPU.
+#[test]
+fn parity_reading_options() {
+    let seed = seed();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    let pop: Vec<Genome> = population(&mut rng, 86)
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % 4 != 3)
+        .map(|(_, g)| g)
+        .collect();
+    let mut failed = Vec::new();
+    for (label, ph) in reading_variants(physics(4.0, 2e-3)) {
+        let lc = lanes().evaluate(&ph, &pop, &ALL_SCENARIOS).expect("lanes");
+        let cc = cpu()
+            .evaluate(&ph, &pop, &ALL_SCENARIOS)
+            .expect("reference");
+        let tw = f32_twin(&ph, &pop, &ALL_SCENARIOS);
+        let difference = ph.reading.derivative == quadtune::config::Derivative::ErrorDifference;
+        let tol = if difference {
+            (OPI_TOL, AXIS_TOL)
+        } else {
+            (TIGHT_OPI_TOL, TIGHT_AXIS_TOL)
+        };
+        let c = compare(&lc, &cc, &tw, &ALL_SCENARIOS, tol);
+        let cap = if difference { 5 } else { 10 };
+        eprintln!("{}", c.report(label));
+        if !c.failures.is_empty() || c.ill_conditioned * cap > c.converged + c.diverged {
+            failed.push(format!(
+                "{label}: {:?}",
+                c.failures.iter().take(4).collect::<Vec<_>>()
+            ));
+        }
+    }
+    assert!(failed.is_empty(), "seed {seed}:\n{}", failed.join("\n"));
+}
+
+/// The paper's gains on all four cases at the paper's horizons (dt = 1 ms), both modes.
+#[test]
+fn paper_gains_same_costs() {
+    for text in [PAPER_NLPID, PAPER_LPID] {
+        for update in [ControlUpdate::Zoh, ControlUpdate::EveryStage] {
+            let cfg = config(text);
+            let mut ph = cfg.physics();
+            ph.reading.control_update = update;
+            let genome = cfg.gains.genome();
+            let lc = lanes().evaluate(&ph, &[genome], &ALL_SCENARIOS).unwrap();
+            let cc = cpu().evaluate(&ph, &[genome], &ALL_SCENARIOS).unwrap();
+            for ((l, r), sc) in lc.iter().zip(&cc).zip(ALL_SCENARIOS) {
+                let what = format!("{} {update:?} on {}", cfg.gains.kind(), sc.name());
+                assert!(!l.diverged && !r.diverged, "{what} diverged");
+                assert_eq!(l.steps, r.steps, "{what}");
+                assert!(
+                    rel(l.opi, r.opi) <= PAPER_OPI_TOL,
+                    "{what}: OPI {} vs {}",
+                    l.opi,
+                    r.opi
+                );
+                for a in 0..6 {
+                    // The helix's ITAE_z grows with its 20 m climb (as on the GPU: 2e-2).
+                    let tol = if sc == Scenario::Helix && a == 2 {
+                        2e-2
+                    } else {
+                        PAPER_AXIS_TOL
+                    };
+                    assert!(
+                        rel(l.itae[a], r.itae[a]) <= tol,
+                        "{what}: ITAE[{a}] {} vs {}",
+                        l.itae[a],
+                        r.itae[a]
+                    );
+                    assert!(
+                        rel(l.usqr[a], r.usqr[a]) <= tol,
+                        "{what}: USQR[{a}] {} vs {}",
+                        l.usqr[a],
+                        r.usqr[a]
+                    );
+                }
+            }
+        }
+    }
+}
+
+/// Each lane reproduces the scalar f32 run of its genome bit for bit, on every instruction
+/// set this CPU has, with partial blocks (padding lanes) and lanes that diverge at different
+/// times beside lanes that do not (the masks).
+#[test]
+fn every_lane_is_the_scalar_f32_run() {
+    let seed = seed();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed);
+    // 37 genomes: no block width divides it. The uniform quarter diverges often.
+    let pop = population(&mut rng, 37);
+    for update in [ControlUpdate::Zoh, ControlUpdate::EveryStage] {
+        let mut ph = physics(3.0, 2e-3);
+        ph.reading.control_update = update;
+        let twin: Vec<RunCosts> = f32_twin(&ph, &pop, &ALL_SCENARIOS);
+        let diverged = twin.iter().filter(|c| c.diverged).count();
+        assert!(
+            diverged > 0 && diverged < twin.len(),
+            "seed {seed}: want a mix, {diverged} diverged"
+        );
+        for isa in Isa::available() {
+            let mut ev = LanesEvaluator::with_isa(2, isa).unwrap();
+            let lc = ev.evaluate(&ph, &pop, &ALL_SCENARIOS).unwrap();
+            for (i, (l, t)) in lc.iter().zip(&twin).enumerate() {
+                assert_eq!(l, t, "seed {seed}, {} {update:?}: pair {i}", isa.name());
+            }
+        }
+    }
+}
+
+/// Bad settings are errors naming the field: an instruction set this CPU lacks is refused
+/// (when there is one), and so is a run too long for f32 sample times.
+#[test]
+fn lanes_refuse_what_they_cannot_do() {
+    let mut ph = physics(1.0, 1e-3);
+    ph.sim.horizon = Some(17_000.0);
+    let g = config(PAPER_NLPID).gains.genome();
+    let e = lanes()
+        .evaluate(&ph, &[g], &[Scenario::Step])
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("2^24") && e.contains("reference"), "{e}");
+    if !Isa::available().contains(&Isa::Avx512) {
+        let e = LanesEvaluator::with_isa(1, Isa::Avx512)
+            .err()
+            .expect("refused")
+            .to_string();
+        assert!(e.contains("avx512"), "{e}");
+    }
+}

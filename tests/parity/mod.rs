@@ -1,0 +1,339 @@
+//! What the parity tests of every fast path share: random valid populations, the paper's
+//! configurations, and the comparison against the f64 reference with its tolerances and its
+//! "ill-conditioned" rule (see [`Compare`]).
+
+// Axis loops index several parallel [f64; 6] arrays at once; not every test file uses all.
+#![allow(clippy::needless_range_loop, dead_code)]
+
+use quadtune::config::{
+    AltitudeSign, Config, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
+};
+use quadtune::controller::GENOME_LEN;
+use quadtune::cost::AXES;
+use quadtune::evaluator::{CpuEvaluator, Genome};
+use quadtune::scenario::Scenario;
+use quadtune::sim::RunCosts;
+use rand::Rng;
+
+pub const PAPER_NLPID: &str = include_str!("../../configs/paper-nlpid.toml");
+pub const PAPER_LPID: &str = include_str!("../../configs/paper-lpid.toml");
+
+/// OPI tolerance (relative) for runs that did not diverge.
+pub const OPI_TOL: f64 = 1e-3;
+/// Per-axis ITAE / USQR tolerance (relative) for runs that did not diverge.
+pub const AXIS_TOL: f64 = 2e-2;
+/// Tighter tolerances reached (measured on lavapipe with 40x margin or more) for the
+/// perturbed paper gains under every reading but error-difference: OPI up to ~3e-6 and
+/// per-axis up to ~1.4e-5 relative.
+pub const TIGHT_OPI_TOL: f64 = 1e-4;
+pub const TIGHT_AXIS_TOL: f64 = 2e-3;
+/// The paper's gains (50 s): OPI measured to 3e-7, per-axis to 2e-5 (ITAE_z).
+pub const PAPER_OPI_TOL: f64 = 1e-5;
+pub const PAPER_AXIS_TOL: f64 = 1e-3;
+
+pub fn seed() -> u64 {
+    std::env::var("GPU_PARITY_SEED")
+        .ok()
+        .and_then(|s| s.parse().ok())
+        .unwrap_or_else(|| {
+            std::time::SystemTime::now()
+                .duration_since(std::time::UNIX_EPOCH)
+                .map(|d| d.as_nanos() as u64)
+                .unwrap_or(1)
+        })
+}
+
+pub fn config(text: &str) -> Config {
+    Config::from_toml_str(text, "test").expect("config")
+}
+
+/// Physics of the paper's NLPID configuration with a short horizon.
+pub fn physics(horizon: f64, dt: f64) -> Physics {
+    let mut p = config(PAPER_NLPID).physics();
+    p.sim.horizon = Some(horizon);
+    p.sim.dt = dt;
+    p
+}
+
+/// The GA's default box (tune_config's defaults): mu in [0.01, 2], alpha in [0.5, 1.5],
+/// gains per loop group.
+pub fn gene_box(i: usize) -> (f64, f64) {
+    let (l, p) = (i / 12, i % 12);
+    match p {
+        6..=8 => return (0.01, 2.0),
+        9..=11 => return (0.5, 1.5),
+        _ => {}
+    }
+    let hi = match (l, p) {
+        (0 | 1, 0 | 2) => 5.0,
+        (0 | 1, 1 | 3) => 2.0,
+        (0 | 1, _) => 0.5,
+        (2, 0) => 60.0,
+        (2, 4) => 40.0,
+        (2, 2 | 1 | 5) => 20.0,
+        (2, _) => 10.0,
+        (_, 0 | 4) => 2.0,
+        (_, 1 | 2) => 0.5,
+        _ => 0.3,
+    };
+    (0.0, hi)
+}
+
+/// A valid random population: a half of perturbed paper NLPID gains, a quarter of perturbed
+/// paper LPID gains (exact k_i2 = 0, alpha = 1), a quarter uniform in the GA's box.
+pub fn population(rng: &mut impl Rng, n: usize) -> Vec<Genome> {
+    let nl = config(PAPER_NLPID).gains.genome();
+    let lp = config(PAPER_LPID).gains.genome();
+    (0..n)
+        .map(|k| {
+            let mut g = [0.0; GENOME_LEN];
+            for i in 0..GENOME_LEN {
+                let (lo, hi) = gene_box(i);
+                let mut jitter = || (rng.random::<f64>() * 0.6 - 0.3).exp();
+                g[i] = match k % 4 {
+                    0 | 1 => (nl[i] * jitter()).clamp(lo, hi.max(nl[i])),
+                    2 => {
+                        if i % 12 >= 9 {
+                            1.0
+                        } else {
+                            lp[i] * jitter()
+                        }
+                    }
+                    _ => lo + rng.random::<f64>() * (hi - lo),
+                };
+            }
+            g
+        })
+        .collect()
+}
+
+/// Worst relative errors against the f64 reference, per metric, and the failures.
+///
+/// A run that misses a tolerance counts as *ill-conditioned* (instead of failing) only when
+/// the CPU's own f32 twin (`sim::run::<f32>`, the reference's code in the GPU's precision)
+/// also misses the f64 result by more than a quarter of that tolerance: chattering of |e|^alpha
+/// (alpha < 1) near e = 0 makes a few random genomes sensitive to any rounding. Those runs are
+/// held to "no worse than f32 arithmetic itself" (gpu error <= max(tol, 4 x f32 error)),
+/// counted (at most 10 % of the runs) and reported; the worst errors are over all other runs.
+#[derive(Default)]
+pub struct Compare {
+    pub opi: f64,
+    pub itae: [f64; 6],
+    pub usqr: [f64; 6],
+    pub converged: usize,
+    pub diverged: usize,
+    pub ill_conditioned: usize,
+    pub failures: Vec<String>,
+}
+
+pub fn rel(a: f64, b: f64) -> f64 {
+    if a == b {
+        0.0
+    } else {
+        (a - b).abs() / b.abs().max(1e-300)
+    }
+}
+
+/// (name, gpu, f64, f32 twin, tolerance) of every compared metric of a run.
+pub fn metrics(
+    g: &RunCosts,
+    r: &RunCosts,
+    f: &RunCosts,
+    (opi_tol, axis_tol): (f64, f64),
+) -> Vec<(String, f64, f64, f64, f64)> {
+    let mut m = vec![("OPI".to_string(), g.opi, r.opi, f.opi, opi_tol)];
+    for a in 0..6 {
+        m.push((
+            format!("ITAE_{}", AXES[a]),
+            g.itae[a],
+            r.itae[a],
+            f.itae[a],
+            axis_tol,
+        ));
+        m.push((
+            format!("USQR_{}", AXES[a]),
+            g.usqr[a],
+            r.usqr[a],
+            f.usqr[a],
+            axis_tol,
+        ));
+    }
+    m
+}
+
+pub fn compare(
+    gpu: &[RunCosts],
+    cpu: &[RunCosts],
+    twin: &[RunCosts],
+    scenarios: &[Scenario],
+    tol: (f64, f64),
+) -> Compare {
+    let mut c = Compare::default();
+    for (i, ((g, r), f)) in gpu.iter().zip(cpu).zip(twin).enumerate() {
+        let what = format!(
+            "genome {} on {}",
+            i / scenarios.len(),
+            scenarios[i % scenarios.len()].name()
+        );
+        if g.diverged != r.diverged {
+            if f.diverged != r.diverged {
+                // f32 itself flips this run: ill-conditioned at the divergence boundary.
+                c.ill_conditioned += 1;
+            } else {
+                c.failures.push(format!(
+                    "{what}: diverged gpu {} (after {} steps) vs cpu {} (after {} steps)",
+                    g.diverged, g.steps, r.diverged, r.steps
+                ));
+            }
+            continue;
+        }
+        if r.diverged {
+            c.diverged += 1;
+            continue;
+        }
+        c.converged += 1;
+        if g.steps != r.steps {
+            c.failures
+                .push(format!("{what}: steps gpu {} vs cpu {}", g.steps, r.steps));
+        }
+        let m = metrics(g, r, f, tol);
+        let strict_ok = m.iter().all(|(_, gv, rv, _, tol)| rel(*gv, *rv) <= *tol);
+        let ill = !strict_ok
+            && (f.diverged
+                || m.iter()
+                    .any(|(_, _, rv, fv, tol)| rel(*fv, *rv) > tol / 4.0));
+        if ill {
+            c.ill_conditioned += 1;
+        }
+        for (k, (name, gv, rv, fv, tol)) in m.iter().enumerate() {
+            let e = rel(*gv, *rv);
+            let limit = if ill {
+                tol.max(4.0 * rel(*fv, *rv))
+            } else {
+                *tol
+            };
+            if !ill {
+                match k {
+                    0 => c.opi = c.opi.max(e),
+                    _ if k % 2 == 1 => c.itae[(k - 1) / 2] = c.itae[(k - 1) / 2].max(e),
+                    _ => c.usqr[(k - 2) / 2] = c.usqr[(k - 2) / 2].max(e),
+                }
+            }
+            if e > limit || e.is_nan() {
+                c.failures.push(format!(
+                    "{what}: {name} gpu {gv} cpu {rv} (rel {e:.2e} > {limit:.1e}; f32 twin {fv}){}",
+                    if ill { ", ill-conditioned" } else { "" }
+                ));
+            }
+        }
+    }
+    c
+}
+
+impl Compare {
+    pub fn report(&self, label: &str) -> String {
+        let mut s = format!(
+            "{label}: {} converged ({} ill-conditioned), {} diverged; worst rel. error of \
+             the well-conditioned runs: OPI {:.2e}\n",
+            self.converged, self.ill_conditioned, self.diverged, self.opi
+        );
+        for a in 0..6 {
+            s += &format!(
+                "  {:<5} ITAE {:.2e}  USQR {:.2e}\n",
+                AXES[a], self.itae[a], self.usqr[a]
+            );
+        }
+        s
+    }
+    pub fn assert_ok(&self, label: &str, seed: u64) {
+        let report = self.report(label);
+        eprintln!("{report}");
+        assert!(
+            self.failures.is_empty(),
+            "{label} (seed {seed}; replay with GPU_PARITY_SEED={seed}): {} mismatches, first \
+             ones:\n{}\n{report}",
+            self.failures.len(),
+            self.failures
+                .iter()
+                .take(12)
+                .cloned()
+                .collect::<Vec<_>>()
+                .join("\n")
+        );
+        assert!(
+            self.ill_conditioned * 10 <= self.converged + self.diverged,
+            "{label} (seed {seed}): {} of {} runs are ill-conditioned (over 10 %)",
+            self.ill_conditioned,
+            self.converged + self.diverged
+        );
+    }
+}
+
+/// The CPU's f32 twin of the reference (same code, f32), for the conditioning of each run.
+pub fn f32_twin(ph: &Physics, pop: &[Genome], scenarios: &[Scenario]) -> Vec<RunCosts> {
+    use rayon::prelude::*;
+    (0..pop.len() * scenarios.len())
+        .into_par_iter()
+        .map(|i| {
+            quadtune::sim::run::<f32>(
+                ph,
+                &pop[i / scenarios.len()],
+                scenarios[i % scenarios.len()],
+            )
+        })
+        .collect()
+}
+
+/// The f64 reference evaluator.
+pub fn cpu() -> CpuEvaluator {
+    CpuEvaluator::new(0).expect("cpu")
+}
+
+/// The paper's reading and every `Reading` option changed one at a time (plus a wind case).
+pub fn reading_variants(base: Physics) -> Vec<(&'static str, Physics)> {
+    vec![
+        ("paper reading", base),
+        ("altitude = down-literal", {
+            let mut p = base;
+            p.reading.altitude = AltitudeSign::DownLiteral;
+            p
+        }),
+        ("thrust_feedforward = true", {
+            let mut p = base;
+            p.reading.thrust_feedforward = true;
+            p
+        }),
+        ("outer_mixing = exact-inverse", {
+            let mut p = base;
+            p.reading.outer_mixing = OuterMixing::ExactInverse;
+            p
+        }),
+        ("outer_thrust = hover", {
+            let mut p = base;
+            p.reading.outer_thrust = OuterThrust::Hover;
+            p
+        }),
+        ("rates = body-states", {
+            let mut p = base;
+            p.reading.rates = RateSource::BodyStates;
+            p
+        }),
+        ("derivative = error-difference", {
+            let mut p = base;
+            p.reading.derivative = Derivative::ErrorDifference;
+            p
+        }),
+        ("control_update = every-stage", {
+            let mut p = base;
+            p.reading.control_update = ControlUpdate::EveryStage;
+            p
+        }),
+        ("min_thrust_fraction = 0.5, wind", {
+            let mut p = base;
+            p.reading.min_thrust_fraction = 0.5;
+            p.wind.force = [0.2, -0.1, 0.3];
+            p.wind.torque = [1e-3, -2e-3, 5e-4];
+            p
+        }),
+    ]
+}
