@@ -1,18 +1,23 @@
 //! quadtune: NLPID tuning for the 6-DOF quadrotor of Najm & Ibraheem, with a CPU reference
 //! and a WGSL/wgpu evaluator.
 //!
-//! Data path: [`config`] -> [`scenario`] -> [`evaluator`] (cpu | gpu) -> [`cost`] -> GA.
+//! Data path: [`config`] -> [`scenario`] -> [`evaluator`] (cpu | gpu) -> [`cost`] -> [`optim`] (GA, CMA-ES, NSGA-II).
 
 pub mod analysis;
 pub mod config;
 pub mod controller;
 pub mod cost;
 pub mod evaluator;
-pub mod ga;
+/// The former home of the GA: everything of [`optim`] and [`optim::ga`] under the old path.
+pub mod ga {
+    pub use crate::optim::ga::*;
+    pub use crate::optim::*;
+}
 pub mod gpu;
 pub mod hurwitz;
 pub mod integrator;
 pub mod model;
+pub mod optim;
 pub mod paper;
 pub mod real;
 pub mod report;

@@ -4,7 +4,8 @@
 //! Run directory layout:
 //! - `config.toml`: the resolved configuration (`--resume` starts from it);
 //! - `best-gains.toml`: the best controller so far (`quadtune-gpu simulate --gains FILE`);
-//! - `history.csv`: generation, best, mean, std, diverged, evals_per_s, elapsed_s;
+//! - `history.csv`: generation, best, mean, std, diverged, evals_per_s, elapsed_s,
+//!   evaluations (simulations so far);
 //! - `population.csv`: the final (or last checkpointed) population, best first;
 //! - `genes.csv`: the tuned genes and their bounds;
 //! - `checkpoint.toml`: the GA state (every `tune.checkpoint_every` generations and at the end);
@@ -13,12 +14,13 @@
 use crate::config::{Config, Physics};
 use crate::controller::{Gains, LpidLoop, PerLoop, LOOPS};
 use crate::evaluator::{make_evaluator, mean_opi, Evaluator, Genome};
-use crate::ga::{
-    AnyCrossover, AnyMutation, BlxAlpha, Bounds, Elitism, Event, Executor, Fitness,
-    GaussianMutation, GeneticAlgorithm, Observer, PolynomialMutation, Problem, Sbx, Snapshot,
-    State, Termination, TerminationReason, Tournament,
-};
 use crate::model::Vehicle;
+use crate::optim::any::ConfiguredGa;
+use crate::optim::{
+    AnyCrossover, AnyMutation, AnyOptimizer, AnyState, BlxAlpha, Bounds, Elitism, Event, Executor,
+    Fitness, GaussianMutation, GeneticAlgorithm, Observer, PolynomialMutation, Problem, Sbx,
+    Snapshot, Termination, TerminationReason, Tournament,
+};
 use crate::scenario::Scenario;
 use crate::tune_config::{CrossoverKind, GeneSpec, MutationKind, TargetController};
 use anyhow::Context;
@@ -223,11 +225,16 @@ impl Problem for QuadProblem {
     }
 }
 
-/// The GA the configuration describes.
-pub type TuneSolver = GeneticAlgorithm<Tournament, AnyCrossover, AnyMutation>;
+/// The state of a tuning run.
+pub type State = crate::optim::State<AnyState>;
 
-/// Builds the solver of a configuration.
-pub fn solver(cfg: &Config, map: &GenomeMap) -> TuneSolver {
+/// The optimiser the configuration names.
+pub fn optimizer(cfg: &Config, map: &GenomeMap) -> AnyOptimizer {
+    AnyOptimizer::Ga(ga(cfg, map))
+}
+
+/// The GA the configuration describes.
+pub fn ga(cfg: &Config, map: &GenomeMap) -> ConfiguredGa {
     let t = &cfg.tune;
     GeneticAlgorithm {
         population: t.population,
@@ -264,6 +271,7 @@ pub fn termination(cfg: &Config, stop: Option<Arc<AtomicBool>>) -> Termination {
     Termination {
         max_generations: t.generations,
         time_budget_s: (t.time_budget_s > 0.0).then_some(t.time_budget_s),
+        max_evaluations: None,
         stall_generations: t.stall_generations,
         stall_tolerance: t.stall_tolerance,
         target: t.target_opi,
@@ -296,11 +304,19 @@ pub fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
 
 /// The history as CSV.
 pub fn history_csv(state: &State) -> String {
-    let mut s = String::from("generation,best,mean,std,diverged,evals_per_s,elapsed_s\n");
+    let mut s =
+        String::from("generation,best,mean,std,diverged,evals_per_s,elapsed_s,evaluations\n");
     for h in &state.history {
         s += &format!(
-            "{},{:?},{:?},{:?},{},{:.1},{:.3}\n",
-            h.generation, h.best, h.mean, h.std, h.diverged, h.evals_per_s, h.elapsed_s
+            "{},{:?},{:?},{:?},{},{:.1},{:.3},{}\n",
+            h.generation,
+            h.best,
+            h.mean,
+            h.std,
+            h.diverged,
+            h.evals_per_s,
+            h.elapsed_s,
+            h.total_evaluations
         );
     }
     s
@@ -308,19 +324,17 @@ pub fn history_csv(state: &State) -> String {
 
 /// The population as CSV, best first: rank, opi, diverged, then one column per gene.
 pub fn population_csv(state: &State, names: &[String]) -> String {
-    let mut idx: Vec<usize> = (0..state.population.len()).collect();
-    idx.sort_by(|&a, &b| state.fitness[a].total_cmp(&state.fitness[b]));
+    let (population, fitness) = (state.population(), state.fitness());
+    let mut idx: Vec<usize> = (0..population.len()).collect();
+    idx.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
     let mut s = format!("rank,opi,diverged,{}\n", names.join(","));
     for (r, &i) in idx.iter().enumerate() {
-        let genes: Vec<String> = state.population[i]
-            .iter()
-            .map(|g| format!("{g:?}"))
-            .collect();
+        let genes: Vec<String> = population[i].iter().map(|g| format!("{g:?}")).collect();
         s += &format!(
             "{},{:?},{},{}\n",
             r,
-            state.fitness[i].value,
-            state.fitness[i].diverged,
+            fitness[i].value,
+            fitness[i].diverged,
             genes.join(",")
         );
     }
@@ -373,7 +387,7 @@ pub fn load_checkpoint(dir: &Path) -> anyhow::Result<State> {
     let p = dir.join(files::CHECKPOINT);
     let text =
         std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
-    let snap: Snapshot =
+    let snap: Snapshot<AnyState> =
         toml::from_str(&text).with_context(|| format!("invalid checkpoint {}", p.display()))?;
     State::from_snapshot(snap).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
 }
@@ -479,7 +493,7 @@ impl RunFiles {
     }
 }
 
-impl Observer for RunFiles {
+impl Observer<AnyState> for RunFiles {
     fn observe(&mut self, state: &State, event: Event) -> anyhow::Result<()> {
         match event {
             Event::Started { .. } => {
@@ -542,7 +556,7 @@ pub fn run<'a>(
     dir: &Path,
     resume: Option<State>,
     stop: Option<Arc<AtomicBool>>,
-    observers: Vec<Box<dyn Observer + 'a>>,
+    observers: Vec<Box<dyn Observer<AnyState> + 'a>>,
 ) -> anyhow::Result<Outcome> {
     cfg.validate()?;
     let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)
@@ -556,28 +570,17 @@ pub fn run_with<'a>(
     dir: &Path,
     resume: Option<State>,
     stop: Option<Arc<AtomicBool>>,
-    observers: Vec<Box<dyn Observer + 'a>>,
+    observers: Vec<Box<dyn Observer<AnyState> + 'a>>,
     evaluator: Box<dyn Evaluator + Send>,
 ) -> anyhow::Result<Outcome> {
     cfg.validate()?;
     let problem = QuadProblem::new(cfg, evaluator);
     let map = problem.map().clone();
     let name = problem.evaluator_name();
-    if let Some(s) = &resume {
-        anyhow::ensure!(
-            s.population.len() == cfg.tune.population
-                && s.population.iter().all(|g| g.len() == map.len()),
-            "the checkpoint's population ({} x {}) does not match the configuration ({} x {})",
-            s.population.len(),
-            s.population.first().map_or(0, |g| g.len()),
-            cfg.tune.population,
-            map.len()
-        );
-    }
-    let solver = solver(cfg, &map);
+    let opt = optimizer(cfg, &map);
     let mut ex = match resume {
-        Some(s) => Executor::resume(problem, solver, s),
-        None => Executor::new(problem, solver, cfg.tune.seed),
+        Some(s) => Executor::resume(problem, opt, s),
+        None => Executor::new(problem, opt, cfg.tune.seed),
     }
     .termination(termination(cfg, stop))
     .add_observer(RunFiles::new(dir, cfg, &map, name.clone()));

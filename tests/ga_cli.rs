@@ -104,7 +104,7 @@ fn run_directory_loads_back_and_resumes() {
     let hist = std::fs::read_to_string(d.join("history.csv")).unwrap();
     assert_eq!(
         hist.lines().next().unwrap(),
-        "generation,best,mean,std,diverged,evals_per_s,elapsed_s"
+        "generation,best,mean,std,diverged,evals_per_s,elapsed_s,evaluations"
     );
     assert_eq!(hist.lines().count(), 4);
 

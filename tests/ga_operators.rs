@@ -102,7 +102,7 @@ fn solver_generations_stay_inside_bounds() {
     for seed in 0..200u64 {
         let mut rng = rng_from_seed(seed);
         let (b, _, _) = random_case(&mut rng);
-        let mut ga = GeneticAlgorithm {
+        let ga = GeneticAlgorithm {
             population: 12,
             selection: Tournament { size: 3 },
             crossover: AnyCrossover::Sbx(Sbx { eta: 5.0 }),
@@ -119,20 +119,7 @@ fn solver_generations_stay_inside_bounds() {
         let fitness: Vec<Fitness> = (0..12)
             .map(|_| Fitness::new(rng.random(), rng.random_bool(0.2)))
             .collect();
-        let mut state = State {
-            generation: 0,
-            population: pop,
-            fitness,
-            best: vec![],
-            best_fitness: Fitness::new(1.0, false),
-            stall: 0,
-            elapsed_s: 0.0,
-            last_generation_s: 0.0,
-            evaluations: 0,
-            history: vec![],
-            rng,
-        };
-        let (next, known) = ga.next_generation(&mut state, &b);
+        let Ask { genes: next, known } = ga.next_generation(&pop, &fitness, &b, &mut rng);
         assert_eq!(next.len(), 12);
         assert_eq!(known.len(), 12);
         assert!(next.iter().all(|g| b.contains(g)), "seed {seed}: offspring");
@@ -292,7 +279,7 @@ fn elitism_never_loses_the_best() {
             assert!(h.best.is_finite() && h.mean.is_finite() && h.std.is_finite());
         }
         // The best ever is in the final population.
-        assert!(state.population.contains(&state.best));
+        assert!(state.population().contains(&state.best));
     }
 }
 
@@ -310,14 +297,14 @@ fn executor_is_deterministic_and_resumes_exactly() {
         .termination(term(12))
         .run()
         .unwrap();
-    let strip = |s: &State| -> Vec<(u64, f64, f64, f64, u64)> {
+    let strip = |s: &State<GaState>| -> Vec<(u64, f64, f64, f64, u64)> {
         s.history
             .iter()
             .map(|h| (h.generation, h.best, h.mean, h.std, h.diverged))
             .collect()
     };
     assert_eq!(strip(&a), strip(&b));
-    assert_eq!(a.population, b.population);
+    assert_eq!(a.population(), b.population());
 
     let (half, _) = Executor::new(toy(5), toy_ga(2, 20), 9)
         .termination(term(5))
@@ -331,16 +318,16 @@ fn executor_is_deterministic_and_resumes_exactly() {
         .run()
         .unwrap();
     assert_eq!(strip(&a), strip(&c));
-    assert_eq!(a.population, c.population);
+    assert_eq!(a.population(), c.population());
     assert_eq!(a.best, c.best);
-    assert_eq!(a.fitness, c.fitness);
+    assert_eq!(a.fitness(), c.fitness());
 
     // A different seed is a different run.
     let (d, _) = Executor::new(toy(5), toy_ga(2, 20), 10)
         .termination(term(12))
         .run()
         .unwrap();
-    assert_ne!(a.population, d.population);
+    assert_ne!(a.population(), d.population());
 }
 
 #[test]

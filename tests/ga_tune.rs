@@ -4,7 +4,7 @@
 use quadtune::config::Config;
 use quadtune::controller::{Gains, LOOPS};
 use quadtune::evaluator::{CpuEvaluator, Evaluator};
-use quadtune::ga::{Problem, TerminationReason};
+use quadtune::optim::{Problem, TerminationReason};
 use quadtune::tune::{self, files, GenomeMap, QuadProblem};
 use std::path::PathBuf;
 
@@ -65,6 +65,40 @@ fn same_seed_gives_the_same_history_and_gains() {
     for p in [a, b, d] {
         let _ = std::fs::remove_dir_all(p);
     }
+}
+
+/// The GA behind the ask/tell interface gives what the GA gave before the interface existed:
+/// these are the best OPIs of `quadtune-gpu --backend cpu --seed 1 --time-budget 0
+/// --generations 4 --population 24 --horizon 3 --dt 0.002` at commit 91b226a.
+#[test]
+fn ga_history_is_pinned_to_the_pre_interface_code() {
+    let c = cfg(&["tune.population=24", "tune.generations=4"]);
+    let d = tmp("pinned");
+    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let best: Vec<f64> = r.state.history.iter().map(|h| h.best).collect();
+    assert_eq!(
+        best,
+        [
+            1.6328031523573034,
+            1.5542306759374807,
+            1.159982090345963,
+            0.9390323683174875,
+            0.9390323683174875
+        ]
+    );
+    let mean: Vec<f64> = r.state.history.iter().map(|h| h.mean).collect();
+    assert_eq!(mean[0], 4.872399207335818);
+    assert_eq!(mean[4], 1.3190272965274608);
+    // history.csv's evaluations column is the running total of the per-generation counts.
+    let mut total = 0;
+    for h in &r.state.history {
+        total += h.evaluations;
+        assert_eq!(h.total_evaluations, total);
+    }
+    assert_eq!(r.state.evaluations, total);
+    let last = read(&d, files::HISTORY).lines().last().unwrap().to_string();
+    assert!(last.ends_with(&format!(",{total}")), "{last}");
+    let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]

@@ -7,8 +7,9 @@ use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use quadtune::config::Config;
 use quadtune::evaluator::{make_evaluator, Backend};
-use quadtune::ga::{Event, Observer, State};
+use quadtune::optim::{AnyState, Event, Observer};
 use quadtune::scenario::Scenario;
+use quadtune::tune::State;
 use quadtune::tune::{self, files};
 use quadtune::tune_config::{CrossoverKind, MutationKind, TargetController};
 use std::io::IsTerminal;
@@ -215,7 +216,7 @@ impl Progress {
     }
 }
 
-impl Observer for Progress {
+impl Observer<AnyState> for Progress {
     fn observe(&mut self, state: &State, event: Event) -> anyhow::Result<()> {
         match event {
             Event::Started { resumed } => {

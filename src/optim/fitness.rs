@@ -9,6 +9,11 @@ use std::cmp::Ordering;
 pub struct Fitness {
     pub value: f64,
     pub diverged: bool,
+    /// The objectives a multi-objective optimiser (NSGA-II) ranks by, lower is better; for
+    /// the tuner J1 and J2 of eq. 19 (see `crate::tune::objectives`). None for a problem with
+    /// one objective.
+    #[serde(default)]
+    pub objectives: Option<[f64; 2]>,
 }
 
 impl Fitness {
@@ -17,6 +22,23 @@ impl Fitness {
         Fitness {
             value,
             diverged: diverged || !value.is_finite(),
+            objectives: None,
+        }
+    }
+
+    /// A score with two objectives beside it.
+    pub fn with_objectives(value: f64, diverged: bool, objectives: [f64; 2]) -> Self {
+        Fitness {
+            objectives: Some(objectives),
+            ..Fitness::new(value, diverged)
+        }
+    }
+
+    /// The same score with `diverged` set for a non-finite value.
+    pub fn normalised(self) -> Self {
+        Fitness {
+            diverged: self.diverged || !self.value.is_finite(),
+            ..self
         }
     }
 

@@ -1,10 +1,9 @@
-//! The driver, in the style of argmin: a [`Problem`] (scores), a [`Solver`] (breeds), an
-//! [`Executor`] (the loop, stop criteria, observers) and a serialisable [`State`].
+//! The driver: a [`Problem`] (scores), an [`Optimizer`] (asks and is told), an [`Executor`]
+//! (the loop, stop criteria, observers) and a serialisable [`State`].
 
 use super::bounds::Bounds;
 use super::fitness::{statistics, Fitness};
-use super::GaRng;
-use rand::Rng;
+use super::{OptRng, Optimizer, PopulationView};
 use serde::{Deserialize, Serialize};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
@@ -19,19 +18,6 @@ pub trait Problem {
     fn runs_per_individual(&self) -> usize {
         1
     }
-}
-
-/// Breeds generations. Every draw comes from `state.rng`.
-pub trait Solver {
-    /// The initial population.
-    fn initial(&mut self, bounds: &Bounds, rng: &mut impl Rng) -> Vec<Vec<f64>>;
-    /// The next generation and, for individuals whose score is already known (elites,
-    /// unchanged copies), that score.
-    fn next_generation(
-        &mut self,
-        state: &mut State,
-        bounds: &Bounds,
-    ) -> (Vec<Vec<f64>>, Vec<Option<Fitness>>);
 }
 
 /// One row of the history.
@@ -50,6 +36,9 @@ pub struct GenerationStats {
     pub evals_per_s: f64,
     /// Wall time since the run started (summed over resumed sessions), s.
     pub elapsed_s: f64,
+    /// Simulations run so far, this generation included.
+    #[serde(default)]
+    pub total_evaluations: u64,
 }
 
 /// Why a run stopped.
@@ -60,10 +49,14 @@ pub enum TerminationReason {
     MaxGenerations,
     /// The next generation would have run past the wall-clock budget.
     TimeBudget,
+    /// The next generation could have run past `max_evaluations` simulations.
+    MaxEvaluations,
     /// The best did not improve for `stall_generations` generations.
     Stalled,
     /// The best reached the target score.
     TargetReached,
+    /// The optimiser stopped itself (CMA-ES: restarts spent; its summary says why).
+    Converged,
     /// Stopped from outside (Ctrl-C) after a complete generation.
     Interrupted,
 }
@@ -73,8 +66,10 @@ impl std::fmt::Display for TerminationReason {
         f.write_str(match self {
             TerminationReason::MaxGenerations => "reached the generation limit",
             TerminationReason::TimeBudget => "reached the wall-clock budget",
+            TerminationReason::MaxEvaluations => "reached the evaluation budget",
             TerminationReason::Stalled => "stalled (no improvement)",
             TerminationReason::TargetReached => "reached the target OPI",
+            TerminationReason::Converged => "the optimiser stopped (see summary.json)",
             TerminationReason::Interrupted => "interrupted",
         })
     }
@@ -87,6 +82,9 @@ pub struct Termination {
     pub max_generations: u64,
     /// Wall-clock budget, s (whole run, resumed sessions included).
     pub time_budget_s: Option<f64>,
+    /// Simulations (individuals x scenarios) for the whole run: the run stops before a
+    /// generation whose batch could pass it.
+    pub max_evaluations: Option<u64>,
     /// Stop after this many generations without improvement (0: never).
     pub stall_generations: u64,
     /// An improvement must lower the best by more than this fraction of it.
@@ -98,7 +96,14 @@ pub struct Termination {
 }
 
 impl Termination {
-    pub fn check(&self, s: &State) -> Option<TerminationReason> {
+    /// Why to stop before the next generation, whose batch needs at most `next_runs`
+    /// simulations; `optimizer_stop` is the optimiser's own verdict.
+    pub fn check<S>(
+        &self,
+        s: &State<S>,
+        next_runs: u64,
+        optimizer_stop: bool,
+    ) -> Option<TerminationReason> {
         if self.stop.as_ref().is_some_and(|f| f.load(Ordering::SeqCst)) {
             return Some(TerminationReason::Interrupted);
         }
@@ -109,6 +114,14 @@ impl Termination {
         }
         if s.generation >= self.max_generations {
             return Some(TerminationReason::MaxGenerations);
+        }
+        if let Some(m) = self.max_evaluations {
+            if s.evaluations.saturating_add(next_runs) > m {
+                return Some(TerminationReason::MaxEvaluations);
+            }
+        }
+        if optimizer_stop {
+            return Some(TerminationReason::Converged);
         }
         if self.stall_generations > 0 && s.stall >= self.stall_generations {
             return Some(TerminationReason::Stalled);
@@ -122,13 +135,11 @@ impl Termination {
     }
 }
 
-/// Everything a run needs to go on: population, scores, best, counters, history and the
+/// Everything a run needs to go on: the optimiser's state, best, counters, history and the
 /// generator.
 #[derive(Debug, Clone)]
-pub struct State {
+pub struct State<S> {
     pub generation: u64,
-    pub population: Vec<Vec<f64>>,
-    pub fitness: Vec<Fitness>,
     /// Best ever seen.
     pub best: Vec<f64>,
     pub best_fitness: Fitness,
@@ -138,30 +149,49 @@ pub struct State {
     pub last_generation_s: f64,
     /// Simulations run so far.
     pub evaluations: u64,
+    /// Wall time inside [`Problem::evaluate`], s (whole run).
+    pub eval_s: f64,
+    /// Wall time of everything else (asking, telling, statistics, observers and their
+    /// files), s (whole run).
+    pub host_s: f64,
     pub history: Vec<GenerationStats>,
-    pub rng: GaRng,
+    pub rng: OptRng,
+    /// The optimiser's state.
+    pub opt: S,
+}
+
+impl<S: PopulationView> State<S> {
+    /// The optimiser's current population.
+    pub fn population(&self) -> &[Vec<f64>] {
+        self.opt.population().0
+    }
+    /// Its scores.
+    pub fn fitness(&self) -> &[Fitness] {
+        self.opt.population().1
+    }
 }
 
 /// A [`State`] as plain data (the generator as seed, stream and word position).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
-pub struct Snapshot {
+pub struct Snapshot<S> {
     pub generation: u64,
     pub stall: u64,
     pub elapsed_s: f64,
     pub last_generation_s: f64,
     pub evaluations: u64,
+    pub eval_s: f64,
+    pub host_s: f64,
     pub rng_seed: String,
     pub rng_stream: String,
     pub rng_word_pos: String,
     pub best: Vec<f64>,
     pub best_fitness: Fitness,
-    pub population: Vec<Vec<f64>>,
-    pub fitness: Vec<Fitness>,
     pub history: Vec<GenerationStats>,
+    pub optimizer: S,
 }
 
-impl State {
-    pub fn snapshot(&self) -> Snapshot {
+impl<S: Clone> State<S> {
+    pub fn snapshot(&self) -> Snapshot<S> {
         let seed = self.rng.get_seed();
         Snapshot {
             generation: self.generation,
@@ -169,18 +199,19 @@ impl State {
             elapsed_s: self.elapsed_s,
             last_generation_s: self.last_generation_s,
             evaluations: self.evaluations,
+            eval_s: self.eval_s,
+            host_s: self.host_s,
             rng_seed: seed.iter().map(|b| format!("{b:02x}")).collect(),
             rng_stream: self.rng.get_stream().to_string(),
             rng_word_pos: self.rng.get_word_pos().to_string(),
             best: self.best.clone(),
             best_fitness: self.best_fitness,
-            population: self.population.clone(),
-            fitness: self.fitness.clone(),
             history: self.history.clone(),
+            optimizer: self.opt.clone(),
         }
     }
 
-    pub fn from_snapshot(s: Snapshot) -> Result<State, String> {
+    pub fn from_snapshot(s: Snapshot<S>) -> Result<State<S>, String> {
         use rand::SeedableRng;
         let hex = s.rng_seed.as_bytes();
         if hex.len() != 64 {
@@ -191,7 +222,7 @@ impl State {
             let t = std::str::from_utf8(&hex[2 * i..2 * i + 2]).map_err(|e| e.to_string())?;
             *b = u8::from_str_radix(t, 16).map_err(|e| format!("checkpoint: rng_seed: {e}"))?;
         }
-        let mut rng = GaRng::from_seed(seed);
+        let mut rng = OptRng::from_seed(seed);
         rng.set_stream(
             s.rng_stream
                 .parse()
@@ -202,25 +233,19 @@ impl State {
                 .parse()
                 .map_err(|e| format!("checkpoint: rng_word_pos: {e}"))?,
         );
-        if s.population.len() != s.fitness.len() || s.population.is_empty() {
-            return Err(format!(
-                "checkpoint: {} individuals but {} scores",
-                s.population.len(),
-                s.fitness.len()
-            ));
-        }
         Ok(State {
             generation: s.generation,
-            population: s.population,
-            fitness: s.fitness,
             best: s.best,
             best_fitness: s.best_fitness,
             stall: s.stall,
             elapsed_s: s.elapsed_s,
             last_generation_s: s.last_generation_s,
             evaluations: s.evaluations,
+            eval_s: s.eval_s,
+            host_s: s.host_s,
             history: s.history,
             rng,
+            opt: s.optimizer,
         })
     }
 }
@@ -237,26 +262,39 @@ pub enum Event {
 }
 
 /// Watches a run (progress, files, checkpoints). An error stops the run.
-pub trait Observer {
-    fn observe(&mut self, state: &State, event: Event) -> anyhow::Result<()>;
+pub trait Observer<S> {
+    fn observe(&mut self, state: &State<S>, event: Event) -> anyhow::Result<()>;
 }
 
-/// Runs a solver on a problem until a stop criterion holds.
-pub struct Executor<'a, P, S> {
+impl<S, O: Observer<S> + ?Sized> Observer<S> for Box<O> {
+    fn observe(&mut self, state: &State<S>, event: Event) -> anyhow::Result<()> {
+        (**self).observe(state, event)
+    }
+}
+
+impl<S, O: Observer<S> + ?Sized> Observer<S> for &mut O {
+    fn observe(&mut self, state: &State<S>, event: Event) -> anyhow::Result<()> {
+        (**self).observe(state, event)
+    }
+}
+use super::Ask;
+
+/// Runs an optimiser on a problem until a stop criterion holds.
+pub struct Executor<'a, P, O: Optimizer> {
     problem: P,
-    solver: S,
+    optimizer: O,
     seed: u64,
-    state: Option<State>,
+    state: Option<State<O::State>>,
     termination: Termination,
-    observers: Vec<Box<dyn Observer + 'a>>,
+    observers: Vec<Box<dyn Observer<O::State> + 'a>>,
 }
 
-impl<'a, P: Problem, S: Solver> Executor<'a, P, S> {
+impl<'a, P: Problem, O: Optimizer> Executor<'a, P, O> {
     /// A fresh run from a seed.
-    pub fn new(problem: P, solver: S, seed: u64) -> Self {
+    pub fn new(problem: P, optimizer: O, seed: u64) -> Self {
         Executor {
             problem,
-            solver,
+            optimizer,
             seed,
             state: None,
             termination: Termination::default(),
@@ -265,10 +303,10 @@ impl<'a, P: Problem, S: Solver> Executor<'a, P, S> {
     }
 
     /// Goes on from a saved state.
-    pub fn resume(problem: P, solver: S, state: State) -> Self {
+    pub fn resume(problem: P, optimizer: O, state: State<O::State>) -> Self {
         Executor {
             problem,
-            solver,
+            optimizer,
             seed: 0,
             state: Some(state),
             termination: Termination::default(),
@@ -281,29 +319,40 @@ impl<'a, P: Problem, S: Solver> Executor<'a, P, S> {
         self
     }
 
-    pub fn add_observer(mut self, o: impl Observer + 'a) -> Self {
+    pub fn add_observer(mut self, o: impl Observer<O::State> + 'a) -> Self {
         self.observers.push(Box::new(o));
         self
     }
 
-    fn notify(&mut self, state: &State, event: Event) -> anyhow::Result<()> {
+    /// Tells every observer; their time counts as host time.
+    fn notify(&mut self, state: &mut State<O::State>, event: Event) -> anyhow::Result<()> {
+        let t0 = Instant::now();
         for o in self.observers.iter_mut() {
             o.observe(state, event)?;
         }
+        let secs = t0.elapsed().as_secs_f64();
+        state.host_s += secs;
+        state.elapsed_s += secs;
         Ok(())
     }
 
-    /// Scores the individuals whose score is not known.
-    fn score(
-        &mut self,
-        genes: &[Vec<f64>],
-        known: Vec<Option<Fitness>>,
-    ) -> anyhow::Result<(Vec<Fitness>, u64)> {
-        let todo: Vec<usize> = (0..genes.len()).filter(|&i| known[i].is_none()).collect();
-        let mut out = known;
+    /// Scores the individuals whose score is not known; returns the scores, the simulations
+    /// run and the seconds spent in the problem.
+    fn score(&mut self, ask: &Ask) -> anyhow::Result<(Vec<Fitness>, u64, f64)> {
+        let n = ask.genes.len();
+        anyhow::ensure!(
+            ask.known.len() == n,
+            "the optimiser asked {n} points with {} known scores",
+            ask.known.len()
+        );
+        let todo: Vec<usize> = (0..n).filter(|&i| ask.known[i].is_none()).collect();
+        let mut out = ask.known.clone();
+        let mut secs = 0.0;
         if !todo.is_empty() {
-            let batch: Vec<Vec<f64>> = todo.iter().map(|&i| genes[i].clone()).collect();
+            let batch: Vec<Vec<f64>> = todo.iter().map(|&i| ask.genes[i].clone()).collect();
+            let t0 = Instant::now();
             let scores = self.problem.evaluate(&batch)?;
+            secs = t0.elapsed().as_secs_f64();
             anyhow::ensure!(
                 scores.len() == batch.len(),
                 "the problem returned {} scores for {} individuals",
@@ -311,34 +360,45 @@ impl<'a, P: Problem, S: Solver> Executor<'a, P, S> {
                 batch.len()
             );
             for (&i, f) in todo.iter().zip(scores) {
-                out[i] = Some(Fitness::new(f.value, f.diverged));
+                out[i] = Some(f.normalised());
             }
         }
         let runs = (todo.len() * self.problem.runs_per_individual()) as u64;
-        Ok((out.into_iter().map(|f| f.unwrap()).collect(), runs))
+        Ok((out.into_iter().map(|f| f.unwrap()).collect(), runs, secs))
     }
 
-    /// Records a scored generation: history row, best, stall counter.
-    fn record(&self, state: &mut State, runs: u64, secs: f64) {
-        let st = statistics(&state.fitness);
+    /// Records a scored batch: history row, best, stall counter, times.
+    fn record(
+        &self,
+        state: &mut State<O::State>,
+        genes: &[Vec<f64>],
+        fitness: &[Fitness],
+        runs: u64,
+        secs: f64,
+        eval_secs: f64,
+    ) {
+        let st = statistics(fitness);
         state.elapsed_s += secs;
         state.last_generation_s = secs;
         state.evaluations += runs;
-        let cand = state.fitness[st.best_index];
-        if state.best.is_empty() || cand.better_than(&state.best_fitness) {
-            let old = state.best_fitness;
-            let significant = state.best.is_empty()
-                || old.diverged != cand.diverged
-                || cand.value < old.value - self.termination.stall_tolerance * old.value.abs();
-            state.best = state.population[st.best_index].clone();
-            state.best_fitness = cand;
-            if significant {
-                state.stall = 0;
-            } else {
+        state.eval_s += eval_secs;
+        state.host_s += secs - eval_secs;
+        if let Some(&cand) = fitness.get(st.best_index) {
+            if state.best.is_empty() || cand.better_than(&state.best_fitness) {
+                let old = state.best_fitness;
+                let significant = state.best.is_empty()
+                    || old.diverged != cand.diverged
+                    || cand.value < old.value - self.termination.stall_tolerance * old.value.abs();
+                state.best = genes[st.best_index].clone();
+                state.best_fitness = cand;
+                if significant {
+                    state.stall = 0;
+                } else {
+                    state.stall += 1;
+                }
+            } else if state.generation > 0 {
                 state.stall += 1;
             }
-        } else if state.generation > 0 {
-            state.stall += 1;
         }
         state.history.push(GenerationStats {
             generation: state.generation,
@@ -347,72 +407,74 @@ impl<'a, P: Problem, S: Solver> Executor<'a, P, S> {
             std: st.std,
             diverged: st.diverged as u64,
             evaluations: runs,
-            evals_per_s: if secs > 0.0 { runs as f64 / secs } else { 0.0 },
+            evals_per_s: if eval_secs > 0.0 {
+                runs as f64 / eval_secs
+            } else {
+                0.0
+            },
             elapsed_s: state.elapsed_s,
+            total_evaluations: state.evaluations,
         });
     }
 
+    /// One generation: ask, score, record, tell, notify.
+    fn step(&mut self, state: &mut State<O::State>, bounds: &Bounds) -> anyhow::Result<()> {
+        let t0 = Instant::now();
+        let ask = self.optimizer.ask(&mut state.opt, bounds, &mut state.rng);
+        anyhow::ensure!(!ask.genes.is_empty(), "the optimiser asked for nothing");
+        let (fit, runs, eval_secs) = self.score(&ask)?;
+        let secs_before_tell = t0.elapsed().as_secs_f64();
+        let t1 = Instant::now();
+        let Ask { genes, .. } = ask;
+        self.record(state, &genes, &fit, runs, secs_before_tell, eval_secs);
+        self.optimizer.tell(&mut state.opt, genes, fit, bounds)?;
+        let rest = t1.elapsed().as_secs_f64();
+        state.elapsed_s += rest;
+        state.host_s += rest;
+        self.notify(state, Event::Generation)
+    }
+
     /// Runs to the end; returns the final state and why it stopped.
-    pub fn run(mut self) -> anyhow::Result<(State, TerminationReason)> {
+    pub fn run(mut self) -> anyhow::Result<(State<O::State>, TerminationReason)> {
         let bounds = self.problem.bounds().clone();
         let mut state = match self.state.take() {
-            Some(s) => {
-                self.notify(&s, Event::Started { resumed: true })?;
+            Some(mut s) => {
+                self.optimizer
+                    .check_state(&s.opt, &bounds)
+                    .map_err(|e| anyhow::anyhow!("checkpoint: {e}"))?;
+                self.notify(&mut s, Event::Started { resumed: true })?;
                 s
             }
             None => {
-                let t0 = Instant::now();
-                let mut rng = super::rng_from_seed(self.seed);
-                let genes = self.solver.initial(&bounds, &mut rng);
-                anyhow::ensure!(!genes.is_empty(), "the initial population is empty");
                 let mut s = State {
                     generation: 0,
-                    fitness: Vec::new(),
-                    population: Vec::new(),
                     best: Vec::new(),
                     best_fitness: Fitness::new(f64::INFINITY, true),
                     stall: 0,
                     elapsed_s: 0.0,
                     last_generation_s: 0.0,
                     evaluations: 0,
+                    eval_s: 0.0,
+                    host_s: 0.0,
                     history: Vec::new(),
-                    rng,
+                    rng: super::rng_from_seed(self.seed),
+                    opt: self.optimizer.init(&bounds)?,
                 };
-                self.notify(&s, Event::Started { resumed: false })?;
-                let known = vec![None; genes.len()];
-                let (fit, runs) = self.score(&genes, known)?;
-                s.population = genes;
-                s.fitness = fit;
-                self.record(&mut s, runs, t0.elapsed().as_secs_f64());
-                self.notify(&s, Event::Generation)?;
+                self.notify(&mut s, Event::Started { resumed: false })?;
+                self.step(&mut s, &bounds)?;
                 s
             }
         };
         loop {
-            if let Some(reason) = self.termination.check(&state) {
-                self.notify(&state, Event::Finished(reason))?;
+            let next = self.optimizer.next_batch_evaluations(&state.opt) as u64
+                * self.problem.runs_per_individual() as u64;
+            let own = self.optimizer.stop(&state.opt).is_some();
+            if let Some(reason) = self.termination.check(&state, next, own) {
+                self.notify(&mut state, Event::Finished(reason))?;
                 return Ok((state, reason));
             }
-            let t0 = Instant::now();
-            let (genes, known) = self.solver.next_generation(&mut state, &bounds);
-            let (fit, runs) = self.score(&genes, known)?;
-            state.population = genes;
-            state.fitness = fit;
             state.generation += 1;
-            self.record(&mut state, runs, t0.elapsed().as_secs_f64());
-            self.notify(&state, Event::Generation)?;
+            self.step(&mut state, &bounds)?;
         }
-    }
-}
-
-impl<O: Observer + ?Sized> Observer for Box<O> {
-    fn observe(&mut self, state: &State, event: Event) -> anyhow::Result<()> {
-        (**self).observe(state, event)
-    }
-}
-
-impl<O: Observer + ?Sized> Observer for &mut O {
-    fn observe(&mut self, state: &State, event: Event) -> anyhow::Result<()> {
-        (**self).observe(state, event)
     }
 }

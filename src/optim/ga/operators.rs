@@ -1,8 +1,7 @@
-//! The operators: small traits over `&mut impl Rng`, and the generational GA built from them.
+//! The GA's operators: small traits over `&mut impl Rng` (also NSGA-II's variation).
 
-use super::bounds::Bounds;
-use super::executor::{Solver, State};
-use super::fitness::Fitness;
+use crate::optim::bounds::Bounds;
+use crate::optim::fitness::Fitness;
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
 
@@ -248,77 +247,5 @@ impl Elitism {
         idx.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
         idx.truncate(self.count.min(fitness.len()));
         idx
-    }
-}
-
-/// A generational GA: elites, then children of tournament-selected pairs, crossed with
-/// probability `crossover_rate` (copied otherwise) and mutated.
-#[derive(Debug, Clone)]
-pub struct GeneticAlgorithm<S, C, M> {
-    pub population: usize,
-    pub selection: S,
-    pub crossover: C,
-    pub crossover_rate: f64,
-    pub mutation: M,
-    pub elitism: Elitism,
-    /// Individuals that replace the first random ones of the initial population (clamped to
-    /// the bounds), e.g. known gains.
-    pub seeds: Vec<Vec<f64>>,
-}
-
-impl<S: Selection, C: Crossover, M: Mutation> Solver for GeneticAlgorithm<S, C, M> {
-    fn initial(&mut self, bounds: &Bounds, rng: &mut impl Rng) -> Vec<Vec<f64>> {
-        let mut pop: Vec<Vec<f64>> = (0..self.population).map(|_| bounds.sample(rng)).collect();
-        for (p, s) in pop.iter_mut().zip(&self.seeds) {
-            if s.len() == bounds.len() {
-                p.copy_from_slice(s);
-                bounds.clamp_all(p);
-            }
-        }
-        pop
-    }
-
-    fn next_generation(
-        &mut self,
-        state: &mut State,
-        bounds: &Bounds,
-    ) -> (Vec<Vec<f64>>, Vec<Option<Fitness>>) {
-        let rng = &mut state.rng;
-        let mut genes = Vec::with_capacity(self.population);
-        let mut known = Vec::with_capacity(self.population);
-        for i in self.elitism.select(&state.fitness) {
-            genes.push(state.population[i].clone());
-            known.push(Some(state.fitness[i]));
-        }
-        while genes.len() < self.population {
-            let a = self.selection.select(&state.fitness, rng);
-            let b = self.selection.select(&state.fitness, rng);
-            let (p1, p2) = (&state.population[a], &state.population[b]);
-            let (mut c1, mut c2) = if rng.random_bool(self.crossover_rate.clamp(0.0, 1.0)) {
-                self.crossover.crossover(p1, p2, bounds, rng)
-            } else {
-                (p1.clone(), p2.clone())
-            };
-            self.mutation.mutate(&mut c1, bounds, rng);
-            self.mutation.mutate(&mut c2, bounds, rng);
-            // A child equal to a parent keeps the parent's (deterministic) score.
-            let same = |c: &Vec<f64>| {
-                if c == p1 {
-                    Some(state.fitness[a])
-                } else if c == p2 {
-                    Some(state.fitness[b])
-                } else {
-                    None
-                }
-            };
-            let (k1, k2) = (same(&c1), same(&c2));
-            genes.push(c1);
-            known.push(k1);
-            if genes.len() < self.population {
-                genes.push(c2);
-                known.push(k2);
-            }
-        }
-        (genes, known)
     }
 }
