@@ -15,6 +15,7 @@
 
 pub mod any;
 pub mod bounds;
+pub mod cmaes;
 
 pub mod executor;
 pub mod fitness;

@@ -1,0 +1,575 @@
+//! CMA-ES (Hansen, "The CMA Evolution Strategy: A Tutorial", arXiv:1604.00772, Table 1 and
+//! Fig. 6) with IPOP restarts (Auger & Hansen 2005), in coordinates normalised to the bounds.
+//!
+//! The search runs on the unit box: gene i is `lo_i + width_i * u_i`. The distribution lives
+//! in unbounded genotype space; each sample is mapped into [0, 1] by pycma's default
+//! boundary handler, `BoundTransform` (a periodic shift/mirror followed by a piecewise
+//! linear-quadratic map, `BoxConstraintsLinQuadTransformation` in pycma's
+//! transformations.py), so every evaluated point lies inside the bounds while the updates
+//! use the untransformed samples, as pycma does. Full covariance with rank-one and rank-mu
+//! updates, cumulative step-size adaptation, an eigendecomposition (nalgebra's
+//! `SymmetricEigen`) every `1 / ((c1 + cmu) n 10)` generations. pycma's stop criteria end a
+//! restart ([`StopReason`]); the next restart doubles the population and draws its mean
+//! uniformly in the box, until `max_restarts` are spent.
+
+pub mod transform;
+
+use super::bounds::Bounds;
+use super::fitness::Fitness;
+use super::{Ask, OptRng, Optimizer, PopulationView};
+use nalgebra::{DMatrix, SymmetricEigen};
+use rand::Rng;
+use rand_distr::{Distribution, StandardNormal};
+use serde::{Deserialize, Serialize};
+
+/// The settings (all in unit-box coordinates).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Cmaes {
+    /// Population of the first restart; 0: the default 4 + floor(3 ln n).
+    pub population: usize,
+    /// Initial step size, as a fraction of each bound's width.
+    pub sigma0: f64,
+    /// IPOP restarts after the first run (0: none).
+    pub max_restarts: u32,
+    /// Population growth per restart.
+    pub increase_popsize: f64,
+    /// The largest population a restart may have (a restart beyond it stops the run).
+    pub max_population: usize,
+    /// pycma's stop tolerances.
+    pub tolfun: f64,
+    pub tolfunhist: f64,
+    pub tolx: f64,
+    pub tolconditioncov: f64,
+    pub tolupsigma: f64,
+}
+
+impl Default for Cmaes {
+    fn default() -> Self {
+        Cmaes {
+            population: 0,
+            sigma0: 0.25,
+            max_restarts: 9,
+            increase_popsize: 2.0,
+            max_population: 1 << 20,
+            tolfun: 1e-11,
+            tolfunhist: 1e-12,
+            tolx: 1e-11,
+            tolconditioncov: 1e14,
+            tolupsigma: 1e20,
+        }
+    }
+}
+
+/// Why a restart ended (pycma's names).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
+#[serde(rename_all = "lowercase")]
+pub enum StopReason {
+    /// The best values of the recent generations and the current ones span less than tolfun.
+    TolFun,
+    /// The best values of the recent generations span less than tolfunhist.
+    TolFunHist,
+    /// Every coordinate's standard deviation and evolution path below tolx.
+    TolX,
+    /// The covariance's condition number passed tolconditioncov.
+    ConditionCov,
+    /// A step of 0.1 standard deviations along a principal axis does not change the mean.
+    NoEffectAxis,
+    /// A step of 0.2 standard deviations in a coordinate does not change the mean.
+    NoEffectCoord,
+    /// The step size grew by more than tolupsigma times the largest standard deviation.
+    TolUpSigma,
+    /// The median of the recent best values is no better than that of earlier ones.
+    TolStagnation,
+    /// The eigendecomposition or the update gave non-finite numbers.
+    Numerical,
+}
+
+impl StopReason {
+    pub fn name(&self) -> &'static str {
+        match self {
+            StopReason::TolFun => "tolfun",
+            StopReason::TolFunHist => "tolfunhist",
+            StopReason::TolX => "tolx",
+            StopReason::ConditionCov => "conditioncov",
+            StopReason::NoEffectAxis => "noeffectaxis",
+            StopReason::NoEffectCoord => "noeffectcoord",
+            StopReason::TolUpSigma => "tolupsigma",
+            StopReason::TolStagnation => "tolstagnation",
+            StopReason::Numerical => "numerical",
+        }
+    }
+}
+
+/// One finished restart, for the summary.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct RestartRecord {
+    pub restart: u32,
+    pub population: usize,
+    pub generations: u64,
+    pub evaluations: u64,
+    pub best: f64,
+    pub reason: StopReason,
+}
+
+/// The whole dynamic state (matrices row-major, n x n).
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+pub struct CmaesState {
+    pub n: usize,
+    /// Restart index (0: the first run).
+    pub restart: u32,
+    pub lambda: usize,
+    pub mean: Vec<f64>,
+    pub sigma: f64,
+    pub cov: Vec<f64>,
+    /// Eigenvectors (columns) and square roots of the eigenvalues of `cov`.
+    pub eig_vectors: Vec<f64>,
+    pub eig_sqrt: Vec<f64>,
+    pub pc: Vec<f64>,
+    pub ps: Vec<f64>,
+    /// Generations of this restart told so far, and the one of the last eigendecomposition.
+    pub generation: u64,
+    pub eigen_generation: u64,
+    pub evaluations: u64,
+    /// Best and median value of each generation of this restart.
+    pub best_history: Vec<f64>,
+    pub median_history: Vec<f64>,
+    pub best_value: f64,
+    /// The genotypes of the batch asked last (empty once told).
+    pub asked: Vec<Vec<f64>>,
+    /// The last batch told (in gene coordinates) and its scores.
+    pub last_genes: Vec<Vec<f64>>,
+    pub last_fitness: Vec<Fitness>,
+    /// The current restart has stopped; the next ask restarts.
+    pub pending: Option<StopReason>,
+    pub restarts: Vec<RestartRecord>,
+}
+
+impl PopulationView for CmaesState {
+    fn population(&self) -> (&[Vec<f64>], &[Fitness]) {
+        (&self.last_genes, &self.last_fitness)
+    }
+}
+
+/// The strategy parameters of Hansen's Table 1 for a dimension and population.
+#[derive(Debug, Clone, PartialEq)]
+pub struct Params {
+    pub lambda: usize,
+    pub mu: usize,
+    pub weights: Vec<f64>,
+    pub mueff: f64,
+    pub cc: f64,
+    pub cs: f64,
+    pub c1: f64,
+    pub cmu: f64,
+    pub damps: f64,
+    pub chi_n: f64,
+}
+
+impl Params {
+    pub fn new(n: usize, lambda: usize) -> Params {
+        let nf = n as f64;
+        let mu = lambda / 2;
+        let raw: Vec<f64> = (1..=mu)
+            .map(|i| ((lambda as f64 + 1.0) / 2.0).ln() - (i as f64).ln())
+            .collect();
+        let sum: f64 = raw.iter().sum();
+        let weights: Vec<f64> = raw.iter().map(|w| w / sum).collect();
+        let mueff = 1.0 / weights.iter().map(|w| w * w).sum::<f64>();
+        let cc = (4.0 + mueff / nf) / (nf + 4.0 + 2.0 * mueff / nf);
+        let cs = (mueff + 2.0) / (nf + mueff + 5.0);
+        let c1 = 2.0 / ((nf + 1.3).powi(2) + mueff);
+        let cmu = (1.0 - c1).min(2.0 * (mueff - 2.0 + 1.0 / mueff) / ((nf + 2.0).powi(2) + mueff));
+        let damps = 1.0 + 2.0 * (((mueff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + cs;
+        let chi_n = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
+        Params {
+            lambda,
+            mu,
+            weights,
+            mueff,
+            cc,
+            cs,
+            c1,
+            cmu,
+            damps,
+            chi_n,
+        }
+    }
+}
+
+/// The default population 4 + floor(3 ln n).
+pub fn default_population(n: usize) -> usize {
+    4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize
+}
+
+impl Cmaes {
+    fn first_lambda(&self, n: usize) -> usize {
+        if self.population == 0 {
+            default_population(n)
+        } else {
+            self.population
+        }
+    }
+
+    fn fresh(&self, n: usize, lambda: usize, mean: Vec<f64>, restart: u32) -> CmaesState {
+        let mut cov = vec![0.0; n * n];
+        let mut ev = vec![0.0; n * n];
+        for i in 0..n {
+            cov[i * n + i] = 1.0;
+            ev[i * n + i] = 1.0;
+        }
+        CmaesState {
+            n,
+            restart,
+            lambda,
+            mean,
+            sigma: self.sigma0,
+            cov,
+            eig_vectors: ev,
+            eig_sqrt: vec![1.0; n],
+            pc: vec![0.0; n],
+            ps: vec![0.0; n],
+            generation: 0,
+            eigen_generation: 0,
+            evaluations: 0,
+            best_history: Vec::new(),
+            median_history: Vec::new(),
+            best_value: f64::INFINITY,
+            asked: Vec::new(),
+            last_genes: Vec::new(),
+            last_fitness: Vec::new(),
+            pending: None,
+            restarts: Vec::new(),
+        }
+    }
+
+    /// The population of restart `r`.
+    fn lambda_of(&self, n: usize, r: u32) -> usize {
+        let l = self.first_lambda(n) as f64 * self.increase_popsize.powi(r as i32);
+        l.round().clamp(2.0, usize::MAX as f64) as usize
+    }
+
+    /// Starts the next restart: larger population, mean uniform in the box.
+    fn restart(&self, st: &mut CmaesState, rng: &mut OptRng) {
+        let r = st.restart + 1;
+        let mean: Vec<f64> = (0..st.n).map(|_| rng.random::<f64>()).collect();
+        let lambda = self.lambda_of(st.n, r);
+        let history = std::mem::take(&mut st.restarts);
+        *st = self.fresh(st.n, lambda, mean, r);
+        st.restarts = history;
+    }
+
+    fn decompose(&self, st: &mut CmaesState) -> bool {
+        let n = st.n;
+        let m = DMatrix::from_row_slice(n, n, &st.cov);
+        let sym = (&m + m.transpose()) * 0.5;
+        let e = SymmetricEigen::new(sym);
+        if e.eigenvalues.iter().any(|v| !v.is_finite()) {
+            return false;
+        }
+        for i in 0..n {
+            st.eig_sqrt[i] = e.eigenvalues[i].max(1e-300).sqrt();
+            for j in 0..n {
+                st.eig_vectors[i * n + j] = e.eigenvectors[(i, j)];
+            }
+        }
+        true
+    }
+
+    /// The stop criterion met after a generation, if any (pycma's defaults).
+    fn check_stop(&self, st: &CmaesState, p: &Params, current: &[f64]) -> Option<StopReason> {
+        let n = st.n;
+        let nf = n as f64;
+        let g = st.generation as usize;
+        let hist_len = 10 + (30.0 * nf / st.lambda as f64).ceil() as usize;
+        if g >= hist_len {
+            let recent = &st.best_history[g - hist_len..];
+            let (lo, hi) = range(recent.iter().chain(current.iter()).copied());
+            if hi - lo < self.tolfun {
+                return Some(StopReason::TolFun);
+            }
+            let (lo, hi) = range(recent.iter().copied());
+            if hi - lo < self.tolfunhist {
+                return Some(StopReason::TolFunHist);
+            }
+        }
+        let diag = |i: usize| st.cov[i * n + i].max(0.0).sqrt();
+        if (0..n).all(|i| st.sigma * st.pc[i].abs().max(diag(i)) < self.tolx) {
+            return Some(StopReason::TolX);
+        }
+        let (dmin, dmax) = range(st.eig_sqrt.iter().copied());
+        if (dmax / dmin).powi(2) > self.tolconditioncov {
+            return Some(StopReason::ConditionCov);
+        }
+        let axis = g % n;
+        let shift = 0.1 * st.sigma * st.eig_sqrt[axis];
+        if (0..n).all(|i| st.mean[i] == st.mean[i] + shift * st.eig_vectors[i * n + axis]) {
+            return Some(StopReason::NoEffectAxis);
+        }
+        if (0..n).any(|i| st.mean[i] == st.mean[i] + 0.2 * st.sigma * diag(i)) {
+            return Some(StopReason::NoEffectCoord);
+        }
+        if st.sigma / self.sigma0 > self.tolupsigma * dmax {
+            return Some(StopReason::TolUpSigma);
+        }
+        // pycma's tolstagnation: medians of the first and last 20 % of the last
+        // 120 + 30 n / lambda generations' best and median values.
+        let stag = (100.0 + 100.0 * nf.powf(1.5) / st.lambda as f64) as usize;
+        let window = (120 + (30.0 * nf / st.lambda as f64) as usize).max(stag);
+        if g >= window && g > 20 {
+            let k = (0.2 * window as f64).max(1.0) as usize;
+            let worse = |h: &[f64]| median(&h[g - k..]) >= median(&h[g - window..g - window + k]);
+            if worse(&st.best_history) && worse(&st.median_history) {
+                return Some(StopReason::TolStagnation);
+            }
+        }
+        let _ = p;
+        None
+    }
+}
+
+fn range(it: impl Iterator<Item = f64>) -> (f64, f64) {
+    it.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
+        (a.min(v), b.max(v))
+    })
+}
+
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(|a, b| a.total_cmp(b));
+    let k = s.len();
+    if k == 0 {
+        0.0
+    } else if k % 2 == 1 {
+        s[k / 2]
+    } else {
+        0.5 * (s[k / 2 - 1] + s[k / 2])
+    }
+}
+
+/// Gene coordinates of a genotype.
+fn to_genes(x: &[f64], bounds: &Bounds) -> Vec<f64> {
+    x.iter()
+        .enumerate()
+        .map(|(i, &v)| bounds.clamp(i, bounds.lo(i) + bounds.width(i) * transform::unit(v)))
+        .collect()
+}
+
+impl Optimizer for Cmaes {
+    type State = CmaesState;
+
+    fn name(&self) -> &'static str {
+        "cmaes"
+    }
+
+    fn init(&self, bounds: &Bounds) -> anyhow::Result<CmaesState> {
+        let n = bounds.len();
+        anyhow::ensure!(n >= 1, "CMA-ES needs at least one gene");
+        anyhow::ensure!(
+            self.sigma0.is_finite() && self.sigma0 > 0.0,
+            "CMA-ES sigma0 = {} must be positive",
+            self.sigma0
+        );
+        let lambda = self.first_lambda(n);
+        anyhow::ensure!(lambda >= 2, "CMA-ES needs a population of at least 2");
+        Ok(self.fresh(n, lambda, vec![0.5; n], 0))
+    }
+
+    fn ask(&self, st: &mut CmaesState, bounds: &Bounds, rng: &mut OptRng) -> Ask {
+        if st.pending.is_some() {
+            self.restart(st, rng);
+        }
+        let n = st.n;
+        let mut asked = Vec::with_capacity(st.lambda);
+        let mut genes = Vec::with_capacity(st.lambda);
+        let mut z = vec![0.0; n];
+        for _ in 0..st.lambda {
+            for (i, zi) in z.iter_mut().enumerate() {
+                let v: f64 = StandardNormal.sample(rng);
+                *zi = st.eig_sqrt[i] * v;
+            }
+            let x: Vec<f64> = (0..n)
+                .map(|i| {
+                    let row = &st.eig_vectors[i * n..(i + 1) * n];
+                    let y: f64 = row.iter().zip(&z).map(|(b, d)| b * d).sum();
+                    st.mean[i] + st.sigma * y
+                })
+                .collect();
+            genes.push(to_genes(&x, bounds));
+            asked.push(x);
+        }
+        st.asked = asked;
+        Ask::fresh(genes)
+    }
+
+    fn tell(
+        &self,
+        st: &mut CmaesState,
+        genes: Vec<Vec<f64>>,
+        fitness: Vec<Fitness>,
+        _bounds: &Bounds,
+    ) -> anyhow::Result<()> {
+        let n = st.n;
+        anyhow::ensure!(
+            fitness.len() == st.asked.len() && genes.len() == st.asked.len(),
+            "CMA-ES was told {} scores for {} points asked",
+            fitness.len(),
+            st.asked.len()
+        );
+        let p = Params::new(n, st.lambda);
+        let mut order: Vec<usize> = (0..fitness.len()).collect();
+        order.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
+        let asked = std::mem::take(&mut st.asked);
+        let old = st.mean.clone();
+        // Recombination: the new mean and the weighted steps y_i = (x_i - m) / sigma.
+        let ys: Vec<Vec<f64>> = order[..p.mu]
+            .iter()
+            .map(|&k| (0..n).map(|i| (asked[k][i] - old[i]) / st.sigma).collect())
+            .collect();
+        let yw: Vec<f64> = (0..n)
+            .map(|i| p.weights.iter().zip(&ys).map(|(w, y)| w * y[i]).sum())
+            .collect();
+        for i in 0..n {
+            st.mean[i] = old[i] + st.sigma * yw[i];
+        }
+        // C^{-1/2} y_w = B D^{-1} B^T y_w.
+        let b = &st.eig_vectors;
+        let bt_y: Vec<f64> = (0..n)
+            .map(|j| (0..n).map(|i| b[i * n + j] * yw[i]).sum::<f64>() / st.eig_sqrt[j])
+            .collect();
+        let cinv_y: Vec<f64> = (0..n)
+            .map(|i| (0..n).map(|j| b[i * n + j] * bt_y[j]).sum())
+            .collect();
+        let csn = (p.cs * (2.0 - p.cs) * p.mueff).sqrt();
+        for i in 0..n {
+            st.ps[i] = (1.0 - p.cs) * st.ps[i] + csn * cinv_y[i];
+        }
+        let ps_norm = st.ps.iter().map(|v| v * v).sum::<f64>().sqrt();
+        let g1 = (st.generation + 1) as f64;
+        let hsig = ps_norm / (1.0 - (1.0 - p.cs).powf(2.0 * g1)).sqrt() / p.chi_n
+            < 1.4 + 2.0 / (n as f64 + 1.0);
+        let h = if hsig { 1.0 } else { 0.0 };
+        let ccn = (p.cc * (2.0 - p.cc) * p.mueff).sqrt();
+        for i in 0..n {
+            st.pc[i] = (1.0 - p.cc) * st.pc[i] + h * ccn * yw[i];
+        }
+        // Rank-one and rank-mu updates.
+        let keep = 1.0 - p.c1 - p.cmu + (1.0 - h) * p.c1 * p.cc * (2.0 - p.cc);
+        for i in 0..n {
+            for j in 0..=i {
+                let mut rank_mu = 0.0;
+                for (w, y) in p.weights.iter().zip(&ys) {
+                    rank_mu += w * y[i] * y[j];
+                }
+                let v = keep * st.cov[i * n + j] + p.c1 * st.pc[i] * st.pc[j] + p.cmu * rank_mu;
+                st.cov[i * n + j] = v;
+                st.cov[j * n + i] = v;
+            }
+        }
+        // Cumulative step-size adaptation (the exponent capped at 1, as pycma does).
+        st.sigma *= ((p.cs / p.damps) * (ps_norm / p.chi_n - 1.0))
+            .min(1.0)
+            .exp();
+        st.generation += 1;
+        st.evaluations += fitness.len() as u64;
+        let sorted: Vec<f64> = order.iter().map(|&k| fitness[k].value).collect();
+        let best = sorted[0];
+        st.best_value = st.best_value.min(best);
+        st.best_history.push(best);
+        st.median_history.push(median(&sorted));
+        let every = (1.0 / ((p.c1 + p.cmu) * n as f64 * 10.0)).max(1.0) as u64;
+        let mut reason = None;
+        if st.generation - st.eigen_generation >= every {
+            if !self.decompose(st) {
+                reason = Some(StopReason::Numerical);
+            }
+            st.eigen_generation = st.generation;
+        }
+        let finite = st.sigma.is_finite()
+            && st.mean.iter().all(|v| v.is_finite())
+            && st.cov.iter().all(|v| v.is_finite());
+        if !finite {
+            reason = Some(StopReason::Numerical);
+        }
+        let reason = reason.or_else(|| self.check_stop(st, &p, &sorted));
+        st.last_genes = genes;
+        st.last_fitness = fitness;
+        if let Some(r) = reason {
+            st.restarts.push(RestartRecord {
+                restart: st.restart,
+                population: st.lambda,
+                generations: st.generation,
+                evaluations: st.evaluations,
+                best: st.best_value,
+                reason: r,
+            });
+            st.pending = Some(r);
+        }
+        Ok(())
+    }
+
+    fn next_batch_evaluations(&self, st: &CmaesState) -> usize {
+        if st.pending.is_some() {
+            self.lambda_of(st.n, st.restart + 1)
+        } else {
+            st.lambda
+        }
+    }
+
+    fn stop(&self, st: &CmaesState) -> Option<String> {
+        let r = st.pending?;
+        if st.restart >= self.max_restarts {
+            Some(format!(
+                "CMA-ES: {} after restart {} (restarts spent)",
+                r.name(),
+                st.restart
+            ))
+        } else if self.lambda_of(st.n, st.restart + 1) > self.max_population {
+            Some(format!(
+                "CMA-ES: {} after restart {}; the next population would pass {}",
+                r.name(),
+                st.restart,
+                self.max_population
+            ))
+        } else {
+            None
+        }
+    }
+
+    fn summary(&self, st: &CmaesState) -> serde_json::Value {
+        serde_json::json!({
+            "restart": st.restart,
+            "population": st.lambda,
+            "sigma": st.sigma,
+            "generation_in_restart": st.generation,
+            "condition": (range(st.eig_sqrt.iter().copied()).1
+                / range(st.eig_sqrt.iter().copied()).0).powi(2),
+            "stop": self.stop(st),
+            "restarts": st.restarts,
+        })
+    }
+
+    fn check_state(&self, st: &CmaesState, bounds: &Bounds) -> Result<(), String> {
+        let n = bounds.len();
+        let ok = st.n == n
+            && st.mean.len() == n
+            && st.cov.len() == n * n
+            && st.eig_vectors.len() == n * n
+            && st.eig_sqrt.len() == n
+            && st.pc.len() == n
+            && st.ps.len() == n
+            && st.last_genes.len() == st.last_fitness.len();
+        if !ok {
+            return Err(format!(
+                "the CMA-ES state does not have the configuration's {n} genes"
+            ));
+        }
+        if st.restart == 0 && st.lambda != self.first_lambda(n) {
+            return Err(format!(
+                "the CMA-ES population {} differs from the configuration's {}",
+                st.lambda,
+                self.first_lambda(n)
+            ));
+        }
+        Ok(())
+    }
+}

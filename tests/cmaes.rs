@@ -1,0 +1,213 @@
+//! CMA-ES on the classic test functions, in the bounds' unit box with the defaults (mean at
+//! the centre, sigma0 = 0.25 of each width, population 4 + floor(3 ln n)).
+//!
+//! The evaluation counts to reach f <= 1e-8 are checked against the ranges reported for
+//! CMA-ES with default settings: Hansen & Ostermeier, "Completely Derandomized
+//! Self-Adaptation in Evolution Strategies", Evol. Comput. 9(2), 2001, Fig. 6 and Table 3
+//! (n = 10: sphere about 1.1e3-1.5e3 f-evaluations to 1e-10, the ellipsoid of condition 1e6
+//! about 6e3-7e3, Rosenbrock about 5.5e3-6e3 without the runs that end in its local
+//! minimum), and pycma's doctests (`cma.fmin(cma.ff.elli, ...)` in 10-D: about 6.5e3
+//! evaluations). The ranges below are those figures widened by about a third on each side
+//! for seed-to-seed spread and the 1e-8 target.
+
+use quadtune::optim::cmaes::{default_population, Cmaes};
+use quadtune::optim::{
+    Bounds, Executor, Fitness, Optimizer, Problem, Termination, TerminationReason,
+};
+
+struct Func {
+    bounds: Bounds,
+    f: fn(&[f64]) -> f64,
+}
+
+impl Problem for Func {
+    fn bounds(&self) -> &Bounds {
+        &self.bounds
+    }
+    fn evaluate(&mut self, genes: &[Vec<f64>]) -> anyhow::Result<Vec<Fitness>> {
+        Ok(genes
+            .iter()
+            .map(|g| {
+                assert!(
+                    self.bounds.contains(g),
+                    "evaluated outside the bounds: {g:?}"
+                );
+                Fitness::new((self.f)(g), false)
+            })
+            .collect())
+    }
+}
+
+/// Optimum at x_i = 1 (0.6 of the way through [-5, 5]).
+fn sphere(x: &[f64]) -> f64 {
+    x.iter().map(|v| (v - 1.0).powi(2)).sum()
+}
+
+fn ellipsoid(x: &[f64]) -> f64 {
+    let n = x.len() as f64;
+    x.iter()
+        .enumerate()
+        .map(|(i, v)| 1e6f64.powf(i as f64 / (n - 1.0)) * (v - 1.0).powi(2))
+        .sum()
+}
+
+fn rosenbrock(x: &[f64]) -> f64 {
+    x.windows(2)
+        .map(|w| 100.0 * (w[1] - w[0] * w[0]).powi(2) + (1.0 - w[0]).powi(2))
+        .sum()
+}
+
+/// Evaluations to reach 1e-8.
+fn evals_to_target(f: fn(&[f64]) -> f64, n: usize, seed: u64) -> u64 {
+    let p = Func {
+        bounds: Bounds::new(vec![-5.0; n], vec![5.0; n]).unwrap(),
+        f,
+    };
+    let (s, r) = Executor::new(p, Cmaes::default(), seed)
+        .termination(Termination {
+            max_generations: u64::MAX,
+            max_evaluations: Some(2_000_000),
+            target: Some(1e-8),
+            ..Default::default()
+        })
+        .run()
+        .unwrap();
+    assert_eq!(r, TerminationReason::TargetReached, "seed {seed}");
+    assert!(s.best_fitness.value <= 1e-8);
+    s.evaluations
+}
+
+fn median(mut v: Vec<u64>) -> u64 {
+    v.sort();
+    v[v.len() / 2]
+}
+
+fn check(name: &str, f: fn(&[f64]) -> f64, n: usize, seeds: u64, lo: u64, hi: u64) {
+    let runs: Vec<u64> = (1..=seeds).map(|s| evals_to_target(f, n, s)).collect();
+    let m = median(runs.clone());
+    eprintln!("{name} n={n}: evaluations to 1e-8 {runs:?}, median {m}");
+    assert!(
+        (lo..=hi).contains(&m),
+        "{name} n={n}: median {m} evaluations outside [{lo}, {hi}] ({runs:?})"
+    );
+}
+
+#[test]
+fn sphere_10() {
+    check("sphere", sphere, 10, 5, 800, 2_000);
+}
+
+#[test]
+fn ellipsoid_10() {
+    check("ellipsoid", ellipsoid, 10, 5, 4_500, 9_000);
+}
+
+#[test]
+fn rosenbrock_10() {
+    check("rosenbrock", rosenbrock, 10, 5, 4_000, 10_000);
+}
+
+/// n = 72 (the tuner's NLPID genome): on the sphere the evaluations grow about linearly
+/// with n (Hansen & Ostermeier 2001, Fig. 6: about 1.3e4 at n = 100 to 1e-10), so about
+/// 6e3-1.2e4 at n = 72.
+#[test]
+fn sphere_72() {
+    check("sphere", sphere, 72, 3, 6_000, 14_000);
+}
+
+/// The ellipsoid at n = 72 needs the covariance to learn 72 scales, about n^2 times
+/// longer than the sphere (Hansen & Ostermeier 2001: about 1e5 at n = 40 and 3e5 at n =
+/// 80): too slow for every test run; `cargo test --release --test cmaes -- --ignored`.
+#[test]
+#[ignore]
+fn ellipsoid_72() {
+    check("ellipsoid", ellipsoid, 72, 1, 150_000, 450_000);
+}
+
+#[test]
+fn every_evaluated_point_is_inside_the_bounds() {
+    // The optimum outside the box pulls the search onto its faces.
+    fn far(x: &[f64]) -> f64 {
+        x.iter().map(|v| (v - 40.0).powi(2)).sum()
+    }
+    let p = Func {
+        bounds: Bounds::new(
+            vec![-1.0, 0.0, 2.0, -3.0, 0.5, 7.0],
+            vec![1.0, 0.001, 2.0, 3.0, 0.6, 70.0],
+        )
+        .unwrap(),
+        f: far,
+    };
+    let mut seen = Vec::new();
+    struct Spy<'a>(&'a mut Vec<Vec<f64>>);
+    impl quadtune::optim::Observer<quadtune::optim::cmaes::CmaesState> for Spy<'_> {
+        fn observe(
+            &mut self,
+            s: &quadtune::optim::State<quadtune::optim::cmaes::CmaesState>,
+            _: quadtune::optim::Event,
+        ) -> anyhow::Result<()> {
+            self.0.extend(s.population().iter().cloned());
+            Ok(())
+        }
+    }
+    let b = p.bounds.clone();
+    let (s, _) = Executor::new(p, Cmaes::default(), 4)
+        .termination(Termination {
+            max_generations: 300,
+            ..Default::default()
+        })
+        .add_observer(Spy(&mut seen))
+        .run()
+        .unwrap();
+    assert!(seen.len() > 1000);
+    assert!(seen.iter().all(|g| b.contains(g)));
+    // It finds the corner nearest the far optimum.
+    assert!(
+        (s.best[0] - 1.0).abs() < 1e-3 && (s.best[5] - 40.0).abs() < 1e-3,
+        "{:?}",
+        s.best
+    );
+}
+
+#[test]
+fn default_population_and_restarts_double_it() {
+    assert_eq!(default_population(10), 10);
+    assert_eq!(default_population(72), 16);
+    assert_eq!(default_population(2), 6);
+    // A flat function stops each restart on tolfun; IPOP doubles the population.
+    fn flat(_: &[f64]) -> f64 {
+        1.0
+    }
+    let p = Func {
+        bounds: Bounds::new(vec![0.0; 5], vec![1.0; 5]).unwrap(),
+        f: flat,
+    };
+    let cm = Cmaes {
+        max_restarts: 3,
+        ..Default::default()
+    };
+    let (s, r) = Executor::new(p, cm.clone(), 1)
+        .termination(Termination {
+            max_generations: u64::MAX,
+            ..Default::default()
+        })
+        .run()
+        .unwrap();
+    assert_eq!(r, TerminationReason::Converged);
+    let recs = &s.opt.restarts;
+    assert_eq!(recs.len(), 4);
+    for (k, rec) in recs.iter().enumerate() {
+        assert_eq!(rec.population, 8 << k);
+        assert_eq!(rec.reason.name(), "tolfun");
+    }
+    assert!(cm.stop(&s.opt).unwrap().contains("tolfun"));
+    // A population of 4096 is accepted.
+    let big = Cmaes {
+        population: 4096,
+        ..Default::default()
+    };
+    let st = big
+        .init(&Bounds::new(vec![0.0; 72], vec![1.0; 72]).unwrap())
+        .unwrap();
+    assert_eq!(st.lambda, 4096);
+}
