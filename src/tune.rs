@@ -16,13 +16,14 @@ use crate::controller::{Gains, LpidLoop, PerLoop, LOOPS};
 use crate::evaluator::{make_evaluator, mean_opi, Evaluator, Genome};
 use crate::model::Vehicle;
 use crate::optim::any::ConfiguredGa;
+use crate::optim::cmaes::Cmaes;
 use crate::optim::{
     AnyCrossover, AnyMutation, AnyOptimizer, AnyState, BlxAlpha, Bounds, Elitism, Event, Executor,
-    Fitness, GaussianMutation, GeneticAlgorithm, Observer, PolynomialMutation, Problem, Sbx,
-    Snapshot, Termination, TerminationReason, Tournament,
+    Fitness, GaussianMutation, GeneticAlgorithm, Observer, Optimizer, PolynomialMutation, Problem,
+    Sbx, Snapshot, Termination, TerminationReason, Tournament,
 };
 use crate::scenario::Scenario;
-use crate::tune_config::{CrossoverKind, GeneSpec, MutationKind, TargetController};
+use crate::tune_config::{CrossoverKind, GeneSpec, MutationKind, OptimizerKind, TargetController};
 use anyhow::Context;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -230,7 +231,21 @@ pub type State = crate::optim::State<AnyState>;
 
 /// The optimiser the configuration names.
 pub fn optimizer(cfg: &Config, map: &GenomeMap) -> AnyOptimizer {
-    AnyOptimizer::Ga(ga(cfg, map))
+    match cfg.tune.optimizer {
+        OptimizerKind::Ga => AnyOptimizer::Ga(ga(cfg, map)),
+        OptimizerKind::Cmaes => AnyOptimizer::Cmaes(cmaes(cfg)),
+    }
+}
+
+/// The CMA-ES the configuration describes.
+pub fn cmaes(cfg: &Config) -> Cmaes {
+    let t = &cfg.tune;
+    Cmaes {
+        population: t.cmaes_population,
+        sigma0: t.cmaes_sigma0,
+        max_restarts: t.cmaes_restarts,
+        ..Cmaes::default()
+    }
 }
 
 /// The GA the configuration describes.
@@ -271,7 +286,7 @@ pub fn termination(cfg: &Config, stop: Option<Arc<AtomicBool>>) -> Termination {
     Termination {
         max_generations: t.generations,
         time_budget_s: (t.time_budget_s > 0.0).then_some(t.time_budget_s),
-        max_evaluations: None,
+        max_evaluations: (t.max_evaluations > 0).then_some(t.max_evaluations),
         stall_generations: t.stall_generations,
         stall_tolerance: t.stall_tolerance,
         target: t.target_opi,
@@ -398,6 +413,7 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
     let mut a = saved.clone();
     let b = &new.tune;
     a.tune.generations = b.generations;
+    a.tune.max_evaluations = b.max_evaluations;
     a.tune.time_budget_s = b.time_budget_s;
     a.tune.stall_generations = b.stall_generations;
     a.tune.target_opi = b.target_opi;
@@ -411,7 +427,7 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
         diff_paths("", &ta, &tb, &mut diff);
         anyhow::bail!(
             "cannot resume with a different configuration ({}); a resumed run may change only \
-             tune.generations, time_budget_s, stall_generations, target_opi, checkpoint_every, \
+             tune.generations, max_evaluations, time_budget_s, stall_generations, target_opi, checkpoint_every, \
              backend and cpu_threads",
             diff.join(", ")
         );
@@ -452,6 +468,7 @@ pub struct RunFiles {
     cfg: Config,
     map: GenomeMap,
     evaluator: String,
+    optimizer: AnyOptimizer,
     written_best: Option<Fitness>,
     started: std::time::Instant,
 }
@@ -463,6 +480,7 @@ impl RunFiles {
             cfg: cfg.clone(),
             map: map.clone(),
             evaluator,
+            optimizer: optimizer(cfg, map),
             written_best: None,
             started: std::time::Instant::now(),
         }
@@ -518,6 +536,10 @@ impl Observer<AnyState> for RunFiles {
                 let summary = serde_json::json!({
                     "termination": reason,
                     "reason": reason.to_string(),
+                    "optimizer": self.optimizer.name(),
+                    "optimizer_stop": self.optimizer.stop(&state.opt),
+                    "optimizer_state": self.optimizer.summary(&state.opt),
+                    "max_evaluations": self.cfg.tune.max_evaluations,
                     "generation": state.generation,
                     "best_opi": state.best_fitness.value,
                     "best_diverged": state.best_fitness.diverged,
@@ -527,7 +549,7 @@ impl Observer<AnyState> for RunFiles {
                     "evaluator": self.evaluator,
                     "controller": self.cfg.tune.controller.name(),
                     "genes": self.map.len(),
-                    "population": self.cfg.tune.population,
+                    "population": state.population().len(),
                     "seed": self.cfg.tune.seed,
                 });
                 write_atomic(

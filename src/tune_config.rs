@@ -37,6 +37,26 @@ impl TargetController {
     }
 }
 
+/// The optimiser (`tune.optimizer`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum OptimizerKind {
+    /// The paper's real-coded GA (the operators below).
+    #[default]
+    Ga,
+    /// CMA-ES with IPOP restarts on the unit box (`cmaes_*`).
+    Cmaes,
+}
+
+impl OptimizerKind {
+    pub fn name(&self) -> &'static str {
+        match self {
+            OptimizerKind::Ga => "ga",
+            OptimizerKind::Cmaes => "cmaes",
+        }
+    }
+}
+
 /// Real-coded crossover.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
 #[serde(rename_all = "lowercase")]
@@ -70,6 +90,10 @@ pub enum BoundSpec {
     Loop(BTreeMap<String, [f64; 2]>),
 }
 
+/// `tune.generations` when the evaluation budget alone limits the run (the largest value
+/// TOML holds).
+pub const NO_GENERATION_LIMIT: u64 = i64::MAX as u64;
+
 /// Most CPU threads `tune.cpu_threads` accepts (a rayon pool of millions never starts).
 pub const MAX_CPU_THREADS: usize = 1024;
 
@@ -83,7 +107,9 @@ pub struct TuneConfig {
     pub loops: Vec<String>,
     /// Scenarios scored (fitness = mean OPI over them), with `[sim]`'s dt and horizon.
     pub scenarios: Vec<Scenario>,
-    /// Individuals per generation.
+    /// The optimiser: "ga" (default) | "cmaes".
+    pub optimizer: OptimizerKind,
+    /// Individuals per generation (GA).
     pub population: usize,
     /// Generations bred after the initial population (a stop criterion).
     pub generations: u64,
@@ -92,6 +118,9 @@ pub struct TuneConfig {
     /// Wall-clock budget for the whole run, s: stop before a generation that would pass it
     /// (0: none).
     pub time_budget_s: f64,
+    /// Simulations (individuals x scenarios) for the whole run: stop before a generation
+    /// whose batch could pass it (0: none).
+    pub max_evaluations: u64,
     /// Stop after this many generations without improvement (0: never).
     pub stall_generations: u64,
     /// An improvement must lower the best OPI by more than this fraction.
@@ -116,6 +145,13 @@ pub struct TuneConfig {
     pub mutation_sigma: f64,
     /// Polynomial mutation distribution index.
     pub mutation_eta: f64,
+    /// CMA-ES population of the first restart (0: 4 + floor(3 ln genes)); IPOP doubles it
+    /// at each restart.
+    pub cmaes_population: usize,
+    /// CMA-ES initial step size as a fraction of each gene's bound width.
+    pub cmaes_sigma0: f64,
+    /// CMA-ES restarts after the first run (0: none).
+    pub cmaes_restarts: u32,
     /// Bounds overriding the built-in ones: `param = [lo, hi]` for every tuned loop, or
     /// `loop = { param = [lo, hi] }` for one loop, e.g. `k11 = [0.0, 3.0]`,
     /// `z = { k31 = [0.0, 40.0] }` (`--set tune.bounds.z.k31=[0,40]`).
@@ -137,12 +173,14 @@ impl Default for TuneConfig {
     fn default() -> Self {
         TuneConfig {
             controller: TargetController::Nlpid,
+            optimizer: OptimizerKind::Ga,
             loops: LOOPS.iter().map(|s| s.to_string()).collect(),
             scenarios: vec![Scenario::Step],
             population: 256,
             generations: 40,
             seed: 1,
             time_budget_s: 180.0,
+            max_evaluations: 0,
             stall_generations: 0,
             stall_tolerance: 0.0,
             target_opi: None,
@@ -156,6 +194,9 @@ impl Default for TuneConfig {
             mutation_rate: 0.05,
             mutation_sigma: 0.1,
             mutation_eta: 20.0,
+            cmaes_population: 0,
+            cmaes_sigma0: 0.25,
+            cmaes_restarts: 9,
             bounds: BTreeMap::new(),
             include_config_gains: false,
             require_hurwitz: false,
@@ -290,6 +331,24 @@ impl TuneConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(range_err(f, v, "[0, inf), finite"));
             }
+        }
+        if self.cmaes_population == 1 {
+            return Err(range_err(
+                "cmaes_population",
+                self.cmaes_population,
+                "0 (4 + floor(3 ln genes)) or [2, inf)",
+            ));
+        }
+        let s0 = self.cmaes_sigma0;
+        if !(s0.is_finite() && s0 > 0.0 && s0 <= 1.0) {
+            return Err(range_err(
+                "cmaes_sigma0",
+                s0,
+                "(0, 1] (fraction of the width)",
+            ));
+        }
+        if self.cmaes_restarts > 30 {
+            return Err(range_err("cmaes_restarts", self.cmaes_restarts, "[0, 30]"));
         }
         if !(self.mutation_sigma.is_finite() && self.mutation_sigma > 0.0) {
             return Err(range_err(

@@ -217,3 +217,29 @@ fn tunes_on_the_gpu_backend_when_an_adapter_exists() {
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let _ = std::fs::remove_dir_all(d);
 }
+
+#[test]
+fn cmaes_with_an_evaluation_budget_runs_end_to_end() {
+    let d = tmp("cmaes");
+    let mut args = TINY.to_vec();
+    args.extend([
+        "--optimizer",
+        "cmaes",
+        "--max-evaluations",
+        "40",
+        "--time-budget",
+        "0",
+        "--out",
+        s(&d),
+    ]);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("CMA-ES population 16"), "{err}");
+    assert!(err.contains("reached the evaluation budget"), "{err}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(j["optimizer"], "cmaes");
+    assert_eq!(j["evaluations"], 32);
+    let _ = std::fs::remove_dir_all(d);
+}

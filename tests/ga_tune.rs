@@ -363,3 +363,78 @@ fn hurwitz_failures_get_the_penalty_without_simulating() {
     assert!(rep.loops[0].passes);
     assert_eq!(LOOPS[0], "x");
 }
+
+#[test]
+fn cmaes_resume_equals_uninterrupted() {
+    let sets = |g: &'static str| {
+        vec![
+            "tune.optimizer=\"cmaes\"",
+            g,
+            "tune.checkpoint_every=2",
+            "sim.horizon=1.0",
+        ]
+    };
+    let full = cfg(&sets("tune.generations=9"));
+    let a = tmp("cm-resume-a");
+    let ra = tune::run_with(&full, &a, None, None, vec![], cpu()).unwrap();
+    assert_eq!(ra.state.population().len(), 16); // 4 + floor(3 ln 72)
+    let part = cfg(&sets("tune.generations=4"));
+    let b = tmp("cm-resume-b");
+    tune::run_with(&part, &b, None, None, vec![], cpu()).unwrap();
+    let saved = Config::load(&b.join(files::CONFIG)).unwrap();
+    let mut more = saved.clone();
+    more.tune.generations = 9;
+    let state = tune::load_checkpoint(&b).unwrap();
+    assert_eq!(state.generation, 4);
+    let rb = tune::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
+    assert_eq!(history_without_timing(&a), history_without_timing(&b));
+    assert_eq!(read(&a, files::BEST_GAINS), read(&b, files::BEST_GAINS));
+    assert_eq!(read(&a, files::POPULATION), read(&b, files::POPULATION));
+    assert_eq!(ra.state.opt, rb.state.opt);
+    // A GA checkpoint does not resume as CMA-ES.
+    let g = cfg(&["tune.population=8", "tune.generations=1", "sim.horizon=1.0"]);
+    let c = tmp("cm-resume-c");
+    tune::run_with(&g, &c, None, None, vec![], cpu()).unwrap();
+    let ga_state = tune::load_checkpoint(&c).unwrap();
+    let e = tune::run_with(&full, &c, Some(ga_state), None, vec![], cpu()).unwrap_err();
+    assert!(e.to_string().contains("tune.optimizer"), "{e}");
+    for p in [a, b, c] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}
+
+#[test]
+fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
+    // GA, population 24, elitism 2: 24 first, then at most 22 a generation.
+    let c = cfg(&[
+        "tune.population=24",
+        "tune.generations=100",
+        "tune.max_evaluations=70",
+        "sim.horizon=1.0",
+    ]);
+    let d = tmp("maxev-ga");
+    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    assert_eq!(r.reason, TerminationReason::MaxEvaluations);
+    assert_eq!(r.state.generation, 2);
+    assert!(r.state.evaluations <= 70 && r.state.evaluations + 22 > 70);
+    // CMA-ES, population 16: six batches (96), the seventh would pass 100.
+    let c = cfg(&[
+        "tune.optimizer=\"cmaes\"",
+        "tune.generations=100",
+        "tune.max_evaluations=100",
+        "sim.horizon=1.0",
+    ]);
+    let e = tmp("maxev-cm");
+    let r = tune::run_with(&c, &e, None, None, vec![], cpu()).unwrap();
+    assert_eq!(r.reason, TerminationReason::MaxEvaluations);
+    assert_eq!(r.state.evaluations, 96);
+    let summary: serde_json::Value = serde_json::from_str(&read(&e, files::SUMMARY)).unwrap();
+    assert_eq!(summary["termination"], "max-evaluations");
+    assert_eq!(summary["optimizer"], "cmaes");
+    assert_eq!(summary["optimizer_state"]["population"], 16);
+    let hist = read(&e, files::HISTORY);
+    assert!(hist.lines().last().unwrap().ends_with(",96"), "{hist}");
+    for p in [d, e] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}

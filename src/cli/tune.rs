@@ -11,7 +11,9 @@ use quadtune::optim::{AnyState, Event, Observer};
 use quadtune::scenario::Scenario;
 use quadtune::tune::State;
 use quadtune::tune::{self, files};
-use quadtune::tune_config::{CrossoverKind, MutationKind, TargetController};
+use quadtune::tune_config::{
+    CrossoverKind, MutationKind, OptimizerKind, TargetController, NO_GENERATION_LIMIT,
+};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -25,6 +27,18 @@ pub const DEFAULT_CONFIG: &str = include_str!("../../configs/default.toml");
 pub struct TuneArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
+    /// Optimiser (tune.optimizer): the paper's GA (default) or CMA-ES with IPOP restarts.
+    #[arg(long, value_enum)]
+    pub optimizer: Option<OptimizerKind>,
+    /// Simulations for the whole run, 0 for none (tune.max_evaluations): the run stops before
+    /// a generation whose batch could pass it. Given without --generations it replaces the
+    /// generation limit.
+    #[arg(long, value_name = "N")]
+    pub max_evaluations: Option<u64>,
+    /// CMA-ES population of the first restart, 0 for 4 + floor(3 ln genes)
+    /// (tune.cmaes_population).
+    #[arg(long)]
+    pub cmaes_population: Option<usize>,
     /// Individuals per generation (tune.population).
     #[arg(long, short = 'p')]
     pub population: Option<usize>,
@@ -104,6 +118,9 @@ impl TuneArgs {
             ($($f:ident),*) => { $( if let Some(v) = self.$f.clone() { t.$f = v; } )* };
         }
         set!(
+            optimizer,
+            max_evaluations,
+            cmaes_population,
             population,
             generations,
             seed,
@@ -123,6 +140,9 @@ impl TuneArgs {
             require_hurwitz,
             include_config_gains
         );
+        if self.max_evaluations.is_some_and(|m| m > 0) && self.generations.is_none() {
+            t.generations = NO_GENERATION_LIMIT;
+        }
         if let Some(b) = self.time_budget {
             t.time_budget_s = b;
         }
@@ -194,25 +214,45 @@ pub fn default_run_dir() -> PathBuf {
 }
 
 /// A progress bar per generation on a terminal; one log line per generation otherwise.
+/// Counts generations, or evaluations when the evaluation budget is the only limit.
 struct Progress {
     bar: Option<ProgressBar>,
     generations: u64,
+    by_evaluations: bool,
 }
 
 impl Progress {
-    fn new(generations: u64) -> Self {
+    fn new(generations: u64, max_evaluations: u64) -> Self {
+        let by_evaluations = generations >= NO_GENERATION_LIMIT && max_evaluations > 0;
+        let (len, unit) = if by_evaluations {
+            (max_evaluations, "evals")
+        } else {
+            (generations, "gen")
+        };
         let bar = std::io::stderr().is_terminal().then(|| {
-            let b = ProgressBar::with_draw_target(Some(generations), ProgressDrawTarget::stderr());
+            let b = ProgressBar::with_draw_target(Some(len), ProgressDrawTarget::stderr());
             b.set_style(
-                ProgressStyle::with_template(
-                    "gen {pos}/{len} [{bar:25.cyan/blue}] {elapsed_precise} (eta {eta}) {msg}",
-                )
+                ProgressStyle::with_template(&format!(
+                    "{unit} {{pos}}/{{len}} [{{bar:25.cyan/blue}}] {{elapsed_precise}} (eta {{eta}}) {{msg}}"
+                ))
                 .expect("template")
                 .progress_chars("=> "),
             );
             b
         });
-        Progress { bar, generations }
+        Progress {
+            bar,
+            generations,
+            by_evaluations,
+        }
+    }
+
+    fn position(&self, state: &State) -> u64 {
+        if self.by_evaluations {
+            state.evaluations
+        } else {
+            state.generation
+        }
     }
 }
 
@@ -221,7 +261,7 @@ impl Observer<AnyState> for Progress {
         match event {
             Event::Started { resumed } => {
                 if let Some(b) = &self.bar {
-                    b.set_position(state.generation);
+                    b.set_position(self.position(state));
                 }
                 if resumed {
                     let msg = format!(
@@ -237,17 +277,30 @@ impl Observer<AnyState> for Progress {
             Event::Generation => {
                 let h = state.history.last().expect("a generation was recorded");
                 let msg = format!(
-                    "best {:.6} mean {:.6} diverged {} {:.0} evals/s",
-                    h.best, h.mean, h.diverged, h.evals_per_s
+                    "best {:.6} (ever {:.6}) mean {:.6} diverged {} evals {} {:.0} evals/s",
+                    h.best,
+                    state.best_fitness.value,
+                    h.mean,
+                    h.diverged,
+                    h.total_evaluations,
+                    h.evals_per_s
                 );
                 match &self.bar {
                     Some(b) => {
                         b.set_message(msg);
-                        b.set_position(h.generation);
+                        b.set_position(self.position(state));
                     }
                     None => eprintln!(
                         "gen {}/{} {} std {:.3e} elapsed {:.1} s",
-                        h.generation, self.generations, msg, h.std, h.elapsed_s
+                        h.generation,
+                        if self.generations >= NO_GENERATION_LIMIT {
+                            "-".to_string()
+                        } else {
+                            self.generations.to_string()
+                        },
+                        msg,
+                        h.std,
+                        h.elapsed_s
                     ),
                 }
             }
@@ -291,8 +344,8 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
     let t = &cfg.tune;
     let scen: Vec<&str> = t.scenarios.iter().map(|s| s.name()).collect();
     eprintln!(
-        "tuning {} loops [{}] ({} genes) on [{}] (dt {} s, T {}), population {}, {} generations, \
-         budget {}, seed {}, {} -> {}",
+        "tuning {} loops [{}] ({} genes) on [{}] (dt {} s, T {}), {}, {} generations, {} \
+         evaluations, budget {}, seed {}, {} -> {}",
         t.controller.name().to_uppercase(),
         t.loops.join(", "),
         t.genes().len(),
@@ -301,8 +354,28 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
         cfg.sim
             .horizon
             .map_or("paper's".to_string(), |h| format!("{h} s")),
-        t.population,
-        t.generations,
+        match t.optimizer {
+            OptimizerKind::Ga => format!("GA population {}", t.population),
+            OptimizerKind::Cmaes => format!(
+                "CMA-ES population {} (IPOP, {} restarts)",
+                if t.cmaes_population == 0 {
+                    quadtune::optim::cmaes::default_population(t.genes().len())
+                } else {
+                    t.cmaes_population
+                },
+                t.cmaes_restarts
+            ),
+        },
+        if t.generations >= NO_GENERATION_LIMIT {
+            "no limit on".to_string()
+        } else {
+            t.generations.to_string()
+        },
+        if t.max_evaluations > 0 {
+            format!("at most {}", t.max_evaluations)
+        } else {
+            "no limit on".to_string()
+        },
         if t.time_budget_s > 0.0 {
             format!("{} s", t.time_budget_s)
         } else {
@@ -313,7 +386,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
         dir.display()
     );
     let wall = std::time::Instant::now();
-    let progress = Progress::new(t.generations);
+    let progress = Progress::new(t.generations, t.max_evaluations);
     let out = tune::run_with(
         &cfg,
         &dir,

@@ -2,6 +2,7 @@
 //! enum, so the executor, the run files and the checkpoint are the same for all of them.
 
 use super::bounds::Bounds;
+use super::cmaes::{Cmaes, CmaesState};
 use super::fitness::Fitness;
 use super::ga::operators::{AnyCrossover, AnyMutation, Tournament};
 use super::ga::{GaState, GeneticAlgorithm};
@@ -15,6 +16,7 @@ pub type ConfiguredGa = GeneticAlgorithm<Tournament, AnyCrossover, AnyMutation>;
 #[derive(Debug, Clone)]
 pub enum AnyOptimizer {
     Ga(ConfiguredGa),
+    Cmaes(Cmaes),
 }
 
 /// The state of one of the optimisers (tagged with its name in a checkpoint).
@@ -22,12 +24,14 @@ pub enum AnyOptimizer {
 #[serde(rename_all = "lowercase")]
 pub enum AnyState {
     Ga(GaState),
+    Cmaes(CmaesState),
 }
 
 impl PopulationView for AnyState {
     fn population(&self) -> (&[Vec<f64>], &[Fitness]) {
         match self {
             AnyState::Ga(s) => s.population(),
+            AnyState::Cmaes(s) => s.population(),
         }
     }
 }
@@ -38,6 +42,8 @@ macro_rules! dispatch {
     ($self:ident, $state:ident, $o:ident, $s:ident => $e:expr) => {
         match ($self, $state) {
             (AnyOptimizer::Ga($o), AnyState::Ga($s)) => $e,
+            (AnyOptimizer::Cmaes($o), AnyState::Cmaes($s)) => $e,
+            _ => unreachable!("optimiser and state differ (check_state refuses that on resume)"),
         }
     };
 }
@@ -48,12 +54,14 @@ impl Optimizer for AnyOptimizer {
     fn name(&self) -> &'static str {
         match self {
             AnyOptimizer::Ga(o) => o.name(),
+            AnyOptimizer::Cmaes(o) => o.name(),
         }
     }
 
     fn init(&self, bounds: &Bounds) -> anyhow::Result<AnyState> {
         Ok(match self {
             AnyOptimizer::Ga(o) => AnyState::Ga(o.init(bounds)?),
+            AnyOptimizer::Cmaes(o) => AnyState::Cmaes(o.init(bounds)?),
         })
     }
 
@@ -84,9 +92,9 @@ impl Optimizer for AnyOptimizer {
     }
 
     fn check_state(&self, state: &AnyState, bounds: &Bounds) -> Result<(), String> {
-        #[allow(unreachable_patterns)]
         match (self, state) {
             (AnyOptimizer::Ga(o), AnyState::Ga(s)) => o.check_state(s, bounds),
+            (AnyOptimizer::Cmaes(o), AnyState::Cmaes(s)) => o.check_state(s, bounds),
             _ => Err(format!(
                 "the checkpoint holds another optimiser's state than tune.optimizer = \"{}\"",
                 self.name()
