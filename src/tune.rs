@@ -6,10 +6,13 @@
 //! - `best-gains.toml`: the best controller so far (`quadtune-gpu simulate --gains FILE`);
 //! - `history.csv`: generation, best, mean, std, diverged, evals_per_s, elapsed_s,
 //!   evaluations (simulations so far);
-//! - `population.csv`: the final (or last checkpointed) population, best first;
+//! - `population.csv`: the final population, best first (at the end, on Ctrl-C, and every
+//!   `tune.population_file_every` generations if that is set);
 //! - `genes.csv`: the tuned genes and their bounds;
-//! - `checkpoint.toml`: the GA state (every `tune.checkpoint_every` generations and at the end);
-//! - `summary.json`: why the run stopped, the best OPI, evaluations and wall time.
+//! - `checkpoint.bin`: the whole run state (optimiser, generator, history) as postcard
+//!   binary behind a magic header, every `tune.checkpoint_every` generations and at the end;
+//! - `summary.json`: why the run stopped, the best OPI, evaluations, wall time split into
+//!   evaluation and host seconds, and the optimiser's own summary.
 
 use crate::config::{Config, Physics};
 use crate::controller::{Gains, LpidLoop, PerLoop, LOOPS};
@@ -301,20 +304,46 @@ pub mod files {
     pub const HISTORY: &str = "history.csv";
     pub const POPULATION: &str = "population.csv";
     pub const GENES: &str = "genes.csv";
-    pub const CHECKPOINT: &str = "checkpoint.toml";
+    pub const CHECKPOINT: &str = "checkpoint.bin";
     pub const SUMMARY: &str = "summary.json";
 }
 
 /// Writes `text` to `path` through a temporary file and a rename (never half a file).
 pub fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
+    write_atomic_bytes(path, text.as_bytes())
+}
+
+/// [`write_atomic`] for bytes.
+pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let tmp = path.with_extension("tmp");
     {
         let mut f = std::fs::File::create(&tmp)
             .with_context(|| format!("cannot create {}", tmp.display()))?;
-        f.write_all(text.as_bytes())
+        f.write_all(bytes)
             .with_context(|| format!("cannot write {}", tmp.display()))?;
     }
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
+}
+
+/// The first bytes of a checkpoint: the format and its version.
+pub const CHECKPOINT_MAGIC: &[u8; 8] = b"QTCKPT02";
+
+/// A run state as checkpoint bytes: the magic, then the [`Snapshot`] in postcard (f64s as
+/// 8 little-endian bytes, integers as varints).
+pub fn checkpoint_bytes(state: &State) -> anyhow::Result<Vec<u8>> {
+    let mut out = CHECKPOINT_MAGIC.to_vec();
+    postcard::to_io(&state.snapshot(), &mut out).context("checkpoint serialises")?;
+    Ok(out)
+}
+
+/// The state of checkpoint bytes.
+pub fn state_from_checkpoint_bytes(bytes: &[u8]) -> Result<State, String> {
+    let body = bytes
+        .strip_prefix(CHECKPOINT_MAGIC.as_slice())
+        .ok_or("not a quadtune-gpu checkpoint of this version (bad magic)")?;
+    let snap: Snapshot<AnyState> =
+        postcard::from_bytes(body).map_err(|e| format!("corrupt checkpoint: {e}"))?;
+    State::from_snapshot(snap)
 }
 
 /// The history as CSV.
@@ -400,11 +429,8 @@ pub fn genes_csv(map: &GenomeMap) -> String {
 /// Reads a run directory's checkpoint.
 pub fn load_checkpoint(dir: &Path) -> anyhow::Result<State> {
     let p = dir.join(files::CHECKPOINT);
-    let text =
-        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
-    let snap: Snapshot<AnyState> =
-        toml::from_str(&text).with_context(|| format!("invalid checkpoint {}", p.display()))?;
-    State::from_snapshot(snap).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+    let bytes = std::fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    state_from_checkpoint_bytes(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
 }
 
 /// The settings a resumed run may change: stop criteria, checkpoint interval and evaluator.
@@ -418,6 +444,7 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
     a.tune.stall_generations = b.stall_generations;
     a.tune.target_opi = b.target_opi;
     a.tune.checkpoint_every = b.checkpoint_every;
+    a.tune.population_file_every = b.population_file_every;
     a.tune.backend = b.backend;
     a.tune.cpu_threads = b.cpu_threads;
     if &a != new {
@@ -428,7 +455,7 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
         anyhow::bail!(
             "cannot resume with a different configuration ({}); a resumed run may change only \
              tune.generations, max_evaluations, time_budget_s, stall_generations, target_opi, checkpoint_every, \
-             backend and cpu_threads",
+             population_file_every, backend and cpu_threads",
             diff.join(", ")
         );
     }
@@ -491,8 +518,10 @@ impl RunFiles {
     }
 
     fn checkpoint(&self, state: &State) -> anyhow::Result<()> {
-        let text = toml::to_string(&state.snapshot()).context("checkpoint serialises")?;
-        write_atomic(&self.path(files::CHECKPOINT), &text)?;
+        write_atomic_bytes(&self.path(files::CHECKPOINT), &checkpoint_bytes(state)?)
+    }
+
+    fn population_file(&self, state: &State) -> anyhow::Result<()> {
         write_atomic(
             &self.path(files::POPULATION),
             &population_csv(state, &self.map.names()),
@@ -527,12 +556,18 @@ impl Observer<AnyState> for RunFiles {
                 if every > 0 && state.generation.is_multiple_of(every) {
                     self.checkpoint(state)?;
                 }
+                let pop = self.cfg.tune.population_file_every;
+                if pop > 0 && state.generation.is_multiple_of(pop) {
+                    self.population_file(state)?;
+                }
             }
             Event::Finished(reason) => {
                 write_atomic(&self.path(files::HISTORY), &history_csv(state))?;
                 self.written_best = None;
                 self.best(state)?;
                 self.checkpoint(state)?;
+                self.population_file(state)?;
+                let total = state.eval_s + state.host_s;
                 let summary = serde_json::json!({
                     "termination": reason,
                     "reason": reason.to_string(),
@@ -546,6 +581,10 @@ impl Observer<AnyState> for RunFiles {
                     "evaluations": state.evaluations,
                     "elapsed_s": state.elapsed_s,
                     "session_wall_s": self.started.elapsed().as_secs_f64(),
+                    "evaluation_s": state.eval_s,
+                    "host_s": state.host_s,
+                    "host_fraction": if total > 0.0 { state.host_s / total } else { 0.0 },
+                    "host_s_per_generation": state.host_s / (state.generation + 1) as f64,
                     "evaluator": self.evaluator,
                     "controller": self.cfg.tune.controller.name(),
                     "genes": self.map.len(),
@@ -586,6 +625,144 @@ pub fn run<'a>(
     run_with(cfg, dir, resume, stop, observers, evaluator)
 }
 
+/// Bytes one individual costs while a run holds it: the optimiser's copy, the asked batch,
+/// the batch sent to the evaluator and its full genome, the scores, the checkpoint and
+/// `population.csv` text (about 20 characters a gene), and one `RunCosts` per scenario.
+pub fn bytes_per_individual(genes: usize, scenarios: usize) -> u64 {
+    let vec = (std::mem::size_of::<Vec<f64>>() + 8 * genes) as u64;
+    let genome = std::mem::size_of::<Genome>() as u64;
+    let fitness = std::mem::size_of::<Fitness>() as u64;
+    let costs = std::mem::size_of::<crate::sim::RunCosts>() as u64;
+    4 * vec
+        + genome
+        + 3 * fitness
+        + (9 * genes as u64 + 32)
+        + (20 * genes as u64 + 40)
+        + scenarios as u64 * costs
+}
+
+/// Memory this process may still use, bytes: MemAvailable of /proc/meminfo, lowered to the
+/// cgroup's memory.max less its memory.current where one is set. None where neither exists.
+pub fn available_memory() -> Option<u64> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
+        t.lines()
+            .find(|l| l.starts_with("MemAvailable:"))
+            .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+            .map(|kb| kb * 1024)
+    });
+    let read = |p: &str| -> Option<u64> { std::fs::read_to_string(p).ok()?.trim().parse().ok() };
+    let cgroup = read("/sys/fs/cgroup/memory.max")
+        .map(|max| max.saturating_sub(read("/sys/fs/cgroup/memory.current").unwrap_or(0)));
+    match (meminfo, cgroup) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// Refuses a population whose estimated footprint passes the memory available, naming the
+/// field and showing the arithmetic.
+pub fn check_memory(cfg: &Config, available: Option<u64>) -> anyhow::Result<()> {
+    let Some(avail) = available else {
+        return Ok(());
+    };
+    let t = &cfg.tune;
+    let genes = t.genes().len();
+    let (field, individuals) = match t.optimizer {
+        OptimizerKind::Ga => ("tune.population", t.population as u64),
+        OptimizerKind::Cmaes => (
+            "tune.cmaes_population",
+            if t.cmaes_population == 0 {
+                crate::optim::cmaes::default_population(genes) as u64
+            } else {
+                t.cmaes_population as u64
+            },
+        ),
+    };
+    let per = bytes_per_individual(genes, t.scenarios.len());
+    let need = per.saturating_mul(individuals);
+    anyhow::ensure!(
+        need <= avail,
+        "{field} = {individuals} does not fit in memory: about {per} bytes per individual \
+         ({genes} genes, {} scenarios) x {individuals} = {:.1} GB, but {:.1} GB is available \
+         (MemAvailable / cgroup memory.max); the largest population that fits is about {}",
+        t.scenarios.len(),
+        need as f64 / 1e9,
+        avail as f64 / 1e9,
+        avail / per.max(1)
+    );
+    Ok(())
+}
+
+/// A problem scored at no cost (a cheap deterministic function of the genes), so that a
+/// run's time is the host's: asking, telling, statistics, observers and files.
+struct FreeProblem {
+    bounds: Bounds,
+}
+
+impl Problem for FreeProblem {
+    fn bounds(&self) -> &Bounds {
+        &self.bounds
+    }
+    fn evaluate(&mut self, genes: &[Vec<f64>]) -> anyhow::Result<Vec<Fitness>> {
+        Ok(genes
+            .iter()
+            .map(|g| {
+                let v: f64 = g
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| {
+                        ((x - self.bounds.lo(i)) / self.bounds.width(i).max(1e-300) - 0.3).powi(2)
+                    })
+                    .sum();
+                Fitness::with_objectives(v, false, [v, 1.0 / (1.0 + v)])
+            })
+            .collect())
+    }
+}
+
+/// The host's time per generation (everything but `Evaluator::evaluate`: breeding or
+/// sampling, sorting, statistics, history, best gains, checkpoints and files as `cfg`
+/// writes them) for the configured optimiser at `population` individuals, averaged over
+/// `generations` generations after the initial one, with the run directory in a temporary
+/// folder.
+pub fn host_time_per_generation(
+    cfg: &Config,
+    population: usize,
+    generations: u64,
+) -> anyhow::Result<std::time::Duration> {
+    let mut c = cfg.clone();
+    match c.tune.optimizer {
+        OptimizerKind::Cmaes => c.tune.cmaes_population = population,
+        _ => c.tune.population = population,
+    }
+    c.tune.generations = generations;
+    c.tune.time_budget_s = 0.0;
+    c.tune.max_evaluations = 0;
+    c.tune.stall_generations = 0;
+    c.tune.target_opi = None;
+    c.validate()?;
+    check_memory(&c, available_memory())?;
+    let map = GenomeMap::new(&c);
+    static RUN: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "quadtune-host-time-{}-{}",
+        std::process::id(),
+        RUN.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
+    ));
+    let problem = FreeProblem {
+        bounds: map.bounds(),
+    };
+    let result = Executor::new(problem, optimizer(&c, &map), c.tune.seed)
+        .termination(termination(&c, None))
+        .add_observer(RunFiles::new(&dir, &c, &map, "none (host timing)".into()))
+        .run();
+    let _ = std::fs::remove_dir_all(&dir);
+    let (state, _) = result?;
+    Ok(std::time::Duration::from_secs_f64(
+        state.host_s / (state.generation + 1) as f64,
+    ))
+}
+
 /// [`run`] with a given evaluator.
 pub fn run_with<'a>(
     cfg: &Config,
@@ -596,6 +773,7 @@ pub fn run_with<'a>(
     evaluator: Box<dyn Evaluator + Send>,
 ) -> anyhow::Result<Outcome> {
     cfg.validate()?;
+    check_memory(cfg, available_memory())?;
     let problem = QuadProblem::new(cfg, evaluator);
     let map = problem.map().clone();
     let name = problem.evaluator_name();

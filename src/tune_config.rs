@@ -163,6 +163,9 @@ pub struct TuneConfig {
     pub require_hurwitz: bool,
     /// Write a checkpoint every this many generations (0: only at the end).
     pub checkpoint_every: u64,
+    /// Also write `population.csv` every this many generations (0: only at the end and on
+    /// Ctrl-C).
+    pub population_file_every: u64,
     /// Evaluator: auto | gpu | cpu.
     pub backend: Backend,
     /// CPU evaluator threads (0: every core).
@@ -201,6 +204,7 @@ impl Default for TuneConfig {
             include_config_gains: false,
             require_hurwitz: false,
             checkpoint_every: 5,
+            population_file_every: 0,
             backend: Backend::Auto,
             cpu_threads: 0,
         }

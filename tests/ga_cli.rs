@@ -243,3 +243,26 @@ fn cmaes_with_an_evaluation_budget_runs_end_to_end() {
     assert_eq!(j["evaluations"], 32);
     let _ = std::fs::remove_dir_all(d);
 }
+
+#[test]
+fn a_population_too_large_for_memory_is_refused_up_front() {
+    let d = tmp("huge");
+    let o = run(&[
+        "--population",
+        "100000000",
+        "--backend",
+        "cpu",
+        "--out",
+        s(&d),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !err.contains("tuning NLPID")
+            && err.contains("tune.population = 100000000 does not fit in memory")
+            && err.contains("bytes per individual")
+            && err.contains("GB is available"),
+        "{err}"
+    );
+    assert!(!d.join("checkpoint.bin").exists());
+}

@@ -438,3 +438,115 @@ fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
         let _ = std::fs::remove_dir_all(p);
     }
 }
+
+#[test]
+fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
+    let c = cfg(&[
+        "tune.population=16",
+        "tune.generations=3",
+        "tune.checkpoint_every=1",
+        "sim.horizon=1.0",
+    ]);
+    let d = tmp("binary");
+    // While the run goes, population.csv is not written (population_file_every = 0).
+    struct NoPopFile(PathBuf, usize);
+    impl quadtune::optim::Observer<quadtune::optim::AnyState> for NoPopFile {
+        fn observe(&mut self, _: &tune::State, e: quadtune::optim::Event) -> anyhow::Result<()> {
+            if e == quadtune::optim::Event::Generation {
+                assert!(!self.0.join(files::POPULATION).exists());
+                assert!(self.0.join(files::CHECKPOINT).exists());
+                self.1 += 1;
+            }
+            Ok(())
+        }
+    }
+    let mut spy = NoPopFile(d.clone(), 0);
+    let r = tune::run_with(&c, &d, None, None, vec![Box::new(&mut spy)], cpu()).unwrap();
+    assert_eq!(spy.1, 4);
+    assert!(d.join(files::POPULATION).exists());
+    let bytes = std::fs::read(d.join(files::CHECKPOINT)).unwrap();
+    assert!(bytes.starts_with(tune::CHECKPOINT_MAGIC));
+    // Compact: about 8 bytes a gene (72 genes x 16 individuals) plus the history.
+    assert!(bytes.len() < 16 * 72 * 8 + 4000, "{} bytes", bytes.len());
+    let back = tune::state_from_checkpoint_bytes(&bytes).unwrap();
+    assert_eq!(back.opt, r.state.opt);
+    assert_eq!(back.history, r.state.history);
+    let e = tune::state_from_checkpoint_bytes(b"population = []").unwrap_err();
+    assert!(e.contains("magic"), "{e}");
+    let e = tune::state_from_checkpoint_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
+    assert!(e.contains("corrupt"), "{e}");
+    // Asked for, it comes every N generations.
+    let c = cfg(&[
+        "tune.population=16",
+        "tune.generations=1",
+        "tune.population_file_every=1",
+        "sim.horizon=1.0",
+    ]);
+    let d2 = tmp("binary-pop");
+    struct PopFile(PathBuf);
+    impl quadtune::optim::Observer<quadtune::optim::AnyState> for PopFile {
+        fn observe(&mut self, _: &tune::State, e: quadtune::optim::Event) -> anyhow::Result<()> {
+            if e == quadtune::optim::Event::Generation {
+                assert!(self.0.join(files::POPULATION).exists());
+            }
+            Ok(())
+        }
+    }
+    tune::run_with(
+        &c,
+        &d2,
+        None,
+        None,
+        vec![Box::new(PopFile(d2.clone()))],
+        cpu(),
+    )
+    .unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&read(&d, files::SUMMARY)).unwrap();
+    let (h, e) = (
+        summary["host_s"].as_f64().unwrap(),
+        summary["evaluation_s"].as_f64().unwrap(),
+    );
+    assert!(h > 0.0 && e > 0.0 && h + e <= summary["elapsed_s"].as_f64().unwrap() + 1e-9);
+    for p in [d, d2] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}
+
+#[test]
+fn a_population_that_cannot_fit_is_refused_with_the_estimate() {
+    let c = cfg(&["tune.population=100000000"]);
+    let e = tune::check_memory(&c, Some(8_000_000_000))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tune.population = 100000000 does not fit"),
+        "{e}"
+    );
+    let per = tune::bytes_per_individual(72, 1);
+    assert!((2_000..8_000).contains(&per), "{per}");
+    assert!(e.contains(&format!("{per} bytes per individual")), "{e}");
+    assert!(e.contains(&format!("about {}", 8_000_000_000 / per)), "{e}");
+    tune::check_memory(&cfg(&["tune.population=4096"]), Some(8_000_000_000)).unwrap();
+    let c = cfg(&[
+        "tune.optimizer=\"cmaes\"",
+        "tune.cmaes_population=100000000",
+    ]);
+    let e = tune::check_memory(&c, Some(8_000_000_000))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("tune.cmaes_population"), "{e}");
+}
+
+#[test]
+fn host_time_per_generation_is_measured() {
+    let c = cfg(&[]);
+    for opt in ["ga", "cmaes"] {
+        let c = c
+            .clone()
+            .with_overrides(&[format!("tune.optimizer=\"{opt}\"")])
+            .unwrap();
+        let t = tune::host_time_per_generation(&c, 256, 3).unwrap();
+        eprintln!("{opt}: host time per generation at 256: {t:?}");
+        assert!(t > std::time::Duration::ZERO && t < std::time::Duration::from_secs(5));
+    }
+}

@@ -326,6 +326,8 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
             dir.display()
         );
     }
+    // Before anything is allocated or printed.
+    tune::check_memory(&cfg, tune::available_memory())?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
