@@ -20,6 +20,7 @@ use crate::evaluator::{make_evaluator, mean_opi, Evaluator, Genome};
 use crate::model::Vehicle;
 use crate::optim::any::ConfiguredGa;
 use crate::optim::cmaes::Cmaes;
+use crate::optim::nsga2::Nsga2;
 use crate::optim::{
     AnyCrossover, AnyMutation, AnyOptimizer, AnyState, BlxAlpha, Bounds, Elitism, Event, Executor,
     Fitness, GaussianMutation, GeneticAlgorithm, Observer, Optimizer, PolynomialMutation, Problem,
@@ -217,10 +218,23 @@ impl Problem for QuadProblem {
         );
         let opi = mean_opi(&costs, n);
         for (k, &i) in todo.iter().enumerate() {
-            let diverged = costs[k * n..(k + 1) * n].iter().any(|c| c.diverged);
+            let runs = &costs[k * n..(k + 1) * n];
+            let diverged = runs.iter().any(|c| c.diverged);
             let v = opi[k];
+            // J1 and J2, means over the scenarios like the OPI; a diverged run has the
+            // penalty in both.
+            let mut j = [0.0; 2];
+            for c in runs {
+                let o = if c.diverged {
+                    [c.opi, c.opi]
+                } else {
+                    objectives(&self.physics.cost, &c.itae, &c.usqr)
+                };
+                j[0] += o[0] / n as f64;
+                j[1] += o[1] / n as f64;
+            }
             out[i] = if v.is_finite() {
-                Fitness::new(v, diverged)
+                Fitness::with_objectives(v, diverged, j)
             } else {
                 Fitness::new(self.reject, true)
             };
@@ -237,7 +251,32 @@ pub fn optimizer(cfg: &Config, map: &GenomeMap) -> AnyOptimizer {
     match cfg.tune.optimizer {
         OptimizerKind::Ga => AnyOptimizer::Ga(ga(cfg, map)),
         OptimizerKind::Cmaes => AnyOptimizer::Cmaes(cmaes(cfg)),
+        OptimizerKind::Nsga2 => AnyOptimizer::Nsga2(nsga2(cfg, map)),
     }
+}
+
+/// The NSGA-II the configuration describes: the GA's population, crossover and mutation.
+pub fn nsga2(cfg: &Config, map: &GenomeMap) -> Nsga2 {
+    let g = ga(cfg, map);
+    Nsga2 {
+        population: g.population,
+        crossover: g.crossover,
+        crossover_rate: g.crossover_rate,
+        mutation: g.mutation,
+        seeds: g.seeds,
+    }
+}
+
+/// Eq. 19's two halves for one run: J1 = sum_i w_hat_i w1_i ITAE_i / N1_i and
+/// J2 = sum_i w_hat_i w2_i USQR_i / N2_i, so that OPI = J1 + J2 (the weights w1 = 0.6 and
+/// w2 = 0.4 are inside J1 and J2).
+pub fn objectives(w: &crate::cost::CostWeights, itae: &[f64; 6], usqr: &[f64; 6]) -> [f64; 2] {
+    let mut j = [0.0; 2];
+    for (i, a) in w.as_array().iter().enumerate() {
+        j[0] += a.axis_weight * a.itae_weight * itae[i] / a.itae_norm;
+        j[1] += a.axis_weight * a.usqr_weight * usqr[i] / a.usqr_norm;
+    }
+    j
 }
 
 /// The CMA-ES the configuration describes.
@@ -306,6 +345,9 @@ pub mod files {
     pub const GENES: &str = "genes.csv";
     pub const CHECKPOINT: &str = "checkpoint.bin";
     pub const SUMMARY: &str = "summary.json";
+    /// NSGA-II runs: the front, its members' gains and its plot (`pareto.png`, `.svg`).
+    pub const PARETO: &str = "pareto.csv";
+    pub const PARETO_DIR: &str = "pareto";
 }
 
 /// Writes `text` to `path` through a temporary file and a rename (never half a file).
@@ -528,6 +570,87 @@ impl RunFiles {
         )
     }
 
+    /// `pareto.csv`, `pareto/member-NNN.toml` and the front's plot, with the paper's two
+    /// controllers scored on the tuning case (CPU reference) for comparison.
+    fn pareto(&self, st: &crate::optim::nsga2::Nsga2State) -> anyhow::Result<()> {
+        use crate::optim::nsga2::objectives as objs;
+        let front = st.front();
+        let names = self.map.names();
+        let mut csv = format!("member,j1,j2,opi,{}\n", names.join(","));
+        let dir = self.path(files::PARETO_DIR);
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        let scen: Vec<&str> = self.cfg.tune.scenarios.iter().map(|s| s.name()).collect();
+        for (k, &i) in front.iter().enumerate() {
+            let f = &st.fitness[i];
+            let j = objs(f);
+            let genes: Vec<String> = st.population[i].iter().map(|g| format!("{g:?}")).collect();
+            csv += &format!(
+                "{k},{:?},{:?},{:?},{}\n",
+                j[0],
+                j[1],
+                f.value,
+                genes.join(",")
+            );
+            let text = format!(
+                "# NSGA-II front member {k} (seed {}): J1 {:?}, J2 {:?}, OPI {:?} on [{}]\n\
+                 # quadtune-gpu simulate --gains FILE | report --gains FILE\n{}",
+                self.cfg.tune.seed,
+                j[0],
+                j[1],
+                f.value,
+                scen.join(", "),
+                toml::to_string(&self.map.gains(&st.population[i])).expect("gains serialise")
+            );
+            write_atomic(&dir.join(format!("member-{k:03}.toml")), &text)?;
+        }
+        write_atomic(&self.path(files::PARETO), &csv)?;
+        // The paper's controllers on the same case, and the member with the lowest OPI.
+        let physics = self.cfg.physics();
+        let paper = |g: Gains| -> (f64, f64) {
+            let mut j = [0.0; 2];
+            for &s in &self.cfg.tune.scenarios {
+                let c = crate::sim::run::<f64>(&physics, &g.genome(), s);
+                let o = objectives(&physics.cost, &c.itae, &c.usqr);
+                j[0] += o[0] / scen.len() as f64;
+                j[1] += o[1] / scen.len() as f64;
+            }
+            (j[0], j[1])
+        };
+        let pts: Vec<(f64, f64)> = front
+            .iter()
+            .map(|&i| {
+                let j = objs(&st.fitness[i]);
+                (j[0], j[1])
+            })
+            .collect();
+        let mut marks = vec![
+            (
+                "paper NLPID (Table 5)".to_string(),
+                paper(crate::paper::nlpid_gains()),
+                plotters::style::RGBColor(31, 90, 200),
+            ),
+            (
+                "paper LPID (Table 4)".to_string(),
+                paper(crate::paper::lpid_gains()),
+                plotters::style::RGBColor(214, 39, 40),
+            ),
+        ];
+        if let Some(&b) = front
+            .iter()
+            .min_by(|&&a, &&b| st.fitness[a].total_cmp(&st.fitness[b]))
+        {
+            let j = objs(&st.fitness[b]);
+            marks.push((
+                format!("lowest OPI member ({:.4})", st.fitness[b].value),
+                (j[0], j[1]),
+                plotters::style::RGBColor(44, 160, 44),
+            ));
+        }
+        crate::report::plot::pareto_figure(&pts, &marks).save(&self.dir, "pareto")?;
+        Ok(())
+    }
+
     fn best(&mut self, state: &State) -> anyhow::Result<()> {
         if self.written_best != Some(state.best_fitness) && !state.best.is_empty() {
             write_atomic(
@@ -567,6 +690,9 @@ impl Observer<AnyState> for RunFiles {
                 self.best(state)?;
                 self.checkpoint(state)?;
                 self.population_file(state)?;
+                if let AnyState::Nsga2(st) = &state.opt {
+                    self.pareto(st)?;
+                }
                 let total = state.eval_s + state.host_s;
                 let summary = serde_json::json!({
                     "termination": reason,
@@ -668,7 +794,7 @@ pub fn check_memory(cfg: &Config, available: Option<u64>) -> anyhow::Result<()> 
     let t = &cfg.tune;
     let genes = t.genes().len();
     let (field, individuals) = match t.optimizer {
-        OptimizerKind::Ga => ("tune.population", t.population as u64),
+        OptimizerKind::Ga | OptimizerKind::Nsga2 => ("tune.population", t.population as u64),
         OptimizerKind::Cmaes => (
             "tune.cmaes_population",
             if t.cmaes_population == 0 {

@@ -46,6 +46,9 @@ pub enum OptimizerKind {
     Ga,
     /// CMA-ES with IPOP restarts on the unit box (`cmaes_*`).
     Cmaes,
+    /// NSGA-II on eq. 19's two halves J1 (ITAE) and J2 (USQR), population `population`,
+    /// the GA's crossover and mutation.
+    Nsga2,
 }
 
 impl OptimizerKind {
@@ -53,6 +56,7 @@ impl OptimizerKind {
         match self {
             OptimizerKind::Ga => "ga",
             OptimizerKind::Cmaes => "cmaes",
+            OptimizerKind::Nsga2 => "nsga2",
         }
     }
 }
@@ -107,7 +111,7 @@ pub struct TuneConfig {
     pub loops: Vec<String>,
     /// Scenarios scored (fitness = mean OPI over them), with `[sim]`'s dt and horizon.
     pub scenarios: Vec<Scenario>,
-    /// The optimiser: "ga" (default) | "cmaes".
+    /// The optimiser: "ga" (default) | "cmaes" | "nsga2".
     pub optimizer: OptimizerKind,
     /// Individuals per generation (GA).
     pub population: usize,

@@ -27,7 +27,8 @@ pub const DEFAULT_CONFIG: &str = include_str!("../../configs/default.toml");
 pub struct TuneArgs {
     #[command(flatten)]
     pub config: ConfigArgs,
-    /// Optimiser (tune.optimizer): the paper's GA (default) or CMA-ES with IPOP restarts.
+    /// Optimiser (tune.optimizer): the paper's GA (default), CMA-ES with IPOP restarts, or
+    /// NSGA-II on eq. 19's ITAE and USQR halves.
     #[arg(long, value_enum)]
     pub optimizer: Option<OptimizerKind>,
     /// Simulations for the whole run, 0 for none (tune.max_evaluations): the run stops before
@@ -358,6 +359,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
             .map_or("paper's".to_string(), |h| format!("{h} s")),
         match t.optimizer {
             OptimizerKind::Ga => format!("GA population {}", t.population),
+            OptimizerKind::Nsga2 => format!("NSGA-II population {}", t.population),
             OptimizerKind::Cmaes => format!(
                 "CMA-ES population {} (IPOP, {} restarts)",
                 if t.cmaes_population == 0 {

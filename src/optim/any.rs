@@ -6,6 +6,7 @@ use super::cmaes::{Cmaes, CmaesState};
 use super::fitness::Fitness;
 use super::ga::operators::{AnyCrossover, AnyMutation, Tournament};
 use super::ga::{GaState, GeneticAlgorithm};
+use super::nsga2::{Nsga2, Nsga2State};
 use super::{Ask, OptRng, Optimizer, PopulationView};
 use serde::{Deserialize, Serialize};
 
@@ -17,6 +18,7 @@ pub type ConfiguredGa = GeneticAlgorithm<Tournament, AnyCrossover, AnyMutation>;
 pub enum AnyOptimizer {
     Ga(ConfiguredGa),
     Cmaes(Cmaes),
+    Nsga2(Nsga2),
 }
 
 /// The state of one of the optimisers (tagged with its name in a checkpoint).
@@ -25,6 +27,7 @@ pub enum AnyOptimizer {
 pub enum AnyState {
     Ga(GaState),
     Cmaes(CmaesState),
+    Nsga2(Nsga2State),
 }
 
 impl PopulationView for AnyState {
@@ -32,6 +35,7 @@ impl PopulationView for AnyState {
         match self {
             AnyState::Ga(s) => s.population(),
             AnyState::Cmaes(s) => s.population(),
+            AnyState::Nsga2(s) => s.population(),
         }
     }
 }
@@ -43,6 +47,7 @@ macro_rules! dispatch {
         match ($self, $state) {
             (AnyOptimizer::Ga($o), AnyState::Ga($s)) => $e,
             (AnyOptimizer::Cmaes($o), AnyState::Cmaes($s)) => $e,
+            (AnyOptimizer::Nsga2($o), AnyState::Nsga2($s)) => $e,
             _ => unreachable!("optimiser and state differ (check_state refuses that on resume)"),
         }
     };
@@ -55,6 +60,7 @@ impl Optimizer for AnyOptimizer {
         match self {
             AnyOptimizer::Ga(o) => o.name(),
             AnyOptimizer::Cmaes(o) => o.name(),
+            AnyOptimizer::Nsga2(o) => o.name(),
         }
     }
 
@@ -62,6 +68,7 @@ impl Optimizer for AnyOptimizer {
         Ok(match self {
             AnyOptimizer::Ga(o) => AnyState::Ga(o.init(bounds)?),
             AnyOptimizer::Cmaes(o) => AnyState::Cmaes(o.init(bounds)?),
+            AnyOptimizer::Nsga2(o) => AnyState::Nsga2(o.init(bounds)?),
         })
     }
 
@@ -95,6 +102,7 @@ impl Optimizer for AnyOptimizer {
         match (self, state) {
             (AnyOptimizer::Ga(o), AnyState::Ga(s)) => o.check_state(s, bounds),
             (AnyOptimizer::Cmaes(o), AnyState::Cmaes(s)) => o.check_state(s, bounds),
+            (AnyOptimizer::Nsga2(o), AnyState::Nsga2(s)) => o.check_state(s, bounds),
             _ => Err(format!(
                 "the checkpoint holds another optimiser's state than tune.optimizer = \"{}\"",
                 self.name()

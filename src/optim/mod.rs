@@ -20,6 +20,7 @@ pub mod cmaes;
 pub mod executor;
 pub mod fitness;
 pub mod ga;
+pub mod nsga2;
 
 pub use any::{AnyOptimizer, AnyState};
 pub use bounds::Bounds;

@@ -1047,3 +1047,75 @@ pub fn write_all(
     }
     Ok(out)
 }
+
+/// The NSGA-II front in the (J1, J2) plane: the front as a line through its members (each
+/// marked by a cross) and labelled points (the paper's controllers, the OPI-best member),
+/// each a larger cross in its own colour. Points off the data range widen the axes.
+pub fn pareto_figure(front: &[(f64, f64)], marks: &[(String, (f64, f64), RGBColor)]) -> Figure {
+    let all: Vec<(f64, f64)> = front
+        .iter()
+        .copied()
+        .chain(marks.iter().map(|m| m.1))
+        .filter(|p| p.0.is_finite() && p.1.is_finite())
+        .collect();
+    let span = |f: fn(&(f64, f64)) -> f64| {
+        let lo = all.iter().map(f).fold(f64::INFINITY, f64::min);
+        let hi = all.iter().map(f).fold(f64::NEG_INFINITY, f64::max);
+        (hi - lo).max(1e-12)
+    };
+    let (sx, sy) = (span(|p| p.0), span(|p| p.1));
+    let cross = |p: (f64, f64), k: f64, color: RGBColor| {
+        [
+            Line {
+                color,
+                dash: Dash::Solid,
+                pts: vec![(p.0 - k * sx, p.1 - k * sy), (p.0 + k * sx, p.1 + k * sy)],
+                break_above: None,
+            },
+            Line {
+                color,
+                dash: Dash::Solid,
+                pts: vec![(p.0 - k * sx, p.1 + k * sy), (p.0 + k * sx, p.1 - k * sy)],
+                break_above: None,
+            },
+        ]
+    };
+    let front_c = RGBColor(31, 119, 180);
+    let mut lines = vec![Line {
+        color: front_c,
+        dash: Dash::Dashed,
+        pts: front.to_vec(),
+        break_above: None,
+    }];
+    for &p in front {
+        lines.extend(cross(p, 0.006, front_c));
+    }
+    let mut legend = vec![LegendEntry {
+        label: format!("NSGA-II front ({} members)", front.len()),
+        color: front_c,
+        dash: Dash::Dashed,
+        shade: false,
+    }];
+    for (label, p, color) in marks {
+        lines.extend(cross(*p, 0.02, *color));
+        legend.push(LegendEntry {
+            label: label.clone(),
+            color: *color,
+            dash: Dash::Solid,
+            shade: false,
+        });
+    }
+    Figure {
+        title: "Pareto front of eq. 19's halves (J1 + J2 = OPI)".into(),
+        legend,
+        panels: vec![Panel {
+            caption: "J1 = sum w_hat w1 ITAE / N1 against J2 = sum w_hat w2 USQR / N2".into(),
+            x_desc: "J1 (ITAE part)".into(),
+            y_desc: "J2 (USQR part)".into(),
+            lines,
+            ..Default::default()
+        }],
+        layout: (1, 1),
+        size: (900, 700),
+    }
+}
