@@ -26,7 +26,8 @@ pub enum AnyOptimizer {
 #[serde(rename_all = "lowercase")]
 pub enum AnyState {
     Ga(GaState),
-    Cmaes(CmaesState),
+    /// Boxed: its matrices make it much larger than the others.
+    Cmaes(Box<CmaesState>),
     Nsga2(Nsga2State),
 }
 
@@ -67,7 +68,7 @@ impl Optimizer for AnyOptimizer {
     fn init(&self, bounds: &Bounds) -> anyhow::Result<AnyState> {
         Ok(match self {
             AnyOptimizer::Ga(o) => AnyState::Ga(o.init(bounds)?),
-            AnyOptimizer::Cmaes(o) => AnyState::Cmaes(o.init(bounds)?),
+            AnyOptimizer::Cmaes(o) => AnyState::Cmaes(Box::new(o.init(bounds)?)),
             AnyOptimizer::Nsga2(o) => AnyState::Nsga2(o.init(bounds)?),
         })
     }

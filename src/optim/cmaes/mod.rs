@@ -440,8 +440,8 @@ impl Optimizer for Cmaes {
             .map(|i| (0..n).map(|j| b[i * n + j] * bt_y[j]).sum())
             .collect();
         let csn = (p.cs * (2.0 - p.cs) * p.mueff).sqrt();
-        for i in 0..n {
-            st.ps[i] = (1.0 - p.cs) * st.ps[i] + csn * cinv_y[i];
+        for (ps, c) in st.ps.iter_mut().zip(&cinv_y) {
+            *ps = (1.0 - p.cs) * *ps + csn * c;
         }
         let ps_norm = st.ps.iter().map(|v| v * v).sum::<f64>().sqrt();
         let g1 = (st.generation + 1) as f64;
@@ -449,8 +449,8 @@ impl Optimizer for Cmaes {
             < 1.4 + 2.0 / (n as f64 + 1.0);
         let h = if hsig { 1.0 } else { 0.0 };
         let ccn = (p.cc * (2.0 - p.cc) * p.mueff).sqrt();
-        for i in 0..n {
-            st.pc[i] = (1.0 - p.cc) * st.pc[i] + h * ccn * yw[i];
+        for (pc, y) in st.pc.iter_mut().zip(&yw) {
+            *pc = (1.0 - p.cc) * *pc + h * ccn * y;
         }
         // Rank-one and rank-mu updates.
         let keep = 1.0 - p.c1 - p.cmu + (1.0 - h) * p.c1 * p.cc * (2.0 - p.cc);
