@@ -4,23 +4,30 @@
 //! Run directory layout:
 //! - `config.toml`: the resolved configuration (`--resume` starts from it);
 //! - `best-gains.toml`: the best controller so far (`quadtune-gpu simulate --gains FILE`);
-//! - `history.csv`: generation, best, mean, std, diverged, evals_per_s, elapsed_s;
-//! - `population.csv`: the final (or last checkpointed) population, best first;
+//! - `history.csv`: generation, best, mean, std, diverged, evals_per_s, elapsed_s,
+//!   evaluations (simulations so far);
+//! - `population.csv`: the final population, best first (at the end, on Ctrl-C, and every
+//!   `tune.population_file_every` generations if that is set);
 //! - `genes.csv`: the tuned genes and their bounds;
-//! - `checkpoint.toml`: the GA state (every `tune.checkpoint_every` generations and at the end);
-//! - `summary.json`: why the run stopped, the best OPI, evaluations and wall time.
+//! - `checkpoint.bin`: the whole run state (optimiser, generator, history) as postcard
+//!   binary behind a magic header, every `tune.checkpoint_every` generations and at the end;
+//! - `summary.json`: why the run stopped, the best OPI, evaluations, wall time split into
+//!   evaluation and host seconds, and the optimiser's own summary.
 
 use crate::config::{Config, Physics};
 use crate::controller::{Gains, LpidLoop, PerLoop, LOOPS};
 use crate::evaluator::{make_evaluator, mean_opi, Evaluator, Genome};
-use crate::ga::{
-    AnyCrossover, AnyMutation, BlxAlpha, Bounds, Elitism, Event, Executor, Fitness,
-    GaussianMutation, GeneticAlgorithm, Observer, PolynomialMutation, Problem, Sbx, Snapshot,
-    State, Termination, TerminationReason, Tournament,
-};
 use crate::model::Vehicle;
+use crate::optim::any::ConfiguredGa;
+use crate::optim::cmaes::Cmaes;
+use crate::optim::nsga2::Nsga2;
+use crate::optim::{
+    AnyCrossover, AnyMutation, AnyOptimizer, AnyState, BlxAlpha, Bounds, Elitism, Event, Executor,
+    Fitness, GaussianMutation, GeneticAlgorithm, Observer, Optimizer, PolynomialMutation, Problem,
+    Sbx, Snapshot, Termination, TerminationReason, Tournament,
+};
 use crate::scenario::Scenario;
-use crate::tune_config::{CrossoverKind, GeneSpec, MutationKind, TargetController};
+use crate::tune_config::{CrossoverKind, GeneSpec, MutationKind, OptimizerKind, TargetController};
 use anyhow::Context;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -211,10 +218,23 @@ impl Problem for QuadProblem {
         );
         let opi = mean_opi(&costs, n);
         for (k, &i) in todo.iter().enumerate() {
-            let diverged = costs[k * n..(k + 1) * n].iter().any(|c| c.diverged);
+            let runs = &costs[k * n..(k + 1) * n];
+            let diverged = runs.iter().any(|c| c.diverged);
             let v = opi[k];
+            // J1 and J2, means over the scenarios like the OPI; a diverged run has the
+            // penalty in both.
+            let mut j = [0.0; 2];
+            for c in runs {
+                let o = if c.diverged {
+                    [c.opi, c.opi]
+                } else {
+                    objectives(&self.physics.cost, &c.itae, &c.usqr)
+                };
+                j[0] += o[0] / n as f64;
+                j[1] += o[1] / n as f64;
+            }
             out[i] = if v.is_finite() {
-                Fitness::new(v, diverged)
+                Fitness::with_objectives(v, diverged, j)
             } else {
                 Fitness::new(self.reject, true)
             };
@@ -223,11 +243,55 @@ impl Problem for QuadProblem {
     }
 }
 
-/// The GA the configuration describes.
-pub type TuneSolver = GeneticAlgorithm<Tournament, AnyCrossover, AnyMutation>;
+/// The state of a tuning run.
+pub type State = crate::optim::State<AnyState>;
 
-/// Builds the solver of a configuration.
-pub fn solver(cfg: &Config, map: &GenomeMap) -> TuneSolver {
+/// The optimiser the configuration names.
+pub fn optimizer(cfg: &Config, map: &GenomeMap) -> AnyOptimizer {
+    match cfg.tune.optimizer {
+        OptimizerKind::Ga => AnyOptimizer::Ga(ga(cfg, map)),
+        OptimizerKind::Cmaes => AnyOptimizer::Cmaes(cmaes(cfg)),
+        OptimizerKind::Nsga2 => AnyOptimizer::Nsga2(nsga2(cfg, map)),
+    }
+}
+
+/// The NSGA-II the configuration describes: the GA's population, crossover and mutation.
+pub fn nsga2(cfg: &Config, map: &GenomeMap) -> Nsga2 {
+    let g = ga(cfg, map);
+    Nsga2 {
+        population: g.population,
+        crossover: g.crossover,
+        crossover_rate: g.crossover_rate,
+        mutation: g.mutation,
+        seeds: g.seeds,
+    }
+}
+
+/// Eq. 19's two halves for one run: J1 = sum_i w_hat_i w1_i ITAE_i / N1_i and
+/// J2 = sum_i w_hat_i w2_i USQR_i / N2_i, so that OPI = J1 + J2 (the weights w1 = 0.6 and
+/// w2 = 0.4 are inside J1 and J2).
+pub fn objectives(w: &crate::cost::CostWeights, itae: &[f64; 6], usqr: &[f64; 6]) -> [f64; 2] {
+    let mut j = [0.0; 2];
+    for (i, a) in w.as_array().iter().enumerate() {
+        j[0] += a.axis_weight * a.itae_weight * itae[i] / a.itae_norm;
+        j[1] += a.axis_weight * a.usqr_weight * usqr[i] / a.usqr_norm;
+    }
+    j
+}
+
+/// The CMA-ES the configuration describes.
+pub fn cmaes(cfg: &Config) -> Cmaes {
+    let t = &cfg.tune;
+    Cmaes {
+        population: t.cmaes_population,
+        sigma0: t.cmaes_sigma0,
+        max_restarts: t.cmaes_restarts,
+        ..Cmaes::default()
+    }
+}
+
+/// The GA the configuration describes.
+pub fn ga(cfg: &Config, map: &GenomeMap) -> ConfiguredGa {
     let t = &cfg.tune;
     GeneticAlgorithm {
         population: t.population,
@@ -264,6 +328,7 @@ pub fn termination(cfg: &Config, stop: Option<Arc<AtomicBool>>) -> Termination {
     Termination {
         max_generations: t.generations,
         time_budget_s: (t.time_budget_s > 0.0).then_some(t.time_budget_s),
+        max_evaluations: (t.max_evaluations > 0).then_some(t.max_evaluations),
         stall_generations: t.stall_generations,
         stall_tolerance: t.stall_tolerance,
         target: t.target_opi,
@@ -278,29 +343,66 @@ pub mod files {
     pub const HISTORY: &str = "history.csv";
     pub const POPULATION: &str = "population.csv";
     pub const GENES: &str = "genes.csv";
-    pub const CHECKPOINT: &str = "checkpoint.toml";
+    pub const CHECKPOINT: &str = "checkpoint.bin";
     pub const SUMMARY: &str = "summary.json";
+    /// NSGA-II runs: the front, its members' gains and its plot (`pareto.png`, `.svg`).
+    pub const PARETO: &str = "pareto.csv";
+    pub const PARETO_DIR: &str = "pareto";
 }
 
 /// Writes `text` to `path` through a temporary file and a rename (never half a file).
 pub fn write_atomic(path: &Path, text: &str) -> anyhow::Result<()> {
+    write_atomic_bytes(path, text.as_bytes())
+}
+
+/// [`write_atomic`] for bytes.
+pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
     let tmp = path.with_extension("tmp");
     {
         let mut f = std::fs::File::create(&tmp)
             .with_context(|| format!("cannot create {}", tmp.display()))?;
-        f.write_all(text.as_bytes())
+        f.write_all(bytes)
             .with_context(|| format!("cannot write {}", tmp.display()))?;
     }
     std::fs::rename(&tmp, path).with_context(|| format!("cannot write {}", path.display()))
 }
 
+/// The first bytes of a checkpoint: the format and its version.
+pub const CHECKPOINT_MAGIC: &[u8; 8] = b"QTCKPT02";
+
+/// A run state as checkpoint bytes: the magic, then the [`Snapshot`] in postcard (f64s as
+/// 8 little-endian bytes, integers as varints).
+pub fn checkpoint_bytes(state: &State) -> anyhow::Result<Vec<u8>> {
+    let mut out = CHECKPOINT_MAGIC.to_vec();
+    postcard::to_io(&state.snapshot(), &mut out).context("checkpoint serialises")?;
+    Ok(out)
+}
+
+/// The state of checkpoint bytes.
+pub fn state_from_checkpoint_bytes(bytes: &[u8]) -> Result<State, String> {
+    let body = bytes
+        .strip_prefix(CHECKPOINT_MAGIC.as_slice())
+        .ok_or("not a quadtune-gpu checkpoint of this version (bad magic)")?;
+    let snap: Snapshot<AnyState> =
+        postcard::from_bytes(body).map_err(|e| format!("corrupt checkpoint: {e}"))?;
+    State::from_snapshot(snap)
+}
+
 /// The history as CSV.
 pub fn history_csv(state: &State) -> String {
-    let mut s = String::from("generation,best,mean,std,diverged,evals_per_s,elapsed_s\n");
+    let mut s =
+        String::from("generation,best,mean,std,diverged,evals_per_s,elapsed_s,evaluations\n");
     for h in &state.history {
         s += &format!(
-            "{},{:?},{:?},{:?},{},{:.1},{:.3}\n",
-            h.generation, h.best, h.mean, h.std, h.diverged, h.evals_per_s, h.elapsed_s
+            "{},{:?},{:?},{:?},{},{:.1},{:.3},{}\n",
+            h.generation,
+            h.best,
+            h.mean,
+            h.std,
+            h.diverged,
+            h.evals_per_s,
+            h.elapsed_s,
+            h.total_evaluations
         );
     }
     s
@@ -308,19 +410,17 @@ pub fn history_csv(state: &State) -> String {
 
 /// The population as CSV, best first: rank, opi, diverged, then one column per gene.
 pub fn population_csv(state: &State, names: &[String]) -> String {
-    let mut idx: Vec<usize> = (0..state.population.len()).collect();
-    idx.sort_by(|&a, &b| state.fitness[a].total_cmp(&state.fitness[b]));
+    let (population, fitness) = (state.population(), state.fitness());
+    let mut idx: Vec<usize> = (0..population.len()).collect();
+    idx.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
     let mut s = format!("rank,opi,diverged,{}\n", names.join(","));
     for (r, &i) in idx.iter().enumerate() {
-        let genes: Vec<String> = state.population[i]
-            .iter()
-            .map(|g| format!("{g:?}"))
-            .collect();
+        let genes: Vec<String> = population[i].iter().map(|g| format!("{g:?}")).collect();
         s += &format!(
             "{},{:?},{},{}\n",
             r,
-            state.fitness[i].value,
-            state.fitness[i].diverged,
+            fitness[i].value,
+            fitness[i].diverged,
             genes.join(",")
         );
     }
@@ -371,11 +471,8 @@ pub fn genes_csv(map: &GenomeMap) -> String {
 /// Reads a run directory's checkpoint.
 pub fn load_checkpoint(dir: &Path) -> anyhow::Result<State> {
     let p = dir.join(files::CHECKPOINT);
-    let text =
-        std::fs::read_to_string(&p).with_context(|| format!("cannot read {}", p.display()))?;
-    let snap: Snapshot =
-        toml::from_str(&text).with_context(|| format!("invalid checkpoint {}", p.display()))?;
-    State::from_snapshot(snap).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+    let bytes = std::fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
+    state_from_checkpoint_bytes(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
 }
 
 /// The settings a resumed run may change: stop criteria, checkpoint interval and evaluator.
@@ -384,10 +481,12 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
     let mut a = saved.clone();
     let b = &new.tune;
     a.tune.generations = b.generations;
+    a.tune.max_evaluations = b.max_evaluations;
     a.tune.time_budget_s = b.time_budget_s;
     a.tune.stall_generations = b.stall_generations;
     a.tune.target_opi = b.target_opi;
     a.tune.checkpoint_every = b.checkpoint_every;
+    a.tune.population_file_every = b.population_file_every;
     a.tune.backend = b.backend;
     a.tune.cpu_threads = b.cpu_threads;
     if &a != new {
@@ -397,8 +496,8 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
         diff_paths("", &ta, &tb, &mut diff);
         anyhow::bail!(
             "cannot resume with a different configuration ({}); a resumed run may change only \
-             tune.generations, time_budget_s, stall_generations, target_opi, checkpoint_every, \
-             backend and cpu_threads",
+             tune.generations, max_evaluations, time_budget_s, stall_generations, target_opi, checkpoint_every, \
+             population_file_every, backend and cpu_threads",
             diff.join(", ")
         );
     }
@@ -438,6 +537,7 @@ pub struct RunFiles {
     cfg: Config,
     map: GenomeMap,
     evaluator: String,
+    optimizer: AnyOptimizer,
     written_best: Option<Fitness>,
     started: std::time::Instant,
 }
@@ -449,6 +549,7 @@ impl RunFiles {
             cfg: cfg.clone(),
             map: map.clone(),
             evaluator,
+            optimizer: optimizer(cfg, map),
             written_best: None,
             started: std::time::Instant::now(),
         }
@@ -459,12 +560,95 @@ impl RunFiles {
     }
 
     fn checkpoint(&self, state: &State) -> anyhow::Result<()> {
-        let text = toml::to_string(&state.snapshot()).context("checkpoint serialises")?;
-        write_atomic(&self.path(files::CHECKPOINT), &text)?;
+        write_atomic_bytes(&self.path(files::CHECKPOINT), &checkpoint_bytes(state)?)
+    }
+
+    fn population_file(&self, state: &State) -> anyhow::Result<()> {
         write_atomic(
             &self.path(files::POPULATION),
             &population_csv(state, &self.map.names()),
         )
+    }
+
+    /// `pareto.csv`, `pareto/member-NNN.toml` and the front's plot, with the paper's two
+    /// controllers scored on the tuning case (CPU reference) for comparison.
+    fn pareto(&self, st: &crate::optim::nsga2::Nsga2State) -> anyhow::Result<()> {
+        use crate::optim::nsga2::objectives as objs;
+        let front = st.front();
+        let names = self.map.names();
+        let mut csv = format!("member,j1,j2,opi,{}\n", names.join(","));
+        let dir = self.path(files::PARETO_DIR);
+        std::fs::create_dir_all(&dir)
+            .with_context(|| format!("cannot create {}", dir.display()))?;
+        let scen: Vec<&str> = self.cfg.tune.scenarios.iter().map(|s| s.name()).collect();
+        for (k, &i) in front.iter().enumerate() {
+            let f = &st.fitness[i];
+            let j = objs(f);
+            let genes: Vec<String> = st.population[i].iter().map(|g| format!("{g:?}")).collect();
+            csv += &format!(
+                "{k},{:?},{:?},{:?},{}\n",
+                j[0],
+                j[1],
+                f.value,
+                genes.join(",")
+            );
+            let text = format!(
+                "# NSGA-II front member {k} (seed {}): J1 {:?}, J2 {:?}, OPI {:?} on [{}]\n\
+                 # quadtune-gpu simulate --gains FILE | report --gains FILE\n{}",
+                self.cfg.tune.seed,
+                j[0],
+                j[1],
+                f.value,
+                scen.join(", "),
+                toml::to_string(&self.map.gains(&st.population[i])).expect("gains serialise")
+            );
+            write_atomic(&dir.join(format!("member-{k:03}.toml")), &text)?;
+        }
+        write_atomic(&self.path(files::PARETO), &csv)?;
+        // The paper's controllers on the same case, and the member with the lowest OPI.
+        let physics = self.cfg.physics();
+        let paper = |g: Gains| -> (f64, f64) {
+            let mut j = [0.0; 2];
+            for &s in &self.cfg.tune.scenarios {
+                let c = crate::sim::run::<f64>(&physics, &g.genome(), s);
+                let o = objectives(&physics.cost, &c.itae, &c.usqr);
+                j[0] += o[0] / scen.len() as f64;
+                j[1] += o[1] / scen.len() as f64;
+            }
+            (j[0], j[1])
+        };
+        let pts: Vec<(f64, f64)> = front
+            .iter()
+            .map(|&i| {
+                let j = objs(&st.fitness[i]);
+                (j[0], j[1])
+            })
+            .collect();
+        let mut marks = vec![
+            (
+                "paper NLPID (Table 5)".to_string(),
+                paper(crate::paper::nlpid_gains()),
+                plotters::style::RGBColor(31, 90, 200),
+            ),
+            (
+                "paper LPID (Table 4)".to_string(),
+                paper(crate::paper::lpid_gains()),
+                plotters::style::RGBColor(214, 39, 40),
+            ),
+        ];
+        if let Some(&b) = front
+            .iter()
+            .min_by(|&&a, &&b| st.fitness[a].total_cmp(&st.fitness[b]))
+        {
+            let j = objs(&st.fitness[b]);
+            marks.push((
+                format!("lowest OPI member ({:.4})", st.fitness[b].value),
+                (j[0], j[1]),
+                plotters::style::RGBColor(44, 160, 44),
+            ));
+        }
+        crate::report::plot::pareto_figure(&pts, &marks).save(&self.dir, "pareto")?;
+        Ok(())
     }
 
     fn best(&mut self, state: &State) -> anyhow::Result<()> {
@@ -479,7 +663,7 @@ impl RunFiles {
     }
 }
 
-impl Observer for RunFiles {
+impl Observer<AnyState> for RunFiles {
     fn observe(&mut self, state: &State, event: Event) -> anyhow::Result<()> {
         match event {
             Event::Started { .. } => {
@@ -495,25 +679,42 @@ impl Observer for RunFiles {
                 if every > 0 && state.generation.is_multiple_of(every) {
                     self.checkpoint(state)?;
                 }
+                let pop = self.cfg.tune.population_file_every;
+                if pop > 0 && state.generation.is_multiple_of(pop) {
+                    self.population_file(state)?;
+                }
             }
             Event::Finished(reason) => {
                 write_atomic(&self.path(files::HISTORY), &history_csv(state))?;
                 self.written_best = None;
                 self.best(state)?;
                 self.checkpoint(state)?;
+                self.population_file(state)?;
+                if let AnyState::Nsga2(st) = &state.opt {
+                    self.pareto(st)?;
+                }
+                let total = state.eval_s + state.host_s;
                 let summary = serde_json::json!({
                     "termination": reason,
                     "reason": reason.to_string(),
+                    "optimizer": self.optimizer.name(),
+                    "optimizer_stop": self.optimizer.stop(&state.opt),
+                    "optimizer_state": self.optimizer.summary(&state.opt),
+                    "max_evaluations": self.cfg.tune.max_evaluations,
                     "generation": state.generation,
                     "best_opi": state.best_fitness.value,
                     "best_diverged": state.best_fitness.diverged,
                     "evaluations": state.evaluations,
                     "elapsed_s": state.elapsed_s,
                     "session_wall_s": self.started.elapsed().as_secs_f64(),
+                    "evaluation_s": state.eval_s,
+                    "host_s": state.host_s,
+                    "host_fraction": if total > 0.0 { state.host_s / total } else { 0.0 },
+                    "host_s_per_generation": state.host_s / (state.generation + 1) as f64,
                     "evaluator": self.evaluator,
                     "controller": self.cfg.tune.controller.name(),
                     "genes": self.map.len(),
-                    "population": self.cfg.tune.population,
+                    "population": state.population().len(),
                     "seed": self.cfg.tune.seed,
                 });
                 write_atomic(
@@ -542,12 +743,150 @@ pub fn run<'a>(
     dir: &Path,
     resume: Option<State>,
     stop: Option<Arc<AtomicBool>>,
-    observers: Vec<Box<dyn Observer + 'a>>,
+    observers: Vec<Box<dyn Observer<AnyState> + 'a>>,
 ) -> anyhow::Result<Outcome> {
     cfg.validate()?;
     let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     run_with(cfg, dir, resume, stop, observers, evaluator)
+}
+
+/// Bytes one individual costs while a run holds it: the optimiser's copy, the asked batch,
+/// the batch sent to the evaluator and its full genome, the scores, the checkpoint and
+/// `population.csv` text (about 20 characters a gene), and one `RunCosts` per scenario.
+pub fn bytes_per_individual(genes: usize, scenarios: usize) -> u64 {
+    let vec = (std::mem::size_of::<Vec<f64>>() + 8 * genes) as u64;
+    let genome = std::mem::size_of::<Genome>() as u64;
+    let fitness = std::mem::size_of::<Fitness>() as u64;
+    let costs = std::mem::size_of::<crate::sim::RunCosts>() as u64;
+    4 * vec
+        + genome
+        + 3 * fitness
+        + (9 * genes as u64 + 32)
+        + (20 * genes as u64 + 40)
+        + scenarios as u64 * costs
+}
+
+/// Memory this process may still use, bytes: MemAvailable of /proc/meminfo, lowered to the
+/// cgroup's memory.max less its memory.current where one is set. None where neither exists.
+pub fn available_memory() -> Option<u64> {
+    let meminfo = std::fs::read_to_string("/proc/meminfo").ok().and_then(|t| {
+        t.lines()
+            .find(|l| l.starts_with("MemAvailable:"))
+            .and_then(|l| l.split_whitespace().nth(1)?.parse::<u64>().ok())
+            .map(|kb| kb * 1024)
+    });
+    let read = |p: &str| -> Option<u64> { std::fs::read_to_string(p).ok()?.trim().parse().ok() };
+    let cgroup = read("/sys/fs/cgroup/memory.max")
+        .map(|max| max.saturating_sub(read("/sys/fs/cgroup/memory.current").unwrap_or(0)));
+    match (meminfo, cgroup) {
+        (Some(a), Some(b)) => Some(a.min(b)),
+        (a, b) => a.or(b),
+    }
+}
+
+/// Refuses a population whose estimated footprint passes the memory available, naming the
+/// field and showing the arithmetic.
+pub fn check_memory(cfg: &Config, available: Option<u64>) -> anyhow::Result<()> {
+    let Some(avail) = available else {
+        return Ok(());
+    };
+    let t = &cfg.tune;
+    let genes = t.genes().len();
+    let (field, individuals) = match t.optimizer {
+        OptimizerKind::Ga | OptimizerKind::Nsga2 => ("tune.population", t.population as u64),
+        OptimizerKind::Cmaes => (
+            "tune.cmaes_population",
+            if t.cmaes_population == 0 {
+                crate::optim::cmaes::default_population(genes) as u64
+            } else {
+                t.cmaes_population as u64
+            },
+        ),
+    };
+    let per = bytes_per_individual(genes, t.scenarios.len());
+    let need = per.saturating_mul(individuals);
+    anyhow::ensure!(
+        need <= avail,
+        "{field} = {individuals} does not fit in memory: about {per} bytes per individual \
+         ({genes} genes, {} scenarios) x {individuals} = {:.1} GB, but {:.1} GB is available \
+         (MemAvailable / cgroup memory.max); the largest population that fits is about {}",
+        t.scenarios.len(),
+        need as f64 / 1e9,
+        avail as f64 / 1e9,
+        avail / per.max(1)
+    );
+    Ok(())
+}
+
+/// A problem scored at no cost (a cheap deterministic function of the genes), so that a
+/// run's time is the host's: asking, telling, statistics, observers and files.
+struct FreeProblem {
+    bounds: Bounds,
+}
+
+impl Problem for FreeProblem {
+    fn bounds(&self) -> &Bounds {
+        &self.bounds
+    }
+    fn evaluate(&mut self, genes: &[Vec<f64>]) -> anyhow::Result<Vec<Fitness>> {
+        Ok(genes
+            .iter()
+            .map(|g| {
+                let v: f64 = g
+                    .iter()
+                    .enumerate()
+                    .map(|(i, x)| {
+                        ((x - self.bounds.lo(i)) / self.bounds.width(i).max(1e-300) - 0.3).powi(2)
+                    })
+                    .sum();
+                Fitness::with_objectives(v, false, [v, 1.0 / (1.0 + v)])
+            })
+            .collect())
+    }
+}
+
+/// The host's time per generation (everything but `Evaluator::evaluate`: breeding or
+/// sampling, sorting, statistics, history, best gains, checkpoints and files as `cfg`
+/// writes them) for the configured optimiser at `population` individuals, averaged over
+/// `generations` generations after the initial one, with the run directory in a temporary
+/// folder.
+pub fn host_time_per_generation(
+    cfg: &Config,
+    population: usize,
+    generations: u64,
+) -> anyhow::Result<std::time::Duration> {
+    let mut c = cfg.clone();
+    match c.tune.optimizer {
+        OptimizerKind::Cmaes => c.tune.cmaes_population = population,
+        _ => c.tune.population = population,
+    }
+    c.tune.generations = generations;
+    c.tune.time_budget_s = 0.0;
+    c.tune.max_evaluations = 0;
+    c.tune.stall_generations = 0;
+    c.tune.target_opi = None;
+    c.validate()?;
+    check_memory(&c, available_memory())?;
+    let map = GenomeMap::new(&c);
+    static RUN: std::sync::atomic::AtomicUsize = std::sync::atomic::AtomicUsize::new(0);
+    let dir = std::env::temp_dir().join(format!(
+        "quadtune-host-time-{}-{}",
+        std::process::id(),
+        RUN.fetch_add(1, std::sync::atomic::Ordering::SeqCst)
+    ));
+    let problem = FreeProblem {
+        bounds: map.bounds(),
+    };
+    let result = Executor::new(problem, optimizer(&c, &map), c.tune.seed)
+        .termination(termination(&c, None))
+        .add_observer(RunFiles::new(&dir, &c, &map, "none (host timing)".into()))
+        .run();
+    let _ = std::fs::remove_dir_all(&dir);
+    let (state, _) = result?;
+    Ok(std::time::Duration::from_secs_f64(
+        state.host_s / (state.generation + 1) as f64,
+    ))
 }
 
 /// [`run`] with a given evaluator.
@@ -556,28 +895,18 @@ pub fn run_with<'a>(
     dir: &Path,
     resume: Option<State>,
     stop: Option<Arc<AtomicBool>>,
-    observers: Vec<Box<dyn Observer + 'a>>,
+    observers: Vec<Box<dyn Observer<AnyState> + 'a>>,
     evaluator: Box<dyn Evaluator + Send>,
 ) -> anyhow::Result<Outcome> {
     cfg.validate()?;
+    check_memory(cfg, available_memory())?;
     let problem = QuadProblem::new(cfg, evaluator);
     let map = problem.map().clone();
     let name = problem.evaluator_name();
-    if let Some(s) = &resume {
-        anyhow::ensure!(
-            s.population.len() == cfg.tune.population
-                && s.population.iter().all(|g| g.len() == map.len()),
-            "the checkpoint's population ({} x {}) does not match the configuration ({} x {})",
-            s.population.len(),
-            s.population.first().map_or(0, |g| g.len()),
-            cfg.tune.population,
-            map.len()
-        );
-    }
-    let solver = solver(cfg, &map);
+    let opt = optimizer(cfg, &map);
     let mut ex = match resume {
-        Some(s) => Executor::resume(problem, solver, s),
-        None => Executor::new(problem, solver, cfg.tune.seed),
+        Some(s) => Executor::resume(problem, opt, s),
+        None => Executor::new(problem, opt, cfg.tune.seed),
     }
     .termination(termination(cfg, stop))
     .add_observer(RunFiles::new(dir, cfg, &map, name.clone()));

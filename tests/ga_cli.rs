@@ -104,7 +104,7 @@ fn run_directory_loads_back_and_resumes() {
     let hist = std::fs::read_to_string(d.join("history.csv")).unwrap();
     assert_eq!(
         hist.lines().next().unwrap(),
-        "generation,best,mean,std,diverged,evals_per_s,elapsed_s"
+        "generation,best,mean,std,diverged,evals_per_s,elapsed_s,evaluations"
     );
     assert_eq!(hist.lines().count(), 4);
 
@@ -216,4 +216,53 @@ fn tunes_on_the_gpu_backend_when_an_adapter_exists() {
     ]);
     assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
     let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn cmaes_with_an_evaluation_budget_runs_end_to_end() {
+    let d = tmp("cmaes");
+    let mut args = TINY.to_vec();
+    args.extend([
+        "--optimizer",
+        "cmaes",
+        "--max-evaluations",
+        "40",
+        "--time-budget",
+        "0",
+        "--out",
+        s(&d),
+    ]);
+    let o = run(&args);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(err.contains("CMA-ES population 16"), "{err}");
+    assert!(err.contains("reached the evaluation budget"), "{err}");
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
+    assert_eq!(j["optimizer"], "cmaes");
+    assert_eq!(j["evaluations"], 32);
+    let _ = std::fs::remove_dir_all(d);
+}
+
+#[test]
+fn a_population_too_large_for_memory_is_refused_up_front() {
+    let d = tmp("huge");
+    let o = run(&[
+        "--population",
+        "100000000",
+        "--backend",
+        "cpu",
+        "--out",
+        s(&d),
+    ]);
+    assert_eq!(o.status.code(), Some(2), "{o:?}");
+    let err = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        !err.contains("tuning NLPID")
+            && err.contains("tune.population = 100000000 does not fit in memory")
+            && err.contains("bytes per individual")
+            && err.contains("GB is available"),
+        "{err}"
+    );
+    assert!(!d.join("checkpoint.bin").exists());
 }

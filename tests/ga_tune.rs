@@ -4,7 +4,7 @@
 use quadtune::config::Config;
 use quadtune::controller::{Gains, LOOPS};
 use quadtune::evaluator::{CpuEvaluator, Evaluator};
-use quadtune::ga::{Problem, TerminationReason};
+use quadtune::optim::{Problem, TerminationReason};
 use quadtune::tune::{self, files, GenomeMap, QuadProblem};
 use std::path::PathBuf;
 
@@ -65,6 +65,40 @@ fn same_seed_gives_the_same_history_and_gains() {
     for p in [a, b, d] {
         let _ = std::fs::remove_dir_all(p);
     }
+}
+
+/// The GA behind the ask/tell interface gives what the GA gave before the interface existed:
+/// these are the best OPIs of `quadtune-gpu --backend cpu --seed 1 --time-budget 0
+/// --generations 4 --population 24 --horizon 3 --dt 0.002` at commit 91b226a.
+#[test]
+fn ga_history_is_pinned_to_the_pre_interface_code() {
+    let c = cfg(&["tune.population=24", "tune.generations=4"]);
+    let d = tmp("pinned");
+    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let best: Vec<f64> = r.state.history.iter().map(|h| h.best).collect();
+    assert_eq!(
+        best,
+        [
+            1.6328031523573034,
+            1.5542306759374807,
+            1.159982090345963,
+            0.9390323683174875,
+            0.9390323683174875
+        ]
+    );
+    let mean: Vec<f64> = r.state.history.iter().map(|h| h.mean).collect();
+    assert_eq!(mean[0], 4.872399207335818);
+    assert_eq!(mean[4], 1.3190272965274608);
+    // history.csv's evaluations column is the running total of the per-generation counts.
+    let mut total = 0;
+    for h in &r.state.history {
+        total += h.evaluations;
+        assert_eq!(h.total_evaluations, total);
+    }
+    assert_eq!(r.state.evaluations, total);
+    let last = read(&d, files::HISTORY).lines().last().unwrap().to_string();
+    assert!(last.ends_with(&format!(",{total}")), "{last}");
+    let _ = std::fs::remove_dir_all(d);
 }
 
 #[test]
@@ -328,4 +362,191 @@ fn hurwitz_failures_get_the_penalty_without_simulating() {
     let rep = quadtune::hurwitz::check(&p.map().gains(&paper), &c.vehicle);
     assert!(rep.loops[0].passes);
     assert_eq!(LOOPS[0], "x");
+}
+
+#[test]
+fn cmaes_resume_equals_uninterrupted() {
+    let sets = |g: &'static str| {
+        vec![
+            "tune.optimizer=\"cmaes\"",
+            g,
+            "tune.checkpoint_every=2",
+            "sim.horizon=1.0",
+        ]
+    };
+    let full = cfg(&sets("tune.generations=9"));
+    let a = tmp("cm-resume-a");
+    let ra = tune::run_with(&full, &a, None, None, vec![], cpu()).unwrap();
+    assert_eq!(ra.state.population().len(), 16); // 4 + floor(3 ln 72)
+    let part = cfg(&sets("tune.generations=4"));
+    let b = tmp("cm-resume-b");
+    tune::run_with(&part, &b, None, None, vec![], cpu()).unwrap();
+    let saved = Config::load(&b.join(files::CONFIG)).unwrap();
+    let mut more = saved.clone();
+    more.tune.generations = 9;
+    let state = tune::load_checkpoint(&b).unwrap();
+    assert_eq!(state.generation, 4);
+    let rb = tune::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
+    assert_eq!(history_without_timing(&a), history_without_timing(&b));
+    assert_eq!(read(&a, files::BEST_GAINS), read(&b, files::BEST_GAINS));
+    assert_eq!(read(&a, files::POPULATION), read(&b, files::POPULATION));
+    assert_eq!(ra.state.opt, rb.state.opt);
+    // A GA checkpoint does not resume as CMA-ES.
+    let g = cfg(&["tune.population=8", "tune.generations=1", "sim.horizon=1.0"]);
+    let c = tmp("cm-resume-c");
+    tune::run_with(&g, &c, None, None, vec![], cpu()).unwrap();
+    let ga_state = tune::load_checkpoint(&c).unwrap();
+    let e = tune::run_with(&full, &c, Some(ga_state), None, vec![], cpu()).unwrap_err();
+    assert!(e.to_string().contains("tune.optimizer"), "{e}");
+    for p in [a, b, c] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}
+
+#[test]
+fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
+    // GA, population 24, elitism 2: 24 first, then at most 22 a generation.
+    let c = cfg(&[
+        "tune.population=24",
+        "tune.generations=100",
+        "tune.max_evaluations=70",
+        "sim.horizon=1.0",
+    ]);
+    let d = tmp("maxev-ga");
+    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    assert_eq!(r.reason, TerminationReason::MaxEvaluations);
+    assert_eq!(r.state.generation, 2);
+    assert!(r.state.evaluations <= 70 && r.state.evaluations + 22 > 70);
+    // CMA-ES, population 16: six batches (96), the seventh would pass 100.
+    let c = cfg(&[
+        "tune.optimizer=\"cmaes\"",
+        "tune.generations=100",
+        "tune.max_evaluations=100",
+        "sim.horizon=1.0",
+    ]);
+    let e = tmp("maxev-cm");
+    let r = tune::run_with(&c, &e, None, None, vec![], cpu()).unwrap();
+    assert_eq!(r.reason, TerminationReason::MaxEvaluations);
+    assert_eq!(r.state.evaluations, 96);
+    let summary: serde_json::Value = serde_json::from_str(&read(&e, files::SUMMARY)).unwrap();
+    assert_eq!(summary["termination"], "max-evaluations");
+    assert_eq!(summary["optimizer"], "cmaes");
+    assert_eq!(summary["optimizer_state"]["population"], 16);
+    let hist = read(&e, files::HISTORY);
+    assert!(hist.lines().last().unwrap().ends_with(",96"), "{hist}");
+    for p in [d, e] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}
+
+#[test]
+fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
+    let c = cfg(&[
+        "tune.population=16",
+        "tune.generations=3",
+        "tune.checkpoint_every=1",
+        "sim.horizon=1.0",
+    ]);
+    let d = tmp("binary");
+    // While the run goes, population.csv is not written (population_file_every = 0).
+    struct NoPopFile(PathBuf, usize);
+    impl quadtune::optim::Observer<quadtune::optim::AnyState> for NoPopFile {
+        fn observe(&mut self, _: &tune::State, e: quadtune::optim::Event) -> anyhow::Result<()> {
+            if e == quadtune::optim::Event::Generation {
+                assert!(!self.0.join(files::POPULATION).exists());
+                assert!(self.0.join(files::CHECKPOINT).exists());
+                self.1 += 1;
+            }
+            Ok(())
+        }
+    }
+    let mut spy = NoPopFile(d.clone(), 0);
+    let r = tune::run_with(&c, &d, None, None, vec![Box::new(&mut spy)], cpu()).unwrap();
+    assert_eq!(spy.1, 4);
+    assert!(d.join(files::POPULATION).exists());
+    let bytes = std::fs::read(d.join(files::CHECKPOINT)).unwrap();
+    assert!(bytes.starts_with(tune::CHECKPOINT_MAGIC));
+    // Compact: about 8 bytes a gene (72 genes x 16 individuals) plus the history.
+    assert!(bytes.len() < 16 * 72 * 8 + 4000, "{} bytes", bytes.len());
+    let back = tune::state_from_checkpoint_bytes(&bytes).unwrap();
+    assert_eq!(back.opt, r.state.opt);
+    assert_eq!(back.history, r.state.history);
+    let e = tune::state_from_checkpoint_bytes(b"population = []").unwrap_err();
+    assert!(e.contains("magic"), "{e}");
+    let e = tune::state_from_checkpoint_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
+    assert!(e.contains("corrupt"), "{e}");
+    // Asked for, it comes every N generations.
+    let c = cfg(&[
+        "tune.population=16",
+        "tune.generations=1",
+        "tune.population_file_every=1",
+        "sim.horizon=1.0",
+    ]);
+    let d2 = tmp("binary-pop");
+    struct PopFile(PathBuf);
+    impl quadtune::optim::Observer<quadtune::optim::AnyState> for PopFile {
+        fn observe(&mut self, _: &tune::State, e: quadtune::optim::Event) -> anyhow::Result<()> {
+            if e == quadtune::optim::Event::Generation {
+                assert!(self.0.join(files::POPULATION).exists());
+            }
+            Ok(())
+        }
+    }
+    tune::run_with(
+        &c,
+        &d2,
+        None,
+        None,
+        vec![Box::new(PopFile(d2.clone()))],
+        cpu(),
+    )
+    .unwrap();
+    let summary: serde_json::Value = serde_json::from_str(&read(&d, files::SUMMARY)).unwrap();
+    let (h, e) = (
+        summary["host_s"].as_f64().unwrap(),
+        summary["evaluation_s"].as_f64().unwrap(),
+    );
+    assert!(h > 0.0 && e > 0.0 && h + e <= summary["elapsed_s"].as_f64().unwrap() + 1e-9);
+    for p in [d, d2] {
+        let _ = std::fs::remove_dir_all(p);
+    }
+}
+
+#[test]
+fn a_population_that_cannot_fit_is_refused_with_the_estimate() {
+    let c = cfg(&["tune.population=100000000"]);
+    let e = tune::check_memory(&c, Some(8_000_000_000))
+        .unwrap_err()
+        .to_string();
+    assert!(
+        e.contains("tune.population = 100000000 does not fit"),
+        "{e}"
+    );
+    let per = tune::bytes_per_individual(72, 1);
+    assert!((2_000..8_000).contains(&per), "{per}");
+    assert!(e.contains(&format!("{per} bytes per individual")), "{e}");
+    assert!(e.contains(&format!("about {}", 8_000_000_000 / per)), "{e}");
+    tune::check_memory(&cfg(&["tune.population=4096"]), Some(8_000_000_000)).unwrap();
+    let c = cfg(&[
+        "tune.optimizer=\"cmaes\"",
+        "tune.cmaes_population=100000000",
+    ]);
+    let e = tune::check_memory(&c, Some(8_000_000_000))
+        .unwrap_err()
+        .to_string();
+    assert!(e.contains("tune.cmaes_population"), "{e}");
+}
+
+#[test]
+fn host_time_per_generation_is_measured() {
+    let c = cfg(&[]);
+    for opt in ["ga", "cmaes"] {
+        let c = c
+            .clone()
+            .with_overrides(&[format!("tune.optimizer=\"{opt}\"")])
+            .unwrap();
+        let t = tune::host_time_per_generation(&c, 256, 3).unwrap();
+        eprintln!("{opt}: host time per generation at 256: {t:?}");
+        assert!(t > std::time::Duration::ZERO && t < std::time::Duration::from_secs(5));
+    }
 }
