@@ -375,34 +375,39 @@ def rust_reference(binary, genome, horizon, dt, mode):
         os.unlink(path)
 
 
-def check(genomes, steps, horizon, dt, mode, binary, opi_tol, axis_tol, weighted_tol):
-    """Largest relative differences JAX f32 vs Rust f64, per genome; asserts the tolerances:
-    OPI `opi_tol`, per-axis ITAE / USQR `weighted_tol` on the weighted axes (x, y, z, psi)
-    and `axis_tol` on the weight-0 phi / theta axes (small attitude errors, f32-sensitive)."""
-    jx = evaluate(genomes, steps, dt, mode)
+def check(jx, genomes, horizon, dt, mode, binary, opi_tol, axis_tol, weighted_tol):
+    """Relative differences of the JAX f32 costs `jx` (from `evaluate`) against the Rust f64
+    reference for each of `genomes` (the first rows of the evaluated population), and the
+    tolerances they break: OPI `opi_tol`; per-axis ITAE / USQR `weighted_tol` on the weighted
+    axes (x, y, z, psi), `axis_tol` on the weight-0 phi / theta axes (small attitude errors,
+    the most f32-sensitive). A diverged run must diverge after the same number of steps."""
     rows, failures = [], []
     rel = lambda a, b: abs(a - b) / max(abs(b), 1e-30)  # noqa: E731
     for i, g in enumerate(genomes):
         r = rust_reference(binary, g, horizon, dt, mode)
         row = {"genome": i, "opi_jax": float(jx["opi"][i]), "opi_rust": r["opi"],
                "opi_rel": rel(jx["opi"][i], r["opi"]),
-               "diverged_jax": bool(jx["diverged"][i]), "diverged_rust": r["diverged"]}
+               "diverged_jax": bool(jx["diverged"][i]), "diverged_rust": r["diverged"],
+               "steps_jax": int(jx["steps"][i]), "steps_rust": r["steps"]}
         for kind in ("itae", "usqr"):
             for a, ax in enumerate(LOOPS):
                 row[f"{kind}_{ax}_rel"] = rel(jx[kind][i, a], r["axes"][ax][kind])
-        weighted = max(row[f"{k}_{ax}_rel"] for k in ("itae", "usqr") for ax in ("x", "y", "z", "psi"))
-        unweighted = max(row[f"{k}_{ax}_rel"] for k in ("itae", "usqr") for ax in ("phi", "theta"))
-        row["weighted_axes_max_rel"], row["phi_theta_max_rel"] = weighted, unweighted
+        row["weighted_axes_max_rel"] = max(
+            row[f"{k}_{ax}_rel"] for k in ("itae", "usqr") for ax in ("x", "y", "z", "psi"))
+        row["phi_theta_max_rel"] = max(
+            row[f"{k}_{ax}_rel"] for k in ("itae", "usqr") for ax in ("phi", "theta"))
         rows.append(row)
         if row["diverged_jax"] != row["diverged_rust"]:
-            failures.append(f"genome {i}: diverged {row['diverged_jax']} (JAX) vs {row['diverged_rust']} (Rust)")
+            failures.append(f"genome {i}: diverged {row['diverged_jax']} (JAX) vs "
+                            f"{row['diverged_rust']} (Rust)")
         elif row["diverged_rust"]:
-            if int(jx["steps"][i]) != r["steps"]:
-                failures.append(f"genome {i}: diverged after {jx['steps'][i]} (JAX) vs {r['steps']} (Rust) steps")
+            if row["steps_jax"] != row["steps_rust"]:
+                failures.append(f"genome {i}: diverged after {row['steps_jax']} (JAX) vs "
+                                f"{row['steps_rust']} (Rust) steps")
         else:
             for what, v, tol in (("OPI", row["opi_rel"], opi_tol),
-                                 ("x/y/z/psi ITAE,USQR", weighted, weighted_tol),
-                                 ("phi/theta ITAE,USQR", unweighted, axis_tol)):
+                                 ("x/y/z/psi ITAE, USQR", row["weighted_axes_max_rel"], weighted_tol),
+                                 ("phi/theta ITAE, USQR", row["phi_theta_max_rel"], axis_tol)):
                 if not v <= tol:
                     failures.append(f"genome {i}: {what} relative difference {v:.3g} > {tol:g}")
     return rows, failures
@@ -438,13 +443,13 @@ def main(argv=None):
     ap.add_argument("--repeats", type=positive(int, "--repeats"), default=1,
                     help="timed runs per mode (the best is reported)")
     ap.add_argument("--check", action="store_true",
-                    help="compare the first --check-genomes genomes with the Rust f64 reference "
-                         "(exit 1 on disagreement) before timing")
+                    help="compare the first --check-genomes genomes of the timed run with the Rust "
+                         "f64 reference (exit 1 on disagreement)")
     ap.add_argument("--check-genomes", type=positive(int, "--check-genomes"), default=4)
     ap.add_argument("--binary", default=os.path.join(os.path.dirname(__file__), "..", "..",
                                                      "target", "release", "quadtune-gpu"))
-    ap.add_argument("--opi-tol", type=float, default=1e-3)
-    ap.add_argument("--weighted-tol", type=float, default=2e-3)
+    ap.add_argument("--opi-tol", type=float, default=1e-4)
+    ap.add_argument("--weighted-tol", type=float, default=1e-3)
     ap.add_argument("--axis-tol", type=float, default=2e-2)
     ap.add_argument("--no-timing", action="store_true", help="with --check: skip the timed runs")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
@@ -458,6 +463,8 @@ def main(argv=None):
         ap.error(f"--devices = {a.devices} but jax sees {jax.device_count()} devices "
                  f"(XLA_FLAGS = {os.environ.get('XLA_FLAGS', '')!r})")
     modes = ["zoh", "every-stage"] if a.mode == "both" else [a.mode]
+    if a.check and not os.path.isfile(a.binary):
+        ap.error(f"--binary = {a.binary} does not exist (run `cargo build --release` first)")
     genomes = population(a.population, a.seed, a.sigma)
     report = {
         "peer": "jax", "jax": jax.__version__, "jaxlib": _version("jaxlib"),
@@ -469,9 +476,28 @@ def main(argv=None):
     ok = True
     for mode in modes:
         res = {}
+        # One compile and one run per mode: the check reads the first rows of the timed run.
+        n_eval = a.check_genomes if a.no_timing else a.population
+        runs = [evaluate(genomes[:n_eval], steps, a.dt, mode)
+                for _ in range(1 if a.no_timing else a.repeats)]
+        if not a.no_timing:
+            best = min(r["run_s"] for r in runs)
+            conv = ~runs[0]["diverged"]
+            res.update(compile_s=runs[0]["compile_s"], run_s=[r["run_s"] for r in runs],
+                       evaluations_per_s=a.population / best,
+                       instance_steps_per_s=a.population * steps / best,
+                       diverged=int((~conv).sum()),
+                       mean_opi_converged=float(np.mean(runs[0]["opi"][conv])) if conv.any() else None)
+            if not a.json:
+                print(f"{mode}: population {a.population}, T = {a.horizon} s, dt = {a.dt} s: "
+                      f"{res['evaluations_per_s']:.1f} evaluations/s, "
+                      f"{res['instance_steps_per_s']:.3g} instance-steps/s "
+                      f"(best of {a.repeats}: {best:.2f} s; compile {res['compile_s']:.1f} s; "
+                      f"{res['diverged']} diverged)", flush=True)
         if a.check:
-            rows, failures = check(genomes[:a.check_genomes], steps, a.horizon, a.dt, mode,
-                                   a.binary, a.opi_tol, a.axis_tol, a.weighted_tol)
+            k = min(a.check_genomes, a.population)
+            rows, failures = check(runs[0], genomes[:k], a.horizon, a.dt, mode, a.binary,
+                                   a.opi_tol, a.axis_tol, a.weighted_tol)
             res["check"] = {"rows": rows, "failures": failures, "passed": not failures,
                             "tolerances": {"opi": a.opi_tol, "weighted_axes": a.weighted_tol,
                                            "phi_theta": a.axis_tol}}
@@ -480,26 +506,14 @@ def main(argv=None):
                 print(f"check {mode}: {len(rows)} genomes vs Rust f64 "
                       f"({'passed' if not failures else 'FAILED'})")
                 for r in rows:
+                    state = (f"diverged after {r['steps_jax']} / {r['steps_rust']} steps"
+                             if r["diverged_rust"] or r["diverged_jax"] else "converged")
                     print(f"  genome {r['genome']}: OPI {r['opi_jax']:.7g} vs {r['opi_rust']:.7g} "
-                          f"(rel {r['opi_rel']:.2e}); x/y/z/psi max rel {r['weighted_axes_max_rel']:.2e}; "
-                          f"phi/theta max rel {r['phi_theta_max_rel']:.2e}")
+                          f"(rel {r['opi_rel']:.2e}); x/y/z/psi max rel "
+                          f"{r['weighted_axes_max_rel']:.2e}; phi/theta max rel "
+                          f"{r['phi_theta_max_rel']:.2e}; {state}")
                 for f in failures:
                     print(f"  {f}")
-        if not a.no_timing:
-            runs = [evaluate(genomes, steps, a.dt, mode) for _ in range(a.repeats)]
-            best = min(r["run_s"] for r in runs)
-            res.update(compile_s=runs[0]["compile_s"], run_s=[r["run_s"] for r in runs],
-                       evaluations_per_s=a.population / best,
-                       instance_steps_per_s=a.population * steps / best,
-                       diverged=int(runs[0]["diverged"].sum()),
-                       mean_opi_converged=float(np.mean(runs[0]["opi"][~runs[0]["diverged"]]))
-                       if (~runs[0]["diverged"]).any() else None)
-            if not a.json:
-                print(f"{mode}: population {a.population}, T = {a.horizon} s, dt = {a.dt} s: "
-                      f"{res['evaluations_per_s']:.1f} evaluations/s, "
-                      f"{res['instance_steps_per_s']:.3g} instance-steps/s "
-                      f"(best of {a.repeats}: {best:.2f} s; compile {res['compile_s']:.1f} s; "
-                      f"{res['diverged']} diverged)")
         report["results"][mode] = res
     if a.json:
         print(json.dumps(report, indent=2, default=float))
