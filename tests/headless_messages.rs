@@ -32,7 +32,10 @@ fn assert_quiet(what: &str, o: &Output) {
     let all = text(o);
     assert!(o.status.success(), "{what} failed: {all}");
     let bad: Vec<&str> = all.lines().filter(|l| l.contains(MESSAGE)).collect();
-    assert!(bad.is_empty(), "{what} printed {bad:?}; full output:\n{all}");
+    assert!(
+        bad.is_empty(),
+        "{what} printed {bad:?}; full output:\n{all}"
+    );
 }
 
 /// The adapter lines of `info` ("  name (backend, type, ...)" under "adapters (n):").
@@ -125,8 +128,16 @@ fn the_adapters_found_stay_the_same() {
         .unwrap_or_else(|| panic!("no device id in the layer's list:\n{listing}"))
         .to_string();
     let on = headless_with(&["info", "--backend", "gpu"], &id);
-    assert_quiet(&format!("info --backend gpu, MESA_VK_DEVICE_SELECT={id}"), &on);
-    assert_eq!(off_list, adapter_lines(&text(&on)), "layer on:\n{}", text(&on));
+    assert_quiet(
+        &format!("info --backend gpu, MESA_VK_DEVICE_SELECT={id}"),
+        &on,
+    );
+    assert_eq!(
+        off_list,
+        adapter_lines(&text(&on)),
+        "layer on:\n{}",
+        text(&on)
+    );
 }
 
 /// [`headless`] with the user's own MESA_VK_DEVICE_SELECT.
