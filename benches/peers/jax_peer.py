@@ -213,7 +213,7 @@ def within_bounds(x):
     return ok
 
 
-def closed_loop(genome, steps, dt, mode):
+def closed_loop(genome, steps, dt, mode, unroll=1):
     """One individual on the step scenario for `steps` RK4 steps of `dt` (f32), controller
     "zoh" or "every-stage". Returns ITAE and USQR of the six loops as Kahan (sum, carry)
     pairs, the alive flag and the plant steps taken (src/sim.rs `RunState::advance`)."""
@@ -290,7 +290,7 @@ def closed_loop(genome, steps, dt, mode):
 
     st0 = dict(x=z12, xc=z12, ei=z6, eic=z6, ep=z6, itae=z6, itaec=z6, usqr=z6, usqrc=z6,
                alive=jnp.array(True), steps=jnp.array(steps, jnp.int32))
-    st, _ = jax.lax.scan(body, st0, jnp.arange(steps, dtype=jnp.int32))
+    st, _ = jax.lax.scan(body, st0, jnp.arange(steps, dtype=jnp.int32), unroll=unroll)
     # The last sample (t = N dt) only adds to the costs.
     err, u, _ = sample_at(st, jnp.array(steps == 0))
     t_end = jnp.array(steps, jnp.int32).astype(jnp.float32) * dt
@@ -308,17 +308,17 @@ def population(n, seed, sigma):
     return PAPER_NLPID[None, :] * np.exp(rng.normal(0.0, sigma, size=(n, 72)))
 
 
-def build(n, steps, dt, mode):
+def build(n, steps, dt, mode, unroll=1):
     """The compiled, sharded evaluator for n genomes (n a multiple of the device count)."""
     mesh = Mesh(np.array(jax.devices()), ("pop",))
     rows = NamedSharding(mesh, PartitionSpec("pop", None))
-    fn = jax.jit(jax.vmap(lambda g: closed_loop(g, steps, dt, mode)),
+    fn = jax.jit(jax.vmap(lambda g: closed_loop(g, steps, dt, mode, unroll)),
                  in_shardings=rows, out_shardings=NamedSharding(mesh, PartitionSpec("pop")))
     spec = jax.ShapeDtypeStruct((n, 72), jnp.float32, sharding=rows)
     return fn.lower(spec).compile(), rows
 
 
-def evaluate(genomes, steps, dt, mode):
+def evaluate(genomes, steps, dt, mode, unroll=1):
     """Costs of each genome in f64: dict of itae, usqr (n, 6), opi, diverged, steps, and the
     timings. Pads the population to a multiple of the device count."""
     n = len(genomes)
@@ -326,7 +326,7 @@ def evaluate(genomes, steps, dt, mode):
     padded = -(-n // nd) * nd
     g = np.concatenate([genomes, np.repeat(genomes[:1], padded - n, axis=0)]).astype(F32)
     t0 = time.perf_counter()
-    exe, rows = build(padded, steps, dt, mode)
+    exe, rows = build(padded, steps, dt, mode, unroll)
     compile_s = time.perf_counter() - t0
     g = jax.device_put(g, rows)
     t0 = time.perf_counter()
@@ -452,6 +452,8 @@ def main(argv=None):
     ap.add_argument("--weighted-tol", type=float, default=1e-3)
     ap.add_argument("--axis-tol", type=float, default=2e-2)
     ap.add_argument("--no-timing", action="store_true", help="with --check: skip the timed runs")
+    ap.add_argument("--unroll", type=positive(int, "--unroll"), default=1,
+                    help="RK4 steps per lax.scan iteration")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     a = ap.parse_args(argv)
     if not (np.isfinite(a.sigma) and a.sigma >= 0):
@@ -478,7 +480,7 @@ def main(argv=None):
         res = {}
         # One compile and one run per mode: the check reads the first rows of the timed run.
         n_eval = a.check_genomes if a.no_timing else a.population
-        runs = [evaluate(genomes[:n_eval], steps, a.dt, mode)
+        runs = [evaluate(genomes[:n_eval], steps, a.dt, mode, a.unroll)
                 for _ in range(1 if a.no_timing else a.repeats)]
         if not a.no_timing:
             best = min(r["run_s"] for r in runs)
