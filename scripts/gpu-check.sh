@@ -1,7 +1,8 @@
 #!/usr/bin/env bash
 # One-shot GPU check for a machine with a real GPU: build, list adapters, run the GPU-path
-# tests (parity vs the CPU f64 reference, dispatch split, guards, layout) and the throughput
-# benchmark. Everything goes to stdout and to $OUT (or ./gpu-check-out) as text files.
+# tests (parity vs the CPU f64 reference, dispatch split, guards, layout) and
+# `quadtune-gpu bench` (every backend, both update modes). Everything goes to stdout and to
+# $OUT (or ./gpu-check-out) as text files.
 #
 #   scripts/gpu-check.sh                 # full run (about 5-10 minutes on a recent GPU)
 #   QT_BENCH_SIZES=256,4096 scripts/gpu-check.sh
@@ -31,7 +32,7 @@ step "info"
 
 step "simulate: paper NLPID, gpu vs cpu"
 ./target/release/quadtune-gpu simulate --backend gpu --json 2>/dev/null > "$out/simulate-gpu.json" || status=1
-./target/release/quadtune-gpu simulate --backend cpu --json 2>/dev/null > "$out/simulate-cpu.json" || status=1
+./target/release/quadtune-gpu simulate --backend reference --json 2>/dev/null > "$out/simulate-cpu.json" || status=1
 grep -h '"opi"' "$out"/simulate-*.json | tee "$out/simulate-opi.txt"
 
 step "GPU tests"
@@ -42,8 +43,10 @@ for t in gpu_layout gpu_guards gpu_parity gpu_cli; do
 done
 
 step "benchmark"
-QT_BENCH_BUDGET_S="${QT_BENCH_BUDGET_S:-300}" timeout 1800 cargo bench --bench throughput 2>&1 \
-  | grep -v XDG_RUNTIME_DIR | tee "$out/bench.txt" || status=1
+# The GPU at every size; the CPU rows are skipped where they would pass the budget.
+timeout 1800 ./target/release/quadtune-gpu bench \
+  --sizes "${QT_BENCH_SIZES:-256,1024,4096,16384,65536}" --budget-s "${QT_BENCH_BUDGET_S:-60}" \
+  --host-sizes '' 2>&1 | tee "$out/bench.txt" || status=1
 
 step "done (status $status); results in $out/"
 exit "$status"

@@ -2,7 +2,8 @@
 //! gains and adversarial genomes, on whatever adapter exists (lavapipe in CI).
 //!
 //! Without an adapter these tests skip with a printed reason; with `CI` set they fail.
-//! Every random test draws a fresh seed (printed; `GPU_PARITY_SEED=<n>` replays one).
+//! The random tests use a fixed seed (printed); `GPU_PARITY_SEED=<n>` picks another one and
+//! `GPU_PARITY_SEED=fresh` a new one each run.
 
 // Axis loops index several parallel [f64; 6] arrays at once.
 #![allow(clippy::needless_range_loop)]

@@ -1,7 +1,8 @@
 //! The lane-parallel f32 CPU evaluator against the f64 reference, with the GPU's tolerances
 //! (tests/parity), and lane by lane against the scalar f32 run of the same source.
 //!
-//! Every random test draws a fresh seed (printed; `GPU_PARITY_SEED=<n>` replays one).
+//! The random tests use a fixed seed (printed); `GPU_PARITY_SEED=<n>` picks another one and
+//! `GPU_PARITY_SEED=fresh` a new one each run.
 
 mod parity;
 

@@ -20,6 +20,7 @@ use serde::Serialize;
 use std::time::Instant;
 
 const DEFAULT_CONFIG: &str = include_str!("../../configs/paper-nlpid.toml");
+const TUNE_CONFIG: &str = include_str!("../../configs/default.toml");
 
 #[derive(Debug, Args, Clone)]
 pub struct BenchArgs {
@@ -48,9 +49,53 @@ pub struct BenchArgs {
     /// CPU threads (0: every core).
     #[arg(long, default_value_t = 0)]
     pub threads: usize,
+    /// Populations at which to time the tuner's host side per generation (breeding, sorting,
+    /// statistics, files: everything but the evaluator), for the GA and CMA-ES on the
+    /// built-in tuning case; empty (`--host-sizes ''`) skips it.
+    #[arg(long, value_delimiter = ',', default_value = "4096,65536")]
+    pub host_sizes: Vec<usize>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+}
+
+#[derive(Debug, Serialize)]
+struct HostRow {
+    optimizer: &'static str,
+    population: usize,
+    host_ms_per_generation: f64,
+    /// The host's share of a generation when the `cpu` backend scores it (the built-in tuning
+    /// case's steps per run, at the `cpu` zoh rate measured above for this population).
+    share_of_generation_cpu: Option<f64>,
+}
+
+/// Host time per generation of the GA and CMA-ES (3 generations, scored by a free problem).
+fn host_rows(sizes: &[usize], rows: &[Row]) -> anyhow::Result<Vec<HostRow>> {
+    let base = quadtune::config::Config::from_toml_str(TUNE_CONFIG, "configs/default.toml")?;
+    let tune_steps = base.physics().sim.steps_for(Scenario::Step) as f64;
+    let mut out = Vec::new();
+    for opt in ["ga", "cmaes"] {
+        let cfg = base.with_overrides(&[format!("tune.optimizer=\"{opt}\"")])?;
+        for &p in sizes.iter().filter(|&&p| p > 0) {
+            let host = quadtune::tune::host_time_per_generation(&cfg, p, 3)?.as_secs_f64();
+            // The cpu row of the same population, zoh (the tuning case's mode).
+            let rate = rows
+                .iter()
+                .find(|r| r.backend == "cpu" && r.mode == "zoh" && r.population == p)
+                .and_then(|r| r.instance_steps_per_s);
+            let share = rate.map(|steps_per_s| {
+                let eval = p as f64 * tune_steps / steps_per_s;
+                host / (host + eval)
+            });
+            out.push(HostRow {
+                optimizer: opt,
+                population: p,
+                host_ms_per_generation: host * 1e3,
+                share_of_generation_cpu: share,
+            });
+        }
+    }
+    Ok(out)
 }
 
 #[derive(Debug, Serialize)]
@@ -281,8 +326,27 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             }
         }
     }
+    let host = host_rows(&args.host_sizes, &rows)?;
+    if !args.json && !host.is_empty() {
+        println!();
+        println!("host side of a tuning generation (configs/default.toml: {} steps per run):", 
+            quadtune::config::Config::from_toml_str(TUNE_CONFIG, "configs/default.toml")?.physics().sim.steps_for(Scenario::Step));
+        println!();
+        println!("| optimiser | population | host ms per generation | share of a generation on cpu |");
+        println!("|---|---:|---:|---:|");
+        for h in &host {
+            println!(
+                "| {} | {} | {:.1} | {} |",
+                h.optimizer,
+                h.population,
+                h.host_ms_per_generation,
+                h.share_of_generation_cpu.map_or("-".into(), |s| format!("{:.1} %", s * 100.0))
+            );
+        }
+    }
     if args.json {
         let j = serde_json::json!({
+            "host": host,
             "machine": machine,
             "settings": {
                 "gains": cfg.gains.kind(),

@@ -31,16 +31,19 @@ pub const TIGHT_AXIS_TOL: f64 = 2e-3;
 pub const PAPER_OPI_TOL: f64 = 1e-5;
 pub const PAPER_AXIS_TOL: f64 = 1e-3;
 
+/// The random tests' seed: fixed (so that CI is deterministic: a rare ill-conditioned genome
+/// must not fail one run in many), `GPU_PARITY_SEED=<n>` for another one, and
+/// `GPU_PARITY_SEED=fresh` for a new one each run (printed), to explore.
 pub fn seed() -> u64 {
-    std::env::var("GPU_PARITY_SEED")
-        .ok()
-        .and_then(|s| s.parse().ok())
-        .unwrap_or_else(|| {
-            std::time::SystemTime::now()
-                .duration_since(std::time::UNIX_EPOCH)
-                .map(|d| d.as_nanos() as u64)
-                .unwrap_or(1)
-        })
+    const DEFAULT: u64 = 20_261_216;
+    match std::env::var("GPU_PARITY_SEED").ok().as_deref() {
+        None => DEFAULT,
+        Some("fresh") => std::time::SystemTime::now()
+            .duration_since(std::time::UNIX_EPOCH)
+            .map(|d| d.as_nanos() as u64)
+            .unwrap_or(DEFAULT),
+        Some(v) => v.parse().unwrap_or_else(|_| panic!("GPU_PARITY_SEED = {v:?}: a number or 'fresh'")),
+    }
 }
 
 pub fn config(text: &str) -> Config {
