@@ -30,10 +30,10 @@ fn simulate_gpu_matches_cpu_on_paper_gains() {
     }
     for config in ["configs/paper-nlpid.toml", "configs/paper-lpid.toml"] {
         let g = simulate_json("gpu", &["--config", config]);
-        let c = simulate_json("cpu", &["--config", config]);
+        let c = simulate_json("reference", &["--config", config]);
         let (go, co) = (g["opi"].as_f64().unwrap(), c["opi"].as_f64().unwrap());
         assert!(g["costs_from"].as_str().unwrap().starts_with("gpu"));
-        assert!(c["costs_from"].as_str().unwrap().starts_with("cpu"));
+        assert!(c["costs_from"].as_str().unwrap().starts_with("reference"));
         let rel = (go - co).abs() / co;
         eprintln!("{config}: OPI gpu {go} cpu {co} (rel {rel:.1e})");
         assert!(rel < 1e-5, "{config}: OPI gpu {go} cpu {co}");

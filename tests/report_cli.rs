@@ -66,7 +66,7 @@ fn strip(v: &serde_json::Value) -> serde_json::Value {
 
 /// `simulate --json --backend cpu` with these arguments, provenance keys removed.
 fn simulate_json(args: &[&str]) -> serde_json::Value {
-    let mut a = vec!["simulate", "--json", "--backend", "cpu"];
+    let mut a = vec!["simulate", "--json", "--backend", "reference"];
     a.extend_from_slice(args);
     strip(&serde_json::from_str(&run_ok(&a)).unwrap())
 }
@@ -194,7 +194,7 @@ fn report_numbers_equal_simulate_json() {
             assert_eq!(strip(&c["cases"][s]["simulate"]), sim, "{kind} {s}");
             assert_eq!(
                 c["cases"][s]["simulate"]["costs_from"],
-                "cpu (f64 reference)"
+                "reference (cpu f64)"
             );
         }
     }

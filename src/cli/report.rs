@@ -2,7 +2,7 @@
 //! controllers, written as figures (PNG + SVG), `report.md` and `report.json`.
 //!
 //! The numbers of each run are [`super::simulate::to_json`] of [`quadtune::analysis::analyse`]
-//! with every step recorded: exactly what `simulate --json --backend cpu` prints for the same
+//! with every step recorded: exactly what `simulate --json --backend reference` prints for the same
 //! gains, configuration and scenario (the report always uses the CPU f64 reference, so its
 //! costs and its trace-based figures come from the same run).
 
@@ -175,8 +175,8 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
                 quadtune::analysis::trace_stride(&physics, sc),
             );
             let mut sim = to_json(&a, &cfg);
-            // Provenance, as `simulate --json --backend cpu` states it.
-            sim["costs_from"] = json!("cpu (f64 reference)");
+            // Provenance, as `simulate --json --backend reference` states it.
+            sim["costs_from"] = json!("reference (cpu f64)");
             sim["trace_metrics_from"] = json!("cpu f64 trace");
             let run = CaseRun::from_full(a, &physics);
             cases.insert(

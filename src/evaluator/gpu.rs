@@ -396,7 +396,7 @@ impl GpuEvaluator {
             return Err(EvalError::Invalid(format!(
                 "sim.horizon / sim.dt = {max_steps} steps: the GPU evaluator takes fewer than \
                  {MAX_GPU_STEPS} (2^24, where f32 sample times stop being exact); use \
-                 --backend cpu or a larger sim.dt"
+                 --backend reference or a larger sim.dt"
             )));
         }
         let spd = self.options.samples_per_dispatch;

@@ -119,7 +119,7 @@ pub fn markdown(inp: &MarkdownInput) -> String {
     let _ = writeln!(
         md,
         "Gains: {}. Made by `{}`; the numbers are those `quadtune-gpu simulate --json \
-         --backend cpu` prints for the same gains, configuration and scenario (`report.json` has them all).\n",
+         --backend reference` prints for the same gains, configuration and scenario (`report.json` has them all).\n",
         inp.source, inp.command
     );
     let _ = writeln!(

@@ -4,7 +4,7 @@
 //! This module holds what does not depend on the command line: the steady-state tracking
 //! errors ([`SteadyState`], window in [`steady_window`]), the tuning history reader
 //! ([`history`]), the figures ([`plot`]) and the Markdown ([`markdown`]). The numbers of each
-//! run come from [`crate::analysis::analyse`], the same code `simulate --json --backend cpu`
+//! run come from [`crate::analysis::analyse`], the same code `simulate --json --backend reference`
 //! prints.
 
 pub mod history;
