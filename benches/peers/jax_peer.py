@@ -32,12 +32,21 @@ import time
 
 # XLA reads its flags once, at import: the host devices must be set up before jax loads.
 DEVICES_FLAG = "--xla_force_host_platform_device_count"
+# XLA:CPU expands `optimization_barrier` away (pass "cse_barrier_expander") before it fuses;
+# its fusion then duplicates cheap unary producers (sin, cos, floor, ...) into every consumer,
+# so the whole RK4 chain was recomputed for each of the ~100 outputs of a step (336 sines
+# where 15 are needed). Keeping the pass off keeps the barriers below, which materialise the
+# trigonometry and each RK4 stage once.
+BARRIER_FLAG = "--xla_disable_hlo_passes=cse_barrier_expander"
 
 
-def _set_host_devices(n):
+def _set_xla_flags(n, barriers):
     flags = os.environ.get("XLA_FLAGS", "")
     if DEVICES_FLAG not in flags:
-        os.environ["XLA_FLAGS"] = f"{flags} {DEVICES_FLAG}={n}".strip()
+        flags = f"{flags} {DEVICES_FLAG}={n}"
+    if barriers and "--xla_disable_hlo_passes" not in flags:
+        flags = f"{flags} {BARRIER_FLAG}"
+    os.environ["XLA_FLAGS"] = flags.strip()
 
 
 def _early_devices(argv):
@@ -50,8 +59,9 @@ def _early_devices(argv):
     return "2"
 
 
+USE_BARRIERS = "--no-barriers" not in sys.argv[1:]
 if __name__ == "__main__":
-    _set_host_devices(_early_devices(sys.argv[1:]))
+    _set_xla_flags(_early_devices(sys.argv[1:]), USE_BARRIERS)
 
 from importlib.metadata import version as _version  # noqa: E402
 import numpy as np  # noqa: E402
@@ -99,8 +109,13 @@ M32 = F32(MASS)
 MIN_THRUST = F32(MIN_THRUST_FRACTION * MASS * GRAVITY)
 ALT_SIGN = F32(-1.0)  # AltitudeSign::Up: the altitude loop tracks -z
 PI32, TAU32 = F32(np.pi), F32(2 * np.pi)
+HALF, SIXTH, THIRD = F32(0.5), F32(1.0 / 6.0), F32(1.0 / 3.0)  # itae_across_a_crossing
 
 # ---------------------------------------------------------------- the closed loop
+
+
+# Materialisation points (see BARRIER_FLAG); `--no-barriers` for the A/B.
+BARRIER = jax.lax.optimization_barrier if USE_BARRIERS else (lambda v: v)
 
 
 def wrap_angle(a):
@@ -111,7 +126,8 @@ def wrap_angle(a):
 
 def trig_of(phi, th, psi):
     w = [wrap_angle(a) for a in (phi, th, psi)]
-    return [f(a) for a in w for f in (jnp.sin, jnp.cos)]  # sphi, cphi, sth, cth, spsi, cpsi
+    # sphi, cphi, sth, cth, spsi, cpsi, computed once per state (see BARRIER_FLAG).
+    return BARRIER([f(a) for a in w for f in (jnp.sin, jnp.cos)])
 
 
 def output_rates(s, tr):
@@ -195,15 +211,6 @@ def kahan_all(s, c, v):
     return [o[0] for o in out], [o[1] for o in out]
 
 
-def rk4_increment(f, x, dt):
-    half, sixth = F32(0.5) * dt, dt / F32(6)
-    k1 = f(x)
-    k2 = f([a + half * b for a, b in zip(x, k1)])
-    k3 = f([a + half * b for a, b in zip(x, k2)])
-    k4 = f([a + dt * b for a, b in zip(x, k3)])
-    return [sixth * (a + F32(2) * (b + c) + d) for a, b, c, d in zip(k1, k2, k3, k4)]
-
-
 def within_bounds(x):
     ok = jnp.all(jnp.isfinite(jnp.stack(x)))
     for i in range(12):
@@ -213,24 +220,39 @@ def within_bounds(x):
     return ok
 
 
+def itae_across_a_crossing(t, dt, a, b, rk4):
+    """src/sim.rs `itae_across_a_crossing`: the ITAE increment over [t, t + dt] with the error
+    going from `a` (stage 1) to `b` (stage 4): `rk4`, unless e changes sign, where t |e| is
+    integrated exactly for e linear between the ends (two triangles)."""
+    crossing = (a < 0) ^ (b < 0)
+    aa, ab = jnp.abs(a), jnp.abs(b)
+    s0 = dt * aa / (aa + ab)  # NaN where 0 / 0, in lanes that are not selected
+    rest = dt - s0
+    before = aa * (t * s0 * HALF + s0 * s0 * SIXTH)
+    after = ab * ((t + s0) * rest * HALF + rest * rest * THIRD)
+    return jnp.where(crossing, before + after, rk4)
+
+
 def closed_loop(genome, steps, dt, mode, unroll=1):
     """One individual on the step scenario for `steps` RK4 steps of `dt` (f32), controller
     "zoh" or "every-stage". Returns ITAE and USQR of the six loops as Kahan (sum, carry)
     pairs, the alive flag and the plant steps taken (src/sim.rs `RunState::advance`)."""
     dt = F32(dt)
     half_dt = F32(0.5) * dt
+    sixth_dt = dt / F32(6)
     gains = [[genome[l * 12 + i] for i in range(12)] for l in range(6)]
     zero = jnp.zeros((), jnp.float32)
     z6, z12 = [zero] * 6, [zero] * 12
 
     def sample_at(st, first):
-        """The sample at the start of a step: (errors, controls, new integral state)."""
+        """The sample at the start of a step: (errors, controls, new integral state, trig,
+        rates); the trig and rates are shared with the first RK4 stage."""
         x, xc = st["x"], st["xc"]
         tr = trig_of(x[3], x[4], x[5])
         rates = output_rates(x, tr)
         if mode == "every-stage":
             err, u = control(gains, x, xc, tr, rates, lambda l, e: st["ei"][l])
-            return err, u, (st["ei"], st["eic"], st["ep"])
+            return err, u, (st["ei"], st["eic"], st["ep"]), tr, rates
         # ZOH: each loop's integral trapezoid-updated with its new error before the law.
         ei, eic, ep = list(st["ei"]), list(st["eic"]), list(st["ep"])
 
@@ -241,30 +263,50 @@ def closed_loop(genome, steps, dt, mode, unroll=1):
             return ei[l]
 
         err, u = control(gains, x, xc, tr, rates, integral)
-        return err, u, (ei, eic, ep)
+        return err, u, (ei, eic, ep), tr, rates
 
-    def step_increment(st, u):
-        """The RK4 increments of the plant (and of the integrals for every-stage)."""
-        x, xc = st["x"], st["xc"]
-        if mode == "zoh":
-            def f(s):
-                tr = trig_of(s[3], s[4], s[5])
-                return derivative(s, tr, output_rates(s, tr), u[2], u[3:6])
-            return rk4_increment(f, x, dt), None
+    def zoh_increment(x, tr, rates, u):
+        """RK4 increment of the plant under the held actuation (stage 1 from the sample)."""
+        k1 = BARRIER(derivative(x, tr, rates, u[2], u[3:6]))
 
         def f(s):
-            xs, ints = s[:12], s[12:]
-            tr = trig_of(xs[3], xs[4], xs[5])
-            rates = output_rates(xs, tr)
-            err, us = control(gains, xs, xc, tr, rates, lambda l, e: ints[l])
-            return derivative(xs, tr, rates, us[2], us[3:6]) + err
-        d = rk4_increment(f, x + st["ei"], dt)
-        return d[:12], d[12:]
+            trs = trig_of(s[3], s[4], s[5])
+            return BARRIER(derivative(s, trs, output_rates(s, trs), u[2], u[3:6]))
+        k2 = f([a + half_dt * b for a, b in zip(x, k1)])
+        k3 = f([a + half_dt * b for a, b in zip(x, k2)])
+        k4 = f([a + dt * b for a, b in zip(x, k3)])
+        return [sixth_dt * (a + F32(2) * (b + c) + d) for a, b, c, d in zip(k1, k2, k3, k4)]
 
-    def add_costs(st, t, w, err, u, alive):
+    def stage_slope(ts, xs, tr, rates, err, u):
+        """src/sim.rs `stage_slope`: plant, error integrals, then t |e| and U^2 per loop."""
+        return (derivative(xs, tr, rates, u[2], u[3:6]) + list(err)
+                + [ts * jnp.abs(e) for e in err] + [c * c for c in u])
+
+    def every_stage_increment(t, x, xc, ei, tr, rates, err1, u1):
+        """src/sim.rs `every_stage_step`: one RK4 step of the plant augmented with the error
+        integrals and the cost integrals (these start at 0 each step, so they do not feed
+        back), the sample reused as stage 1, the controller at stages 2-4 against the
+        step-start carry. Returns the increments of the 30 states and stage 4's errors."""
+        k1 = BARRIER(stage_slope(t, x, tr, rates, err1, u1))
+        aug = list(x) + list(ei)
+        ks, err = [k1], err1
+        for ts, h in ((t + half_dt, half_dt), (t + half_dt, half_dt), (t + dt, dt)):
+            s = [a + h * b for a, b in zip(aug, ks[-1])]
+            xs, ints = s[:12], s[12:18]
+            trs = trig_of(xs[3], xs[4], xs[5])
+            rs = output_rates(xs, trs)
+            err, us = control(gains, xs, xc, trs, rs, lambda l, e: ints[l])
+            k, err = BARRIER((stage_slope(ts, xs, trs, rs, err, us), err))
+            ks.append(k)
+        k1, k2, k3, k4 = ks
+        d = [sixth_dt * (a + F32(2) * (b + c) + e) for a, b, c, e in zip(k1, k2, k3, k4)]
+        return d, err
+
+    def add_costs(st, itae, usqr, alive):
+        """Kahan-adds the cost increments where the run is alive (src/integrator.rs
+        `KahanSum::add_where`: a frozen run keeps its sum and carry)."""
         cost = {}
-        for name, terms in (("itae", [w * t * jnp.abs(e) for e in err]),
-                            ("usqr", [w * c * c for c in u])):
+        for name, terms in (("itae", itae), ("usqr", usqr)):
             s, c = kahan_all(st[name], st[name + "c"], terms)
             cost[name] = [jnp.where(alive, a, b) for a, b in zip(s, st[name])]
             cost[name + "c"] = [jnp.where(alive, a, b) for a, b in zip(c, st[name + "c"])]
@@ -274,13 +316,20 @@ def closed_loop(genome, steps, dt, mode, unroll=1):
         alive = st["alive"]
         t = k.astype(jnp.float32) * dt
         first = k == 0
-        err, u, (ei, eic, ep) = sample_at(st, first)
-        w = jnp.where(first, half_dt, dt)  # trapezoid: the end samples weigh one half
-        new = dict(st, **add_costs(st, t, w, err, u, alive))
-        dx, dint = step_increment(st, u)
+        err, u, (ei, eic, ep), tr, rates = sample_at(st, first)
+        if mode == "zoh":
+            # Trapezoid over the step samples: the end samples weigh one half.
+            w = jnp.where(first, half_dt, dt)
+            new = dict(st, **add_costs(st, [w * t * jnp.abs(e) for e in err],
+                                       [w * c * c for c in u], alive))
+            dx = zoh_increment(st["x"], tr, rates, u)
+        else:
+            d, err4 = every_stage_increment(t, st["x"], st["xc"], ei, tr, rates, err, u)
+            dx = d[:12]
+            ei, eic = kahan_all(ei, eic, d[12:18])
+            itae = [itae_across_a_crossing(t, dt, a, b, r) for a, b, r in zip(err, err4, d[18:24])]
+            new = dict(st, **add_costs(st, itae, d[24:30], alive))
         x, xc = kahan_all(st["x"], st["xc"], dx)
-        if dint is not None:
-            ei, eic = kahan_all(ei, eic, dint)
         ok = within_bounds(x)
         keep = lambda a, b: [jnp.where(alive, p, q) for p, q in zip(a, b)]  # noqa: E731
         new.update(x=keep(x, st["x"]), xc=keep(xc, st["xc"]), ei=keep(ei, st["ei"]),
@@ -291,10 +340,13 @@ def closed_loop(genome, steps, dt, mode, unroll=1):
     st0 = dict(x=z12, xc=z12, ei=z6, eic=z6, ep=z6, itae=z6, itaec=z6, usqr=z6, usqrc=z6,
                alive=jnp.array(True), steps=jnp.array(steps, jnp.int32))
     st, _ = jax.lax.scan(body, st0, jnp.arange(steps, dtype=jnp.int32), unroll=unroll)
-    # The last sample (t = N dt) only adds to the costs.
-    err, u, _ = sample_at(st, jnp.array(steps == 0))
-    t_end = jnp.array(steps, jnp.int32).astype(jnp.float32) * dt
-    st.update(add_costs(st, t_end, half_dt, err, u, st["alive"]))
+    if mode == "zoh":
+        # The last sample (t = N dt) only adds to the costs (its trapezoid weight dt / 2);
+        # every-stage adds nothing there, its costs are the RK4 increments of the steps.
+        err, u, _, _, _ = sample_at(st, jnp.array(steps == 0))
+        t_end = jnp.array(steps, jnp.int32).astype(jnp.float32) * dt
+        st.update(add_costs(st, [half_dt * t_end * jnp.abs(e) for e in err],
+                            [half_dt * c * c for c in u], st["alive"]))
     return {k: jnp.stack(st[k]) for k in ("itae", "itaec", "usqr", "usqrc")} | {
         "alive": st["alive"], "steps": st["steps"]}
 
@@ -366,7 +418,7 @@ def rust_reference(binary, genome, horizon, dt, mode):
         f.write(gains_toml(genome))
         path = f.name
     try:
-        cmd = [binary, "simulate", "--gains", path, "--json", "--backend", "cpu",
+        cmd = [binary, "simulate", "--gains", path, "--json", "--backend", "reference",
                "--horizon", repr(horizon), "--dt", repr(dt),
                "--set", f"reading.control_update={mode}"]
         res = subprocess.run(cmd, capture_output=True, text=True)
@@ -456,6 +508,9 @@ def main(argv=None):
     ap.add_argument("--no-timing", action="store_true", help="with --check: skip the timed runs")
     ap.add_argument("--unroll", type=positive(int, "--unroll"), default=1,
                     help="RK4 steps per lax.scan iteration")
+    ap.add_argument("--no-barriers", action="store_true",
+                    help="no optimization_barrier at the trigonometry and the RK4 stages, and "
+                         f"XLA_FLAGS without {BARRIER_FLAG} (the slow layout, for the A/B)")
     ap.add_argument("--json", action="store_true", help="print one JSON object")
     a = ap.parse_args(argv)
     if not (np.isfinite(a.sigma) and a.sigma >= 0):
