@@ -5,8 +5,9 @@ It computes what src/sim.rs computes under the default reading (src/config.rs
 `Reading::default()`) on the step scenario: the 12-state quadrotor of eq. 3, the NLPID
 cascade (x, y, altitude outside; phi, theta, psi inside; eq. 15 as printed), RK4 with Kahan-
 compensated state updates, the controller held over the step ("zoh") or evaluated at every
-RK4 stage ("every-stage", the error integrals as ODE states), and ITAE / USQR as Kahan-
-compensated trapezoid sums over the step samples. f32 throughout, jit + vmap over the
+RK4 stage ("every-stage", the error integrals and the cost integrals as ODE states), and
+ITAE / USQR as Kahan-compensated sums (zoh: trapezoid over the step samples; every-stage: the
+RK4 increments, two triangles where e changes sign within a step). f32 throughout, jit + vmap over the
 population, lax.scan over the RK4 steps, the population sharded over the host devices,
 |b|^a written as exp(a ln|b|).
 
@@ -15,10 +16,10 @@ population, lax.scan over the RK4 steps, the population sharded over the host de
 
 Throughput is evaluations/s (one individual over one scenario), timed after an untimed
 ahead-of-time compile. `--check` compares per-genome OPI and per-axis ITAE / USQR with the
-Rust f64 reference (`quadtune-gpu simulate --gains FILE --json --backend cpu`).
+Rust f64 reference (`quadtune-gpu simulate --gains FILE --json --backend reference`).
 
 The closed loop lives in `closed_loop` (and the helpers right above it): when the Rust
-side changes (e.g. RK4 quadrature of the every-stage costs), change it there.
+side changes, change it there.
 """
 
 import argparse
