@@ -7,6 +7,9 @@
 //! Counts one genome (one lane). "Special" = exp, ln, sin_cos (one call each); the NLPID
 //! terms take exp(mu b^2) and |b|^alpha = exp(alpha ln|b|) unless k2 = 0 or alpha = 1.
 
+// The operators count (a `+=` on a counter) and then compute.
+#![allow(clippy::suspicious_arithmetic_impl)]
+
 use quadtune::config::{ControlUpdate, Physics};
 use quadtune::num::{Mask, Real};
 use quadtune::scenario::Scenario;

@@ -473,8 +473,8 @@ impl<T: Real> RunState<T> {
             last_error: [T::zero(); 6],
         };
         let d = rk4_increment_from(k1, &mut rhs, t, &aug, su.dt);
-        for i in 0..N_STATES {
-            compensated_add(&mut self.x[i], &mut self.x_carry[i], d[i]);
+        for (i, &di) in d[..N_STATES].iter().enumerate() {
+            compensated_add(&mut self.x[i], &mut self.x_carry[i], di);
         }
         for l in 0..6 {
             compensated_add(

@@ -11,16 +11,13 @@
 mod parity;
 
 use parity::*;
-use quadtune::config::{
-    AltitudeSign, Config, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
-};
+use quadtune::config::{ControlUpdate, Derivative};
 use quadtune::controller::GENOME_LEN;
 use quadtune::cost::AXES;
-use quadtune::evaluator::{CpuEvaluator, Evaluator, Genome, GpuEvaluator, GpuOptions};
+use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions};
 use quadtune::gpu::test_context;
 use quadtune::scenario::{Scenario, ALL_SCENARIOS};
-use quadtune::sim::RunCosts;
-use rand::{Rng, SeedableRng};
+use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 
 fn gpu(test: &str, options: GpuOptions) -> Option<GpuEvaluator> {

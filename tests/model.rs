@@ -82,7 +82,12 @@ fn open_loop_hover_stays_put() {
     let start = s;
     let dt = 1e-3;
     for k in 0..10_000 {
-        s = rk4_step(&mut |_: f64, x: &[f64; 12]| derivative(&p, x, &a), k as f64 * dt, &s, dt);
+        s = rk4_step(
+            &mut |_: f64, x: &[f64; 12]| derivative(&p, x, &a),
+            k as f64 * dt,
+            &s,
+            dt,
+        );
     }
     for i in 0..N_STATES {
         assert!(
@@ -114,7 +119,12 @@ fn free_fall_accelerates_at_g_downwards() {
     let dt = 1e-3;
     let mut x = s;
     for k in 0..2000 {
-        x = rk4_step(&mut |_: f64, y: &[f64; 12]| derivative(&p, y, &a), k as f64 * dt, &x, dt);
+        x = rk4_step(
+            &mut |_: f64, y: &[f64; 12]| derivative(&p, y, &a),
+            k as f64 * dt,
+            &x,
+            dt,
+        );
     }
     let t: f64 = 2.0;
     assert!(

@@ -220,7 +220,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         config.horizon = Some(10.0);
     }
     let cfg = config.resolve(DEFAULT_CONFIG)?;
-    if args.sizes.iter().any(|&n| n == 0) {
+    if args.sizes.contains(&0) {
         anyhow::bail!("--sizes: every size must be at least 1");
     }
     if !(args.budget_s.is_finite() && args.budget_s > 0.0) {
@@ -329,10 +329,17 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let host = host_rows(&args.host_sizes, &rows)?;
     if !args.json && !host.is_empty() {
         println!();
-        println!("host side of a tuning generation (configs/default.toml: {} steps per run):", 
-            quadtune::config::Config::from_toml_str(TUNE_CONFIG, "configs/default.toml")?.physics().sim.steps_for(Scenario::Step));
+        println!(
+            "host side of a tuning generation (configs/default.toml: {} steps per run):",
+            quadtune::config::Config::from_toml_str(TUNE_CONFIG, "configs/default.toml")?
+                .physics()
+                .sim
+                .steps_for(Scenario::Step)
+        );
         println!();
-        println!("| optimiser | population | host ms per generation | share of a generation on cpu |");
+        println!(
+            "| optimiser | population | host ms per generation | share of a generation on cpu |"
+        );
         println!("|---|---:|---:|---:|");
         for h in &host {
             println!(
@@ -340,7 +347,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
                 h.optimizer,
                 h.population,
                 h.host_ms_per_generation,
-                h.share_of_generation_cpu.map_or("-".into(), |s| format!("{:.1} %", s * 100.0))
+                h.share_of_generation_cpu
+                    .map_or("-".into(), |s| format!("{:.1} %", s * 100.0))
             );
         }
     }

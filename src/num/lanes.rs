@@ -5,6 +5,9 @@
 //! [`super::simd`] through the same [`Real`] implementation below. Every operation is the
 //! scalar f32 operation lane by lane, so a lane reproduces the scalar f32 run bit for bit.
 
+// Index loops on purpose: each is one vector instruction once the compiler has unrolled it.
+#![allow(clippy::needless_range_loop)]
+
 use super::simd::Simd;
 use super::{special, Mask, Real};
 use std::ops::{Add, AddAssign, BitAnd, BitOr, BitXor, Div, Mul, Neg, Not, Sub};

@@ -54,7 +54,7 @@ pub fn exp<S: Simd>(x: S) -> S {
     p = mad(p, r, 8.333_452e-3);
     p = mad(p, r, 4.166_579_6e-2);
     p = mad(p, r, 1.666_666_5e-1);
-    p = mad(p, r, 5.000_000_1e-1);
+    p = mad(p, r, 0.5); // Cephes: 5.0000001201e-1, the same f32
     let y = p.mul(r2).add(r).add(S::splat(1.0));
     // 2^n as two factors so that n in [-150, 128] never leaves the exponent field's range.
     let n1 = S::isra1(ni);

@@ -42,7 +42,9 @@ pub fn seed() -> u64 {
             .duration_since(std::time::UNIX_EPOCH)
             .map(|d| d.as_nanos() as u64)
             .unwrap_or(DEFAULT),
-        Some(v) => v.parse().unwrap_or_else(|_| panic!("GPU_PARITY_SEED = {v:?}: a number or 'fresh'")),
+        Some(v) => v
+            .parse()
+            .unwrap_or_else(|_| panic!("GPU_PARITY_SEED = {v:?}: a number or 'fresh'")),
     }
 }
 
