@@ -1,0 +1,341 @@
+//! Tuning quality per evaluation (issue 9, item 5): for each optimiser and seed, one run on
+//! the default case (`configs/default.toml`, CPU lane evaluator) to the largest budget; the
+//! best OPI reached by each budget is read from the run's history (best so far over the
+//! generations whose running total of simulations is within the budget), so budgets share
+//! one run. Prints a Markdown table: median and range over the seeds, and wall time.
+//!
+//! `cargo run --release --example tuning_quality`. Environment:
+//! - `QT_TQ_SEEDS`: `N` (seeds 1..=N, default 5), `A-B` or `A,B,C`.
+//! - `QT_TQ_BUDGETS`: evaluations, default `2000,10000,50000`.
+//! - `QT_TQ_OPTIMIZERS`: default `ga,cmaes,nsga2`; also `cmaes-4096` (CMA-ES, first
+//!   population 4096, IPOP restarts) and `ga-4096` (GA, population 4096), the GPU user's
+//!   comparison (issue target 2). `NAME@B1,B2` is not supported: budgets are shared.
+//! - `QT_TQ_THREADS`: evaluator threads (0 = every core, the default).
+//! - `QT_TQ_JSON`: also write every run's readings to this file.
+//!
+//! NSGA-II's figure is its best OPI so far, which is the lowest-OPI member of a front it
+//! evaluated (the OPI = J1 + J2 minimiser of a population is non-dominated); the run's
+//! final population is checked against it and a difference is reported.
+
+use quadtune::config::Config;
+use quadtune::evaluator::{make_evaluator, Backend};
+use quadtune::optim::GenerationStats;
+use quadtune::tune_config::{OptimizerKind, NO_GENERATION_LIMIT};
+use std::time::Instant;
+
+/// One optimiser setting of the benchmark.
+#[derive(Debug, Clone)]
+struct Setting {
+    name: String,
+    kind: OptimizerKind,
+    /// GA / NSGA-II population or CMA-ES's first population (None: the config's default).
+    population: Option<usize>,
+}
+
+fn parse_setting(s: &str) -> anyhow::Result<Setting> {
+    let (base, pop) = match s.split_once('-') {
+        Some((b, p)) => (
+            b,
+            Some(p.parse::<usize>().map_err(|_| {
+                anyhow::anyhow!("QT_TQ_OPTIMIZERS: population in {s:?} must be a positive integer")
+            })?),
+        ),
+        None => (s, None),
+    };
+    let kind = match base {
+        "ga" => OptimizerKind::Ga,
+        "cmaes" => OptimizerKind::Cmaes,
+        "nsga2" => OptimizerKind::Nsga2,
+        _ => anyhow::bail!(
+            "QT_TQ_OPTIMIZERS: unknown optimiser {s:?} (allowed: ga, cmaes, nsga2, optionally \
+             with -POPULATION, e.g. cmaes-4096)"
+        ),
+    };
+    anyhow::ensure!(
+        pop != Some(0),
+        "QT_TQ_OPTIMIZERS: population in {s:?} must be at least 1"
+    );
+    Ok(Setting {
+        name: s.to_string(),
+        kind,
+        population: pop,
+    })
+}
+
+/// `N` (1..=N), `A-B` or `A,B,C`.
+fn parse_seeds(s: &str) -> anyhow::Result<Vec<u64>> {
+    let bad = || anyhow::anyhow!("QT_TQ_SEEDS: {s:?} is not N, A-B or A,B,C (positive integers)");
+    let seeds: Vec<u64> = if let Some((a, b)) = s.split_once('-') {
+        let (a, b): (u64, u64) = (
+            a.trim().parse().map_err(|_| bad())?,
+            b.trim().parse().map_err(|_| bad())?,
+        );
+        anyhow::ensure!(a <= b, bad());
+        (a..=b).collect()
+    } else if s.contains(',') {
+        s.split(',')
+            .map(|x| x.trim().parse().map_err(|_| bad()))
+            .collect::<Result<_, _>>()?
+    } else {
+        let n: u64 = s.trim().parse().map_err(|_| bad())?;
+        (1..=n).collect()
+    };
+    anyhow::ensure!(!seeds.is_empty(), bad());
+    Ok(seeds)
+}
+
+/// Best score and elapsed time of the last generation within `budget` simulations, if any
+/// generation fits (a 4096 population cannot be read at 2,000 evaluations).
+fn reading(history: &[GenerationStats], budget: u64) -> Option<(f64, f64)> {
+    let within: Vec<&GenerationStats> = history
+        .iter()
+        .filter(|h| h.total_evaluations <= budget)
+        .collect();
+    let last = within.last()?;
+    let best = within.iter().map(|h| h.best).fold(f64::INFINITY, f64::min);
+    Some((best, last.elapsed_s))
+}
+
+fn median(v: &mut [f64]) -> f64 {
+    v.sort_by(f64::total_cmp);
+    let n = v.len();
+    if n % 2 == 1 {
+        v[n / 2]
+    } else {
+        0.5 * (v[n / 2 - 1] + v[n / 2])
+    }
+}
+
+struct RunResult {
+    seed: u64,
+    /// Per budget: (best OPI, evaluator+host seconds to that point, evaluations used).
+    readings: Vec<Option<(f64, f64, u64)>>,
+    wall_s: f64,
+    evaluations: u64,
+    reason: String,
+    front_best: Option<f64>,
+}
+
+fn main() -> anyhow::Result<()> {
+    let base = Config::from_toml_str(
+        include_str!("../configs/default.toml"),
+        "configs/default.toml",
+    )?;
+    let seeds = parse_seeds(&std::env::var("QT_TQ_SEEDS").unwrap_or_else(|_| "5".into()))?;
+    let mut budgets: Vec<u64> = std::env::var("QT_TQ_BUDGETS")
+        .unwrap_or_else(|_| "2000,10000,50000".into())
+        .split(',')
+        .map(|s| {
+            s.trim().parse::<u64>().ok().filter(|&b| b > 0).ok_or_else(|| {
+                anyhow::anyhow!("QT_TQ_BUDGETS: {s:?} must be a positive integer")
+            })
+        })
+        .collect::<Result<_, _>>()?;
+    budgets.sort_unstable();
+    budgets.dedup();
+    let settings: Vec<Setting> = std::env::var("QT_TQ_OPTIMIZERS")
+        .unwrap_or_else(|_| "ga,cmaes,nsga2".into())
+        .split(',')
+        .map(|s| parse_setting(s.trim()))
+        .collect::<Result<_, _>>()?;
+    let threads: usize = std::env::var("QT_TQ_THREADS").map_or(Ok(0), |s| {
+        s.parse()
+            .map_err(|_| anyhow::anyhow!("QT_TQ_THREADS: {s:?} must be a non-negative integer"))
+    })?;
+    let max_budget = *budgets.last().expect("at least one budget");
+
+    let mut all: Vec<(Setting, Vec<RunResult>)> = Vec::new();
+    for set in &settings {
+        let mut runs = Vec::new();
+        for &seed in &seeds {
+            let mut cfg = base.clone();
+            let t = &mut cfg.tune;
+            t.optimizer = set.kind;
+            t.seed = seed;
+            t.max_evaluations = max_budget;
+            t.generations = NO_GENERATION_LIMIT;
+            t.time_budget_s = 0.0;
+            t.checkpoint_every = 0;
+            t.backend = Backend::Cpu;
+            t.cpu_threads = threads;
+            if let Some(p) = set.population {
+                match set.kind {
+                    OptimizerKind::Cmaes => t.cmaes_population = p,
+                    _ => t.population = p,
+                }
+            }
+            let dir = std::env::temp_dir().join(format!(
+                "quadtune-tq-{}-{}-{seed}",
+                std::process::id(),
+                set.name
+            ));
+            let evaluator =
+                make_evaluator(Backend::Cpu, threads).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let t0 = Instant::now();
+            let out = quadtune::tune::run_with(&cfg, &dir, None, None, Vec::new(), evaluator);
+            let wall_s = t0.elapsed().as_secs_f64();
+            let _ = std::fs::remove_dir_all(&dir);
+            let out = out?;
+            let h = &out.state.history;
+            let readings = budgets
+                .iter()
+                .map(|&b| {
+                    reading(h, b).map(|(best, el)| {
+                        let used = h
+                            .iter()
+                            .filter(|r| r.total_evaluations <= b)
+                            .map(|r| r.total_evaluations)
+                            .max()
+                            .unwrap_or(0);
+                        (best, el, used)
+                    })
+                })
+                .collect();
+            let front_best = (set.kind == OptimizerKind::Nsga2).then(|| {
+                out.state
+                    .fitness()
+                    .iter()
+                    .map(|f| f.value)
+                    .fold(f64::INFINITY, f64::min)
+            });
+            let r = RunResult {
+                seed,
+                readings,
+                wall_s,
+                evaluations: out.state.evaluations,
+                reason: out.reason.to_string(),
+                front_best,
+            };
+            eprintln!(
+                "{} seed {seed}: best {:.4} after {} evaluations, {:.1} s ({}){}",
+                set.name,
+                out.state.best_fitness.value,
+                r.evaluations,
+                wall_s,
+                r.reason,
+                front_best.map_or(String::new(), |f| format!(", final front's best {f:.4}"))
+            );
+            runs.push(r);
+        }
+        all.push((set.clone(), runs));
+    }
+
+    println!(
+        "Default case (configs/default.toml, 72 genes, 15 s step at dt = 2 ms), CPU lane \
+         evaluator, seeds {:?}; best OPI so far, median [min-max] over the seeds; time: \
+         median seconds to reach the budget (from the run's history); wall: whole run.\n",
+        seeds
+    );
+    println!("| optimiser | evaluations | seeds | median best OPI | range | median time (s) |");
+    println!("|---|---:|---:|---:|---|---:|");
+    for (set, runs) in &all {
+        for (k, &b) in budgets.iter().enumerate() {
+            let got: Vec<(f64, f64, u64)> = runs.iter().filter_map(|r| r.readings[k]).collect();
+            if got.is_empty() {
+                println!("| {} | {b} | 0 | - | - | - |", set.name);
+                continue;
+            }
+            let mut opi: Vec<f64> = got.iter().map(|g| g.0).collect();
+            let mut tm: Vec<f64> = got.iter().map(|g| g.1).collect();
+            let lo = opi.iter().cloned().fold(f64::INFINITY, f64::min);
+            let hi = opi.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let used = got.iter().map(|g| g.2).min().unwrap_or(0);
+            println!(
+                "| {} | {b}{} | {} | {:.4} | {:.4}-{:.4} | {:.1} |",
+                set.name,
+                if used < b {
+                    format!(" (used >= {used})")
+                } else {
+                    String::new()
+                },
+                got.len(),
+                median(&mut opi),
+                lo,
+                hi,
+                median(&mut tm)
+            );
+        }
+        let mut wall: Vec<f64> = runs.iter().map(|r| r.wall_s).collect();
+        eprintln!(
+            "{}: wall per run median {:.1} s (to {max_budget} evaluations)",
+            set.name,
+            median(&mut wall)
+        );
+    }
+
+    if let Ok(path) = std::env::var("QT_TQ_JSON") {
+        let budgets = &budgets;
+        let j: Vec<serde_json::Value> = all
+            .iter()
+            .flat_map(|(set, runs)| {
+                runs.iter().map(move |r| {
+                    serde_json::json!({
+                        "optimizer": set.name,
+                        "seed": r.seed,
+                        "wall_s": r.wall_s,
+                        "evaluations": r.evaluations,
+                        "reason": r.reason,
+                        "final_front_best": r.front_best,
+                        "readings": budgets.iter().zip(&r.readings).map(|(b, x)| {
+                            serde_json::json!({
+                                "budget": b,
+                                "best_opi": x.map(|v| v.0),
+                                "time_s": x.map(|v| v.1),
+                                "evaluations_used": x.map(|v| v.2),
+                            })
+                        }).collect::<Vec<_>>(),
+                    })
+                })
+            })
+            .collect();
+        std::fs::write(&path, serde_json::to_string_pretty(&j)?)?;
+    }
+    Ok(())
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    fn row(generation: u64, best: f64, total: u64) -> GenerationStats {
+        GenerationStats {
+            generation,
+            best,
+            mean: 0.0,
+            std: 0.0,
+            diverged: 0,
+            evaluations: 0,
+            evals_per_s: 0.0,
+            elapsed_s: generation as f64,
+            total_evaluations: total,
+        }
+    }
+
+    #[test]
+    fn reading_is_the_best_so_far_within_the_budget() {
+        // The generation best can rise again (NSGA-II, CMA-ES restarts): best so far counts.
+        let h = [row(0, 3.0, 100), row(1, 1.0, 200), row(2, 2.0, 300)];
+        assert_eq!(reading(&h, 50), None);
+        assert_eq!(reading(&h, 100), Some((3.0, 0.0)));
+        assert_eq!(reading(&h, 299), Some((1.0, 1.0)));
+        assert_eq!(reading(&h, 300), Some((1.0, 2.0)));
+    }
+
+    #[test]
+    fn seeds_and_settings_parse_or_name_the_variable() {
+        assert_eq!(parse_seeds("3").unwrap(), vec![1, 2, 3]);
+        assert_eq!(parse_seeds("4-6").unwrap(), vec![4, 5, 6]);
+        assert_eq!(parse_seeds("2,9").unwrap(), vec![2, 9]);
+        assert!(parse_seeds("x")
+            .unwrap_err()
+            .to_string()
+            .contains("QT_TQ_SEEDS"));
+        assert_eq!(parse_setting("cmaes-4096").unwrap().population, Some(4096));
+        assert!(parse_setting("pso")
+            .unwrap_err()
+            .to_string()
+            .contains("QT_TQ_OPTIMIZERS"));
+        let mut v = [3.0, 1.0, 2.0, 4.0];
+        assert_eq!(median(&mut v), 2.5);
+    }
+}
