@@ -81,7 +81,7 @@ def gains_toml(names, values):
         loops.setdefault(lp, []).append((param, v))
     s = 'controller = "nlpid"\n'
     for lp, params in loops.items():
-        s += f"\n[{lp}]\n" + "".join(f"{p} = {v!r}\n" for p, v in params)
+        s += f"\n[{lp}]\n" + "".join(f"{p} = {float(v)!r}\n" for p, v in params)
     return s
 
 
@@ -94,7 +94,7 @@ class Objective:
 
     def to_genes(self, x):
         # pycma's BoundTransform keeps x in [0, 1]; the clamp only guards rounding.
-        return [l + min(max(xi, 0.0), 1.0) * (h - l) for xi, l, h in zip(x, self.lo, self.hi)]
+        return [l + min(max(float(xi), 0.0), 1.0) * (h - l) for xi, l, h in zip(x, self.lo, self.hi)]
 
     def one(self, k, x):
         path = os.path.join(self.workdir, f"ind-{k % 64}.toml")
@@ -161,6 +161,10 @@ def run(args):
                 best = min(best, min(f))
                 while pending and obj.count + len(xs) > pending[0]:
                     readings[pending[0]] = (best, time.perf_counter() - t0, obj.count)
+                    # Progress on stderr, so that a run cut short still leaves its readings.
+                    print(f"seed {args.seed}: budget {pending[0]}: best OPI {best:.6f} after "
+                          f"{obj.count} evaluations, {readings[pending[0]][1]:.1f} s",
+                          file=sys.stderr, flush=True)
                     pending.pop(0)
             stop = {k: v for k, v in es.stop().items()}
             restarts.append({"popsize": es.popsize, "evaluations": obj.count,
