@@ -126,9 +126,11 @@ fn main() -> anyhow::Result<()> {
         .unwrap_or_else(|_| "2000,10000,50000".into())
         .split(',')
         .map(|s| {
-            s.trim().parse::<u64>().ok().filter(|&b| b > 0).ok_or_else(|| {
-                anyhow::anyhow!("QT_TQ_BUDGETS: {s:?} must be a positive integer")
-            })
+            s.trim()
+                .parse::<u64>()
+                .ok()
+                .filter(|&b| b > 0)
+                .ok_or_else(|| anyhow::anyhow!("QT_TQ_BUDGETS: {s:?} must be a positive integer"))
         })
         .collect::<Result<_, _>>()?;
     budgets.sort_unstable();
@@ -206,14 +208,24 @@ fn main() -> anyhow::Result<()> {
                 reason: out.reason.to_string(),
                 front_best,
             };
+            // Every reading, so that a benchmark cut short still leaves its finished runs.
+            let at: Vec<String> = budgets
+                .iter()
+                .zip(&r.readings)
+                .map(|(b, x)| match x {
+                    Some((v, t, _)) => format!("{b}: {v:.4} at {t:.1} s"),
+                    None => format!("{b}: -"),
+                })
+                .collect();
             eprintln!(
-                "{} seed {seed}: best {:.4} after {} evaluations, {:.1} s ({}){}",
+                "{} seed {seed}: best {:.4} after {} evaluations, {:.1} s ({}){}; {}",
                 set.name,
                 out.state.best_fitness.value,
                 r.evaluations,
                 wall_s,
                 r.reason,
-                front_best.map_or(String::new(), |f| format!(", final front's best {f:.4}"))
+                front_best.map_or(String::new(), |f| format!(", final front's best {f:.4}")),
+                at.join(", ")
             );
             runs.push(r);
         }
