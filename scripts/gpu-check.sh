@@ -46,7 +46,7 @@ step "benchmark"
 # The GPU at every size; the CPU rows are skipped where they would pass the budget.
 timeout 1800 ./target/release/quadtune-gpu bench \
   --sizes "${QT_BENCH_SIZES:-256,1024,4096,16384,65536}" --budget-s "${QT_BENCH_BUDGET_S:-60}" \
-  --host-sizes '' 2>&1 | tee "$out/bench.txt" || status=1
+  --host-sizes 2>&1 | tee "$out/bench.txt" || status=1
 
 step "done (status $status); results in $out/"
 exit "$status"

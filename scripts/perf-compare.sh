@@ -11,5 +11,5 @@ PY="${PY:-/tmp/jaxenv/bin/python}"
 N="${N:-4096}"
 cargo build --release --quiet
 ./target/release/quadtune-gpu bench --horizon 10 --dt 0.001 \
-  --sizes "$N" --backends reference,cpu --host-sizes '' --budget-s 1000
+  --sizes "$N" --backends reference,cpu --budget-s 1000 --host-sizes
 "$PY" benches/peers/jax_peer.py --population "$N" --horizon 10 --dt 1e-3 --mode both

@@ -51,8 +51,8 @@ pub struct BenchArgs {
     pub threads: usize,
     /// Populations at which to time the tuner's host side per generation (breeding, sorting,
     /// statistics, files: everything but the evaluator), for the GA and CMA-ES on the
-    /// built-in tuning case; empty (`--host-sizes ''`) skips it.
-    #[arg(long, value_delimiter = ',', default_value = "4096,65536")]
+    /// built-in tuning case; `--host-sizes` with no value skips it.
+    #[arg(long, value_delimiter = ',', num_args = 0.., default_value = "4096,65536")]
     pub host_sizes: Vec<usize>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
