@@ -525,11 +525,26 @@ fn aug_derivative(t: f32, s: Plant, ia: vec3<f32>, ib: vec3<f32>) -> Aug {
     return aug_of(t, s, k, control(t, s, k, false, false, ia, ib));
 }
 
-// The cost integrals' RK4 increments over the step (written by every_stage_step).
+// The cost integrals' increments over the step (the zoh trapezoid terms or every_stage_step's
+// RK4 stages), added with compensation once per step.
 var<private> inc_ta: vec3<f32>;
 var<private> inc_tb: vec3<f32>;
 var<private> inc_qa: vec3<f32>;
 var<private> inc_qb: vec3<f32>;
+
+// sim.rs itae_across_a_crossing: where e changes sign between the step's ends (a, b), t |e|
+// integrated exactly for e linear in between (two triangles) instead of the RK4 increment.
+fn itae_crossing(t: f32, dt: f32, a: vec3<f32>, b: vec3<f32>, rk4: vec3<f32>) -> vec3<f32> {
+    let crossing = (a < vec3<f32>(0.0)) != (b < vec3<f32>(0.0));
+    let aa = abs(a);
+    let ab = abs(b);
+    // The lanes without a crossing may divide by zero; they are not selected.
+    let s0 = dt * aa / (aa + ab);
+    let rest = dt - s0;
+    let before = aa * (t * s0 * 0.5 + s0 * s0 * (1.0 / 6.0));
+    let after = ab * ((t + s0) * rest * 0.5 + rest * rest * (1.0 / 3.0));
+    return select(rk4, before + after, crossing);
+}
 
 // sim.rs every_stage_step: the first stage is the sample already taken (k0, cs).
 fn every_stage_step(t: f32, k0: Kin, cs: Sample) {
@@ -547,8 +562,8 @@ fn every_stage_step(t: f32, k0: Kin, cs: Sample) {
     ei_ca = a.c;
     ei_b = b.s;
     ei_cb = b.c;
-    inc_ta = h * comb(k1.ta, k2.ta, k3.ta, k4.ta);
-    inc_tb = h * comb(k1.tb, k2.tb, k3.tb, k4.tb);
+    inc_ta = itae_crossing(t, dt, k1.ia, k4.ia, h * comb(k1.ta, k2.ta, k3.ta, k4.ta));
+    inc_tb = itae_crossing(t, dt, k1.ib, k4.ib, h * comb(k1.tb, k2.tb, k3.tb, k4.tb));
     inc_qa = h * comb(k1.qa, k2.qa, k3.qa, k4.qa);
     inc_qb = h * comb(k1.qb, k2.qb, k3.qb, k4.qb);
 }
@@ -642,33 +657,28 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let last = k == steps;
         // One kinematics per state: the sample's controller and the first RK4 stage share it.
         let k0 = kin_of(x.eul, x.vel, x.rate);
+        // The step's cost increments: the trapezoid at the sample (zoh), or the RK4 stages of
+        // every_stage_step, which writes inc_* (every-stage adds nothing at the last sample).
         if (P.update == 0u) {
             let cs = control(t, x, k0, true, first, vec3<f32>(0.0), vec3<f32>(0.0));
-            // Cost integrals (trapezoid: end samples weigh one half).
+            // Trapezoid: end samples weigh one half.
             var w = P.dt;
             if (first || last) {
                 w = P.half_dt;
             }
             let wt = w * t;
-            let ka = kahan3(itae_a, itae_ca, wt * abs(cs.err_a));
-            itae_a = ka.s;
-            itae_ca = ka.c;
-            let kb = kahan3(itae_b, itae_cb, wt * abs(cs.err_b));
-            itae_b = kb.s;
-            itae_cb = kb.c;
-            let qa = kahan3(usqr_a, usqr_ca, w * cs.u_a * cs.u_a);
-            usqr_a = qa.s;
-            usqr_ca = qa.c;
-            let qb = kahan3(usqr_b, usqr_cb, w * cs.u_b * cs.u_b);
-            usqr_b = qb.s;
-            usqr_cb = qb.c;
+            inc_ta = wt * abs(cs.err_a);
+            inc_tb = wt * abs(cs.err_b);
+            inc_qa = w * cs.u_a * cs.u_a;
+            inc_qb = w * cs.u_b * cs.u_b;
             if (!last) {
                 zoh_step(k0, cs.u_a.z, cs.u_b);
             }
         } else if (!last) {
-            // Every stage: the cost integrals are RK4 states like the trajectory.
             let cs = control(t, x, k0, false, false, ei_a, ei_b);
             every_stage_step(t, k0, cs);
+        }
+        if (P.update == 0u || !last) {
             let ka = kahan3(itae_a, itae_ca, inc_ta);
             itae_a = ka.s;
             itae_ca = ka.c;

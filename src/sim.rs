@@ -409,10 +409,12 @@ impl<T: Real> RunState<T> {
             if last {
                 break;
             }
-            // Frozen lanes keep the state they diverged with.
-            for i in 0..N_STATES {
-                self.x[i] = T::select(active, self.x[i], x_old[i]);
-                self.x_carry[i] = T::select(active, self.x_carry[i], carry_old[i]);
+            // Frozen lanes keep the state they diverged with (nothing to do while all run).
+            if !active.all() {
+                for i in 0..N_STATES {
+                    self.x[i] = T::select(active, self.x[i], x_old[i]);
+                    self.x_carry[i] = T::select(active, self.x_carry[i], carry_old[i]);
+                }
             }
             let newly = !self.within_bounds(su) & active;
             if newly.any() {

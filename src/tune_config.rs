@@ -98,8 +98,7 @@ pub enum BoundSpec {
 /// TOML holds).
 pub const NO_GENERATION_LIMIT: u64 = i64::MAX as u64;
 
-/// Most CPU threads `tune.cpu_threads` accepts (a rayon pool of millions never starts).
-pub const MAX_CPU_THREADS: usize = 1024;
+pub use crate::evaluator::cpu::MAX_CPU_THREADS;
 
 /// The `[tune]` section of the configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

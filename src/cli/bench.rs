@@ -69,10 +69,12 @@ struct HostRow {
     share_of_generation_cpu: Option<f64>,
 }
 
-/// Host time per generation of the GA and CMA-ES (3 generations, scored by a free problem).
-fn host_rows(sizes: &[usize], rows: &[Row]) -> anyhow::Result<Vec<HostRow>> {
+/// Host time per generation of the GA and CMA-ES (3 generations, scored by a free problem),
+/// and the tuning case's steps per run.
+fn host_rows(sizes: &[usize], rows: &[Row]) -> anyhow::Result<(u32, Vec<HostRow>)> {
     let base = quadtune::config::Config::from_toml_str(TUNE_CONFIG, "configs/default.toml")?;
-    let tune_steps = base.physics().sim.steps_for(Scenario::Step) as f64;
+    let steps = base.physics().sim.steps_for(Scenario::Step);
+    let tune_steps = steps as f64;
     let mut out = Vec::new();
     for opt in ["ga", "cmaes"] {
         let cfg = base.with_overrides(&[format!("tune.optimizer=\"{opt}\"")])?;
@@ -95,7 +97,7 @@ fn host_rows(sizes: &[usize], rows: &[Row]) -> anyhow::Result<Vec<HostRow>> {
             });
         }
     }
-    Ok(out)
+    Ok((steps, out))
 }
 
 #[derive(Debug, Serialize)]
@@ -326,15 +328,11 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             }
         }
     }
-    let host = host_rows(&args.host_sizes, &rows)?;
+    let (tune_steps, host) = host_rows(&args.host_sizes, &rows)?;
     if !args.json && !host.is_empty() {
         println!();
         println!(
-            "host side of a tuning generation (configs/default.toml: {} steps per run):",
-            quadtune::config::Config::from_toml_str(TUNE_CONFIG, "configs/default.toml")?
-                .physics()
-                .sim
-                .steps_for(Scenario::Step)
+            "host side of a tuning generation (configs/default.toml: {tune_steps} steps per run):"
         );
         println!();
         println!(

@@ -1,7 +1,7 @@
 //! The GPU evaluator: `shaders/evaluate.wgsl` on a wgpu device, f32, one invocation per
 //! (genome, scenario) pair, long runs split over several dispatches.
 
-use super::{check_inputs, EvalError, Evaluator, Genome};
+use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
 use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource};
 use crate::gpu::kernel::{
     loop_iterations_per_dispatch, EvaluateKernel, DEFAULT_SAMPLES_PER_DISPATCH,
@@ -349,7 +349,7 @@ pub fn scenario_entry(physics: &Physics, s: Scenario) -> ScenarioEntry {
 }
 
 /// Most steps per run on the GPU (2^24: sample indices stay exact in f32).
-pub const MAX_GPU_STEPS: u32 = 1 << 24;
+pub const MAX_GPU_STEPS: u32 = super::MAX_F32_STEPS;
 
 impl Evaluator for GpuEvaluator {
     fn name(&self) -> String {
@@ -390,15 +390,8 @@ impl GpuEvaluator {
             .iter()
             .map(|&s| scenario_entry(physics, s))
             .collect();
+        check_f32_steps(physics, scenarios, "GPU")?;
         let max_steps = entries.iter().map(|e| e.steps).max().unwrap_or(0);
-        // The shader's time is f32(k) * dt: exact sample indices need k < 2^24.
-        if max_steps >= MAX_GPU_STEPS {
-            return Err(EvalError::Invalid(format!(
-                "sim.horizon / sim.dt = {max_steps} steps: the GPU evaluator takes fewer than \
-                 {MAX_GPU_STEPS} (2^24, where f32 sample times stop being exact); use \
-                 --backend reference or a larger sim.dt"
-            )));
-        }
         let spd = self.options.samples_per_dispatch;
         // Samples k = 0..=N: N + 1 of them.
         let dispatches = (max_steps as u64 + 1).div_ceil(spd as u64) as u32;

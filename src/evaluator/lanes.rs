@@ -5,7 +5,7 @@
 //! this CPU has is chosen at run time: 16 lanes on AVX-512, 8 on AVX2, 4 on the x86-64
 //! baseline (SSE2) and (portable arrays) on other architectures.
 
-use super::{check_inputs, EvalError, Evaluator, Genome};
+use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
 use crate::config::Physics;
 use crate::num::Real;
 use crate::scenario::Scenario;
@@ -174,17 +174,7 @@ impl Evaluator for LanesEvaluator {
         scenarios: &[Scenario],
     ) -> Result<Vec<RunCosts>, EvalError> {
         check_inputs(physics, genomes, scenarios)?;
-        // f32 sample times k dt stop being exact beyond 2^24 steps (as on the GPU).
-        for &s in scenarios {
-            let steps = physics.sim.steps_for(s);
-            if steps >= 1 << 24 {
-                return Err(EvalError::Invalid(format!(
-                    "the {} case needs {steps} steps; the f32 evaluators take fewer than 2^24 \
-                     (use --backend reference)",
-                    s.name()
-                )));
-            }
-        }
+        check_f32_steps(physics, scenarios, "lanes")?;
         let width = self.isa.lanes();
         let isa = self.isa;
         let n = scenarios.len();

@@ -65,6 +65,30 @@ pub fn check_inputs(
     Ok(())
 }
 
+/// Most steps per run of the f32 evaluators (lanes, GPU): the sample time is f32(k) * dt, and
+/// sample indices stay exact only below 2^24.
+pub const MAX_F32_STEPS: u32 = 1 << 24;
+
+/// Refuses runs too long for f32 sample times, naming the evaluator and the way out.
+pub fn check_f32_steps(
+    physics: &Physics,
+    scenarios: &[Scenario],
+    evaluator: &str,
+) -> Result<(), EvalError> {
+    for &s in scenarios {
+        let steps = physics.sim.steps_for(s);
+        if steps >= MAX_F32_STEPS {
+            return Err(EvalError::Invalid(format!(
+                "sim.horizon / sim.dt = {steps} steps (the {} case): the {evaluator} evaluator \
+                 takes fewer than {MAX_F32_STEPS} (2^24, where f32 sample times stop being \
+                 exact); use --backend reference or a larger sim.dt",
+                s.name()
+            )));
+        }
+    }
+    Ok(())
+}
+
 /// The fitness of each genome: the mean OPI over the scenarios.
 pub fn mean_opi(costs: &[RunCosts], n_scenarios: usize) -> Vec<f64> {
     costs
