@@ -4,8 +4,8 @@
 //! range of anything out of range. `--set key=value` overrides go through [`Config::with_overrides`].
 
 use crate::controller::Gains;
-use crate::cost::CostWeights;
-use crate::model::{Vehicle, Wind};
+use crate::cost::{CostWeights, Oscillation};
+use crate::model::{RotorLimits, Vehicle, Wind};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -205,6 +205,8 @@ pub struct Physics {
     pub sim: SimSettings,
     pub cost: CostWeights,
     pub divergence: Divergence,
+    pub rotors: RotorLimits,
+    pub oscillation: Oscillation,
 }
 
 /// The whole configuration file.
@@ -223,6 +225,10 @@ pub struct Config {
     pub cost: CostWeights,
     #[serde(default)]
     pub divergence: Divergence,
+    #[serde(default)]
+    pub rotors: RotorLimits,
+    #[serde(default)]
+    pub oscillation: Oscillation,
     /// The controller simulated by `simulate` (and the held loops when tuning).
     #[serde(default = "crate::paper::nlpid_gains")]
     pub gains: Gains,
@@ -240,6 +246,8 @@ impl Default for Config {
             sim: SimSettings::default(),
             cost: CostWeights::default(),
             divergence: Divergence::default(),
+            rotors: RotorLimits::default(),
+            oscillation: Oscillation::default(),
             gains: crate::paper::nlpid_gains(),
             tune: Default::default(),
         }
@@ -345,6 +353,13 @@ impl Physics {
         )?;
         positive("divergence.max_rate", d.max_rate)?;
         positive("divergence.penalty", d.penalty)?;
+        check(
+            self.rotors.max_speed.is_finite() && self.rotors.max_speed > 0.0,
+            "rotors.max_speed",
+            self.rotors.max_speed,
+            "(0, inf) rad/s",
+        )?;
+        self.oscillation.validate()?;
         Ok(())
     }
 }
@@ -359,7 +374,14 @@ impl Config {
             sim: self.sim,
             cost: self.cost,
             divergence: self.divergence,
+            rotors: self.rotors,
+            oscillation: self.oscillation,
         }
+    }
+
+    /// The scenario instances the tuner scores: the nominal instances of `tune.scenarios`.
+    pub fn instances(&self) -> Vec<crate::instances::Instance> {
+        crate::instances::Instance::nominal_set(&self.tune.scenarios)
     }
 
     /// Parses a TOML text (`origin` names it in errors) and validates it.

@@ -102,6 +102,55 @@ impl CostWeights {
     }
 }
 
+/// The oscillation measure shared by `simulate`, `report` and the tuner: for each loop, the
+/// RMS rate of change of its control signal over the last `window` seconds of a run,
+/// sqrt(mean(((U_k - U_{k-1}) / dt)^2)) over the samples in the window. A settled loop's
+/// tends to 0; a loop chattering with amplitude A at frequency f has about 2 pi f A / sqrt(2).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct Oscillation {
+    /// Length of the final part of the run measured, s.
+    pub window: f64,
+    /// Per loop (U_x, U_y in m/s^3, f_t in N/s, tau_x..z in N m/s): a loop whose measure is
+    /// above its tolerance is flagged as not settling.
+    pub tolerance: [f64; 6],
+}
+
+impl Default for Oscillation {
+    fn default() -> Self {
+        Oscillation {
+            window: 5.0,
+            tolerance: [0.05, 0.05, 0.05, 0.01, 0.01, 0.01],
+        }
+    }
+}
+
+impl Oscillation {
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        if !(self.window.is_finite() && self.window > 0.0) {
+            return Err(ConfigError::Invalid(format!(
+                "oscillation.window = {} is outside the allowed range (0, inf) s",
+                self.window
+            )));
+        }
+        for (i, &t) in self.tolerance.iter().enumerate() {
+            if !(t.is_finite() && t > 0.0) {
+                return Err(ConfigError::Invalid(format!(
+                    "oscillation.tolerance[{i}] = {t} is outside the allowed range (0, inf)"
+                )));
+            }
+        }
+        Ok(())
+    }
+
+    /// The loops whose measure is above its tolerance.
+    pub fn unsettled(&self, measure: &[f64; 6]) -> Vec<usize> {
+        (0..6)
+            .filter(|&l| !(measure[l] <= self.tolerance[l]))
+            .collect()
+    }
+}
+
 /// The OPI a diverged run is given: finite, above any converging run, worse the earlier it
 /// diverged (`fraction_done` in [0, 1]).
 pub fn divergence_penalty(penalty: f64, fraction_done: f64) -> f64 {

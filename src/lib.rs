@@ -16,6 +16,7 @@ pub mod ga {
 }
 pub mod gpu;
 pub mod hurwitz;
+pub mod instances;
 pub mod integrator;
 pub mod model;
 pub mod num;

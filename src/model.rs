@@ -3,7 +3,7 @@
 //! State order (eq. 1): `[x, y, z, phi, theta, psi, u, v, w, p, q, r]`; the frame is eq. 3's
 //! own (z points down, thrust acts along -z_body, gravity along +z).
 
-use crate::num::{wrap_angle, Real};
+use crate::num::{wrap_angle, Mask, Real};
 use serde::{Deserialize, Serialize};
 
 /// Number of states in eq. 3.
@@ -114,6 +114,18 @@ impl<T: Real> Plant<T> {
             wind_force: w.force.map(T::c),
             wind_torque: w.torque.map(T::c),
         }
+    }
+}
+
+impl<T: Real> Plant<T> {
+    /// The plant with an extra body-frame force (a step's gust and turbulence), N.
+    #[inline(always)]
+    pub fn with_extra_force(&self, force: [f64; 3]) -> Self {
+        let mut p = *self;
+        for i in 0..3 {
+            p.wind_force[i] += T::c(force[i]);
+        }
+        p
     }
 }
 
@@ -286,4 +298,105 @@ pub fn rotor_speeds_squared(v: &Vehicle, a: &Actuation<f64>) -> [f64; 4] {
 /// Inverse of eq. 2 with rotor-speed limits: each speed clamped to [0, max_speed] rad/s.
 pub fn rotor_speeds_limited(v: &Vehicle, a: &Actuation<f64>, max_speed: f64) -> [f64; 4] {
     rotor_speeds_squared(v, a).map(|s2| s2.max(0.0).sqrt().min(max_speed))
+}
+
+/// Rotor-speed limits: the actuation stage inverts eq. 2, clamps each rotor speed to
+/// [0, max_speed] and maps the result back (`[rotors]`).
+#[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields, default)]
+pub struct RotorLimits {
+    pub enabled: bool,
+    /// omega_max, rad/s. The default, 250 rad/s, gives Table 2's vehicle a thrust-to-weight
+    /// ratio of 4 b omega_max^2 / (m g) = 2.02.
+    pub max_speed: f64,
+}
+
+impl Default for RotorLimits {
+    fn default() -> Self {
+        RotorLimits {
+            enabled: false,
+            max_speed: 250.0,
+        }
+    }
+}
+
+impl RotorLimits {
+    /// The thrust-to-weight ratio the limit gives a vehicle.
+    pub fn thrust_to_weight(&self, v: &Vehicle) -> f64 {
+        4.0 * v.thrust_coeff * self.max_speed * self.max_speed / v.hover_thrust()
+    }
+}
+
+/// The rotor-limit stage in the working precision (eq. 2 with the instance's arm length).
+#[derive(Debug, Clone, Copy)]
+pub struct RotorStage<T> {
+    pub b: T,
+    pub bl: T,
+    pub d: T,
+    pub inv_b: T,
+    pub inv_bl: T,
+    pub inv_d: T,
+    /// omega_max^2.
+    pub max_sq: T,
+}
+
+impl<T: Real> RotorStage<T> {
+    pub fn new(v: &Vehicle, arm_length: f64, limits: &RotorLimits) -> Self {
+        let bl = v.thrust_coeff * arm_length;
+        RotorStage {
+            b: T::c(v.thrust_coeff),
+            bl: T::c(bl),
+            d: T::c(v.drag_coeff),
+            inv_b: T::c(1.0 / v.thrust_coeff),
+            inv_bl: T::c(1.0 / bl),
+            inv_d: T::c(1.0 / v.drag_coeff),
+            max_sq: T::c(limits.max_speed * limits.max_speed),
+        }
+    }
+
+    /// The squared rotor speeds eq. 2 needs for an actuation (unclamped).
+    #[inline(always)]
+    pub fn squared_speeds(&self, a: &Actuation<T>) -> [T; 4] {
+        let h = T::c(0.5);
+        let f = a.thrust * self.inv_b;
+        let tx = a.torque[0] * self.inv_bl;
+        let ty = a.torque[1] * self.inv_bl;
+        let tz = a.torque[2] * self.inv_d;
+        let s13 = h * (f - tz);
+        let s24 = h * (f + tz);
+        [
+            h * (s13 - tx),
+            h * (s24 - ty),
+            h * (s13 + tx),
+            h * (s24 + ty),
+        ]
+    }
+
+    /// The actuation the rotors deliver: unchanged when every speed is within its limits
+    /// (exactly, lane by lane), else eq. 2 of the clamped speeds.
+    #[inline(always)]
+    pub fn limit(&self, a: &Actuation<T>) -> Actuation<T> {
+        let o = self.squared_speeds(a);
+        let zero = T::zero();
+        let mut out = o[0].lt(zero) | self.max_sq.lt(o[0]);
+        for s in &o[1..] {
+            out = out | s.lt(zero) | self.max_sq.lt(*s);
+        }
+        if !out.any() {
+            return *a;
+        }
+        let c = o.map(|s| s.max(zero).min(self.max_sq));
+        let limited = Actuation {
+            thrust: self.b * (c[0] + c[1] + c[2] + c[3]),
+            torque: [
+                self.bl * (c[2] - c[0]),
+                self.bl * (c[3] - c[1]),
+                self.d * (c[1] + c[3] - c[0] - c[2]),
+            ],
+        };
+        Actuation {
+            thrust: T::select(out, limited.thrust, a.thrust),
+            torque: std::array::from_fn(|i| T::select(out, limited.torque[i], a.torque[i])),
+        }
+    }
 }

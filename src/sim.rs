@@ -19,10 +19,12 @@
 use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource};
 use crate::controller::{nlpid, LoopParams, GENOME_LEN};
 use crate::cost::divergence_penalty;
+use crate::instances::disturbance::{Disturbance, FilterState, StepDisturbance};
+use crate::instances::Instance;
 use crate::integrator::{compensated_add, rk4_increment_from, trapezoid_weight, KahanSum, Rhs};
-use crate::model::{self, idx, Actuation, Kinematics, Plant, N_STATES};
+use crate::model::{self, idx, Actuation, Kinematics, Plant, RotorStage, N_STATES};
 use crate::num::{Mask, Real};
-use crate::scenario::Scenario;
+use crate::scenario::{Reference, Scenario};
 use serde::Serialize;
 
 /// Loop indices (eq. 19's order).
@@ -56,11 +58,25 @@ pub struct RunSetup<T> {
     pub max_velocity: T,
     pub max_tilt: T,
     pub max_rate: T,
+    /// Step sizes (x, y, altitude, psi) of the step scenario.
+    pub step_size: [T; 4],
+    /// Added to the scenario's initial state.
+    pub initial_offset: [f64; N_STATES],
+    /// The instance's gust, turbulence and sensor noise.
+    pub disturbance: Disturbance,
+    /// sim.dt in f64 (disturbance times are computed in f64 on every CPU path).
+    pub dt64: f64,
+    /// The controller updates every `stride` steps (ZOH; 1: every step).
+    pub stride: u32,
+    /// The rotor-limit stage, when `[rotors]` is enabled.
+    pub rotors: Option<RotorStage<T>>,
+    /// The first sample of the oscillation window.
+    pub osc_from: u32,
 }
 
 impl<T: Real> RunSetup<T> {
-    pub fn new(physics: &Physics, genome: &[f64; GENOME_LEN], scenario: Scenario) -> Self {
-        Self::for_lanes(physics, &[genome], scenario)
+    pub fn new(physics: &Physics, genome: &[f64; GENOME_LEN], instance: impl Into<Instance>) -> Self {
+        Self::for_lanes(physics, &[genome], &instance.into())
     }
 
     /// The setup with genome i in lane i; lanes beyond `genomes.len()` repeat the last one
@@ -68,20 +84,24 @@ impl<T: Real> RunSetup<T> {
     pub fn for_lanes(
         physics: &Physics,
         genomes: &[&[f64; GENOME_LEN]],
-        scenario: Scenario,
+        instance: &Instance,
     ) -> Self {
+        let scenario = instance.scenario;
         assert!(!genomes.is_empty() && genomes.len() <= T::LANES);
         let gene =
             |l: usize, p: usize| T::from_lanes(|i| genomes[i.min(genomes.len() - 1)][l * 12 + p]);
         let r = &physics.reading;
         let v = &physics.vehicle;
         let d = &physics.divergence;
+        let flown = instance.vehicle(v);
+        let steps = physics.sim.steps_for(scenario);
+        let window = (physics.oscillation.window / physics.sim.dt).round() as u32;
         RunSetup {
-            plant: Plant::new(v, &physics.wind),
+            plant: Plant::new(&flown, &instance.wind(&physics.wind)),
             params: std::array::from_fn(|l| std::array::from_fn(|p| gene(l, p))),
             scenario,
             dt: T::c(physics.sim.dt),
-            steps: physics.sim.steps_for(scenario),
+            steps,
             mass: T::c(v.mass),
             hover_thrust: T::c(v.hover_thrust()),
             min_thrust: T::c(r.min_thrust_fraction * v.hover_thrust()),
@@ -96,7 +116,54 @@ impl<T: Real> RunSetup<T> {
             max_velocity: T::c(d.max_velocity),
             max_tilt: T::c(d.max_tilt),
             max_rate: T::c(d.max_rate),
+            step_size: instance.step.map(T::c),
+            initial_offset: instance.initial_offset,
+            disturbance: Disturbance::new(instance, physics.sim.dt),
+            dt64: physics.sim.dt,
+            stride: instance.control_stride(physics.sim.dt),
+            rotors: physics
+                .rotors
+                .enabled
+                .then(|| RotorStage::new(&flown, flown.arm_length, &physics.rotors)),
+            osc_from: steps.saturating_sub(window).max(1),
         }
+    }
+
+    /// The reference at time t (the step scenario with this instance's step sizes).
+    #[inline(always)]
+    pub fn reference(&self, t: T) -> Reference<T> {
+        if self.scenario == Scenario::Step {
+            Reference {
+                value: self.step_size,
+                rate: [T::zero(); 4],
+            }
+        } else {
+            self.scenario.reference(t)
+        }
+    }
+
+    /// The actuation the plant receives: the command, through the rotor limits if any.
+    #[inline(always)]
+    pub fn actuate(&self, command: &Actuation<T>) -> Actuation<T> {
+        match &self.rotors {
+            Some(r) => r.limit(command),
+            None => *command,
+        }
+    }
+
+    /// Per loop, the difference between the true and the measured error that sensor
+    /// noise makes: e_true = e_measured + this (position, altitude and psi loops measure one
+    /// state each; phi and theta compare with set-points formed from measured states).
+    #[inline(always)]
+    fn noise_in_errors(&self, noise: &[f64; N_STATES]) -> [T; 6] {
+        [
+            T::c(noise[idx::X]),
+            T::c(noise[idx::Y]),
+            self.altitude_sign * T::c(noise[idx::Z]),
+            T::c(noise[idx::PHI]),
+            T::c(noise[idx::THETA]),
+            T::c(noise[idx::PSI]),
+        ]
     }
 
     /// The initial plant state of a scenario (tracked outputs at their initial values, at rest).
@@ -106,6 +173,11 @@ impl<T: Real> RunSetup<T> {
         s[idx::X] = T::c(p[0]);
         s[idx::Y] = T::c(p[1]);
         s[idx::Z] = self.altitude_sign * T::c(p[2]);
+        for (si, &o) in s.iter_mut().zip(&self.initial_offset) {
+            if o != 0.0 {
+                *si += T::c(o);
+            }
+        }
         s
     }
 }
@@ -132,6 +204,14 @@ pub struct RunState<T: Real> {
     pub diverged: T::Mask,
     /// The sample count at which each diverged lane stopped.
     pub diverged_at: [u32; MAX_LANES],
+    /// The turbulence filter (shared by every lane: one instance per run).
+    pub turbulence: FilterState,
+    /// The controller's held outputs and attitude set-points (`control_period`).
+    pub held_control: [T; 6],
+    pub held_setpoint: [T; 2],
+    /// The previous sample's controls and the oscillation sums (squared differences).
+    pub u_prev: [T; 6],
+    pub osc: [T; 6],
 }
 
 /// Most lanes a [`RunState`] carries.
@@ -249,7 +329,7 @@ pub fn control_with<T: Real>(
             [x[idx::P], x[idx::Q], x[idx::R]],
         ),
     };
-    let rf = su.scenario.reference(t);
+    let rf = su.reference(t);
     let sgn = su.altitude_sign;
     let mut error = [T::zero(); 6];
     let mut control = [T::zero(); 6];
@@ -327,6 +407,11 @@ impl<T: Real> RunState<T> {
             sample: 0,
             diverged: T::Mask::splat(false),
             diverged_at: [0; MAX_LANES],
+            turbulence: FilterState::default(),
+            held_control: [T::zero(); 6],
+            held_setpoint: [T::zero(); 2],
+            u_prev: [T::zero(); 6],
+            osc: [T::zero(); 6],
         }
     }
 
@@ -371,21 +456,49 @@ impl<T: Real> RunState<T> {
             let kin = Kinematics::of(&self.x);
             let x_old = self.x;
             let carry_old = self.x_carry;
-            match su.update {
+            // The instance's disturbance this step (None in still air without noise: the
+            // nominal instance runs exactly the undisturbed arithmetic).
+            let dist = self.disturbance_at(su, k);
+            let plant = match &dist {
+                Some(d) if su.disturbance.varying_force() => su.plant.with_extra_force(d.force),
+                _ => su.plant,
+            };
+            let noise = dist.filter(|_| su.disturbance.noise.is_some()).map(|d| d.noise);
+            // What the controllers measure: the state plus the sensor noise.
+            let measured = noise.map(|n| {
+                let xm: [T; N_STATES] = std::array::from_fn(|i| self.x[i] + T::c(n[i]));
+                (xm, Kinematics::of(&xm))
+            });
+            let (xm, kin_m) = measured.unwrap_or((self.x, kin));
+            let offsets = noise.map(|n| su.noise_in_errors(&n));
+            let sample = match su.update {
                 ControlUpdate::Zoh => {
-                    let sample = self.zoh_sample(su, t, k == 0, &kin);
+                    let updates = su.stride == 1 || k % su.stride == 0;
+                    let (sample, cost_error) = if updates {
+                        let sample = self.zoh_sample(su, t, k == 0, &xm, &kin_m);
+                        if su.stride > 1 {
+                            self.held_control = sample.control;
+                            self.held_setpoint = sample.attitude_setpoint;
+                        }
+                        let e = true_errors(&sample.error, &offsets);
+                        (sample, e)
+                    } else {
+                        // Between updates the costs see the held outputs and the true errors.
+                        let sample = held_sample(su, t, &self.x, &self.x_carry, self);
+                        (sample, sample.error)
+                    };
                     // Cost integrals (trapezoid: end samples weigh one half).
                     let w = trapezoid_weight(k, su.steps, su.dt);
                     for l in 0..6 {
-                        self.itae[l].add_where(active, w * t * sample.error[l].abs());
+                        self.itae[l].add_where(active, w * t * cost_error[l].abs());
                         self.usqr[l].add_where(active, w * sample.control[l] * sample.control[l]);
                     }
                     observe(t, &self.x, &sample);
                     if !last {
-                        let a = sample.actuation();
+                        let a = su.actuate(&sample.actuation());
                         let dx = rk4_increment_from(
-                            model::derivative_with(&su.plant, &self.x, &kin, &a),
-                            &mut HeldActuation(&su.plant, a),
+                            model::derivative_with(&plant, &self.x, &kin, &a),
+                            &mut HeldActuation(&plant, a),
                             t,
                             &self.x,
                             su.dt,
@@ -394,16 +507,24 @@ impl<T: Real> RunState<T> {
                             compensated_add(&mut self.x[i], &mut self.x_carry[i], d);
                         }
                     }
+                    sample
                 }
                 ControlUpdate::EveryStage => {
                     let mut inputs = StageInputs(self.e_int);
-                    let sample = control_with(su, t, &self.x, &kin, &self.x_carry, &mut inputs);
+                    let sample = control_with(su, t, &xm, &kin_m, &self.x_carry, &mut inputs);
                     observe(t, &self.x, &sample);
                     if !last {
-                        self.every_stage_step(su, t, &kin, &sample, active);
+                        let step = StepInputs {
+                            plant,
+                            noise,
+                            offsets,
+                        };
+                        self.every_stage_step(su, &step, t, &kin, &sample, active);
                     }
+                    sample
                 }
-            }
+            };
+            self.accumulate_oscillation(su, k, &sample.control, active);
             self.sample += 1;
             taken += 1;
             if last {
@@ -437,18 +558,46 @@ impl<T: Real> RunState<T> {
         su: &RunSetup<T>,
         t: T,
         first: bool,
+        x: &[T; N_STATES],
         kin: &Kinematics<T>,
     ) -> ControlSample<T> {
+        // The controller's own period (a multiple of dt with `control_period`).
+        let h = su.dt * T::c(su.stride as f64);
         let mut inputs = ZohInputs {
             e_int: &mut self.e_int,
             e_int_carry: &mut self.e_int_carry,
             e_prev: &mut self.e_prev,
             first,
             difference: su.derivative == Derivative::ErrorDifference,
-            half_dt: T::c(0.5) * su.dt,
-            inv_dt: T::one() / su.dt,
+            half_dt: T::c(0.5) * h,
+            inv_dt: T::one() / h,
         };
-        control_with(su, t, &self.x, kin, &self.x_carry, &mut inputs)
+        control_with(su, t, x, kin, &self.x_carry, &mut inputs)
+    }
+
+    /// The disturbance of step k, when the instance has any (advances the turbulence).
+    #[inline(always)]
+    fn disturbance_at(&mut self, su: &RunSetup<T>, k: u32) -> Option<StepDisturbance> {
+        let d = &su.disturbance;
+        (d.varying_force() || d.noise.is_some())
+            .then(|| d.step(&mut self.turbulence, k, k as f64 * su.dt64))
+    }
+
+    /// Adds sample k's squared control differences to the oscillation sums inside the window.
+    #[inline(always)]
+    fn accumulate_oscillation(&mut self, su: &RunSetup<T>, k: u32, u: &[T; 6], active: T::Mask) {
+        if k >= su.osc_from {
+            for l in 0..6 {
+                let d = u[l] - self.u_prev[l];
+                let sum = self.osc[l] + d * d;
+                self.osc[l] = if active.all() {
+                    sum
+                } else {
+                    T::select(active, sum, self.osc[l])
+                };
+            }
+        }
+        self.u_prev = *u;
     }
 
     /// One RK4 step of the plant augmented with the six error integrals, the controller
@@ -459,6 +608,7 @@ impl<T: Real> RunState<T> {
     fn every_stage_step(
         &mut self,
         su: &RunSetup<T>,
+        step: &StepInputs<T>,
         t: T,
         kin: &Kinematics<T>,
         first: &ControlSample<T>,
@@ -468,9 +618,10 @@ impl<T: Real> RunState<T> {
         aug[..N_STATES].copy_from_slice(&self.x);
         aug[N_STATES..N_STATES + 6].copy_from_slice(&self.e_int);
         // The cost states start at 0 each step: only their increments are needed.
-        let k1 = stage_slope(su, t, &self.x, kin, first);
+        let k1 = stage_slope(su, step, t, &self.x, kin, first);
         let mut rhs = ClosedLoop {
             su,
+            step,
             carry: self.x_carry,
             last_error: [T::zero(); 6],
         };
@@ -487,7 +638,7 @@ impl<T: Real> RunState<T> {
             let itae = itae_across_a_crossing(
                 t,
                 su.dt,
-                first.error[l],
+                true_errors(&first.error, &step.offsets)[l],
                 rhs.last_error[l],
                 d[N_STATES + 6 + l],
             );
@@ -517,21 +668,69 @@ impl<T: Real> RunState<T> {
 /// and six USQR integrals (their increments over a step).
 const AUG: usize = N_STATES + 18;
 
-/// The augmented slope at a stage whose controller output `cs` is known.
+/// What an every-stage step holds over its four stages: the plant with the step's
+/// disturbance force, the sensor noise and what it does to the errors.
+struct StepInputs<T> {
+    plant: Plant<T>,
+    noise: Option<[f64; N_STATES]>,
+    offsets: Option<[T; 6]>,
+}
+
+/// The true errors from the measured ones (unchanged without noise).
+#[inline(always)]
+fn true_errors<T: Real>(measured: &[T; 6], offsets: &Option<[T; 6]>) -> [T; 6] {
+    match offsets {
+        Some(o) => std::array::from_fn(|l| measured[l] + o[l]),
+        None => *measured,
+    }
+}
+
+/// The sample between two controller updates: the held outputs, and the true errors
+/// against the held attitude set-points.
+#[inline(always)]
+fn held_sample<T: Real>(
+    su: &RunSetup<T>,
+    t: T,
+    x: &[T; N_STATES],
+    carry: &[T; N_STATES],
+    st: &RunState<T>,
+) -> ControlSample<T> {
+    let rf = su.reference(t);
+    let sgn = su.altitude_sign;
+    let [phi_de, theta_de] = st.held_setpoint;
+    ControlSample {
+        error: [
+            (rf.value[0] - x[idx::X]) + carry[idx::X],
+            (rf.value[1] - x[idx::Y]) + carry[idx::Y],
+            (rf.value[2] - sgn * x[idx::Z]) + sgn * carry[idx::Z],
+            (phi_de - x[idx::PHI]) + carry[idx::PHI],
+            (theta_de - x[idx::THETA]) + carry[idx::THETA],
+            (rf.value[3] - x[idx::PSI]) + carry[idx::PSI],
+        ],
+        control: st.held_control,
+        attitude_setpoint: st.held_setpoint,
+        reference: rf.value,
+    }
+}
+
+/// The augmented slope at a stage whose controller output `cs` is known (`kin`: the true
+/// state's kinematics, for the plant).
 #[inline(always)]
 fn stage_slope<T: Real>(
     su: &RunSetup<T>,
+    step: &StepInputs<T>,
     ts: T,
     xs: &[T; N_STATES],
     kin: &Kinematics<T>,
     cs: &ControlSample<T>,
 ) -> [T; AUG] {
-    let dx = model::derivative_with(&su.plant, xs, kin, &cs.actuation());
+    let dx = model::derivative_with(&step.plant, xs, kin, &su.actuate(&cs.actuation()));
+    let e = true_errors(&cs.error, &step.offsets);
     let mut out = [T::zero(); AUG];
     out[..N_STATES].copy_from_slice(&dx);
     for l in 0..6 {
         out[N_STATES + l] = cs.error[l];
-        out[N_STATES + 6 + l] = ts * cs.error[l].abs();
+        out[N_STATES + 6 + l] = ts * e[l].abs();
         out[N_STATES + 12 + l] = cs.control[l] * cs.control[l];
     }
     out
@@ -574,6 +773,7 @@ fn itae_across_a_crossing<T: Real>(t: T, dt: T, a: T, b: T, rk4: T) -> T {
 /// Kahan carry, e' the measured rate). Keeps the last stage's errors (the step's end).
 struct ClosedLoop<'a, T> {
     su: &'a RunSetup<T>,
+    step: &'a StepInputs<T>,
     carry: [T; N_STATES],
     last_error: [T; 6],
 }
@@ -584,9 +784,17 @@ impl<T: Real> Rhs<T, AUG> for ClosedLoop<'_, T> {
         let xs: [T; N_STATES] = s[..N_STATES].try_into().unwrap();
         let ints: [T; 6] = s[N_STATES..N_STATES + 6].try_into().unwrap();
         let kin = Kinematics::of(&xs);
-        let cs = control_with(self.su, ts, &xs, &kin, &self.carry, &mut StageInputs(ints));
-        self.last_error = cs.error;
-        stage_slope(self.su, ts, &xs, &kin, &cs)
+        let mut inputs = StageInputs(ints);
+        let cs = match &self.step.noise {
+            None => control_with(self.su, ts, &xs, &kin, &self.carry, &mut inputs),
+            Some(n) => {
+                let xm: [T; N_STATES] = std::array::from_fn(|i| xs[i] + T::c(n[i]));
+                let km = Kinematics::of(&xm);
+                control_with(self.su, ts, &xm, &km, &self.carry, &mut inputs)
+            }
+        };
+        self.last_error = true_errors(&cs.error, &self.step.offsets);
+        stage_slope(self.su, self.step, ts, &xs, &kin, &cs)
     }
 }
 
@@ -600,6 +808,8 @@ pub struct RunCosts {
     pub diverged: bool,
     /// Plant steps actually taken.
     pub steps: u32,
+    /// The oscillation measure of each loop's control (see [`crate::cost::Oscillation`]).
+    pub oscillation: [f64; 6],
 }
 
 impl RunCosts {
@@ -608,6 +818,7 @@ impl RunCosts {
         physics: &Physics,
         itae: [f64; 6],
         usqr: [f64; 6],
+        oscillation: [f64; 6],
         diverged: bool,
         steps: u32,
         total: u32,
@@ -628,35 +839,48 @@ impl RunCosts {
             opi,
             diverged,
             steps,
+            oscillation,
         }
     }
 }
 
-/// Runs one (genome, scenario) to the end in precision T, calling `observe` at each sample.
+/// Runs one (genome, instance) to the end in precision T, calling `observe` at each sample.
 pub fn run_with<T: Real>(
     physics: &Physics,
     genome: &[f64; GENOME_LEN],
-    scenario: Scenario,
+    instance: impl Into<Instance>,
     observe: &mut impl FnMut(T, &[T; N_STATES], &ControlSample<T>),
 ) -> RunCosts {
-    let su = RunSetup::<T>::new(physics, genome, scenario);
+    let su = RunSetup::<T>::new(physics, genome, instance);
     let mut st = RunState::new(&su);
     st.advance(&su, u32::MAX, observe);
     st.costs(physics, &su)
 }
 
-/// Runs one (genome, scenario) to the end in precision T.
-pub fn run<T: Real>(physics: &Physics, genome: &[f64; GENOME_LEN], scenario: Scenario) -> RunCosts {
-    run_with::<T>(physics, genome, scenario, &mut |_, _, _| {})
+/// Runs one (genome, instance) to the end in precision T.
+pub fn run<T: Real>(
+    physics: &Physics,
+    genome: &[f64; GENOME_LEN],
+    instance: impl Into<Instance>,
+) -> RunCosts {
+    run_with::<T>(physics, genome, instance, &mut |_, _, _| {})
 }
 
 impl<T: Real> RunState<T> {
     /// The scored result of lane i's run so far.
     pub fn lane_costs(&self, physics: &Physics, su: &RunSetup<T>, lane: usize) -> RunCosts {
+        let samples = if self.diverged.lane(lane) {
+            self.diverged_at[lane]
+        } else {
+            self.sample
+        };
+        let window = samples.saturating_sub(su.osc_from).max(1) as f64;
         RunCosts::score(
             physics,
             self.itae.map(|k| k.lane_value(lane)),
             self.usqr.map(|k| k.lane_value(lane)),
+            self.osc
+                .map(|s| (s.lane(lane) / window).sqrt() / su.dt64),
             self.diverged.lane(lane),
             self.steps_taken_lane(su, lane),
             su.steps,

@@ -17,6 +17,7 @@
 use crate::config::{Config, Physics};
 use crate::controller::{Gains, LpidLoop, PerLoop, LOOPS};
 use crate::evaluator::{make_evaluator, mean_opi, Evaluator, Genome};
+use crate::instances::Instance;
 use crate::model::Vehicle;
 use crate::optim::any::ConfiguredGa;
 use crate::optim::cmaes::Cmaes;
@@ -26,7 +27,6 @@ use crate::optim::{
     Fitness, GaussianMutation, GeneticAlgorithm, Observer, Optimizer, PolynomialMutation, Problem,
     Sbx, Snapshot, Termination, TerminationReason, Tournament,
 };
-use crate::scenario::Scenario;
 use crate::tune_config::{CrossoverKind, GeneSpec, MutationKind, OptimizerKind, TargetController};
 use anyhow::Context;
 use std::io::Write;
@@ -147,7 +147,7 @@ impl GenomeMap {
 pub struct QuadProblem {
     evaluator: Box<dyn Evaluator + Send>,
     physics: Physics,
-    scenarios: Vec<Scenario>,
+    instances: Vec<Instance>,
     map: GenomeMap,
     bounds: Bounds,
     hurwitz: Option<Vehicle>,
@@ -161,7 +161,7 @@ impl QuadProblem {
         QuadProblem {
             evaluator,
             physics: cfg.physics(),
-            scenarios: cfg.tune.scenarios.clone(),
+            instances: cfg.instances(),
             bounds: map.bounds(),
             map,
             hurwitz: cfg.tune.require_hurwitz.then_some(cfg.vehicle),
@@ -193,7 +193,7 @@ impl Problem for QuadProblem {
     }
 
     fn runs_per_individual(&self) -> usize {
-        self.scenarios.len()
+        self.instances.len()
     }
 
     fn evaluate(&mut self, genes: &[Vec<f64>]) -> anyhow::Result<Vec<Fitness>> {
@@ -205,10 +205,10 @@ impl Problem for QuadProblem {
             return Ok(out);
         }
         let genomes: Vec<Genome> = todo.iter().map(|&i| self.map.genome(&genes[i])).collect();
-        let n = self.scenarios.len();
+        let n = self.instances.len();
         let costs = self
             .evaluator
-            .evaluate(&self.physics, &genomes, &self.scenarios)
+            .evaluate(&self.physics, &genomes, &self.instances)
             .map_err(|e| anyhow::anyhow!("evaluation failed: {e}"))?;
         anyhow::ensure!(
             costs.len() == genomes.len() * n,

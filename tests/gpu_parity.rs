@@ -10,6 +10,7 @@
 
 mod parity;
 
+use quadtune::instances::Instance;
 use parity::*;
 use quadtune::config::{ControlUpdate, Derivative};
 use quadtune::controller::GENOME_LEN;
@@ -42,11 +43,11 @@ fn parity_random_population() {
     let pop = population(&mut rng, 256);
     let ph = physics(6.0, 2e-3);
     let t0 = std::time::Instant::now();
-    let gc = g.evaluate(&ph, &pop, &ALL_SCENARIOS).expect("gpu evaluate");
+    let gc = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("gpu evaluate");
     let tg = t0.elapsed();
     let t0 = std::time::Instant::now();
     let cc = cpu()
-        .evaluate(&ph, &pop, &ALL_SCENARIOS)
+        .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
         .expect("cpu evaluate");
     eprintln!("gpu {tg:?}, cpu {:?}, stats {:?}", t0.elapsed(), g.stats());
     assert!(g.stats().dispatches_per_chunk >= 3, "{:?}", g.stats());
@@ -88,9 +89,9 @@ fn parity_reading_options() {
     let variants = reading_variants(base);
     let mut failed = Vec::new();
     for (label, ph) in &variants {
-        let gc = g.evaluate(ph, &pop, &ALL_SCENARIOS).expect("gpu evaluate");
+        let gc = g.evaluate(ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("gpu evaluate");
         let cc = cpu()
-            .evaluate(ph, &pop, &ALL_SCENARIOS)
+            .evaluate(ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("cpu evaluate");
         let tw = f32_twin(ph, &pop, &ALL_SCENARIOS);
         // The tolerances for error-difference (it differentiates f32 rounding noise);
@@ -143,8 +144,8 @@ fn paper_gains_same_opi() {
         let cfg = config(text);
         let ph = cfg.physics();
         let genome = cfg.gains.genome();
-        let gpu_costs = g.evaluate(&ph, &[genome], &scen).expect("gpu");
-        let cpu_costs = cpu().evaluate(&ph, &[genome], &scen).expect("cpu");
+        let gpu_costs = g.evaluate(&ph, &[genome], &Instance::nominal_set(&scen)).expect("gpu");
+        let cpu_costs = cpu().evaluate(&ph, &[genome], &Instance::nominal_set(&scen)).expect("cpu");
         assert!(g.stats().dispatches_per_chunk >= 4);
         for ((gc, cc), sc) in gpu_costs.iter().zip(&cpu_costs).zip(scen) {
             let what = format!("paper {name} on {}", sc.name());
@@ -260,9 +261,9 @@ fn adversarial_genomes_finite_or_flagged() {
         ("every-stage", ControlUpdate::EveryStage),
     ] {
         ph.reading.control_update = update;
-        let gc = g.evaluate(&ph, &pop, &ALL_SCENARIOS).expect("gpu evaluate");
+        let gc = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("gpu evaluate");
         let cc = cpu()
-            .evaluate(&ph, &pop, &ALL_SCENARIOS)
+            .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("cpu evaluate");
         let mut flagged = 0;
         for (i, (r, c)) in gc.iter().zip(&cc).enumerate() {
@@ -312,7 +313,7 @@ fn output_poisoned_and_checked() {
     let mut rng = ChaCha8Rng::seed_from_u64(seed());
     let pop = population(&mut rng, 8);
     let ph = physics(2.0, 2e-3);
-    let good = g.evaluate(&ph, &pop, &ALL_SCENARIOS).expect("first run");
+    let good = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("first run");
     let opts = g.options();
     g.set_options(GpuOptions {
         debug_max_dispatches: Some(0),
@@ -320,7 +321,7 @@ fn output_poisoned_and_checked() {
     })
     .unwrap();
     let e = g
-        .evaluate(&ph, &pop, &ALL_SCENARIOS)
+        .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
         .expect_err("poisoned outputs must be an error");
     assert!(e.to_string().contains("poisoned"), "{e}");
     g.set_options(GpuOptions {
@@ -330,12 +331,12 @@ fn output_poisoned_and_checked() {
     })
     .unwrap();
     let e = g
-        .evaluate(&ph, &pop, &ALL_SCENARIOS)
+        .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
         .expect_err("a missing dispatch must be an error");
     assert!(e.to_string().contains("dispatches ran"), "{e}");
     g.set_options(opts).unwrap();
     let again = g
-        .evaluate(&ph, &pop, &ALL_SCENARIOS)
+        .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
         .expect("full run after the errors");
     assert_eq!(
         good, again,
@@ -363,11 +364,11 @@ fn dispatch_split_is_required() {
     ph.sim.horizon = Some(70.0);
     let genome = cfg.gains.genome();
     let scen = [Scenario::Step];
-    let split = g.evaluate(&ph, &[genome], &scen).expect("split run")[0];
+    let split = g.evaluate(&ph, &[genome], &Instance::nominal_set(&scen)).expect("split run")[0];
     assert_eq!(split.steps, 70_000);
     assert!(!split.diverged);
     assert!(g.stats().dispatches_per_chunk >= 5, "{:?}", g.stats());
-    let cc = cpu().evaluate(&ph, &[genome], &scen).unwrap()[0];
+    let cc = cpu().evaluate(&ph, &[genome], &Instance::nominal_set(&scen)).unwrap()[0];
     assert!(
         rel(split.opi, cc.opi) <= OPI_TOL,
         "split {} cpu {}",
@@ -388,7 +389,7 @@ fn dispatch_split_is_required() {
         ..too_many
     })
     .unwrap();
-    let unsplit = g.evaluate(&ph, &[genome], &scen);
+    let unsplit = g.evaluate(&ph, &[genome], &Instance::nominal_set(&scen));
     let lavapipe = g.context().summary.name.contains("llvmpipe");
     match unsplit {
         Err(e) => {
@@ -417,14 +418,14 @@ fn chunking_is_transparent() {
     let mut rng = ChaCha8Rng::seed_from_u64(seed());
     let pop = population(&mut rng, 23);
     let ph = physics(1.0, 2e-3);
-    let whole = g.evaluate(&ph, &pop, &ALL_SCENARIOS).unwrap();
+    let whole = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
     assert_eq!(g.stats().chunks, 1);
     g.set_options(GpuOptions {
         max_genomes_per_chunk: 5,
         ..g.options()
     })
     .unwrap();
-    let chunked = g.evaluate(&ph, &pop, &ALL_SCENARIOS).unwrap();
+    let chunked = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
     assert_eq!(g.stats().chunks, 5);
     assert_eq!(whole, chunked);
     assert!(g.max_genomes_per_chunk(4) == 5);
@@ -462,11 +463,11 @@ fn device_loss_is_an_error() {
     let mut g = GpuEvaluator::new(ctx.clone(), GpuOptions::default()).unwrap();
     let ph = physics(0.5, 2e-3);
     let genome = config(PAPER_NLPID).gains.genome();
-    g.evaluate(&ph, &[genome], &[Scenario::Step])
+    g.evaluate(&ph, &[genome], &Instance::nominal_set(&[Scenario::Step]))
         .expect("healthy device");
     ctx.device.destroy();
     let e = g
-        .evaluate(&ph, &[genome], &[Scenario::Step])
+        .evaluate(&ph, &[genome], &Instance::nominal_set(&[Scenario::Step]))
         .expect_err("a destroyed device evaluated");
     eprintln!("after device loss: {e}");
 }
@@ -485,23 +486,23 @@ fn buffers_are_reused_when_the_batch_shrinks() {
     let pop = population(&mut rng, 24);
     let ph = physics(0.5, 2e-3);
     let scen = [Scenario::Step];
-    let full = g.evaluate(&ph, &pop[..16], &scen).expect("16 genomes");
-    let fewer = g.evaluate(&ph, &pop[..11], &scen).expect("11 genomes");
+    let full = g.evaluate(&ph, &pop[..16], &Instance::nominal_set(&scen)).expect("16 genomes");
+    let fewer = g.evaluate(&ph, &pop[..11], &Instance::nominal_set(&scen)).expect("11 genomes");
     assert_eq!(
         &full[..11],
         &fewer[..],
         "a smaller batch in larger buffers: same results"
     );
-    g.evaluate(&ph, &pop[..16], &scen)
+    g.evaluate(&ph, &pop[..16], &Instance::nominal_set(&scen))
         .expect("16 genomes again");
     assert_eq!(g.buffer_builds(), 1, "no rebuild for a batch that fits");
-    g.evaluate(&ph, &pop, &scen).expect("24 genomes");
+    g.evaluate(&ph, &pop, &Instance::nominal_set(&scen)).expect("24 genomes");
     assert_eq!(
         g.buffer_builds(),
         2,
         "a larger batch grows the buffers once"
     );
-    g.evaluate(&ph, &pop[..16], &scen)
+    g.evaluate(&ph, &pop[..16], &Instance::nominal_set(&scen))
         .expect("16 genomes after growing");
     assert_eq!(g.buffer_builds(), 2);
 }

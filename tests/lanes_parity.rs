@@ -6,6 +6,7 @@
 
 mod parity;
 
+use quadtune::instances::Instance;
 use parity::*;
 use quadtune::config::ControlUpdate;
 use quadtune::evaluator::{Evaluator, Genome, Isa, LanesEvaluator};
@@ -29,9 +30,9 @@ fn parity_random_population() {
         let mut ph = physics(6.0, 2e-3);
         ph.reading.control_update = update;
         let mut ev = lanes();
-        let lc = ev.evaluate(&ph, &pop, &ALL_SCENARIOS).expect("lanes");
+        let lc = ev.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("lanes");
         let cc = cpu()
-            .evaluate(&ph, &pop, &ALL_SCENARIOS)
+            .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("reference");
         let tw = f32_twin(&ph, &pop, &ALL_SCENARIOS);
         let c = compare(&lc, &cc, &tw, &ALL_SCENARIOS, (OPI_TOL, AXIS_TOL));
@@ -57,9 +58,9 @@ fn parity_reading_options() {
         .collect();
     let mut failed = Vec::new();
     for (label, ph) in reading_variants(physics(4.0, 2e-3)) {
-        let lc = lanes().evaluate(&ph, &pop, &ALL_SCENARIOS).expect("lanes");
+        let lc = lanes().evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("lanes");
         let cc = cpu()
-            .evaluate(&ph, &pop, &ALL_SCENARIOS)
+            .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("reference");
         let tw = f32_twin(&ph, &pop, &ALL_SCENARIOS);
         let difference = ph.reading.derivative == quadtune::config::Derivative::ErrorDifference;
@@ -90,8 +91,8 @@ fn paper_gains_same_costs() {
             let mut ph = cfg.physics();
             ph.reading.control_update = update;
             let genome = cfg.gains.genome();
-            let lc = lanes().evaluate(&ph, &[genome], &ALL_SCENARIOS).unwrap();
-            let cc = cpu().evaluate(&ph, &[genome], &ALL_SCENARIOS).unwrap();
+            let lc = lanes().evaluate(&ph, &[genome], &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
+            let cc = cpu().evaluate(&ph, &[genome], &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
             for ((l, r), sc) in lc.iter().zip(&cc).zip(ALL_SCENARIOS) {
                 let what = format!("{} {update:?} on {}", cfg.gains.kind(), sc.name());
                 assert!(!l.diverged && !r.diverged, "{what} diverged");
@@ -147,7 +148,7 @@ fn every_lane_is_the_scalar_f32_run() {
         );
         for isa in Isa::available() {
             let mut ev = LanesEvaluator::with_isa(2, isa).unwrap();
-            let lc = ev.evaluate(&ph, &pop, &ALL_SCENARIOS).unwrap();
+            let lc = ev.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
             for (i, (l, t)) in lc.iter().zip(&twin).enumerate() {
                 assert_eq!(l, t, "seed {seed}, {} {update:?}: pair {i}", isa.name());
             }
@@ -163,7 +164,7 @@ fn lanes_refuse_what_they_cannot_do() {
     ph.sim.horizon = Some(17_000.0);
     let g = config(PAPER_NLPID).gains.genome();
     let e = lanes()
-        .evaluate(&ph, &[g], &[Scenario::Step])
+        .evaluate(&ph, &[g], &Instance::nominal_set(&[Scenario::Step]))
         .unwrap_err()
         .to_string();
     assert!(e.contains("2^24") && e.contains("reference"), "{e}");

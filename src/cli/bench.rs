@@ -7,6 +7,7 @@
 //! of the same size (buffers, pipelines); GPU times include uploading the genomes and reading
 //! the costs back, as a tuning generation pays them.
 
+use quadtune::instances::Instance;
 use super::common::ConfigArgs;
 use anyhow::Context;
 use clap::Args;
@@ -296,9 +297,9 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
                     let pop = population(&paper, n);
                     let mut warm = physics;
                     warm.sim.horizon = Some(physics.sim.dt);
-                    ev.evaluate(&warm, &pop, &[scenario]).context("warm-up")?;
+                    ev.evaluate(&warm, &pop, &Instance::nominal_set(&[scenario])).context("warm-up")?;
                     let t0 = Instant::now();
-                    let r = ev.evaluate(&physics, &pop, &[scenario])?;
+                    let r = ev.evaluate(&physics, &pop, &Instance::nominal_set(&[scenario]))?;
                     let t = t0.elapsed().as_secs_f64();
                     row.seconds = Some(t);
                     row.evaluations_per_s = Some(n as f64 / t);

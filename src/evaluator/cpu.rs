@@ -2,7 +2,7 @@
 
 use super::{check_inputs, EvalError, Evaluator, Genome};
 use crate::config::Physics;
-use crate::scenario::Scenario;
+use crate::instances::Instance;
 use crate::sim::{run, RunCosts};
 use rayon::prelude::*;
 
@@ -49,14 +49,14 @@ impl Evaluator for CpuEvaluator {
         &mut self,
         physics: &Physics,
         genomes: &[Genome],
-        scenarios: &[Scenario],
+        instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError> {
-        check_inputs(physics, genomes, scenarios)?;
-        let n = scenarios.len();
+        check_inputs(physics, genomes, instances)?;
+        let n = instances.len();
         Ok(self.pool.install(|| {
             (0..genomes.len() * n)
                 .into_par_iter()
-                .map(|i| run::<f64>(physics, &genomes[i / n], scenarios[i % n]))
+                .map(|i| run::<f64>(physics, &genomes[i / n], instances[i % n]))
                 .collect()
         }))
     }

@@ -11,6 +11,7 @@ use crate::gpu::layout::{
     Output, Params, ScenarioEntry, State, GENOME_FLOATS, OUT_MAGIC, WORKGROUP_SIZE,
 };
 use crate::gpu::{AdapterPolicy, GpuContext};
+use crate::instances::Instance;
 use crate::scenario::Scenario;
 use crate::sim::{RunCosts, RunSetup};
 use std::mem::size_of;
@@ -360,9 +361,25 @@ impl Evaluator for GpuEvaluator {
         &mut self,
         physics: &Physics,
         genomes: &[Genome],
-        scenarios: &[Scenario],
+        instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError> {
-        let result = self.evaluate_on_device(physics, genomes, scenarios);
+        check_inputs(physics, genomes, instances)?;
+        if physics.rotors.enabled {
+            return Err(EvalError::Invalid(
+                "the GPU evaluator does not model rotor limits yet: use --backend cpu".into(),
+            ));
+        }
+        let mut scenarios = Vec::with_capacity(instances.len());
+        for (i, inst) in instances.iter().enumerate() {
+            if *inst != (Instance { seed: inst.seed, ..Instance::nominal(inst.scenario) }) {
+                return Err(EvalError::Invalid(format!(
+                    "scenario instance {i} is perturbed; the GPU evaluator flies nominal \
+                     instances only so far: use --backend cpu"
+                )));
+            }
+            scenarios.push(inst.scenario);
+        }
+        let result = self.evaluate_on_device(physics, genomes, &scenarios);
         if self.readback_open {
             // The run failed while reading back: the staging buffer may still be mapped, and
             // copying into a mapped buffer would fail every later run. Build fresh buffers.
@@ -380,7 +397,6 @@ impl GpuEvaluator {
         genomes: &[Genome],
         scenarios: &[Scenario],
     ) -> Result<Vec<RunCosts>, EvalError> {
-        check_inputs(physics, genomes, scenarios)?;
         self.ctx.check_health().map_err(EvalError::Gpu)?;
         if genomes.is_empty() {
             return Ok(Vec::new());
@@ -390,7 +406,7 @@ impl GpuEvaluator {
             .iter()
             .map(|&s| scenario_entry(physics, s))
             .collect();
-        check_f32_steps(physics, scenarios, "GPU")?;
+        check_f32_steps(physics, &Instance::nominal_set(scenarios), "GPU")?;
         let max_steps = entries.iter().map(|e| e.steps).max().unwrap_or(0);
         let spd = self.options.samples_per_dispatch;
         // Samples k = 0..=N: N + 1 of them.
@@ -506,6 +522,7 @@ impl GpuEvaluator {
                     physics,
                     o.itae(),
                     o.usqr(),
+                    [f64::NAN; 6],
                     diverged,
                     o.sample.min(e.steps),
                     e.steps,

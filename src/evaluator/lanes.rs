@@ -8,7 +8,7 @@
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
 use crate::config::Physics;
 use crate::num::Real;
-use crate::scenario::Scenario;
+use crate::instances::Instance;
 use crate::sim::{RunCosts, RunSetup, RunState};
 use rayon::prelude::*;
 
@@ -68,32 +68,32 @@ impl Isa {
         }
     }
 
-    /// Scores up to `lanes()` genomes on one scenario.
+    /// Scores up to `lanes()` genomes on one instance.
     fn run_block(
         self,
         physics: &Physics,
         genomes: &[&Genome],
-        scenario: Scenario,
+        instance: &Instance,
     ) -> Vec<RunCosts> {
         match self {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: `detect` found these features on this CPU before this value existed.
-            Isa::Avx512 => unsafe { block_avx512(physics, genomes, scenario) },
+            Isa::Avx512 => unsafe { block_avx512(physics, genomes, instance) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
-            Isa::Avx2 => unsafe { block_avx2(physics, genomes, scenario) },
+            Isa::Avx2 => unsafe { block_avx2(physics, genomes, instance) },
             #[cfg(target_arch = "x86_64")]
-            Isa::Baseline => block::<crate::num::F32x4>(physics, genomes, scenario),
+            Isa::Baseline => block::<crate::num::F32x4>(physics, genomes, instance),
             #[cfg(not(target_arch = "x86_64"))]
-            _ => block::<crate::num::Lanes<4>>(physics, genomes, scenario),
+            _ => block::<crate::num::Lanes<4>>(physics, genomes, instance),
         }
     }
 }
 
 /// The whole run of one block (inlined into each instruction-set copy below).
 #[inline(always)]
-fn block<T: Real>(physics: &Physics, genomes: &[&Genome], scenario: Scenario) -> Vec<RunCosts> {
-    let su = RunSetup::<T>::for_lanes(physics, genomes, scenario);
+fn block<T: Real>(physics: &Physics, genomes: &[&Genome], instance: &Instance) -> Vec<RunCosts> {
+    let su = RunSetup::<T>::for_lanes(physics, genomes, instance);
     let mut st = RunState::new(&su);
     st.advance(&su, u32::MAX, &mut |_, _, _| {});
     (0..genomes.len())
@@ -106,15 +106,15 @@ fn block<T: Real>(physics: &Physics, genomes: &[&Genome], scenario: Scenario) ->
 unsafe fn block_avx512(
     physics: &Physics,
     genomes: &[&Genome],
-    scenario: Scenario,
+    instance: &Instance,
 ) -> Vec<RunCosts> {
-    block::<crate::num::F32x16>(physics, genomes, scenario)
+    block::<crate::num::F32x16>(physics, genomes, instance)
 }
 
 #[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
-unsafe fn block_avx2(physics: &Physics, genomes: &[&Genome], scenario: Scenario) -> Vec<RunCosts> {
-    block::<crate::num::F32x8>(physics, genomes, scenario)
+unsafe fn block_avx2(physics: &Physics, genomes: &[&Genome], instance: &Instance) -> Vec<RunCosts> {
+    block::<crate::num::F32x8>(physics, genomes, instance)
 }
 
 /// The lane-parallel f32 evaluator on a pool of `threads` threads.
@@ -171,14 +171,14 @@ impl Evaluator for LanesEvaluator {
         &mut self,
         physics: &Physics,
         genomes: &[Genome],
-        scenarios: &[Scenario],
+        instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError> {
-        check_inputs(physics, genomes, scenarios)?;
-        check_f32_steps(physics, scenarios, "lanes")?;
+        check_inputs(physics, genomes, instances)?;
+        check_f32_steps(physics, instances, "lanes")?;
         let width = self.isa.lanes();
         let isa = self.isa;
-        let n = scenarios.len();
-        // Work items: (scenario, first genome of the block).
+        let n = instances.len();
+        // Work items: (instance, first genome of the block).
         let blocks: Vec<(usize, usize)> = (0..n)
             .flat_map(|s| (0..genomes.len()).step_by(width).map(move |g| (s, g)))
             .collect();
@@ -189,7 +189,7 @@ impl Evaluator for LanesEvaluator {
                     let members: Vec<&Genome> = genomes[g0..(g0 + width).min(genomes.len())]
                         .iter()
                         .collect();
-                    isa.run_block(physics, &members, scenarios[s])
+                    isa.run_block(physics, &members, &instances[s])
                 })
                 .collect()
         });

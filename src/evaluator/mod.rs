@@ -7,7 +7,7 @@ pub mod lanes;
 
 use crate::config::Physics;
 use crate::controller::GENOME_LEN;
-use crate::scenario::Scenario;
+use crate::instances::Instance;
 use crate::sim::RunCosts;
 
 pub use cpu::CpuEvaluator;
@@ -26,17 +26,19 @@ pub enum EvalError {
     Gpu(String),
 }
 
-/// Scores every (genome, scenario) pair.
+/// Scores every (genome, scenario instance) pair.
 pub trait Evaluator {
     /// A human-readable name (backend and device).
     fn name(&self) -> String;
 
-    /// Costs of every genome on every scenario, genome-major: `out[g * scenarios.len() + s]`.
+    /// Costs of every genome on every instance, genome-major: `out[g * instances.len() + i]`.
+    /// `physics` holds what every instance shares (the reading, dt, divergence, costs, rotor
+    /// limits); each instance its own vehicle, air and reference.
     fn evaluate(
         &mut self,
         physics: &Physics,
         genomes: &[Genome],
-        scenarios: &[Scenario],
+        instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError>;
 }
 
@@ -44,13 +46,25 @@ pub trait Evaluator {
 pub fn check_inputs(
     physics: &Physics,
     genomes: &[Genome],
-    scenarios: &[Scenario],
+    instances: &[Instance],
 ) -> Result<(), EvalError> {
     physics
         .validate()
         .map_err(|e| EvalError::Invalid(e.to_string()))?;
-    if scenarios.is_empty() {
+    if instances.is_empty() {
         return Err(EvalError::Invalid("no scenarios to evaluate".into()));
+    }
+    for (i, inst) in instances.iter().enumerate() {
+        inst.validate(&format!("scenario instance {i}"), physics.sim.dt)
+            .map_err(EvalError::Invalid)?;
+        if inst.control_period.is_some()
+            && physics.reading.control_update != crate::config::ControlUpdate::Zoh
+        {
+            return Err(EvalError::Invalid(format!(
+                "scenario instance {i}: control_period needs reading.control_update = \"zoh\" \
+                 (a held controller)"
+            )));
+        }
     }
     for (i, g) in genomes.iter().enumerate() {
         if let Some(p) = g.iter().position(|v| !v.is_finite()) {
@@ -72,10 +86,11 @@ pub const MAX_F32_STEPS: u32 = 1 << 24;
 /// Refuses runs too long for f32 sample times, naming the evaluator and the way out.
 pub fn check_f32_steps(
     physics: &Physics,
-    scenarios: &[Scenario],
+    instances: &[Instance],
     evaluator: &str,
 ) -> Result<(), EvalError> {
-    for &s in scenarios {
+    for inst in instances {
+        let s = inst.scenario;
         let steps = physics.sim.steps_for(s);
         if steps >= MAX_F32_STEPS {
             return Err(EvalError::Invalid(format!(

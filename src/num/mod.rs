@@ -8,6 +8,7 @@
 //! so one source serves every CPU path.
 
 mod lanes;
+pub mod philox;
 pub mod simd;
 pub mod special;
 
