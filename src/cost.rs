@@ -112,7 +112,9 @@ pub struct Oscillation {
     /// Length of the final part of the run measured, s.
     pub window: f64,
     /// Per loop (U_x, U_y in m/s^3, f_t in N/s, tau_x..z in N m/s): a loop whose measure is
-    /// above its tolerance is flagged as not settling.
+    /// above its tolerance is flagged as not settling. The defaults sit far above the paper's
+    /// gains (below 0.003 over 10-15 s of the step, 0 over 45-50 s) and far below the
+    /// chatter of gains tuned on eq. 19 alone (tau_x or tau_y at 4 to 10 N m/s).
     pub tolerance: [f64; 6],
 }
 
@@ -120,7 +122,7 @@ impl Default for Oscillation {
     fn default() -> Self {
         Oscillation {
             window: 5.0,
-            tolerance: [0.05, 0.05, 0.05, 0.01, 0.01, 0.01],
+            tolerance: [0.2, 0.2, 0.2, 0.05, 0.05, 0.05],
         }
     }
 }
@@ -141,6 +143,22 @@ impl Oscillation {
             }
         }
         Ok(())
+    }
+
+    /// The flyable tuning's penalty: sum over the loops of how far each measure is above its
+    /// tolerance, in tolerances (0 when every loop settles).
+    pub fn excess(&self, measure: &[f64; 6]) -> f64 {
+        (0..6)
+            .map(|l| {
+                let r = measure[l] / self.tolerance[l] - 1.0;
+                // NaN (a diverged run) counts as far above: the run is penalised anyway.
+                if r.is_nan() {
+                    f64::INFINITY
+                } else {
+                    r.max(0.0)
+                }
+            })
+            .sum()
     }
 
     /// The loops whose measure is above its tolerance.

@@ -16,7 +16,7 @@
 
 use crate::config::{Config, Physics};
 use crate::controller::{Gains, LpidLoop, PerLoop, LOOPS};
-use crate::evaluator::{make_evaluator, mean_opi, Evaluator, Genome};
+use crate::evaluator::{make_evaluator, Evaluator, Genome};
 use crate::instances::Instance;
 use crate::model::Vehicle;
 use crate::optim::any::ConfiguredGa;
@@ -27,7 +27,10 @@ use crate::optim::{
     Fitness, GaussianMutation, GeneticAlgorithm, Observer, Optimizer, PolynomialMutation, Problem,
     Sbx, Snapshot, Termination, TerminationReason, Tournament,
 };
-use crate::tune_config::{CrossoverKind, GeneSpec, MutationKind, OptimizerKind, TargetController};
+use crate::sim::RunCosts;
+use crate::tune_config::{
+    CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind, TargetController, TuneConfig,
+};
 use anyhow::Context;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -148,6 +151,7 @@ pub struct QuadProblem {
     evaluator: Box<dyn Evaluator + Send>,
     physics: Physics,
     instances: Vec<Instance>,
+    tune: TuneConfig,
     map: GenomeMap,
     bounds: Bounds,
     hurwitz: Option<Vehicle>,
@@ -162,6 +166,7 @@ impl QuadProblem {
             evaluator,
             physics: cfg.physics(),
             instances: cfg.instances(),
+            tune: cfg.tune.clone(),
             bounds: map.bounds(),
             map,
             hurwitz: cfg.tune.require_hurwitz.then_some(cfg.vehicle),
@@ -173,6 +178,18 @@ impl QuadProblem {
     }
     pub fn evaluator_name(&self) -> String {
         self.evaluator.name()
+    }
+
+    /// The score of one run: its OPI (or divergence penalty), plus the oscillation penalty
+    /// under the flyable objective.
+    pub fn score(&self, c: &RunCosts) -> f64 {
+        match self.tune.objective {
+            Objective::Paper => c.opi,
+            Objective::Flyable if c.diverged => c.opi,
+            Objective::Flyable => {
+                c.opi + self.tune.oscillation_weight * self.physics.oscillation.excess(&c.oscillation)
+            }
+        }
     }
 
     /// Whether the tuned loops of an individual pass Theorem 1.
@@ -216,23 +233,28 @@ impl Problem for QuadProblem {
             costs.len(),
             genomes.len() * n
         );
-        let opi = mean_opi(&costs, n);
+        let t = &self.tune;
         for (k, &i) in todo.iter().enumerate() {
             let runs = &costs[k * n..(k + 1) * n];
             let diverged = runs.iter().any(|c| c.diverged);
-            let v = opi[k];
-            // J1 and J2, means over the scenarios like the OPI; a diverged run has the
-            // penalty in both.
-            let mut j = [0.0; 2];
-            for c in runs {
-                let o = if c.diverged {
-                    [c.opi, c.opi]
-                } else {
-                    objectives(&self.physics.cost, &c.itae, &c.usqr)
-                };
-                j[0] += o[0] / n as f64;
-                j[1] += o[1] / n as f64;
-            }
+            let scores: Vec<f64> = runs.iter().map(|c| self.score(c)).collect();
+            let v = t.aggregate.of(&scores, t.cvar_alpha);
+            // J1 and J2, aggregated over the instances like the score; a diverged run has
+            // the penalty in both.
+            let halves: Vec<[f64; 2]> = runs
+                .iter()
+                .map(|c| {
+                    if c.diverged {
+                        [c.opi, c.opi]
+                    } else {
+                        objectives(&self.physics.cost, &c.itae, &c.usqr)
+                    }
+                })
+                .collect();
+            let j = [0, 1].map(|h| {
+                let v: Vec<f64> = halves.iter().map(|o| o[h]).collect();
+                t.aggregate.of(&v, t.cvar_alpha)
+            });
             out[i] = if v.is_finite() {
                 Fitness::with_objectives(v, diverged, j)
             } else {
@@ -702,7 +724,12 @@ impl Observer<AnyState> for RunFiles {
                     "optimizer_state": self.optimizer.summary(&state.opt),
                     "max_evaluations": self.cfg.tune.max_evaluations,
                     "generation": state.generation,
-                    "best_opi": state.best_fitness.value,
+                    "objective": self.cfg.tune.objective.name(),
+                    // The fitness minimised (the OPI under the paper objective).
+                    "best_score": state.best_fitness.value,
+                    // Eq. 19's OPI of the best individual (its two halves, each aggregated
+                    // over the instances; the aggregated OPI itself under the mean).
+                    "best_opi": state.best_fitness.objectives.map_or(state.best_fitness.value, |j| j[0] + j[1]),
                     "best_diverged": state.best_fitness.diverged,
                     "evaluations": state.evaluations,
                     "elapsed_s": state.elapsed_s,

@@ -100,6 +100,28 @@ pub const NO_GENERATION_LIMIT: u64 = i64::MAX as u64;
 
 pub use crate::evaluator::cpu::MAX_CPU_THREADS;
 
+/// What the tuner minimises per scenario instance.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[serde(rename_all = "lowercase")]
+pub enum Objective {
+    /// Eq. 19's OPI plus `oscillation_weight` times how far each loop's oscillation measure
+    /// is above its tolerance (`[oscillation]`): eq. 19 does not weigh phi and theta, so
+    /// without this the attitude loops are free to chatter.
+    #[default]
+    Flyable,
+    /// Eq. 19's OPI alone, as the paper tunes (what the reproduction uses).
+    Paper,
+}
+
+impl Objective {
+    pub fn name(self) -> &'static str {
+        match self {
+            Objective::Flyable => "flyable",
+            Objective::Paper => "paper",
+        }
+    }
+}
+
 /// The `[tune]` section of the configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -108,8 +130,17 @@ pub struct TuneConfig {
     pub controller: TargetController,
     /// Loops tuned; the others are held at the configuration's `[gains]`.
     pub loops: Vec<String>,
-    /// Scenarios scored (fitness = mean OPI over them), with `[sim]`'s dt and horizon.
+    /// Scenarios scored (nominal instances; `[scenarios]` gives a set instead), with
+    /// `[sim]`'s dt and horizon.
     pub scenarios: Vec<Scenario>,
+    /// The score of one run: "flyable" (default) or "paper" (eq. 19 alone).
+    pub objective: Objective,
+    /// Flyable objective: the penalty per tolerance of oscillation above the tolerance.
+    pub oscillation_weight: f64,
+    /// How the per-instance scores make an individual's fitness: mean | worst | cvar.
+    pub aggregate: crate::instances::aggregate::Aggregate,
+    /// CVaR: the fraction of worst instances averaged, (0, 1].
+    pub cvar_alpha: f64,
     /// The optimiser: "ga" (default) | "cmaes" | "nsga2".
     pub optimizer: OptimizerKind,
     /// Individuals per generation (GA).
@@ -182,6 +213,10 @@ impl Default for TuneConfig {
             optimizer: OptimizerKind::Ga,
             loops: LOOPS.iter().map(|s| s.to_string()).collect(),
             scenarios: vec![Scenario::Step],
+            objective: Objective::Flyable,
+            oscillation_weight: 0.05,
+            aggregate: Default::default(),
+            cvar_alpha: 0.2,
             population: 256,
             generations: 40,
             seed: 1,
@@ -282,6 +317,14 @@ fn range_err(field: &str, value: impl std::fmt::Display, range: &str) -> String 
 impl TuneConfig {
     /// Checks every field; the error names the field and its allowed range.
     pub fn validate(&self) -> Result<(), String> {
+        let w = self.oscillation_weight;
+        if !(w.is_finite() && w >= 0.0) {
+            return Err(range_err("oscillation_weight", w, "[0, inf), finite"));
+        }
+        let a = self.cvar_alpha;
+        if !(a.is_finite() && a > 0.0 && a <= 1.0) {
+            return Err(range_err("cvar_alpha", a, "(0, 1]"));
+        }
         if self.population < 2 {
             return Err(range_err("population", self.population, "[2, inf)"));
         }

@@ -401,11 +401,11 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
     )?;
     let s = &out.state;
     eprintln!(
-        "stopped at generation {}: {}; best OPI {:.6}{} after {} simulations, {:.1} s \
+        "stopped at generation {}: {}; best {}{} after {} simulations, {:.1} s \
          (this session {:.1} s)",
         s.generation,
         out.reason,
-        s.best_fitness.value,
+        best_line(&cfg.tune, &s.best_fitness),
         if s.best_fitness.diverged {
             " (diverged)"
         } else {
@@ -426,4 +426,22 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
 
 fn display(p: &Path) -> String {
     p.display().to_string()
+}
+
+/// "OPI x" (paper objective) or "score x (OPI y + oscillation penalty z)" (flyable).
+fn best_line(t: &quadtune::tune_config::TuneConfig, f: &quadtune::optim::Fitness) -> String {
+    use quadtune::instances::aggregate::Aggregate;
+    use quadtune::tune_config::Objective;
+    match (t.objective, t.aggregate, f.objectives) {
+        (Objective::Paper, ..) => format!("OPI {:.6}", f.value),
+        (Objective::Flyable, Aggregate::Mean, Some(j)) if !f.diverged => {
+            let opi = j[0] + j[1];
+            format!(
+                "score {:.6} (OPI {opi:.6} + oscillation penalty {:.6})",
+                f.value,
+                f.value - opi
+            )
+        }
+        _ => format!("score {:.6}", f.value),
+    }
 }

@@ -17,6 +17,7 @@
 //! Random draws come from Philox4x32-10 ([`crate::num::philox`]) keyed by the instance's
 //! `seed` and counted by (step, block): every backend draws the same noise, every rerun too.
 
+pub mod aggregate;
 pub mod disturbance;
 
 use crate::model::{Vehicle, Wind, N_STATES};
