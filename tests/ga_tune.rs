@@ -72,7 +72,8 @@ fn same_seed_gives_the_same_history_and_gains() {
 /// --generations 4 --population 24 --horizon 3 --dt 0.002` at commit 91b226a.
 #[test]
 fn ga_history_is_pinned_to_the_pre_interface_code() {
-    let c = cfg(&["tune.population=24", "tune.generations=4"]);
+    // The code pinned had eq. 19 alone as its objective.
+    let c = cfg(&["tune.population=24", "tune.generations=4", "tune.objective=paper"]);
     let d = tmp("pinned");
     let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
     let best: Vec<f64> = r.state.history.iter().map(|h| h.best).collect();
@@ -177,7 +178,10 @@ fn small_tuning_beats_its_initial_best() {
         &gains.genome(),
         quadtune::scenario::Scenario::Step,
     );
-    assert_eq!(costs.opi, r.state.best_fitness.value);
+    // The default (flyable) objective: eq. 19's OPI plus the oscillation penalty.
+    let ph = c.physics();
+    let penalty = c.tune.oscillation_weight * ph.oscillation.excess(&costs.oscillation);
+    assert_eq!(costs.opi + penalty, r.state.best_fitness.value);
     // Every run file is there.
     for f in [
         files::CONFIG,
