@@ -5,6 +5,8 @@
 
 use crate::controller::Gains;
 use crate::cost::{CostWeights, Oscillation};
+use crate::instances::sample::ScenarioSet;
+use crate::instances::Instance;
 use crate::model::{RotorLimits, Vehicle, Wind};
 use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
@@ -235,6 +237,10 @@ pub struct Config {
     /// Tuner settings (used by `tune`).
     #[serde(default)]
     pub tune: crate::tune_config::TuneConfig,
+    /// A scenario set (explicit or sampled); absent: the nominal instances of
+    /// `tune.scenarios`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenarios: Option<ScenarioSet>,
 }
 
 impl Default for Config {
@@ -250,6 +256,7 @@ impl Default for Config {
             oscillation: Oscillation::default(),
             gains: crate::paper::nlpid_gains(),
             tune: Default::default(),
+            scenarios: None,
         }
     }
 }
@@ -379,9 +386,13 @@ impl Config {
         }
     }
 
-    /// The scenario instances the tuner scores: the nominal instances of `tune.scenarios`.
-    pub fn instances(&self) -> Vec<crate::instances::Instance> {
-        crate::instances::Instance::nominal_set(&self.tune.scenarios)
+    /// The scenario instances the tuner scores: those of `[scenarios]` when present, else
+    /// the nominal instances of `tune.scenarios`.
+    pub fn instances(&self) -> Vec<Instance> {
+        match &self.scenarios {
+            Some(set) => set.instances(),
+            None => Instance::nominal_set(&self.tune.scenarios),
+        }
     }
 
     /// Parses a TOML text (`origin` names it in errors) and validates it.
@@ -408,6 +419,23 @@ impl Config {
         self.physics().validate()?;
         self.gains.validate().map_err(ConfigError::Invalid)?;
         self.tune.validate().map_err(ConfigError::Invalid)?;
+        if let Some(set) = &self.scenarios {
+            // The set's instances carry their own scenarios: a tune.scenarios other than
+            // its default would be silently ignored, so it is an error.
+            let default_scenarios = crate::tune_config::TuneConfig::default().scenarios;
+            if self.tune.scenarios != default_scenarios {
+                return Err(ConfigError::Invalid(format!(
+                    "tune.scenarios = {:?} and [scenarios] are both given: the set's instances \
+                     name their own scenarios (remove tune.scenarios, or leave it [\"step\"])",
+                    self.tune
+                        .scenarios
+                        .iter()
+                        .map(|s| s.name())
+                        .collect::<Vec<_>>()
+                )));
+            }
+            set.validate(self.sim.dt).map_err(ConfigError::Invalid)?;
+        }
         Ok(())
     }
 

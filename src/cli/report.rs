@@ -14,10 +14,16 @@ use quadtune::analysis::analyse;
 use quadtune::config::Config;
 use quadtune::controller::Gains;
 use quadtune::hurwitz;
+use quadtune::instances::stats::{summarise, REPORT_ALPHA};
+use quadtune::instances::Instance;
 use quadtune::paper;
+use quadtune::report::health::{health_section, set_section, HealthRow, SetRow};
 use quadtune::report::history::History;
 use quadtune::report::markdown::{markdown, MarkdownInput};
-use quadtune::report::{plot, CaseRun, ControllerReport, STEADY_WINDOW_S};
+use quadtune::report::robust::{bands, run_instance, run_set};
+use quadtune::report::{
+    plot, CaseRun, ControllerReport, FigureRef, PLOT_SAMPLE_S, STEADY_WINDOW_S,
+};
 use quadtune::scenario::ALL_SCENARIOS;
 use serde_json::json;
 use std::path::{Path, PathBuf};
@@ -206,7 +212,28 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         });
     }
 
-    let figures = plot::write_all(&ctrls, &physics, history.as_ref(), &args.out)?;
+    let mut figures = plot::write_all(&ctrls, &physics, history.as_ref(), &args.out)?;
+    // Loop health of every case run: the oscillation measure, and the rotor limits (one more
+    // f64 run each, to see the commanded actuation).
+    let health: Vec<HealthRow> = ctrls
+        .iter()
+        .flat_map(|c| {
+            c.runs.iter().map(|r| HealthRow {
+                label: c.label.clone(),
+                scenario: r.analysis.scenario.name().into(),
+                oscillation: r.analysis.costs.oscillation,
+                saturation: run_instance(
+                    &physics,
+                    &c.gains,
+                    0,
+                    &Instance::nominal(r.analysis.scenario),
+                    0,
+                )
+                .saturation,
+            })
+        })
+        .collect();
+    let (set_rows, set_what) = scenario_set(&cfg, &ctrls, &args.out, &mut figures)?;
     let command = std::env::args()
         .enumerate()
         .map(|(i, a)| if i == 0 { "quadtune-gpu".into() } else { a })
@@ -221,6 +248,11 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         command: command.clone(),
         notes: &notes,
     });
+    let mut md = md;
+    md += &health_section(&health, &physics);
+    if !set_rows.is_empty() {
+        md += &set_section(&set_rows, &set_what, &figures, &physics);
+    }
     let md_path = args.out.join("report.md");
     std::fs::write(&md_path, md).with_context(|| format!("cannot write {}", md_path.display()))?;
 
@@ -253,6 +285,28 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             "missing_columns": h.missing_columns,
         })),
         "notes": notes,
+        "loop_health": health.iter().map(|h| json!({
+            "controller": h.label,
+            "scenario": h.scenario,
+            "oscillation": h.oscillation,
+            "unsettled": cfg.oscillation.unsettled(&h.oscillation).into_iter().map(|l| quadtune::cost::AXES[l]).collect::<Vec<_>>(),
+            "rotor_saturation": h.saturation,
+        })).collect::<Vec<_>>(),
+        "oscillation": cfg.oscillation,
+        "rotors": cfg.rotors,
+        "scenario_set": (!set_rows.is_empty()).then(|| json!({
+            "set": set_what,
+            "controllers": set_rows.iter().map(|r| json!({
+                "controller": r.label,
+                "aggregate": r.summary,
+                "instances": r.instances,
+                "diverged": r.diverged,
+                "unsettled": r.unsettled,
+                "max_oscillation": r.max_oscillation,
+                "worst_rotor_saturation": r.worst_saturation,
+                "figures": r.figures,
+            })).collect::<Vec<_>>(),
+        })),
     });
     let json_path = args.out.join("report.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
@@ -279,4 +333,63 @@ fn paper_json(kind: &str) -> serde_json::Value {
         "table7": { "phi": [p.phi_peaks.0, p.phi_peaks.1], "theta": [p.theta_peaks.0, p.theta_peaks.1] },
         "circle_steady_state_pct": paper::circle_steady_state_pct(kind).map(|v| json!({ "x": v[0], "y": v[1], "z": v[2] })),
     })
+}
+
+/// With a `[scenarios]` set: every controller over every instance (f64 reference), the band
+/// figures (one per controller and scenario of the set) and the rows of the report's set
+/// section; nothing without a set.
+fn scenario_set(
+    cfg: &Config,
+    ctrls: &[ControllerReport],
+    out: &Path,
+    figures: &mut Vec<FigureRef>,
+) -> anyhow::Result<(Vec<SetRow>, String)> {
+    let Some(set) = &cfg.scenarios else {
+        return Ok((Vec::new(), String::new()));
+    };
+    let what = match &set.sample {
+        Some(s) => format!("{} instances sampled with seed {}", s.count, s.seed),
+        None => format!("{} listed instances", set.instances.len()),
+    };
+    let physics = cfg.physics();
+    let instances = cfg.instances();
+    let stride = ((PLOT_SAMPLE_S / physics.sim.dt).round() as usize).max(1);
+    let mut rows = Vec::new();
+    for (i, c) in ctrls.iter().enumerate() {
+        let runs = run_set(&physics, &c.gains, &instances, stride);
+        let opi: Vec<f64> = runs.iter().map(|r| r.costs.opi).collect();
+        let mut stems = Vec::new();
+        for b in bands(&physics, &c.gains, &runs, stride) {
+            let f = plot::band_figure(&b, &c.label, plot::controller_color(c, i));
+            let stem = format!("band_{}_{}", c.key, b.scenario.name());
+            f.save(out, &stem)?;
+            figures.push(FigureRef {
+                stem: stem.clone(),
+                caption: f.title.clone(),
+                size: [f.size.0, f.size.1],
+            });
+            stems.push(stem);
+        }
+        rows.push(SetRow {
+            label: c.label.clone(),
+            summary: summarise(&opi, REPORT_ALPHA),
+            instances: runs.len(),
+            diverged: runs.iter().filter(|r| r.costs.diverged).count(),
+            unsettled: runs
+                .iter()
+                .filter(|r| !cfg.oscillation.unsettled(&r.costs.oscillation).is_empty())
+                .count(),
+            max_oscillation: std::array::from_fn(|l| {
+                runs.iter()
+                    .map(|r| r.costs.oscillation[l])
+                    .fold(0.0, f64::max)
+            }),
+            worst_saturation: runs
+                .iter()
+                .filter_map(|r| r.saturation.map(|s| s.worst()))
+                .reduce(f64::max),
+            figures: stems,
+        });
+    }
+    Ok((rows, what))
 }

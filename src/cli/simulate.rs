@@ -1,6 +1,5 @@
 //! `quadtune-gpu simulate`: one controller, one scenario, its figures beside the paper's.
 
-use quadtune::instances::Instance;
 use super::common::ConfigArgs;
 use anyhow::Context;
 use clap::Args;
@@ -8,8 +7,11 @@ use quadtune::analysis::{analyse, Analysis};
 use quadtune::config::Config;
 use quadtune::controller::Gains;
 use quadtune::cost::AXES;
+use quadtune::instances::stats::{summarise, Summary, REPORT_ALPHA};
+use quadtune::instances::Instance;
 use quadtune::model::STATE_NAMES;
 use quadtune::paper;
+use quadtune::report::robust::{run_instance, run_set, InstanceRun, Saturation};
 use quadtune::scenario::Scenario;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -73,6 +75,21 @@ pub fn resolve(
 
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let cfg = resolve(&args.config, args.gains.as_deref(), args.scenario)?;
+    if cfg.scenarios.is_some() {
+        if args.scenario.is_some() {
+            anyhow::bail!(
+                "--scenario does not apply to a [scenarios] set: its instances name their own \
+                 scenarios (drop --scenario, or use a config without [scenarios])"
+            );
+        }
+        if args.csv.is_some() {
+            anyhow::bail!(
+                "--csv writes one run's trace: not available with a [scenarios] set (use a \
+                 config without [scenarios])"
+            );
+        }
+        return run_scenario_set(&cfg, args.backend, args.json);
+    }
     let mut a = analyse(
         &cfg.physics(),
         &cfg.gains,
@@ -83,13 +100,34 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         write_csv(p, &a).with_context(|| format!("cannot write {}", p.display()))?;
     }
     let evaluator = backend_costs(&mut a, &cfg, args.backend)?;
+    // Rotor saturation needs the commanded actuation at every sample: one more f64 run.
+    let saturation = cfg
+        .rotors
+        .enabled
+        .then(|| {
+            run_instance(
+                &cfg.physics(),
+                &cfg.gains,
+                0,
+                &Instance::nominal(a.scenario),
+                0,
+            )
+            .saturation
+        })
+        .flatten();
     if args.json {
         let mut j = to_json(&a, &cfg);
         j["costs_from"] = serde_json::json!(evaluator);
         j["trace_metrics_from"] = serde_json::json!("cpu f64 trace");
+        j["oscillation"] = oscillation_json(&cfg, &a.costs.oscillation);
+        j["rotor_saturation"] = serde_json::json!(saturation);
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         print!("{}", table(&a, &cfg));
+        print!("{}", oscillation_lines(&cfg, &a.costs.oscillation));
+        if let Some(sat) = &saturation {
+            print!("{}", saturation_lines(sat, cfg.rotors.max_speed));
+        }
         println!(
             "costs (ITAE, USQR, OPI) from {evaluator}; rise, settling, overshoot and peaks \
              from the CPU f64 trace"
@@ -111,7 +149,11 @@ fn backend_costs(
     }
     let physics = cfg.physics();
     let mut ev = make_evaluator(backend, 0)?;
-    let c = ev.evaluate(&physics, &[cfg.gains.genome()], &Instance::nominal_set(&[a.scenario]))?[0];
+    let c = ev.evaluate(
+        &physics,
+        &[cfg.gains.genome()],
+        &Instance::nominal_set(&[a.scenario]),
+    )?[0];
     let axis_opi = physics.cost.axis_opi(&c.itae, &c.usqr);
     for (i, ax) in a.axes.iter_mut().enumerate() {
         ax.itae = c.itae[i];
@@ -254,4 +296,248 @@ pub fn write_csv(path: &Path, a: &Analysis) -> std::io::Result<()> {
         writeln!(w, "{}", row.join(","))?;
     }
     w.flush()
+}
+
+/// The oscillation measure per loop, its tolerance and the loops above it.
+pub fn oscillation_json(cfg: &Config, measure: &[f64; 6]) -> serde_json::Value {
+    let per_loop: serde_json::Map<String, serde_json::Value> = AXES
+        .iter()
+        .zip(measure)
+        .map(|(n, v)| (n.to_string(), serde_json::json!(v)))
+        .collect();
+    let tol: serde_json::Map<String, serde_json::Value> = AXES
+        .iter()
+        .zip(&cfg.oscillation.tolerance)
+        .map(|(n, v)| (n.to_string(), serde_json::json!(v)))
+        .collect();
+    let unsettled: Vec<&str> = cfg
+        .oscillation
+        .unsettled(measure)
+        .into_iter()
+        .map(|l| AXES[l])
+        .collect();
+    serde_json::json!({
+        "window_s": cfg.oscillation.window,
+        "measure": per_loop,
+        "tolerance": tol,
+        "unsettled": unsettled,
+    })
+}
+
+/// Text lines: the oscillation measure per loop, "!" on a loop above its tolerance.
+pub fn oscillation_lines(cfg: &Config, measure: &[f64; 6]) -> String {
+    let bad = cfg.oscillation.unsettled(measure);
+    let mut s = format!(
+        "oscillation (RMS dU/dt over the last {} s; ! = above oscillation.tolerance):",
+        cfg.oscillation.window
+    );
+    for (l, name) in AXES.iter().enumerate() {
+        let flag = if bad.contains(&l) { "!" } else { "" };
+        s += &format!("  {name} {:.3e}{flag}", measure[l]);
+    }
+    s + "\n"
+}
+
+/// Text lines: the share of samples each rotor's commanded speed sat at 0 and at max_speed.
+pub fn saturation_lines(sat: &Saturation, max_speed: f64) -> String {
+    let pct = |v: &[f64; 4]| {
+        v.iter()
+            .map(|f| format!("{:.1}", 100.0 * f))
+            .collect::<Vec<_>>()
+            .join(" / ")
+    };
+    format!(
+        "rotor limits, % of samples (rotors 1 / 2 / 3 / 4): at 0 rad/s {}   at {max_speed} rad/s {}\n",
+        pct(&sat.at_zero),
+        pct(&sat.at_max)
+    )
+}
+
+/// `simulate` over a `[scenarios]` set: every instance in f64 (rotor saturation always from
+/// there), the costs from the chosen backend, and mean / worst / CVaR of the OPIs.
+fn run_scenario_set(
+    cfg: &Config,
+    backend: quadtune::evaluator::Backend,
+    json: bool,
+) -> anyhow::Result<()> {
+    use quadtune::evaluator::{make_evaluator, Backend};
+    let physics = cfg.physics();
+    let instances = cfg.instances();
+    let mut runs = run_set(&physics, &cfg.gains, &instances, 0);
+    let from = if backend == Backend::Reference {
+        "reference (cpu f64)".to_string()
+    } else {
+        let mut ev = make_evaluator(backend, 0)?;
+        let costs = ev.evaluate(&physics, &[cfg.gains.genome()], &instances)?;
+        for (r, c) in runs.iter_mut().zip(costs) {
+            r.costs = c;
+        }
+        ev.name()
+    };
+    let opi: Vec<f64> = runs.iter().map(|r| r.costs.opi).collect();
+    let summary = summarise(&opi, REPORT_ALPHA);
+    if json {
+        let j = set_json(cfg, &runs, &summary, &from);
+        println!("{}", serde_json::to_string_pretty(&j)?);
+    } else {
+        print!("{}", set_table(cfg, &runs, &summary));
+        println!("costs (OPI, oscillation) from {from}; rotor limits from the CPU f64 runs");
+    }
+    Ok(())
+}
+
+fn per_axis(v: &[f64; 6]) -> serde_json::Value {
+    serde_json::Value::Object(
+        AXES.iter()
+            .zip(v)
+            .map(|(n, x)| (n.to_string(), serde_json::json!(x)))
+            .collect(),
+    )
+}
+
+fn norm(v: &[f64; 3]) -> f64 {
+    v.iter().map(|x| x * x).sum::<f64>().sqrt()
+}
+
+/// The JSON of a set: the aggregate and, under `scenarios`, one entry per instance.
+pub fn set_json(
+    cfg: &Config,
+    runs: &[InstanceRun],
+    summary: &Summary,
+    costs_from: &str,
+) -> serde_json::Value {
+    let set = cfg.scenarios.as_ref().expect("a scenario set");
+    let source = match &set.sample {
+        Some(s) => serde_json::json!({ "kind": "sampled", "count": s.count, "seed": s.seed }),
+        None => serde_json::json!({ "kind": "explicit", "count": set.instances.len() }),
+    };
+    let scenarios: Vec<serde_json::Value> = runs
+        .iter()
+        .map(|r| {
+            let i = &r.instance;
+            let unsettled: Vec<&str> = cfg
+                .oscillation
+                .unsettled(&r.costs.oscillation)
+                .into_iter()
+                .map(|l| AXES[l])
+                .collect();
+            serde_json::json!({
+                "index": r.index,
+                "scenario": i.scenario.name(),
+                "horizon": cfg.sim.horizon_for(i.scenario),
+                "seed": i.seed,
+                "step": i.step,
+                "mass_factor": i.mass_factor,
+                "inertia_factor": i.inertia_factor,
+                "arm_factor": i.arm_factor,
+                "wind_force": i.wind_force,
+                "wind_force_magnitude": norm(&i.wind_force),
+                "wind_torque": i.wind_torque,
+                "gust": i.gust,
+                "turbulence": i.turbulence,
+                "noise": i.noise,
+                "control_period": i.control_period,
+                "initial_offset": i.initial_offset,
+                "opi": r.costs.opi,
+                "itae": per_axis(&r.costs.itae),
+                "usqr": per_axis(&r.costs.usqr),
+                "oscillation": per_axis(&r.costs.oscillation),
+                "unsettled": unsettled,
+                "diverged": r.costs.diverged,
+                "steps": r.costs.steps,
+                "rotor_saturation": r.saturation,
+            })
+        })
+        .collect();
+    serde_json::json!({
+        "controller": cfg.gains.kind(),
+        "dt": cfg.sim.dt,
+        "set": source,
+        "aggregate": summary,
+        "diverged": runs.iter().filter(|r| r.costs.diverged).count(),
+        "unsettled_instances": runs
+            .iter()
+            .filter(|r| !cfg.oscillation.unsettled(&r.costs.oscillation).is_empty())
+            .count(),
+        "oscillation": {
+            "window_s": cfg.oscillation.window,
+            "tolerance": per_axis(&cfg.oscillation.tolerance),
+        },
+        "rotors": { "enabled": cfg.rotors.enabled, "max_speed": cfg.rotors.max_speed },
+        "costs_from": costs_from,
+        "scenarios": scenarios,
+    })
+}
+
+/// The compact text table of a set.
+pub fn set_table(cfg: &Config, runs: &[InstanceRun], summary: &Summary) -> String {
+    let set = cfg.scenarios.as_ref().expect("a scenario set");
+    let what = match &set.sample {
+        Some(s) => format!("{} sampled instances (seed {})", s.count, s.seed),
+        None => format!("{} listed instances", set.instances.len()),
+    };
+    let mut s = format!(
+        "{} over {what} (dt = {} s)\n",
+        cfg.gains.kind().to_uppercase(),
+        cfg.sim.dt
+    );
+    s += &format!(
+        "{:>4} {:<7} {:>5} {:>17} {:>6} {:>6} {:>12} {:>6} {:<18} {}\n",
+        "#",
+        "case",
+        "mass",
+        "inertia x/y/z",
+        "|F| N",
+        "gust N",
+        "OPI",
+        "rotor%",
+        "unsettled",
+        "diverged"
+    );
+    for r in runs {
+        let i = &r.instance;
+        let unsettled: Vec<&str> = cfg
+            .oscillation
+            .unsettled(&r.costs.oscillation)
+            .into_iter()
+            .map(|l| AXES[l])
+            .collect();
+        s += &format!(
+            "{:>4} {:<7} {:>5.3} {:>17} {:>6.3} {:>6} {:>12.5} {:>6} {:<18} {}\n",
+            r.index,
+            i.scenario.name(),
+            i.mass_factor,
+            format!(
+                "{:.2}/{:.2}/{:.2}",
+                i.inertia_factor[0], i.inertia_factor[1], i.inertia_factor[2]
+            ),
+            norm(&i.wind_force),
+            i.gust.map_or("-".into(), |g| format!("{:.2}", g.amplitude)),
+            r.costs.opi,
+            r.saturation
+                .map_or("-".into(), |x| format!("{:.1}", 100.0 * x.worst())),
+            if unsettled.is_empty() {
+                "-".into()
+            } else {
+                unsettled.join(",")
+            },
+            if r.costs.diverged { "yes" } else { "no" },
+        );
+    }
+    s += &format!(
+        "OPI mean {:.5}   worst {:.5}   CVaR_{} {:.5}   diverged {} of {}\n",
+        summary.mean,
+        summary.worst,
+        summary.alpha,
+        summary.cvar,
+        runs.iter().filter(|r| r.costs.diverged).count(),
+        runs.len()
+    );
+    s += &format!(
+        "rotor% = largest share of samples any rotor's commanded speed sat at 0 or at {} rad/s; \
+         unsettled = loops whose oscillation measure (RMS dU/dt over the last {} s) is above \
+         oscillation.tolerance\n",
+        cfg.rotors.max_speed, cfg.oscillation.window
+    );
+    s
 }

@@ -371,7 +371,12 @@ impl Evaluator for GpuEvaluator {
         }
         let mut scenarios = Vec::with_capacity(instances.len());
         for (i, inst) in instances.iter().enumerate() {
-            if *inst != (Instance { seed: inst.seed, ..Instance::nominal(inst.scenario) }) {
+            if *inst
+                != (Instance {
+                    seed: inst.seed,
+                    ..Instance::nominal(inst.scenario)
+                })
+            {
                 return Err(EvalError::Invalid(format!(
                     "scenario instance {i} is perturbed; the GPU evaluator flies nominal \
                      instances only so far: use --backend cpu"

@@ -7,10 +7,12 @@
 //! run come from [`crate::analysis::analyse`], the same code `simulate --json --backend reference`
 //! prints.
 
+pub mod health;
 pub mod history;
 pub mod markdown;
 pub mod plot;
 pub mod raster;
+pub mod robust;
 
 use crate::analysis::{tracked_outputs, Analysis, TracePoint};
 use crate::config::Physics;

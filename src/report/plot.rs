@@ -83,6 +83,16 @@ pub struct Panel {
     pub shade: Option<(f64, f64)>,
     /// Logarithmic y axis (falls back to linear when some value is not positive).
     pub log_y: bool,
+    /// Filled bands drawn under the lines (linear axes only).
+    pub fills: Vec<Fill>,
+}
+
+/// A filled band between two curves sampled at the same x values.
+#[derive(Debug, Clone)]
+pub struct Fill {
+    pub color: RGBColor,
+    /// (x, lower, upper).
+    pub pts: Vec<(f64, f64, f64)>,
 }
 
 /// A legend entry: label, colour, dash; `shade` draws a filled box instead of a line.
@@ -312,11 +322,14 @@ fn draw_legend<DB: DrawingBackend>(
         for &i in row {
             let e = &entries[i];
             if e.shade {
-                area.draw(&Rectangle::new(
-                    [(x, y - 7), (x + sample, y + 7)],
-                    SHADE.filled(),
-                ))
-                .map_err(err)?;
+                // The entry's own colour (the steady-state window's entry is SHADE).
+                let fill = if e.color == SHADE {
+                    SHADE.filled()
+                } else {
+                    e.color.mix(0.35).filled()
+                };
+                area.draw(&Rectangle::new([(x, y - 7), (x + sample, y + 7)], fill))
+                    .map_err(err)?;
             } else if e.dash == Dash::Solid {
                 area.draw(&PathElement::new(
                     vec![(x, y), (x + sample, y)],
@@ -507,6 +520,28 @@ fn draw_panel<DB: DrawingBackend>(area: &DrawingArea<DB, Shift>, p: &Panel) -> D
                 .draw_series(std::iter::once(Rectangle::new(
                     [(a, yr.0), (b, yr.1)],
                     SHADE.mix(0.45).filled(),
+                )))
+                .map_err(err)?;
+        }
+    }
+    for f in &p.fills {
+        // Upper edge forward, lower edge back: one closed polygon.
+        let pts: Vec<(f64, f64, f64)> = f
+            .pts
+            .iter()
+            .copied()
+            .filter(|q| q.0 >= xr.0 && q.0 <= xr.1 && q.1.is_finite() && q.2.is_finite())
+            .collect();
+        let poly: Vec<(f64, f64)> = pts
+            .iter()
+            .map(|q| (q.0, q.2.clamp(yr.0, yr.1)))
+            .chain(pts.iter().rev().map(|q| (q.0, q.1.clamp(yr.0, yr.1))))
+            .collect();
+        if poly.len() >= 3 {
+            chart
+                .draw_series(std::iter::once(Polygon::new(
+                    poly,
+                    f.color.mix(0.35).filled(),
                 )))
                 .map_err(err)?;
         }
@@ -1117,5 +1152,102 @@ pub fn pareto_figure(front: &[(f64, f64)], marks: &[(String, (f64, f64), RGBColo
         }],
         layout: (1, 1),
         size: (900, 700),
+    }
+}
+
+/// The spread of one controller's responses over a scenario set: per axis, the min/max
+/// envelope of all instances (shaded, edges thin) around the nominal instance's response.
+pub fn band_figure(band: &super::robust::Band, label: &str, color: RGBColor) -> Figure {
+    let edge = RGBColor(
+        ((color.0 as u16 + 255) / 2) as u8,
+        ((color.1 as u16 + 255) / 2) as u8,
+        ((color.2 as u16 + 255) / 2) as u8,
+    );
+    let t_end = band
+        .t
+        .iter()
+        .copied()
+        .filter(|t| t.is_finite())
+        .fold(0.0, f64::max)
+        .max(band.nominal.last().map_or(0.0, |p| p.0));
+    let letters = ["a", "b", "c", "d", "e", "f"];
+    let panels = [0usize, 1, 2, 5, 3, 4]
+        .iter()
+        .enumerate()
+        .map(|(k, &axis)| {
+            let lo: Vec<(f64, f64)> = band
+                .t
+                .iter()
+                .zip(&band.lo)
+                .map(|(t, v)| (*t, v[axis]))
+                .collect();
+            let hi: Vec<(f64, f64)> = band
+                .t
+                .iter()
+                .zip(&band.hi)
+                .map(|(t, v)| (*t, v[axis]))
+                .collect();
+            let edge_line = |pts: Vec<(f64, f64)>| Line {
+                color: edge,
+                dash: Dash::Solid,
+                pts,
+                break_above: None,
+            };
+            Panel {
+                caption: format!("({}) {}", letters[k], AXIS_TITLE[axis]),
+                x_desc: "time t (s)".into(),
+                y_desc: AXIS_DESC[axis].into(),
+                fills: vec![Fill {
+                    color,
+                    pts: band
+                        .t
+                        .iter()
+                        .zip(band.lo.iter().zip(&band.hi))
+                        .map(|(t, (l, h))| (*t, l[axis], h[axis]))
+                        .collect(),
+                }],
+                lines: vec![
+                    edge_line(lo),
+                    edge_line(hi),
+                    Line {
+                        color: REFERENCE,
+                        dash: Dash::Solid,
+                        pts: band.nominal.iter().map(|(t, v)| (*t, v[axis])).collect(),
+                        break_above: None,
+                    },
+                ],
+                x_range: Some((0.0, t_end.max(1e-9))),
+                ..Default::default()
+            }
+        })
+        .collect();
+    let diverged = if band.diverged > 0 {
+        format!(", {} diverged (their traces end early)", band.diverged)
+    } else {
+        String::new()
+    };
+    Figure {
+        title: format!(
+            "{label} over the scenario set: {} ({} instances{diverged})",
+            case_title(band.scenario),
+            band.instances
+        ),
+        legend: vec![
+            LegendEntry {
+                label: "min/max envelope over the instances".into(),
+                color,
+                dash: Dash::Solid,
+                shade: true,
+            },
+            LegendEntry {
+                label: "nominal instance".into(),
+                color: REFERENCE,
+                dash: Dash::Solid,
+                shade: false,
+            },
+        ],
+        panels,
+        layout: (3, 2),
+        size: (1300, 1200),
     }
 }
