@@ -452,14 +452,14 @@ pub fn population_csv(state: &State, names: &[String]) -> String {
 /// The best gains as TOML, with a comment saying where they come from.
 pub fn best_gains_toml(cfg: &Config, map: &GenomeMap, state: &State) -> String {
     let gains = map.gains(&state.best);
-    let scen: Vec<&str> = cfg.tune.scenarios.iter().map(|s| s.name()).collect();
+    let scen = [scored_on(cfg)];
     let horizon = match cfg.sim.horizon {
         Some(h) => format!("{h} s"),
         None => "the paper's horizon".into(),
     };
     let mut s = format!(
-        "# Best gains of a quadtune-gpu tuning run (seed {}): OPI {:?}{} at generation {},\n\
-         # the mean over [{}] with dt = {} s and T = {}.\n\
+        "# Best gains of a quadtune-gpu tuning run (seed {}): score {:?}{} at generation {},\n\
+         # {} with dt = {} s and T = {}.\n\
          # Score them on the paper's 50 s step case: quadtune-gpu simulate --gains FILE\n",
         cfg.tune.seed,
         state.best_fitness.value,
@@ -602,7 +602,7 @@ impl RunFiles {
         let dir = self.path(files::PARETO_DIR);
         std::fs::create_dir_all(&dir)
             .with_context(|| format!("cannot create {}", dir.display()))?;
-        let scen: Vec<&str> = self.cfg.tune.scenarios.iter().map(|s| s.name()).collect();
+        let scen = [scored_on(&self.cfg)];
         for (k, &i) in front.iter().enumerate() {
             let f = &st.fitness[i];
             let j = objs(f);
@@ -615,7 +615,7 @@ impl RunFiles {
                 genes.join(",")
             );
             let text = format!(
-                "# NSGA-II front member {k} (seed {}): J1 {:?}, J2 {:?}, OPI {:?} on [{}]\n\
+                "# NSGA-II front member {k} (seed {}): J1 {:?}, J2 {:?}, score {:?}: {}\n\
                  # quadtune-gpu simulate --gains FILE | report --gains FILE\n{}",
                 self.cfg.tune.seed,
                 j[0],
@@ -629,15 +629,21 @@ impl RunFiles {
         write_atomic(&self.path(files::PARETO), &csv)?;
         // The paper's controllers on the same case, and the member with the lowest OPI.
         let physics = self.cfg.physics();
+        let instances = self.cfg.instances();
+        let t = &self.cfg.tune;
         let paper = |g: Gains| -> (f64, f64) {
-            let mut j = [0.0; 2];
-            for &s in &self.cfg.tune.scenarios {
-                let c = crate::sim::run::<f64>(&physics, &g.genome(), s);
-                let o = objectives(&physics.cost, &c.itae, &c.usqr);
-                j[0] += o[0] / scen.len() as f64;
-                j[1] += o[1] / scen.len() as f64;
-            }
-            (j[0], j[1])
+            let halves: Vec<[f64; 2]> = instances
+                .iter()
+                .map(|&inst| {
+                    let c = crate::sim::run::<f64>(&physics, &g.genome(), inst);
+                    objectives(&physics.cost, &c.itae, &c.usqr)
+                })
+                .collect();
+            let [j1, j2] = [0, 1].map(|h| {
+                let v: Vec<f64> = halves.iter().map(|o| o[h]).collect();
+                t.aggregate.of(&v, t.cvar_alpha)
+            });
+            (j1, j2)
         };
         let pts: Vec<(f64, f64)> = front
             .iter()
@@ -947,4 +953,17 @@ pub fn run_with<'a>(
         state,
         evaluator: name,
     })
+}
+
+/// What a run's score is taken over, in words: "the flyable score, the mean over [step]" or
+/// "the paper score, the cvar over the 64 instances of [scenarios]".
+pub fn scored_on(cfg: &Config) -> String {
+    let t = &cfg.tune;
+    let over = if cfg.scenarios.is_some() {
+        format!("the {} instances of [scenarios]", cfg.instances().len())
+    } else {
+        let names: Vec<&str> = t.scenarios.iter().map(|s| s.name()).collect();
+        format!("[{}]", names.join(", "))
+    };
+    format!("the {} score, the {} over {over}", t.objective.name(), t.aggregate.name())
 }

@@ -345,9 +345,9 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
     let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let t = &cfg.tune;
-    let scen: Vec<&str> = t.scenarios.iter().map(|s| s.name()).collect();
+    let scen = [quadtune::tune::scored_on(&cfg)];
     eprintln!(
-        "tuning {} loops [{}] ({} genes) on [{}] (dt {} s, T {}), {}, {} generations, {} \
+        "tuning {} loops [{}] ({} genes) on {} (dt {} s, T {}), {}, {} generations, {} \
          evaluations, budget {}, seed {}, {} -> {}",
         t.controller.name().to_uppercase(),
         t.loops.join(", "),
