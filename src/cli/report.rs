@@ -248,11 +248,15 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         command: command.clone(),
         notes: &notes,
     });
-    let mut md = md;
-    md += &health_section(&health, &physics);
+    // The loop-health and set sections go before the closing footer.
+    let mut extra = health_section(&health, &physics);
     if !set_rows.is_empty() {
-        md += &set_section(&set_rows, &set_what, &figures, &physics);
+        extra += &set_section(&set_rows, &set_what, &figures, &physics);
     }
+    let md = match md.rfind("\n---\n") {
+        Some(i) => format!("{}\n{extra}{}", &md[..i], &md[i..]),
+        None => md + &extra,
+    };
     let md_path = args.out.join("report.md");
     std::fs::write(&md_path, md).with_context(|| format!("cannot write {}", md_path.display()))?;
 
