@@ -7,7 +7,7 @@
 //! costs and its trace-based figures come from the same run).
 
 use super::common::ConfigArgs;
-use super::simulate::{load_gains, resolve, to_json};
+use super::simulate::{load_gains, oscillation_json, resolve, to_json};
 use anyhow::Context;
 use clap::Args;
 use quadtune::analysis::analyse;
@@ -169,6 +169,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
 
     let mut ctrls = Vec::new();
     let mut ctrl_json = Vec::new();
+    let mut health: Vec<HealthRow> = Vec::new();
     for s in specs {
         let hz = hurwitz::check(&s.gains, &cfg.vehicle);
         let mut cases = serde_json::Map::new();
@@ -184,6 +185,21 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             // Provenance, as `simulate --json --backend reference` states it.
             sim["costs_from"] = json!("reference (cpu f64)");
             sim["trace_metrics_from"] = json!("cpu f64 trace");
+            // The loop-health figures, as simulate prints them (rotor limits: one more f64
+            // run, to see the commanded actuation).
+            let saturation = physics
+                .rotors
+                .enabled
+                .then(|| run_instance(&physics, &s.gains, 0, &Instance::nominal(sc), 0).saturation)
+                .flatten();
+            sim["oscillation"] = oscillation_json(&cfg, &a.costs.oscillation);
+            sim["rotor_saturation"] = json!(saturation);
+            health.push(HealthRow {
+                label: s.label.clone(),
+                scenario: sc.name().into(),
+                oscillation: a.costs.oscillation,
+                saturation,
+            });
             let run = CaseRun::from_full(a, &physics);
             cases.insert(
                 sc.name().into(),
@@ -213,26 +229,6 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     }
 
     let mut figures = plot::write_all(&ctrls, &physics, history.as_ref(), &args.out)?;
-    // Loop health of every case run: the oscillation measure, and the rotor limits (one more
-    // f64 run each, to see the commanded actuation).
-    let health: Vec<HealthRow> = ctrls
-        .iter()
-        .flat_map(|c| {
-            c.runs.iter().map(|r| HealthRow {
-                label: c.label.clone(),
-                scenario: r.analysis.scenario.name().into(),
-                oscillation: r.analysis.costs.oscillation,
-                saturation: run_instance(
-                    &physics,
-                    &c.gains,
-                    0,
-                    &Instance::nominal(r.analysis.scenario),
-                    0,
-                )
-                .saturation,
-            })
-        })
-        .collect();
     let (set_rows, set_what) = scenario_set(&cfg, &ctrls, &args.out, &mut figures)?;
     let command = std::env::args()
         .enumerate()
