@@ -164,7 +164,7 @@ impl Oscillation {
     /// The loops whose measure is above its tolerance.
     pub fn unsettled(&self, measure: &[f64; 6]) -> Vec<usize> {
         (0..6)
-            .filter(|&l| !(measure[l] <= self.tolerance[l]))
+            .filter(|&l| measure[l].is_nan() || measure[l] > self.tolerance[l])
             .collect()
     }
 }

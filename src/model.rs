@@ -122,8 +122,8 @@ impl<T: Real> Plant<T> {
     #[inline(always)]
     pub fn with_extra_force(&self, force: [f64; 3]) -> Self {
         let mut p = *self;
-        for i in 0..3 {
-            p.wind_force[i] += T::c(force[i]);
+        for (w, f) in p.wind_force.iter_mut().zip(force) {
+            *w += T::c(f);
         }
         p
     }

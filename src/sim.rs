@@ -479,7 +479,7 @@ impl<T: Real> RunState<T> {
             let offsets = noise.map(|n| su.noise_in_errors(&n));
             let sample = match su.update {
                 ControlUpdate::Zoh => {
-                    let updates = su.stride == 1 || k % su.stride == 0;
+                    let updates = su.stride == 1 || k.is_multiple_of(su.stride);
                     let (sample, cost_error) = if updates {
                         let sample = self.zoh_sample(su, t, k == 0, &xm, &kin_m);
                         if su.stride > 1 {
@@ -495,8 +495,8 @@ impl<T: Real> RunState<T> {
                     };
                     // Cost integrals (trapezoid: end samples weigh one half).
                     let w = trapezoid_weight(k, su.steps, su.dt);
-                    for l in 0..6 {
-                        self.itae[l].add_where(active, w * t * cost_error[l].abs());
+                    for (l, e) in cost_error.iter().enumerate() {
+                        self.itae[l].add_where(active, w * t * e.abs());
                         self.usqr[l].add_where(active, w * sample.control[l] * sample.control[l]);
                     }
                     observe(t, &self.x, &sample);
@@ -593,8 +593,8 @@ impl<T: Real> RunState<T> {
     #[inline(always)]
     fn accumulate_oscillation(&mut self, su: &RunSetup<T>, k: u32, u: &[T; 6], active: T::Mask) {
         if k >= su.osc_from {
-            for l in 0..6 {
-                let d = u[l] - self.u_prev[l];
+            for (l, &ul) in u.iter().enumerate() {
+                let d = ul - self.u_prev[l];
                 let sum = self.osc[l] + d * d;
                 self.osc[l] = if active.all() {
                     sum

@@ -49,10 +49,10 @@ impl DrydenFilter {
 
     /// Advances the state by one step driven by three standard normals.
     pub fn advance(&self, s: &mut FilterState, n: [f64; 3]) {
-        for i in 0..3 {
+        for (i, ni) in n.into_iter().enumerate() {
             let a = self.decay[i];
             s.y2[i] = a * s.y2[i] + (1.0 - a) * s.y1[i];
-            s.y1[i] = a * s.y1[i] + self.drive[i] * n[i];
+            s.y1[i] = a * s.y1[i] + self.drive[i] * ni;
         }
     }
 }
