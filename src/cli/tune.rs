@@ -100,6 +100,10 @@ pub struct TuneArgs {
     /// Start from the config's [gains] as one individual (tune.include_config_gains).
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     pub include_config_gains: Option<bool>,
+    /// Replace the config's [gains] by a gains file (e.g. RUN/best-gains.toml): they hold the
+    /// untuned loops and, with --include-config-gains, start the search.
+    #[arg(long, value_name = "FILE")]
+    pub gains: Option<PathBuf>,
     /// Run directory (default: runs/tune-YYYYMMDD-HHMMSS, UTC).
     #[arg(long, short = 'o', value_name = "DIR")]
     pub out: Option<PathBuf>,
@@ -149,6 +153,9 @@ impl TuneArgs {
         }
         if let Some(v) = self.target_opi {
             t.target_opi = Some(v);
+        }
+        if let Some(path) = &self.gains {
+            cfg.gains = super::simulate::load_gains(path)?;
         }
         cfg.validate()?;
         Ok(cfg)
