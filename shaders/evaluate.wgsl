@@ -1,4 +1,4 @@
-// evaluate.wgsl: one invocation per (individual, scenario) pair runs the closed loop of
+// evaluate.wgsl: one invocation per (individual, scenario instance) pair runs the closed loop of
 // src/sim.rs in f32: the eq. 3 quadrotor, the six NLPID loops of the cascade (x, y, z, then
 // the eq. 15 mixing into phi_de / theta_de, then phi, theta, psi), RK4, and the trapezoid
 // ITAE / USQR integrals with Kahan compensation. Every line mirrors the CPU reference; the
@@ -11,6 +11,9 @@
 // on vec3s), so one dispatch executes at most samples_per_dispatch + 1 loop iterations per
 // invocation: lavapipe silently stops any shader after 65,535 loop iterations.
 //
+// The grid is instance-major: gid.y is the instance, gid.x the genome, so that every
+// workgroup flies one instance (its branches on the instance's flags are uniform).
+//
 // Vectors: the six loops are split as "a" = (x, y, z) and "b" = (phi, theta, psi); the plant
 // state as pos (x, y, z), eul (phi, theta, psi), vel (u, v, w), rate (p, q, r).
 
@@ -22,12 +25,14 @@ const CIRCLE_START: f32 = 5.0;
 const OUT_MAGIC: u32 = 0x51D0C0DEu;
 const GENOME_LEN: u32 = 72u;
 
+const F_GUST: u32 = 1u;
+const F_TURBULENCE: u32 = 2u;
+const F_NOISE: u32 = 4u;
+const F_ROTORS: u32 = 8u;
+const TURBULENCE_BLOCK: u32 = 3u;
+
+// What every instance shares (the controller's nominal m, the reading, dt, the bounds).
 struct Params {
-    gyro: vec4<f32>,        // xyz: (Iy-Iz)/Ix, (Iz-Ix)/Iy, (Ix-Iy)/Iz
-    inv_i: vec4<f32>,       // xyz: 1/Ix, 1/Iy, 1/Iz
-    wind_force: vec4<f32>,  // xyz, body frame, N
-    wind_torque: vec4<f32>, // xyz, body frame, N m
-    inv_mass: f32,
     gravity: f32,
     dt: f32,
     half_dt: f32,
@@ -46,19 +51,56 @@ struct Params {
     outer_thrust: u32,   // 0: live (floored), 1: hover
     derivative: u32,     // 0: measured rate, 1: error difference
     update: u32,         // 0: zoh, 1: every RK4 stage
-    n_scenarios: u32,
-    n_instances: u32,    // instances in this chunk (genomes of the chunk x scenarios)
+    n_genomes: u32,      // genomes in this chunk (gid.x)
+    n_instances: u32,    // scenario instances (gid.y)
     samples_per_dispatch: u32,
     one: f32,            // 1.0, opaque to the compiler: keeps Kahan compensation alive
     rates: u32,          // 0: kinematic output rates, 1: body-frame states u..r
+    _pad0: u32,
 }
 
-struct ScenarioEntry {
-    code: u32,   // 0 step, 1 circle, 2 helix, 3 square
-    steps: u32,  // N: samples k = 0..=N, N plant steps
-    _pad0: u32,
-    _pad1: u32,
-    init_pos: vec4<f32>, // initial x, y, z (eq. 3's z, sign already applied)
+// One scenario instance: its plant (sim.rs RunSetup::for_lanes, in f32), reference,
+// initial state, disturbances and controller period. `flags` says which disturbance paths
+// run; with none set the arithmetic is the nominal run's.
+struct InstanceEntry {
+    gyro: vec4<f32>,        // xyz: (Iy-Iz)/Ix, (Iz-Ix)/Iy, (Ix-Iy)/Iz of the flown vehicle
+    inv_i: vec4<f32>,       // xyz: 1/Ix, 1/Iy, 1/Iz
+    wind_force: vec4<f32>,  // xyz, body frame, N ([wind] plus the instance's)
+    wind_torque: vec4<f32>, // xyz, body frame, N m
+    init_pos: vec4<f32>,    // the initial state (eq. 3's z sign and the offset applied)
+    init_eul: vec4<f32>,
+    init_vel: vec4<f32>,
+    init_rate: vec4<f32>,
+    step_size: vec4<f32>,   // x, y, altitude, psi of the step scenario
+    gust_dir: vec4<f32>,    // xyz, normalised
+    dryden_lag: vec4<f32>,  // 1 - exp(-dt / tau) per axis (f64 on the host)
+    dryden_drive: vec4<f32>,// sqrt(1 - exp(-dt / tau)^2)
+    dryden_w1: vec4<f32>,   // force per unit y1, y2 (drag times the velocity weights)
+    dryden_w2: vec4<f32>,
+    noise_pos: vec4<f32>,   // sensor noise standard deviations, eq. 1's order
+    noise_eul: vec4<f32>,
+    noise_vel: vec4<f32>,
+    noise_rate: vec4<f32>,
+    inv_mass: f32,
+    gust_amplitude: f32,
+    gust_start: f32,
+    gust_length: f32,
+    ctrl_half_dt: f32,      // h / 2 and 1 / h of the controller period h = stride dt
+    ctrl_inv_dt: f32,
+    rotor_b: f32,           // model.rs RotorStage with this instance's arm length
+    rotor_bl: f32,
+    rotor_d: f32,
+    rotor_inv_b: f32,
+    rotor_inv_bl: f32,
+    rotor_inv_d: f32,
+    rotor_max_sq: f32,
+    code: u32,              // 0 step, 1 circle, 2 helix, 3 square
+    steps: u32,             // N: samples k = 0..=N, N plant steps
+    stride: u32,            // the controller updates every stride samples
+    osc_from: u32,          // the first sample of the oscillation window
+    flags: u32,             // F_GUST | F_TURBULENCE | F_NOISE | F_ROTORS
+    key0: u32,              // Philox key of the instance seed
+    key1: u32,
 }
 
 struct State {
@@ -88,6 +130,17 @@ struct State {
     usqr_b: vec4<f32>,
     usqr_ca: vec4<f32>,
     usqr_cb: vec4<f32>,
+    // The controller's held outputs and attitude set-points (control period), the
+    // previous sample's controls, the oscillation sums, the Dryden filter states.
+    held_a: vec4<f32>,
+    held_b: vec4<f32>,
+    held_sp: vec4<f32>,
+    up_a: vec4<f32>,
+    up_b: vec4<f32>,
+    osc_a: vec4<f32>,
+    osc_b: vec4<f32>,
+    dry_y1: vec4<f32>,
+    dry_y2: vec4<f32>,
     sample: u32,       // samples taken so far
     diverged: u32,
     initialized: u32,  // 0 after the host clears the buffer: the first dispatch initialises
@@ -103,6 +156,8 @@ struct Output {
     usqr_b: vec4<f32>,
     usqr_ca: vec4<f32>,
     usqr_cb: vec4<f32>,
+    osc_a: vec4<f32>,  // sums of squared control differences in the window
+    osc_b: vec4<f32>,
     sample: u32,
     diverged: u32,
     magic: u32,
@@ -111,13 +166,23 @@ struct Output {
 
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> genomes: array<f32>;
-@group(0) @binding(2) var<storage, read> scenarios: array<ScenarioEntry>;
+@group(0) @binding(2) var<storage, read> instances: array<InstanceEntry>;
 @group(0) @binding(3) var<storage, read_write> states: array<State>;
 @group(0) @binding(4) var<storage, read_write> outputs: array<Output>;
 
-// The invocation's genome offset and scenario code.
+// The invocation's genome offset, instance index and scenario code.
 var<private> gbase: u32;
+var<private> ie: u32;
 var<private> scode: u32;
+// The flown plant's constants, and the body force of the current step (wind + gust +
+// turbulence).
+var<private> pl_gyro: vec3<f32>;
+var<private> pl_inv_i: vec3<f32>;
+var<private> pl_wind: vec3<f32>;
+var<private> pl_torque: vec3<f32>;
+var<private> pl_inv_mass: f32;
+var<private> pl_force: vec3<f32>;
+var<private> pl_rotors: bool;
 
 // ---------------------------------------------------------------- numerics ------------
 
@@ -285,20 +350,181 @@ fn derivative_k(s: Plant, k: Kin, thrust: f32, torque: vec3<f32>) -> Plant {
     let q = s.rate.y;
     let r = s.rate.z;
     let g = P.gravity;
-    let im = P.inv_mass;
-    let f = P.wind_force.xyz;
-    let tw = P.wind_torque.xyz;
+    let im = pl_inv_mass;
+    let f = pl_force;
+    let tw = pl_torque;
     let dvel = vec3<f32>(
         r * v - q * w - g * trig.sth + f.x * im,
         -r * u + p * w + g * trig.sphi * trig.cth + f.y * im,
         q * u - p * v + g * trig.cphi * trig.cth + (f.z - thrust) * im,
     );
     let drate = vec3<f32>(
-        P.gyro.x * r * q + (torque.x + tw.x) * P.inv_i.x,
-        P.gyro.y * p * r + (torque.y + tw.y) * P.inv_i.y,
-        P.gyro.z * p * q + (torque.z + tw.z) * P.inv_i.z,
+        pl_gyro.x * r * q + (torque.x + tw.x) * pl_inv_i.x,
+        pl_gyro.y * p * r + (torque.y + tw.y) * pl_inv_i.y,
+        pl_gyro.z * p * q + (torque.z + tw.z) * pl_inv_i.z,
     );
     return Plant(pos, eul, dvel, drate);
+}
+
+// model.rs RotorStage::limit: the actuation the rotors deliver. Eq. 2 inverted to squared
+// rotor speeds; unchanged when all are within [0, omega_max^2], else eq. 2 of the clamped
+// speeds. Without `[rotors]` the command itself.
+struct Act {
+    thrust: f32,
+    torque: vec3<f32>,
+}
+fn actuate(thrust: f32, torque: vec3<f32>) -> Act {
+    if (!pl_rotors) {
+        return Act(thrust, torque);
+    }
+    let e = &instances[ie];
+    let h = 0.5;
+    let f = thrust * (*e).rotor_inv_b;
+    let tx = torque.x * (*e).rotor_inv_bl;
+    let ty = torque.y * (*e).rotor_inv_bl;
+    let tz = torque.z * (*e).rotor_inv_d;
+    let s13 = h * (f - tz);
+    let s24 = h * (f + tz);
+    let o = vec4<f32>(h * (s13 - tx), h * (s24 - ty), h * (s13 + tx), h * (s24 + ty));
+    let mx = vec4<f32>((*e).rotor_max_sq);
+    if (!(any(o < vec4<f32>(0.0)) || any(mx < o))) {
+        return Act(thrust, torque);
+    }
+    let c = min(max(o, vec4<f32>(0.0)), mx);
+    let bl = (*e).rotor_bl;
+    return Act(
+        (*e).rotor_b * (c.x + c.y + c.z + c.w),
+        vec3<f32>(bl * (c.z - c.x), bl * (c.w - c.y), (*e).rotor_d * (c.y + c.w - c.x - c.z)),
+    );
+}
+
+// ---------------------------------------------------------------- random draws --------
+
+// num/philox.rs: Philox4x32-10 (Salmon et al., SC'11), the same 32-bit words. WGSL has no
+// u64: the high half of the 32 x 32 -> 64 product is assembled from 16-bit halves.
+const PHILOX_M0: u32 = 0xD2511F53u;
+const PHILOX_M1: u32 = 0xCD9E8D57u;
+const PHILOX_W: vec2<u32> = vec2<u32>(0x9E3779B9u, 0xBB67AE85u);
+
+fn mulhi32(a: u32, b: u32) -> u32 {
+    let a0 = a & 0xffffu;
+    let a1 = a >> 16u;
+    let b0 = b & 0xffffu;
+    let b1 = b >> 16u;
+    let p01 = a0 * b1;
+    let p10 = a1 * b0;
+    let mid = ((a0 * b0) >> 16u) + (p01 & 0xffffu) + (p10 & 0xffffu);
+    return a1 * b1 + (p01 >> 16u) + (p10 >> 16u) + (mid >> 16u);
+}
+
+fn philox_round(c: vec4<u32>, k: vec2<u32>) -> vec4<u32> {
+    let hi0 = mulhi32(PHILOX_M0, c.x);
+    let hi1 = mulhi32(PHILOX_M1, c.z);
+    return vec4<u32>(hi1 ^ c.y ^ k.x, PHILOX_M1 * c.z, hi0 ^ c.w ^ k.y, PHILOX_M0 * c.x);
+}
+
+// Ten rounds written out (the sample loop must stay the shader's only loop).
+fn philox4x32_10(counter: vec4<u32>, key: vec2<u32>) -> vec4<u32> {
+    var c = philox_round(counter, key);
+    var k = key + PHILOX_W;
+    c = philox_round(c, k);
+    k = k + PHILOX_W;
+    c = philox_round(c, k);
+    k = k + PHILOX_W;
+    c = philox_round(c, k);
+    k = k + PHILOX_W;
+    c = philox_round(c, k);
+    k = k + PHILOX_W;
+    c = philox_round(c, k);
+    k = k + PHILOX_W;
+    c = philox_round(c, k);
+    k = k + PHILOX_W;
+    c = philox_round(c, k);
+    k = k + PHILOX_W;
+    c = philox_round(c, k);
+    k = k + PHILOX_W;
+    return philox_round(c, k);
+}
+
+// philox.rs open_unit: a uniform in (0, 1] from the top 24 bits (in f32 the largest word
+// rounds to 1, whose log is 0: still finite).
+fn open_unit(w: u32) -> f32 {
+    return (f32(w >> 8u) + 0.5) * (1.0 / 16777216.0);
+}
+
+// philox.rs normals4: Box-Muller on the pairs (w0, w1), (w2, w3), in f32. The angle
+// 2 pi u is taken as pi + 2 pi (u - 1/2) so that sin / cos see [-pi, pi].
+fn box_muller(a: u32, b: u32) -> vec2<f32> {
+    let r = sqrt(-2.0 * log(open_unit(a)));
+    let ph = TWO_PI * (open_unit(b) - 0.5);
+    return vec2<f32>(-r * cos(ph), -r * sin(ph));
+}
+fn normals4(counter: vec4<u32>, key: vec2<u32>) -> vec4<f32> {
+    let w = philox4x32_10(counter, key);
+    return vec4<f32>(box_muller(w.x, w.y), box_muller(w.z, w.w));
+}
+
+// ---------------------------------------------------------------- disturbances --------
+
+// The Dryden filter states (y1, y2 per axis) and this step's sensor noise.
+var<private> dry_y1: vec3<f32>;
+var<private> dry_y2: vec3<f32>;
+var<private> noisy: bool;
+var<private> n_pos: vec3<f32>;
+var<private> n_eul: vec3<f32>;
+var<private> n_vel: vec3<f32>;
+var<private> n_rate: vec3<f32>;
+// Per loop, true error - measured error (sim.rs noise_in_errors).
+var<private> off_a: vec3<f32>;
+var<private> off_b: vec3<f32>;
+
+// instances/disturbance.rs Disturbance::step for step k at time t: the body force held over
+// the step (pl_force) and the noise on the measured states; advances the turbulence.
+fn disturbance(k: u32, t: f32) {
+    let e = &instances[ie];
+    let flags = (*e).flags;
+    pl_force = pl_wind;
+    let key = vec2<u32>((*e).key0, (*e).key1);
+    if ((flags & (F_GUST | F_TURBULENCE)) != 0u) {
+        var force = vec3<f32>(0.0);
+        if ((flags & F_GUST) != 0u) {
+            let t0 = (*e).gust_start;
+            let len = (*e).gust_length;
+            if (t >= t0 && t <= t0 + len) {
+                // a/2 (1 - cos(2 pi s)) = a sin^2(pi s): sin sees [0, pi] only.
+                let s = sin(PI * ((t - t0) / len));
+                force = ((*e).gust_amplitude * s * s) * (*e).gust_dir.xyz;
+            }
+        }
+        if ((flags & F_TURBULENCE) != 0u) {
+            force = force + (*e).dryden_w1.xyz * dry_y1 + (*e).dryden_w2.xyz * dry_y2;
+            let n = normals4(vec4<u32>(k, TURBULENCE_BLOCK, 0u, 0u), key).xyz;
+            // DrydenFilter::advance with a = 1 - lag: y2 <- a y2 + (1 - a) y1,
+            // y1 <- a y1 + drive n, written on the small lag (a is close to 1 in f32).
+            let lag = (*e).dryden_lag.xyz;
+            let y1 = dry_y1;
+            dry_y2 = dry_y2 + lag * (y1 - dry_y2);
+            dry_y1 = (y1 - lag * y1) + (*e).dryden_drive.xyz * n;
+        }
+        pl_force = pl_wind + force;
+    }
+    noisy = (flags & F_NOISE) != 0u;
+    if (noisy) {
+        let a = normals4(vec4<u32>(k, 0u, 0u, 0u), key);
+        let b = normals4(vec4<u32>(k, 1u, 0u, 0u), key);
+        let c = normals4(vec4<u32>(k, 2u, 0u, 0u), key);
+        n_pos = (*e).noise_pos.xyz * a.xyz;
+        n_eul = (*e).noise_eul.xyz * vec3<f32>(a.w, b.x, b.y);
+        n_vel = (*e).noise_vel.xyz * vec3<f32>(b.z, b.w, c.x);
+        n_rate = (*e).noise_rate.xyz * c.yzw;
+        off_a = vec3<f32>(n_pos.x, n_pos.y, P.altitude_sign * n_pos.z);
+        off_b = n_eul;
+    }
+}
+
+// What the controllers measure at a state.
+fn measured(s: Plant) -> Plant {
+    return Plant(s.pos + n_pos, s.eul + n_eul, s.vel + n_vel, s.rate + n_rate);
 }
 
 // ---------------------------------------------------------------- references ----------
@@ -314,7 +540,7 @@ fn step_at(t: f32, t0: f32) -> f32 {
 
 fn reference(t: f32) -> Reference {
     if (scode == 0u) {
-        return Reference(vec4<f32>(1.0, 1.0, 1.0, 1.0), vec4<f32>(0.0));
+        return Reference(instances[ie].step_size, vec4<f32>(0.0));
     }
     if (scode == 3u) {
         return Reference(
@@ -362,6 +588,7 @@ struct Sample {
     err_b: vec3<f32>,
     u_a: vec3<f32>, // U_x, U_y, f_t
     u_b: vec3<f32>, // tau_x, tau_y, tau_z
+    sp: vec2<f32>,  // phi_de, theta_de
 }
 
 // What the law is fed: (e', integral of e) for three loops.
@@ -382,8 +609,9 @@ fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
         carry = ei_cb;
     }
     var ed = rate;
+    // The controller's own period h = stride dt (h = dt without a control period).
     if (!first) {
-        let k = kahan3(sum, carry, P.half_dt * (prev + e));
+        let k = kahan3(sum, carry, instances[ie].ctrl_half_dt * (prev + e));
         sum = k.s;
         carry = k.c;
     }
@@ -391,7 +619,7 @@ fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
         if (first) {
             ed = vec3<f32>(0.0);
         } else {
-            ed = (e - prev) * P.inv_dt;
+            ed = (e - prev) * instances[ie].ctrl_inv_dt;
         }
     }
     if (h == 1u) {
@@ -458,7 +686,25 @@ fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: 
         in_b = zoh_inputs(1u, e_b, r_b, first);
     }
     let u_b = nlpid3(3u, e_b, in_b.ed, in_b.ei);
-    return Sample(e_a, e_b, u_a, u_b);
+    return Sample(e_a, e_b, u_a, u_b, vec2<f32>(phi_de, theta_de));
+}
+
+// The controller's held outputs and attitude set-points between updates.
+var<private> held_a: vec3<f32>;
+var<private> held_b: vec3<f32>;
+var<private> held_sp: vec2<f32>;
+
+// sim.rs held_sample: the held outputs, and the true errors against the held set-points.
+fn held_sample(t: f32) -> Sample {
+    let rf = reference(t);
+    let sgn = P.altitude_sign;
+    let e_a = vec3<f32>(
+        (rf.value.x - x.pos.x) + xc.pos.x,
+        (rf.value.y - x.pos.y) + xc.pos.y,
+        (rf.value.z - sgn * x.pos.z) + sgn * xc.pos.z,
+    );
+    let e_b = (vec3<f32>(held_sp.x, held_sp.y, rf.value.w) - x.eul) + xc.eul;
+    return Sample(e_a, e_b, held_a, held_b, held_sp);
 }
 
 // ---------------------------------------------------------------- RK4 -----------------
@@ -502,26 +748,42 @@ fn zoh_step(k0: Kin, thrust: f32, torque: vec3<f32>) {
 // t |e| and U^2), controller evaluated there.
 struct Aug {
     d: Plant,
-    ia: vec3<f32>,
+    ia: vec3<f32>,  // the measured errors (the integrals' slopes)
     ib: vec3<f32>,
+    ea: vec3<f32>,  // the true errors (what the costs score)
+    eb: vec3<f32>,
     ta: vec3<f32>, // t |e|, loops x y z
     tb: vec3<f32>, // t |e|, loops phi theta psi
     qa: vec3<f32>, // U^2
     qb: vec3<f32>,
 }
 fn aug_of(t: f32, s: Plant, k: Kin, cs: Sample) -> Aug {
+    var ea = cs.err_a;
+    var eb = cs.err_b;
+    if (noisy) {
+        ea = ea + off_a;
+        eb = eb + off_b;
+    }
+    let a = actuate(cs.u_a.z, cs.u_b);
     return Aug(
-        derivative_k(s, k, cs.u_a.z, cs.u_b),
+        derivative_k(s, k, a.thrust, a.torque),
         cs.err_a,
         cs.err_b,
-        t * abs(cs.err_a),
-        t * abs(cs.err_b),
+        ea,
+        eb,
+        t * abs(ea),
+        t * abs(eb),
         cs.u_a * cs.u_a,
         cs.u_b * cs.u_b,
     );
 }
 fn aug_derivative(t: f32, s: Plant, ia: vec3<f32>, ib: vec3<f32>) -> Aug {
     let k = kin_of(s.eul, s.vel, s.rate);
+    if (noisy) {
+        let m = measured(s);
+        let km = kin_of(m.eul, m.vel, m.rate);
+        return aug_of(t, s, k, control(t, m, km, false, false, ia, ib));
+    }
     return aug_of(t, s, k, control(t, s, k, false, false, ia, ib));
 }
 
@@ -562,8 +824,8 @@ fn every_stage_step(t: f32, k0: Kin, cs: Sample) {
     ei_ca = a.c;
     ei_b = b.s;
     ei_cb = b.c;
-    inc_ta = itae_crossing(t, dt, k1.ia, k4.ia, h * comb(k1.ta, k2.ta, k3.ta, k4.ta));
-    inc_tb = itae_crossing(t, dt, k1.ib, k4.ib, h * comb(k1.tb, k2.tb, k3.tb, k4.tb));
+    inc_ta = itae_crossing(t, dt, k1.ea, k4.ea, h * comb(k1.ta, k2.ta, k3.ta, k4.ta));
+    inc_tb = itae_crossing(t, dt, k1.eb, k4.eb, h * comb(k1.tb, k2.tb, k3.tb, k4.tb));
     inc_qa = h * comb(k1.qa, k2.qa, k3.qa, k4.qa);
     inc_qb = h * comb(k1.qb, k2.qb, k3.qb, k4.qb);
 }
@@ -587,44 +849,36 @@ fn within_bounds() -> bool {
 
 @compute @workgroup_size(64)
 fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
-    let i = gid.x;
-    if (i >= P.n_instances) {
+    let gi = gid.x;
+    let j = gid.y;
+    if (gi >= P.n_genomes || j >= P.n_instances) {
         return;
     }
-    let si = i % P.n_scenarios;
-    gbase = (i / P.n_scenarios) * GENOME_LEN;
-    let sc = scenarios[si];
+    // Pairs are stored instance-major too.
+    let i = j * P.n_genomes + gi;
+    gbase = gi * GENOME_LEN;
+    ie = j;
+    let sc = instances[j];
     scode = sc.code;
     let steps = sc.steps;
+    let stride = sc.stride;
+    pl_gyro = sc.gyro.xyz;
+    pl_inv_i = sc.inv_i.xyz;
+    pl_wind = sc.wind_force.xyz;
+    pl_torque = sc.wind_torque.xyz;
+    pl_inv_mass = sc.inv_mass;
+    pl_force = pl_wind;
+    pl_rotors = (sc.flags & F_ROTORS) != 0u;
+    noisy = false;
 
     var st = states[i];
     if (st.initialized == 0u) {
+        // The host clears the buffer: every other field starts at zero.
         st.pos = vec4<f32>(sc.init_pos.xyz, 0.0);
-        st.eul = vec4<f32>(0.0);
-        st.vel = vec4<f32>(0.0);
-        st.rate = vec4<f32>(0.0);
-        st.pos_c = vec4<f32>(0.0);
-        st.eul_c = vec4<f32>(0.0);
-        st.vel_c = vec4<f32>(0.0);
-        st.rate_c = vec4<f32>(0.0);
-        st.ei_a = vec4<f32>(0.0);
-        st.ei_b = vec4<f32>(0.0);
-        st.ei_ca = vec4<f32>(0.0);
-        st.ei_cb = vec4<f32>(0.0);
-        st.ep_a = vec4<f32>(0.0);
-        st.ep_b = vec4<f32>(0.0);
-        st.itae_a = vec4<f32>(0.0);
-        st.itae_b = vec4<f32>(0.0);
-        st.itae_ca = vec4<f32>(0.0);
-        st.itae_cb = vec4<f32>(0.0);
-        st.usqr_a = vec4<f32>(0.0);
-        st.usqr_b = vec4<f32>(0.0);
-        st.usqr_ca = vec4<f32>(0.0);
-        st.usqr_cb = vec4<f32>(0.0);
-        st.sample = 0u;
-        st.diverged = 0u;
+        st.eul = vec4<f32>(sc.init_eul.xyz, 0.0);
+        st.vel = vec4<f32>(sc.init_vel.xyz, 0.0);
+        st.rate = vec4<f32>(sc.init_rate.xyz, 0.0);
         st.initialized = 1u;
-        st.dispatches = 0u;
     }
     x = Plant(st.pos.xyz, st.eul.xyz, st.vel.xyz, st.rate.xyz);
     xc = Plant(st.pos_c.xyz, st.eul_c.xyz, st.vel_c.xyz, st.rate_c.xyz);
@@ -634,6 +888,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     ei_cb = st.ei_cb.xyz;
     ep_a = st.ep_a.xyz;
     ep_b = st.ep_b.xyz;
+    held_a = st.held_a.xyz;
+    held_b = st.held_b.xyz;
+    held_sp = st.held_sp.xy;
+    dry_y1 = st.dry_y1.xyz;
+    dry_y2 = st.dry_y2.xyz;
     var itae_a = st.itae_a.xyz;
     var itae_b = st.itae_b.xyz;
     var itae_ca = st.itae_ca.xyz;
@@ -642,6 +901,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var usqr_b = st.usqr_b.xyz;
     var usqr_ca = st.usqr_ca.xyz;
     var usqr_cb = st.usqr_cb.xyz;
+    var up_a = st.up_a.xyz;
+    var up_b = st.up_b.xyz;
+    var osc_a = st.osc_a.xyz;
+    var osc_b = st.osc_b.xyz;
     var sample = st.sample;
     var diverged = st.diverged;
 
@@ -657,26 +920,67 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         let last = k == steps;
         // One kinematics per state: the sample's controller and the first RK4 stage share it.
         let k0 = kin_of(x.eul, x.vel, x.rate);
+        // This step's force and noise (nothing changes without flags: the nominal run).
+        if (sc.flags != 0u) {
+            disturbance(k, t);
+        }
+        // What the controllers measure.
+        var xm = x;
+        var km = k0;
+        if (noisy) {
+            xm = measured(x);
+            km = kin_of(xm.eul, xm.vel, xm.rate);
+        }
         // The step's cost increments: the trapezoid at the sample (zoh), or the RK4 stages of
         // every_stage_step, which writes inc_* (every-stage adds nothing at the last sample).
+        var u_a: vec3<f32>;
+        var u_b: vec3<f32>;
         if (P.update == 0u) {
-            let cs = control(t, x, k0, true, first, vec3<f32>(0.0), vec3<f32>(0.0));
+            var cs: Sample;
+            var te_a: vec3<f32>;
+            var te_b: vec3<f32>;
+            if (stride == 1u || k % stride == 0u) {
+                cs = control(t, xm, km, true, first, vec3<f32>(0.0), vec3<f32>(0.0));
+                if (stride > 1u) {
+                    held_a = cs.u_a;
+                    held_b = cs.u_b;
+                    held_sp = cs.sp;
+                }
+                te_a = cs.err_a;
+                te_b = cs.err_b;
+                if (noisy) {
+                    te_a = te_a + off_a;
+                    te_b = te_b + off_b;
+                }
+            } else {
+                // Between updates the costs see the held outputs and the true errors.
+                cs = held_sample(t);
+                te_a = cs.err_a;
+                te_b = cs.err_b;
+            }
             // Trapezoid: end samples weigh one half.
             var w = P.dt;
             if (first || last) {
                 w = P.half_dt;
             }
             let wt = w * t;
-            inc_ta = wt * abs(cs.err_a);
-            inc_tb = wt * abs(cs.err_b);
+            inc_ta = wt * abs(te_a);
+            inc_tb = wt * abs(te_b);
             inc_qa = w * cs.u_a * cs.u_a;
             inc_qb = w * cs.u_b * cs.u_b;
             if (!last) {
-                zoh_step(k0, cs.u_a.z, cs.u_b);
+                let a = actuate(cs.u_a.z, cs.u_b);
+                zoh_step(k0, a.thrust, a.torque);
             }
-        } else if (!last) {
-            let cs = control(t, x, k0, false, false, ei_a, ei_b);
-            every_stage_step(t, k0, cs);
+            u_a = cs.u_a;
+            u_b = cs.u_b;
+        } else {
+            let cs = control(t, xm, km, false, false, ei_a, ei_b);
+            if (!last) {
+                every_stage_step(t, k0, cs);
+            }
+            u_a = cs.u_a;
+            u_b = cs.u_b;
         }
         if (P.update == 0u || !last) {
             let ka = kahan3(itae_a, itae_ca, inc_ta);
@@ -692,6 +996,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             usqr_b = qb.s;
             usqr_cb = qb.c;
         }
+        // sim.rs accumulate_oscillation: squared control differences inside the window.
+        if (k >= sc.osc_from) {
+            let da = u_a - up_a;
+            let db = u_b - up_b;
+            osc_a = osc_a + da * da;
+            osc_b = osc_b + db * db;
+        }
+        up_a = u_a;
+        up_b = u_b;
         sample = k + 1u;
         taken = taken + 1u;
         if (last) {
@@ -724,6 +1037,15 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     st.usqr_b = vec4<f32>(usqr_b, 0.0);
     st.usqr_ca = vec4<f32>(usqr_ca, 0.0);
     st.usqr_cb = vec4<f32>(usqr_cb, 0.0);
+    st.held_a = vec4<f32>(held_a, 0.0);
+    st.held_b = vec4<f32>(held_b, 0.0);
+    st.held_sp = vec4<f32>(held_sp, 0.0, 0.0);
+    st.up_a = vec4<f32>(up_a, 0.0);
+    st.up_b = vec4<f32>(up_b, 0.0);
+    st.osc_a = vec4<f32>(osc_a, 0.0);
+    st.osc_b = vec4<f32>(osc_b, 0.0);
+    st.dry_y1 = vec4<f32>(dry_y1, 0.0);
+    st.dry_y2 = vec4<f32>(dry_y2, 0.0);
     st.sample = sample;
     st.diverged = diverged;
     st.dispatches = st.dispatches + 1u;
@@ -738,6 +1060,8 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     o.usqr_b = st.usqr_b;
     o.usqr_ca = st.usqr_ca;
     o.usqr_cb = st.usqr_cb;
+    o.osc_a = st.osc_a;
+    o.osc_b = st.osc_b;
     o.sample = sample;
     o.diverged = diverged;
     o.magic = OUT_MAGIC;

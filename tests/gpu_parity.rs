@@ -10,13 +10,13 @@
 
 mod parity;
 
-use quadtune::instances::Instance;
 use parity::*;
 use quadtune::config::{ControlUpdate, Derivative};
 use quadtune::controller::GENOME_LEN;
 use quadtune::cost::AXES;
 use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions};
 use quadtune::gpu::test_context;
+use quadtune::instances::Instance;
 use quadtune::scenario::{Scenario, ALL_SCENARIOS};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -43,7 +43,9 @@ fn parity_random_population() {
     let pop = population(&mut rng, 256);
     let ph = physics(6.0, 2e-3);
     let t0 = std::time::Instant::now();
-    let gc = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("gpu evaluate");
+    let gc = g
+        .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
+        .expect("gpu evaluate");
     let tg = t0.elapsed();
     let t0 = std::time::Instant::now();
     let cc = cpu()
@@ -89,7 +91,9 @@ fn parity_reading_options() {
     let variants = reading_variants(base);
     let mut failed = Vec::new();
     for (label, ph) in &variants {
-        let gc = g.evaluate(ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("gpu evaluate");
+        let gc = g
+            .evaluate(ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
+            .expect("gpu evaluate");
         let cc = cpu()
             .evaluate(ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("cpu evaluate");
@@ -144,8 +148,12 @@ fn paper_gains_same_opi() {
         let cfg = config(text);
         let ph = cfg.physics();
         let genome = cfg.gains.genome();
-        let gpu_costs = g.evaluate(&ph, &[genome], &Instance::nominal_set(&scen)).expect("gpu");
-        let cpu_costs = cpu().evaluate(&ph, &[genome], &Instance::nominal_set(&scen)).expect("cpu");
+        let gpu_costs = g
+            .evaluate(&ph, &[genome], &Instance::nominal_set(&scen))
+            .expect("gpu");
+        let cpu_costs = cpu()
+            .evaluate(&ph, &[genome], &Instance::nominal_set(&scen))
+            .expect("cpu");
         assert!(g.stats().dispatches_per_chunk >= 4);
         for ((gc, cc), sc) in gpu_costs.iter().zip(&cpu_costs).zip(scen) {
             let what = format!("paper {name} on {}", sc.name());
@@ -261,7 +269,9 @@ fn adversarial_genomes_finite_or_flagged() {
         ("every-stage", ControlUpdate::EveryStage),
     ] {
         ph.reading.control_update = update;
-        let gc = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("gpu evaluate");
+        let gc = g
+            .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
+            .expect("gpu evaluate");
         let cc = cpu()
             .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("cpu evaluate");
@@ -313,7 +323,9 @@ fn output_poisoned_and_checked() {
     let mut rng = ChaCha8Rng::seed_from_u64(seed());
     let pop = population(&mut rng, 8);
     let ph = physics(2.0, 2e-3);
-    let good = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("first run");
+    let good = g
+        .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
+        .expect("first run");
     let opts = g.options();
     g.set_options(GpuOptions {
         debug_max_dispatches: Some(0),
@@ -364,11 +376,15 @@ fn dispatch_split_is_required() {
     ph.sim.horizon = Some(70.0);
     let genome = cfg.gains.genome();
     let scen = [Scenario::Step];
-    let split = g.evaluate(&ph, &[genome], &Instance::nominal_set(&scen)).expect("split run")[0];
+    let split = g
+        .evaluate(&ph, &[genome], &Instance::nominal_set(&scen))
+        .expect("split run")[0];
     assert_eq!(split.steps, 70_000);
     assert!(!split.diverged);
     assert!(g.stats().dispatches_per_chunk >= 5, "{:?}", g.stats());
-    let cc = cpu().evaluate(&ph, &[genome], &Instance::nominal_set(&scen)).unwrap()[0];
+    let cc = cpu()
+        .evaluate(&ph, &[genome], &Instance::nominal_set(&scen))
+        .unwrap()[0];
     assert!(
         rel(split.opi, cc.opi) <= OPI_TOL,
         "split {} cpu {}",
@@ -418,14 +434,18 @@ fn chunking_is_transparent() {
     let mut rng = ChaCha8Rng::seed_from_u64(seed());
     let pop = population(&mut rng, 23);
     let ph = physics(1.0, 2e-3);
-    let whole = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
+    let whole = g
+        .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
+        .unwrap();
     assert_eq!(g.stats().chunks, 1);
     g.set_options(GpuOptions {
         max_genomes_per_chunk: 5,
         ..g.options()
     })
     .unwrap();
-    let chunked = g.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
+    let chunked = g
+        .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
+        .unwrap();
     assert_eq!(g.stats().chunks, 5);
     assert_eq!(whole, chunked);
     assert!(g.max_genomes_per_chunk(4) == 5);
@@ -486,8 +506,12 @@ fn buffers_are_reused_when_the_batch_shrinks() {
     let pop = population(&mut rng, 24);
     let ph = physics(0.5, 2e-3);
     let scen = [Scenario::Step];
-    let full = g.evaluate(&ph, &pop[..16], &Instance::nominal_set(&scen)).expect("16 genomes");
-    let fewer = g.evaluate(&ph, &pop[..11], &Instance::nominal_set(&scen)).expect("11 genomes");
+    let full = g
+        .evaluate(&ph, &pop[..16], &Instance::nominal_set(&scen))
+        .expect("16 genomes");
+    let fewer = g
+        .evaluate(&ph, &pop[..11], &Instance::nominal_set(&scen))
+        .expect("11 genomes");
     assert_eq!(
         &full[..11],
         &fewer[..],
@@ -496,7 +520,8 @@ fn buffers_are_reused_when_the_batch_shrinks() {
     g.evaluate(&ph, &pop[..16], &Instance::nominal_set(&scen))
         .expect("16 genomes again");
     assert_eq!(g.buffer_builds(), 1, "no rebuild for a batch that fits");
-    g.evaluate(&ph, &pop, &Instance::nominal_set(&scen)).expect("24 genomes");
+    g.evaluate(&ph, &pop, &Instance::nominal_set(&scen))
+        .expect("24 genomes");
     assert_eq!(
         g.buffer_builds(),
         2,

@@ -6,10 +6,10 @@
 
 mod parity;
 
-use quadtune::instances::Instance;
 use parity::*;
 use quadtune::config::ControlUpdate;
 use quadtune::evaluator::{Evaluator, Genome, Isa, LanesEvaluator};
+use quadtune::instances::Instance;
 use quadtune::scenario::{Scenario, ALL_SCENARIOS};
 use quadtune::sim::RunCosts;
 use rand::SeedableRng;
@@ -30,7 +30,9 @@ fn parity_random_population() {
         let mut ph = physics(6.0, 2e-3);
         ph.reading.control_update = update;
         let mut ev = lanes();
-        let lc = ev.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("lanes");
+        let lc = ev
+            .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
+            .expect("lanes");
         let cc = cpu()
             .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("reference");
@@ -58,7 +60,9 @@ fn parity_reading_options() {
         .collect();
     let mut failed = Vec::new();
     for (label, ph) in reading_variants(physics(4.0, 2e-3)) {
-        let lc = lanes().evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).expect("lanes");
+        let lc = lanes()
+            .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
+            .expect("lanes");
         let cc = cpu()
             .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("reference");
@@ -91,8 +95,12 @@ fn paper_gains_same_costs() {
             let mut ph = cfg.physics();
             ph.reading.control_update = update;
             let genome = cfg.gains.genome();
-            let lc = lanes().evaluate(&ph, &[genome], &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
-            let cc = cpu().evaluate(&ph, &[genome], &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
+            let lc = lanes()
+                .evaluate(&ph, &[genome], &Instance::nominal_set(&ALL_SCENARIOS))
+                .unwrap();
+            let cc = cpu()
+                .evaluate(&ph, &[genome], &Instance::nominal_set(&ALL_SCENARIOS))
+                .unwrap();
             for ((l, r), sc) in lc.iter().zip(&cc).zip(ALL_SCENARIOS) {
                 let what = format!("{} {update:?} on {}", cfg.gains.kind(), sc.name());
                 assert!(!l.diverged && !r.diverged, "{what} diverged");
@@ -148,7 +156,9 @@ fn every_lane_is_the_scalar_f32_run() {
         );
         for isa in Isa::available() {
             let mut ev = LanesEvaluator::with_isa(2, isa).unwrap();
-            let lc = ev.evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS)).unwrap();
+            let lc = ev
+                .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
+                .unwrap();
             for (i, (l, t)) in lc.iter().zip(&twin).enumerate() {
                 assert_eq!(l, t, "seed {seed}, {} {update:?}: pair {i}", isa.name());
             }

@@ -1,5 +1,6 @@
 //! The GPU evaluator: `shaders/evaluate.wgsl` on a wgpu device, f32, one invocation per
-//! (genome, scenario) pair, long runs split over several dispatches.
+//! (genome, scenario instance) pair in one grid (x: genomes, y: instances, so a workgroup
+//! flies one instance), long runs split over several dispatches.
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
 use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource};
@@ -8,12 +9,15 @@ use crate::gpu::kernel::{
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
 };
 use crate::gpu::layout::{
-    Output, Params, ScenarioEntry, State, GENOME_FLOATS, OUT_MAGIC, WORKGROUP_SIZE,
+    InstanceEntry, Output, Params, State, F_GUST, F_NOISE, F_ROTORS, F_TURBULENCE, GENOME_FLOATS,
+    OUT_MAGIC, WORKGROUP_SIZE,
 };
 use crate::gpu::{AdapterPolicy, GpuContext};
 use crate::instances::Instance;
+use crate::num::philox::key_of;
 use crate::scenario::Scenario;
 use crate::sim::{RunCosts, RunSetup};
+use bytemuck::Zeroable;
 use std::mem::size_of;
 use std::sync::Arc;
 
@@ -90,13 +94,13 @@ pub struct GpuRunStats {
     pub samples_per_dispatch: u32,
 }
 
-/// Buffers for one (genomes per chunk, scenario count), reused across evaluations.
+/// Buffers for one (genomes per chunk, instance count), reused across evaluations.
 struct Buffers {
     genomes_per_chunk: usize,
-    n_scenarios: usize,
+    n_instances: usize,
     params: wgpu::Buffer,
     genomes: wgpu::Buffer,
-    scenarios: wgpu::Buffer,
+    instances: wgpu::Buffer,
     states: wgpu::Buffer,
     outputs: wgpu::Buffer,
     staging: wgpu::Buffer,
@@ -175,18 +179,20 @@ impl GpuEvaluator {
         self.buffer_builds
     }
 
-    /// The most genomes one chunk can hold under the device's limits.
-    pub fn max_genomes_per_chunk(&self, n_scenarios: usize) -> usize {
+    /// The most genomes one chunk can hold under the device's limits (on `n_instances`
+    /// instances each).
+    pub fn max_genomes_per_chunk(&self, n_instances: usize) -> usize {
         let l = &self.ctx.limits;
         let binding = l.max_storage_buffer_binding_size;
         let max_buf = l.max_buffer_size;
         let per_buffer = |bytes_per_genome: u64| (binding.min(max_buf) / bytes_per_genome) as usize;
-        let ns = n_scenarios as u64;
+        let ns = n_instances as u64;
         let by_state = per_buffer(size_of::<State>() as u64 * ns);
         let by_output = per_buffer(size_of::<Output>() as u64 * ns);
         let by_genome = per_buffer((GENOME_FLOATS * 4) as u64);
+        // Genomes run along the grid's x.
         let by_groups =
-            (l.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64 / ns) as usize;
+            (l.max_compute_workgroups_per_dimension as u64 * WORKGROUP_SIZE as u64) as usize;
         let mut cap = by_state.min(by_output).min(by_genome).min(by_groups).max(1);
         if self.options.max_genomes_per_chunk > 0 {
             cap = cap.min(self.options.max_genomes_per_chunk);
@@ -194,22 +200,24 @@ impl GpuEvaluator {
         cap
     }
 
-    /// Makes sure the buffers hold at least `genomes` genomes on `n_scenarios` scenarios.
+    /// Makes sure the buffers hold at least `genomes` genomes on `n_instances` instances.
     /// Buffers are reused whenever they are large enough (a GA's batch shrinks by the elites
     /// and duplicates it does not re-score, so it varies by a few genomes every generation);
     /// when they must grow, they grow to cover the previous size as well, up to `cap`.
-    fn ensure_buffers(&mut self, genomes: usize, n_scenarios: usize, cap: usize) {
+    fn ensure_buffers(&mut self, genomes: usize, n_instances: usize, cap: usize) {
         let mut genomes_per_chunk = genomes;
         if let Some(b) = &self.buffers {
-            if b.genomes_per_chunk >= genomes_per_chunk && b.n_scenarios >= n_scenarios {
+            // Pairs are stored instance-major with the chunk's genome count as stride: a
+            // chunk that fits in both counts fits in the buffers.
+            if b.genomes_per_chunk >= genomes_per_chunk && b.n_instances >= n_instances {
                 return;
             }
-            if b.n_scenarios == n_scenarios {
+            if b.n_instances == n_instances {
                 genomes_per_chunk = genomes_per_chunk.max(b.genomes_per_chunk).min(cap);
             }
         }
         let device = &self.ctx.device;
-        let n_inst = (genomes_per_chunk * n_scenarios) as u64;
+        let n_inst = (genomes_per_chunk * n_instances) as u64;
         let buf = |label: &str, size: u64, usage: wgpu::BufferUsages| {
             device.create_buffer(&wgpu::BufferDescriptor {
                 label: Some(label),
@@ -229,9 +237,9 @@ impl GpuEvaluator {
             (genomes_per_chunk * GENOME_FLOATS * 4) as u64,
             U::STORAGE | U::COPY_DST,
         );
-        let scenarios = buf(
-            "scenarios",
-            (n_scenarios * size_of::<ScenarioEntry>()) as u64,
+        let instances = buf(
+            "instances",
+            (n_instances * size_of::<InstanceEntry>()) as u64,
             U::STORAGE | U::COPY_DST,
         );
         let states = buf(
@@ -256,7 +264,7 @@ impl GpuEvaluator {
                 },
                 wgpu::BindGroupEntry {
                     binding: 2,
-                    resource: scenarios.as_entire_binding(),
+                    resource: instances.as_entire_binding(),
                 },
                 wgpu::BindGroupEntry {
                     binding: 3,
@@ -270,10 +278,10 @@ impl GpuEvaluator {
         });
         self.buffers = Some(Buffers {
             genomes_per_chunk,
-            n_scenarios,
+            n_instances,
             params,
             genomes,
-            scenarios,
+            instances,
             states,
             outputs,
             staging,
@@ -287,15 +295,8 @@ impl GpuEvaluator {
 /// The uniform for a run, built from the same f32 setup the CPU's f32 path uses.
 pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
     let su = RunSetup::<f32>::new(physics, &[0.0; GENOME_FLOATS], Scenario::Step);
-    let p = &su.plant;
-    let v4 = |a: [f32; 3]| [a[0], a[1], a[2], 0.0];
     Params {
-        gyro: v4(p.gyro),
-        inv_i: v4(p.inv_i),
-        wind_force: v4(p.wind_force),
-        wind_torque: v4(p.wind_torque),
-        inv_mass: p.inv_mass,
-        gravity: p.gravity,
+        gravity: su.plant.gravity,
         dt: su.dt,
         half_dt: 0.5f32 * su.dt,
         sixth_dt: su.dt / 6.0f32,
@@ -325,7 +326,7 @@ pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
             ControlUpdate::Zoh => 0,
             ControlUpdate::EveryStage => 1,
         },
-        n_scenarios: 0,
+        n_genomes: 0,
         n_instances: 0,
         samples_per_dispatch,
         one: 1.0,
@@ -333,20 +334,79 @@ pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
             RateSource::Kinematic => 0,
             RateSource::BodyStates => 1,
         },
+        _pad0: 0,
     }
 }
 
-/// The scenario table row of a scenario.
-pub fn scenario_entry(physics: &Physics, s: Scenario) -> ScenarioEntry {
-    let su = RunSetup::<f32>::new(physics, &[0.0; GENOME_FLOATS], s);
+/// The instance table row of an instance: the f32 values of the CPU's f32 setup
+/// (`RunSetup::<f32>`: plant, initial state, step sizes, rotor stage), the disturbance's
+/// constants cast from f64, and the flags of the paths it needs.
+pub fn instance_entry(physics: &Physics, inst: &Instance) -> InstanceEntry {
+    let su = RunSetup::<f32>::new(physics, &[0.0; GENOME_FLOATS], *inst);
+    let p = &su.plant;
     let x = su.initial_state();
-    ScenarioEntry {
-        code: s.code(),
-        steps: su.steps,
-        _pad0: 0,
-        _pad1: 0,
+    let d = &su.disturbance;
+    let v3 = |a: [f32; 3]| [a[0], a[1], a[2], 0.0];
+    let c3 = |a: [f64; 3]| [a[0] as f32, a[1] as f32, a[2] as f32, 0.0];
+    let mut flags = 0;
+    let mut e = InstanceEntry {
+        gyro: v3(p.gyro),
+        inv_i: v3(p.inv_i),
+        wind_force: v3(p.wind_force),
+        wind_torque: v3(p.wind_torque),
         init_pos: [x[0], x[1], x[2], 0.0],
+        init_eul: [x[3], x[4], x[5], 0.0],
+        init_vel: [x[6], x[7], x[8], 0.0],
+        init_rate: [x[9], x[10], x[11], 0.0],
+        step_size: su.step_size,
+        inv_mass: p.inv_mass,
+        code: inst.scenario.code(),
+        steps: su.steps,
+        stride: su.stride,
+        osc_from: su.osc_from,
+        ..InstanceEntry::zeroed()
+    };
+    // sim.rs zoh_sample: the controller's period h = dt * stride, in f32.
+    let h = su.dt * su.stride as f32;
+    e.ctrl_half_dt = 0.5f32 * h;
+    e.ctrl_inv_dt = 1.0f32 / h;
+    if let Some(g) = &d.gust {
+        flags |= F_GUST;
+        e.gust_dir = c3(g.direction);
+        e.gust_amplitude = g.amplitude as f32;
+        e.gust_start = g.start as f32;
+        e.gust_length = g.length as f32;
     }
+    if let Some(f) = &d.turbulence {
+        flags |= F_TURBULENCE;
+        // The shader steps the filter on 1 - decay (decay is close to 1 in f32).
+        e.dryden_lag = c3(f.decay.map(|a| 1.0 - a));
+        e.dryden_drive = c3(f.drive);
+        e.dryden_w1 = c3(f.w1);
+        e.dryden_w2 = c3(f.w2);
+    }
+    if let Some(n) = &d.noise {
+        flags |= F_NOISE;
+        e.noise_pos = c3([n[0], n[1], n[2]]);
+        e.noise_eul = c3([n[3], n[4], n[5]]);
+        e.noise_vel = c3([n[6], n[7], n[8]]);
+        e.noise_rate = c3([n[9], n[10], n[11]]);
+    }
+    if let Some(r) = &su.rotors {
+        flags |= F_ROTORS;
+        e.rotor_b = r.b;
+        e.rotor_bl = r.bl;
+        e.rotor_d = r.d;
+        e.rotor_inv_b = r.inv_b;
+        e.rotor_inv_bl = r.inv_bl;
+        e.rotor_inv_d = r.inv_d;
+        e.rotor_max_sq = r.max_sq;
+    }
+    let key = key_of(inst.seed);
+    debug_assert_eq!(key, d.key);
+    (e.key0, e.key1) = (key[0], key[1]);
+    e.flags = flags;
+    e
 }
 
 /// Most steps per run on the GPU (2^24: sample indices stay exact in f32).
@@ -364,22 +424,7 @@ impl Evaluator for GpuEvaluator {
         instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError> {
         check_inputs(physics, genomes, instances)?;
-        if physics.rotors.enabled {
-            return Err(EvalError::Invalid(
-                "the GPU evaluator does not model rotor limits yet: use --backend cpu".into(),
-            ));
-        }
-        let mut scenarios = Vec::with_capacity(instances.len());
-        for (i, inst) in instances.iter().enumerate() {
-            if *inst != (Instance { seed: inst.seed, ..Instance::nominal(inst.scenario) }) {
-                return Err(EvalError::Invalid(format!(
-                    "scenario instance {i} is perturbed; the GPU evaluator flies nominal \
-                     instances only so far: use --backend cpu"
-                )));
-            }
-            scenarios.push(inst.scenario);
-        }
-        let result = self.evaluate_on_device(physics, genomes, &scenarios);
+        let result = self.evaluate_on_device(physics, genomes, instances);
         if self.readback_open {
             // The run failed while reading back: the staging buffer may still be mapped, and
             // copying into a mapped buffer would fail every later run. Build fresh buffers.
@@ -395,18 +440,25 @@ impl GpuEvaluator {
         &mut self,
         physics: &Physics,
         genomes: &[Genome],
-        scenarios: &[Scenario],
+        instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError> {
         self.ctx.check_health().map_err(EvalError::Gpu)?;
         if genomes.is_empty() {
             return Ok(Vec::new());
         }
-        let ns = scenarios.len();
-        let entries: Vec<ScenarioEntry> = scenarios
+        let ns = instances.len();
+        let max_groups = self.ctx.limits.max_compute_workgroups_per_dimension as usize;
+        if ns > max_groups {
+            return Err(EvalError::Invalid(format!(
+                "{ns} scenario instances: the GPU evaluator takes at most {max_groups} (the \
+                 device's workgroups per grid dimension)"
+            )));
+        }
+        check_f32_steps(physics, instances, "GPU")?;
+        let entries: Vec<InstanceEntry> = instances
             .iter()
-            .map(|&s| scenario_entry(physics, s))
+            .map(|i| instance_entry(physics, i))
             .collect();
-        check_f32_steps(physics, &Instance::nominal_set(scenarios), "GPU")?;
         let max_steps = entries.iter().map(|e| e.steps).max().unwrap_or(0);
         let spd = self.options.samples_per_dispatch;
         // Samples k = 0..=N: N + 1 of them.
@@ -415,11 +467,11 @@ impl GpuEvaluator {
         let per_chunk = genomes.len().min(cap);
         self.ensure_buffers(per_chunk, ns, cap);
         let mut params = params_for(physics, spd);
-        params.n_scenarios = ns as u32;
+        params.n_instances = ns as u32;
         let ctx = self.ctx.clone();
         let b = self.buffers.as_ref().expect("buffers built");
         let (device, queue) = (&ctx.device, &ctx.queue);
-        queue.write_buffer(&b.scenarios, 0, bytemuck::cast_slice(&entries));
+        queue.write_buffer(&b.instances, 0, bytemuck::cast_slice(&entries));
         let mut out = Vec::with_capacity(genomes.len() * ns);
         let mut chunks = 0;
         let mut flat: Vec<f32> = Vec::with_capacity(per_chunk * GENOME_FLOATS);
@@ -427,7 +479,7 @@ impl GpuEvaluator {
             let n_inst = chunk.len() * ns;
             flat.clear();
             flat.extend(chunk.iter().flat_map(|g| g.iter().map(|&v| v as f32)));
-            params.n_instances = n_inst as u32;
+            params.n_genomes = chunk.len() as u32;
             queue.write_buffer(&b.params, 0, bytemuck::bytes_of(&params));
             queue.write_buffer(&b.genomes, 0, bytemuck::cast_slice(&flat));
             // Poison the outputs: every element must be overwritten by this run.
@@ -439,7 +491,8 @@ impl GpuEvaluator {
             });
             // Zeroed states: the first dispatch initialises them (State::initialized == 0).
             enc.clear_buffer(&b.states, 0, Some((n_inst * size_of::<State>()) as u64));
-            let groups = (n_inst as u32).div_ceil(WORKGROUP_SIZE);
+            // x: genomes, y: instances (a workgroup flies one instance).
+            let groups = (chunk.len() as u32).div_ceil(WORKGROUP_SIZE);
             let run = self
                 .options
                 .debug_max_dispatches
@@ -452,7 +505,7 @@ impl GpuEvaluator {
                 });
                 pass.set_pipeline(&self.kernel.pipeline);
                 pass.set_bind_group(0, &b.bind_group, &[]);
-                pass.dispatch_workgroups(groups, 1, 1);
+                pass.dispatch_workgroups(groups, ns as u32, 1);
             }
             enc.copy_buffer_to_buffer(&b.outputs, 0, &b.staging, 0, out_bytes);
             queue.submit([enc.finish()]);
@@ -485,48 +538,21 @@ impl GpuEvaluator {
             };
             b.staging.unmap();
             self.readback_open = false;
-            for (j, o) in outputs.iter().enumerate() {
-                let g = ci * per_chunk + j / ns;
-                let e = &entries[j % ns];
-                let scen = scenarios[j % ns].name();
-                if o.magic != OUT_MAGIC {
-                    return Err(EvalError::Gpu(format!(
-                        "output of genome {g} on {scen} was not written by the shader \
-                         (still poisoned)"
-                    )));
+            // The outputs are instance-major (pair j * chunk + g); the result genome-major.
+            let clen = chunk.len();
+            for gl in 0..clen {
+                for (j, e) in entries.iter().enumerate() {
+                    let o = &outputs[j * clen + gl];
+                    let g = ci * per_chunk + gl;
+                    out.push(costs_of(
+                        physics,
+                        o,
+                        e,
+                        (g, j, instances[j].scenario),
+                        spd,
+                        dispatches,
+                    )?);
                 }
-                if o.dispatches != dispatches {
-                    return Err(EvalError::Gpu(format!(
-                        "genome {g} on {scen}: {} of {dispatches} dispatches ran",
-                        o.dispatches
-                    )));
-                }
-                let diverged = o.diverged != 0;
-                let samples_ok = if diverged {
-                    o.sample >= 1 && o.sample <= e.steps
-                } else {
-                    o.sample == e.steps + 1
-                };
-                if !samples_ok {
-                    return Err(EvalError::Gpu(format!(
-                        "step mismatch: genome {g} on {scen} took {} samples, expected {} \
-                         ({} steps{}); the shader loop was cut short (lavapipe stops loops \
-                         after {LAVAPIPE_LOOP_LIMIT} iterations; samples_per_dispatch = {spd})",
-                        o.sample,
-                        e.steps + 1,
-                        e.steps,
-                        if diverged { ", diverged" } else { "" },
-                    )));
-                }
-                out.push(RunCosts::score(
-                    physics,
-                    o.itae(),
-                    o.usqr(),
-                    [f64::NAN; 6],
-                    diverged,
-                    o.sample.min(e.steps),
-                    e.steps,
-                ));
             }
             chunks += 1;
         }
@@ -538,4 +564,58 @@ impl GpuEvaluator {
         };
         Ok(out)
     }
+}
+
+/// Checks one output (magic word, dispatch and sample counts) and scores it as
+/// `RunState::lane_costs` does; `what` is (genome, instance, scenario) for the messages.
+fn costs_of(
+    physics: &Physics,
+    o: &Output,
+    e: &InstanceEntry,
+    (g, j, scenario): (usize, usize, Scenario),
+    spd: u32,
+    dispatches: u32,
+) -> Result<RunCosts, EvalError> {
+    let scen = scenario.name();
+    if o.magic != OUT_MAGIC {
+        return Err(EvalError::Gpu(format!(
+            "output of genome {g} on instance {j} ({scen}) was not written by the shader \
+             (still poisoned)"
+        )));
+    }
+    if o.dispatches != dispatches {
+        return Err(EvalError::Gpu(format!(
+            "genome {g} on instance {j} ({scen}): {} of {dispatches} dispatches ran",
+            o.dispatches
+        )));
+    }
+    let diverged = o.diverged != 0;
+    let samples_ok = if diverged {
+        o.sample >= 1 && o.sample <= e.steps
+    } else {
+        o.sample == e.steps + 1
+    };
+    if !samples_ok {
+        return Err(EvalError::Gpu(format!(
+            "step mismatch: genome {g} on instance {j} ({scen}) took {} samples, expected {} \
+             ({} steps{}); the shader loop was cut short (lavapipe stops loops after \
+             {LAVAPIPE_LOOP_LIMIT} iterations; samples_per_dispatch = {spd})",
+            o.sample,
+            e.steps + 1,
+            e.steps,
+            if diverged { ", diverged" } else { "" },
+        )));
+    }
+    // sim.rs lane_costs: RMS of the control differences over the window's samples, per dt.
+    let window = o.sample.saturating_sub(e.osc_from).max(1) as f64;
+    let dt = physics.sim.dt;
+    Ok(RunCosts::score(
+        physics,
+        o.itae(),
+        o.usqr(),
+        o.oscillation_sums().map(|s| (s / window).sqrt() / dt),
+        diverged,
+        o.sample.min(e.steps),
+        e.steps,
+    ))
 }

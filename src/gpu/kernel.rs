@@ -2,7 +2,7 @@
 //! once per context inside an error scope (a WGSL error is an `Err`, not a panic).
 
 use super::context::GpuContext;
-use super::layout::{Output, Params, ScenarioEntry, State};
+use super::layout::{InstanceEntry, Output, Params, State};
 use std::num::NonZeroU64;
 
 /// The shader source (compiled into the binary).
@@ -74,7 +74,7 @@ impl EvaluateKernel {
                     count: None,
                 },
                 storage(1, true, 4),
-                storage(2, true, size_of::<ScenarioEntry>() as u64),
+                storage(2, true, size_of::<InstanceEntry>() as u64),
                 storage(3, false, size_of::<State>() as u64),
                 storage(4, false, size_of::<Output>() as u64),
             ],

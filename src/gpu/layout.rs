@@ -16,15 +16,11 @@ pub const GENOME_FLOATS: usize = crate::controller::GENOME_LEN;
 /// Invocations per workgroup (`@workgroup_size` in the shader).
 pub const WORKGROUP_SIZE: u32 = 64;
 
-/// The uniform: run settings shared by every invocation of a chunk.
+/// The uniform: run settings shared by every invocation of a chunk (the plant constants are
+/// per instance, in [`InstanceEntry`]).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
 pub struct Params {
-    pub gyro: [f32; 4],
-    pub inv_i: [f32; 4],
-    pub wind_force: [f32; 4],
-    pub wind_torque: [f32; 4],
-    pub inv_mass: f32,
     pub gravity: f32,
     pub dt: f32,
     pub half_dt: f32,
@@ -43,24 +39,67 @@ pub struct Params {
     pub outer_thrust: u32,
     pub derivative: u32,
     pub update: u32,
-    pub n_scenarios: u32,
+    /// Genomes in this chunk (the grid's x).
+    pub n_genomes: u32,
+    /// Scenario instances (the grid's y).
     pub n_instances: u32,
     pub samples_per_dispatch: u32,
     /// Always 1.0: multiplied into Kahan sums so compilers cannot fold the compensation.
     pub one: f32,
     /// 0: kinematic output rates, 1: body-frame states (reading.rates).
     pub rates: u32,
+    pub _pad0: u32,
 }
 
-/// One row of the scenario table.
+/// Bits of [`InstanceEntry::flags`]: which disturbance paths an instance runs.
+pub const F_GUST: u32 = 1;
+pub const F_TURBULENCE: u32 = 2;
+pub const F_NOISE: u32 = 4;
+pub const F_ROTORS: u32 = 8;
+
+/// One row of the instance table: the flown plant, reference, initial state, disturbances
+/// and controller period of a scenario instance (see the shader's comments).
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
-pub struct ScenarioEntry {
+pub struct InstanceEntry {
+    pub gyro: [f32; 4],
+    pub inv_i: [f32; 4],
+    pub wind_force: [f32; 4],
+    pub wind_torque: [f32; 4],
+    pub init_pos: [f32; 4],
+    pub init_eul: [f32; 4],
+    pub init_vel: [f32; 4],
+    pub init_rate: [f32; 4],
+    pub step_size: [f32; 4],
+    pub gust_dir: [f32; 4],
+    pub dryden_lag: [f32; 4],
+    pub dryden_drive: [f32; 4],
+    pub dryden_w1: [f32; 4],
+    pub dryden_w2: [f32; 4],
+    pub noise_pos: [f32; 4],
+    pub noise_eul: [f32; 4],
+    pub noise_vel: [f32; 4],
+    pub noise_rate: [f32; 4],
+    pub inv_mass: f32,
+    pub gust_amplitude: f32,
+    pub gust_start: f32,
+    pub gust_length: f32,
+    pub ctrl_half_dt: f32,
+    pub ctrl_inv_dt: f32,
+    pub rotor_b: f32,
+    pub rotor_bl: f32,
+    pub rotor_d: f32,
+    pub rotor_inv_b: f32,
+    pub rotor_inv_bl: f32,
+    pub rotor_inv_d: f32,
+    pub rotor_max_sq: f32,
     pub code: u32,
     pub steps: u32,
-    pub _pad0: u32,
-    pub _pad1: u32,
-    pub init_pos: [f32; 4],
+    pub stride: u32,
+    pub osc_from: u32,
+    pub flags: u32,
+    pub key0: u32,
+    pub key1: u32,
 }
 
 /// The per-instance state kept in a storage buffer between dispatches.
@@ -89,14 +128,24 @@ pub struct State {
     pub usqr_b: [f32; 4],
     pub usqr_ca: [f32; 4],
     pub usqr_cb: [f32; 4],
+    pub held_a: [f32; 4],
+    pub held_b: [f32; 4],
+    pub held_sp: [f32; 4],
+    pub up_a: [f32; 4],
+    pub up_b: [f32; 4],
+    pub osc_a: [f32; 4],
+    pub osc_b: [f32; 4],
+    pub dry_y1: [f32; 4],
+    pub dry_y2: [f32; 4],
     pub sample: u32,
     pub diverged: u32,
     pub initialized: u32,
     pub dispatches: u32,
 }
 
-/// What comes back to the host for one instance: Kahan sums (sum and carry) of the costs,
-/// the samples taken, the divergence flag, the magic word and the dispatch count.
+/// What comes back to the host for one (genome, instance) pair: Kahan sums (sum and carry) of
+/// the costs, the oscillation sums, the samples taken, the divergence flag, the magic word
+/// and the dispatch count.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
 pub struct Output {
@@ -108,6 +157,8 @@ pub struct Output {
     pub usqr_b: [f32; 4],
     pub usqr_ca: [f32; 4],
     pub usqr_cb: [f32; 4],
+    pub osc_a: [f32; 4],
+    pub osc_b: [f32; 4],
     pub sample: u32,
     pub diverged: u32,
     pub magic: u32,
@@ -127,6 +178,11 @@ impl Output {
     }
     pub fn usqr(&self) -> [f64; 6] {
         split6(self.usqr_a, self.usqr_b, self.usqr_ca, self.usqr_cb)
+    }
+    /// The oscillation sums (squared control differences) of the six loops.
+    pub fn oscillation_sums(&self) -> [f64; 6] {
+        let (a, b) = (self.osc_a, self.osc_b);
+        [a[0], a[1], a[2], b[0], b[1], b[2]].map(f64::from)
     }
 }
 
@@ -151,59 +207,65 @@ pub fn host_layout() -> Vec<StructLayout> {
         (
             "Params",
             size_of::<Params>(),
-            members!(Params; gyro, inv_i, wind_force, wind_torque, inv_mass, gravity, dt,
-                half_dt, sixth_dt, inv_dt, mass, hover_thrust, min_thrust, altitude_sign,
-                max_position, max_velocity, max_tilt, max_rate, feedforward, mixing,
-                outer_thrust, derivative, update, n_scenarios, n_instances,
-                samples_per_dispatch, one, rates),
+            members!(Params; gravity, dt, half_dt, sixth_dt, inv_dt, mass, hover_thrust,
+                min_thrust, altitude_sign, max_position, max_velocity, max_tilt, max_rate,
+                feedforward, mixing, outer_thrust, derivative, update, n_genomes, n_instances,
+                samples_per_dispatch, one, rates, _pad0),
         ),
         (
-            "ScenarioEntry",
-            size_of::<ScenarioEntry>(),
-            members!(ScenarioEntry; code, steps, _pad0, _pad1, init_pos),
+            "InstanceEntry",
+            size_of::<InstanceEntry>(),
+            members!(InstanceEntry; gyro, inv_i, wind_force, wind_torque, init_pos, init_eul,
+                init_vel, init_rate, step_size, gust_dir, dryden_lag, dryden_drive, dryden_w1,
+                dryden_w2, noise_pos, noise_eul, noise_vel, noise_rate, inv_mass,
+                gust_amplitude, gust_start, gust_length, ctrl_half_dt, ctrl_inv_dt, rotor_b,
+                rotor_bl, rotor_d, rotor_inv_b, rotor_inv_bl, rotor_inv_d, rotor_max_sq, code,
+                steps, stride, osc_from, flags, key0, key1),
         ),
         (
             "State",
             size_of::<State>(),
             members!(State; pos, eul, vel, rate, pos_c, eul_c, vel_c, rate_c, ei_a, ei_b,
                 ei_ca, ei_cb, ep_a, ep_b, itae_a, itae_b, itae_ca, itae_cb, usqr_a, usqr_b,
-                usqr_ca, usqr_cb, sample, diverged, initialized, dispatches),
+                usqr_ca, usqr_cb, held_a, held_b, held_sp, up_a, up_b, osc_a, osc_b, dry_y1,
+                dry_y2, sample, diverged, initialized, dispatches),
         ),
         (
             "Output",
             size_of::<Output>(),
             members!(Output; itae_a, itae_b, itae_ca, itae_cb, usqr_a, usqr_b, usqr_ca,
-                usqr_cb, sample, diverged, magic, dispatches),
+                usqr_cb, osc_a, osc_b, sample, diverged, magic, dispatches),
         ),
     ]
 }
 
 // Compile-time layout checks (the shader's sizes: multiples of 16, vec4s at multiples of 16).
 const _: () = {
-    assert!(size_of::<Params>() == 160);
-    assert!(offset_of!(Params, gyro) == 0);
-    assert!(offset_of!(Params, inv_i) == 16);
-    assert!(offset_of!(Params, wind_force) == 32);
-    assert!(offset_of!(Params, wind_torque) == 48);
-    assert!(offset_of!(Params, inv_mass) == 64);
-    assert!(offset_of!(Params, max_rate) == 116);
-    assert!(offset_of!(Params, feedforward) == 120);
-    assert!(offset_of!(Params, samples_per_dispatch) == 148);
+    assert!(size_of::<Params>() == 96);
+    assert!(offset_of!(Params, gravity) == 0);
+    assert!(offset_of!(Params, max_rate) == 48);
+    assert!(offset_of!(Params, feedforward) == 52);
+    assert!(offset_of!(Params, samples_per_dispatch) == 80);
+    assert!(offset_of!(Params, rates) == 88);
 
-    assert!(size_of::<ScenarioEntry>() == 32);
-    assert!(offset_of!(ScenarioEntry, steps) == 4);
-    assert!(offset_of!(ScenarioEntry, init_pos) == 16);
+    assert!(size_of::<InstanceEntry>() == 23 * 16);
+    assert!(offset_of!(InstanceEntry, noise_rate) == 17 * 16);
+    assert!(offset_of!(InstanceEntry, inv_mass) == 18 * 16);
+    assert!(offset_of!(InstanceEntry, code) == 18 * 16 + 52);
+    assert!(offset_of!(InstanceEntry, key1) == 18 * 16 + 76);
 
-    assert!(size_of::<State>() == 22 * 16 + 16);
+    assert!(size_of::<State>() == 31 * 16 + 16);
     assert!(offset_of!(State, usqr_cb) == 21 * 16);
-    assert!(offset_of!(State, sample) == 22 * 16);
-    assert!(offset_of!(State, dispatches) == 22 * 16 + 12);
+    assert!(offset_of!(State, dry_y2) == 30 * 16);
+    assert!(offset_of!(State, sample) == 31 * 16);
+    assert!(offset_of!(State, dispatches) == 31 * 16 + 12);
 
-    assert!(size_of::<Output>() == 8 * 16 + 16);
+    assert!(size_of::<Output>() == 10 * 16 + 16);
     assert!(offset_of!(Output, usqr_cb) == 7 * 16);
-    assert!(offset_of!(Output, sample) == 8 * 16);
-    assert!(offset_of!(Output, magic) == 8 * 16 + 8);
-    assert!(offset_of!(Output, dispatches) == 8 * 16 + 12);
+    assert!(offset_of!(Output, osc_b) == 9 * 16);
+    assert!(offset_of!(Output, sample) == 10 * 16);
+    assert!(offset_of!(Output, magic) == 10 * 16 + 8);
+    assert!(offset_of!(Output, dispatches) == 10 * 16 + 12);
 };
 
 #[cfg(test)]

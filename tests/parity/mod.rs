@@ -31,6 +31,14 @@ pub const TIGHT_AXIS_TOL: f64 = 2e-3;
 pub const PAPER_OPI_TOL: f64 = 1e-5;
 pub const PAPER_AXIS_TOL: f64 = 1e-3;
 
+/// Oscillation measure: relative tolerance above the f32 rounding floor, and that floor as
+/// a fraction of each loop's flagging tolerance (see [`compare_oscillation`]). Measured on
+/// lavapipe: the helix's thrust (altitude error = a difference of two growing ~1 m numbers
+/// in f32) carries rounding noise of ~4e-3 N/s in f32 where f64 has 1e-3, 8 % of f_t's
+/// 0.05 tolerance; every other loop and case stays within 1 % of its tolerance.
+pub const OSC_TOL: f64 = 2e-2;
+pub const OSC_FLOOR: f64 = 0.1;
+
 /// The random tests' seed: fixed (so that CI is deterministic: a rare ill-conditioned genome
 /// must not fail one run in many), `GPU_PARITY_SEED=<n>` for another one, and
 /// `GPU_PARITY_SEED=fresh` for a new one each run (printed), to explore.
@@ -341,4 +349,133 @@ pub fn reading_variants(base: Physics) -> Vec<(&'static str, Physics)> {
             p
         }),
     ]
+}
+
+/// Random perturbed scenario instances, valid at sim.dt = `dt`: instance i flies scenario
+/// i % 4 (a random step size on the step case) with mass, inertia and arm factors in
+/// [0.8, 1.2], a constant wind force (up to 0.5 N per axis) and torque, a small initial
+/// offset, and, in turn, a 1-cosine gust, Dryden turbulence, sensor noise and a controller
+/// period of `period_steps` x dt (when given: it needs the zoh update). Every instance has
+/// its own seed. Instance 0 is nominal apart from its factors, so each kind of disturbance
+/// also appears alone and together with the others.
+pub fn random_instances(
+    rng: &mut impl Rng,
+    n: usize,
+    dt: f64,
+    period_steps: Option<u32>,
+) -> Vec<quadtune::instances::Instance> {
+    use quadtune::instances::{Gust, Instance, Turbulence};
+    use quadtune::scenario::ALL_SCENARIOS;
+    let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.random::<f64>();
+    (0..n)
+        .map(|i| {
+            let mut inst = Instance::nominal(ALL_SCENARIOS[i % 4]);
+            if inst.scenario == Scenario::Step {
+                inst.step = [u(-1.5, 1.5), u(-1.5, 1.5), u(0.5, 2.0), u(-1.0, 1.0)];
+            }
+            inst.mass_factor = u(0.8, 1.2);
+            inst.inertia_factor = [u(0.8, 1.2), u(0.8, 1.2), u(0.8, 1.2)];
+            inst.arm_factor = u(0.8, 1.2);
+            inst.wind_force = [u(-0.5, 0.5), u(-0.5, 0.5), u(-0.5, 0.5)];
+            inst.wind_torque = [u(-1e-3, 1e-3), u(-1e-3, 1e-3), u(-1e-3, 1e-3)];
+            inst.initial_offset[0] = u(-0.1, 0.1);
+            inst.initial_offset[5] = u(-0.05, 0.05);
+            inst.seed = (u(0.0, 1.0) * 9.0e15) as u64;
+            let kind = i % 5;
+            if i > 0 && (kind == 1 || kind == 4) {
+                inst.gust = Some(Gust {
+                    amplitude: u(0.2, 1.0),
+                    direction: [u(-1.0, 1.0), u(-1.0, 1.0), u(-1.0, 1.0)],
+                    start: u(0.2, 1.5),
+                    length: u(0.3, 1.5),
+                });
+            }
+            if i > 0 && (kind == 2 || kind == 4) {
+                inst.turbulence = Some(Turbulence {
+                    sigma: [u(0.5, 1.5), u(0.5, 1.5), u(0.2, 1.0)],
+                    length: [u(50.0, 200.0), u(50.0, 200.0), u(20.0, 100.0)],
+                    airspeed: u(5.0, 15.0),
+                    drag: u(0.05, 0.3),
+                });
+            }
+            if i > 0 && (kind == 3 || kind == 4) {
+                // Position noise of a few mm, attitude of ~0.1-0.5 mrad, rates of ~1 mrad/s.
+                for s in 0..12 {
+                    inst.noise[s] = match s {
+                        0..=2 => u(1e-3, 5e-3),
+                        3..=5 => u(1e-4, 5e-4),
+                        6..=8 => u(1e-3, 5e-3),
+                        _ => u(5e-4, 2e-3),
+                    };
+                }
+            }
+            if let Some(p) = period_steps {
+                if i % 2 == 1 {
+                    inst.control_period = Some(p as f64 * dt);
+                }
+            }
+            inst.validate(&format!("random instance {i}"), dt)
+                .expect("random instance is valid");
+            inst
+        })
+        .collect()
+}
+
+/// The scenario of each instance (for [`compare`]'s messages).
+pub fn scenarios_of(instances: &[quadtune::instances::Instance]) -> Vec<Scenario> {
+    instances.iter().map(|i| i.scenario).collect()
+}
+
+/// [`f32_twin`] on scenario instances.
+pub fn f32_twin_instances(
+    ph: &Physics,
+    pop: &[Genome],
+    instances: &[quadtune::instances::Instance],
+) -> Vec<RunCosts> {
+    use rayon::prelude::*;
+    let n = instances.len();
+    (0..pop.len() * n)
+        .into_par_iter()
+        .map(|i| quadtune::sim::run::<f32>(ph, &pop[i / n], instances[i % n]))
+        .collect()
+}
+
+/// Compares the oscillation measures of `fast` (an f32 path) and `reference`, run by run and
+/// loop by loop, for runs that neither diverged. The measure is an RMS of control-signal
+/// differences, and f32 rounds each U_k: where a loop has settled, its differences are of
+/// the size of that rounding and agree only in absolute terms. So the agreement is relative
+/// (`rel_tol`) above a floor of `floor` x the loop's flagging tolerance
+/// (`oscillation.tolerance`): below it the measures cannot disagree about a flag except
+/// within that fraction of the threshold. Returns the failures and the worst relative
+/// error above the floor.
+pub fn compare_oscillation(
+    fast: &[RunCosts],
+    reference: &[RunCosts],
+    tolerance: &[f64; 6],
+    rel_tol: f64,
+    floor: f64,
+) -> (Vec<String>, f64) {
+    let mut failures = Vec::new();
+    let mut worst: f64 = 0.0;
+    for (i, (f, r)) in fast.iter().zip(reference).enumerate() {
+        if f.diverged || r.diverged {
+            continue;
+        }
+        for l in 0..6 {
+            let (a, b) = (f.oscillation[l], r.oscillation[l]);
+            let noise = floor * tolerance[l];
+            let e = (a - b).abs();
+            if e > noise {
+                worst = worst.max(rel(a, b));
+            }
+            if !(a.is_finite() && e <= rel_tol * b.abs() + noise) {
+                failures.push(format!(
+                    "run {i} loop {}: oscillation {a} vs {b} (rel {:.2e}, floor {noise:.2e})",
+                    AXES[l],
+                    rel(a, b)
+                ));
+            }
+        }
+    }
+    (failures, worst)
 }
