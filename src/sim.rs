@@ -75,11 +75,7 @@ pub struct RunSetup<T> {
 }
 
 impl<T: Real> RunSetup<T> {
-    pub fn new(
-        physics: &Physics,
-        genome: &[f64; GENOME_LEN],
-        instance: impl Into<Instance>,
-    ) -> Self {
+    pub fn new(physics: &Physics, genome: &[f64; GENOME_LEN], instance: impl Into<Instance>) -> Self {
         Self::for_lanes(physics, &[genome], &instance.into())
     }
 
@@ -467,9 +463,7 @@ impl<T: Real> RunState<T> {
                 Some(d) if su.disturbance.varying_force() => su.plant.with_extra_force(d.force),
                 _ => su.plant,
             };
-            let noise = dist
-                .filter(|_| su.disturbance.noise.is_some())
-                .map(|d| d.noise);
+            let noise = dist.filter(|_| su.disturbance.noise.is_some()).map(|d| d.noise);
             // What the controllers measure: the state plus the sensor noise.
             let measured = noise.map(|n| {
                 let xm: [T; N_STATES] = std::array::from_fn(|i| self.x[i] + T::c(n[i]));
@@ -885,7 +879,8 @@ impl<T: Real> RunState<T> {
             physics,
             self.itae.map(|k| k.lane_value(lane)),
             self.usqr.map(|k| k.lane_value(lane)),
-            self.osc.map(|s| (s.lane(lane) / window).sqrt() / su.dt64),
+            self.osc
+                .map(|s| (s.lane(lane) / window).sqrt() / su.dt64),
             self.diverged.lane(lane),
             self.steps_taken_lane(su, lane),
             su.steps,

@@ -2,10 +2,10 @@
 //! divergence handling, chunked advance, f32 against f64, the outer-loop inverse and the
 //! quadrature of the cost integrals.
 
+use quadtune::instances::Instance;
 use quadtune::config::{AltitudeSign, OuterMixing, Physics};
 use quadtune::controller::{Gains, GENOME_LEN};
 use quadtune::evaluator::{mean_opi, CpuEvaluator, Evaluator};
-use quadtune::instances::Instance;
 use quadtune::model::{self, idx, Actuation, Trig, N_STATES};
 use quadtune::num::Real;
 use quadtune::paper;
@@ -162,9 +162,7 @@ fn a_diverging_member_does_not_disturb_its_population() {
     let pop = vec![good, absurd_genome(), lpid, absurd_genome(), good];
     let scenarios = [Scenario::Step, Scenario::Square];
     let mut ev = CpuEvaluator::new(2).unwrap();
-    let out = ev
-        .evaluate(&physics, &pop, &Instance::nominal_set(&scenarios))
-        .unwrap();
+    let out = ev.evaluate(&physics, &pop, &Instance::nominal_set(&scenarios)).unwrap();
     assert_eq!(out.len(), pop.len() * scenarios.len());
     for (g, genome) in pop.iter().enumerate() {
         for (k, &s) in scenarios.iter().enumerate() {

@@ -7,6 +7,7 @@
 //! of the same size (buffers, pipelines); GPU times include uploading the genomes and reading
 //! the costs back, as a tuning generation pays them.
 
+use quadtune::instances::Instance;
 use super::common::ConfigArgs;
 use anyhow::Context;
 use clap::Args;
@@ -15,7 +16,6 @@ use quadtune::evaluator::{
     CpuEvaluator, Evaluator, Genome, GpuEvaluator, GpuOptions, Isa, LanesEvaluator,
 };
 use quadtune::gpu::{AdapterPolicy, GpuContext};
-use quadtune::instances::Instance;
 use quadtune::scenario::Scenario;
 use serde::Serialize;
 use std::time::Instant;
@@ -297,8 +297,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
                     let pop = population(&paper, n);
                     let mut warm = physics;
                     warm.sim.horizon = Some(physics.sim.dt);
-                    ev.evaluate(&warm, &pop, &Instance::nominal_set(&[scenario]))
-                        .context("warm-up")?;
+                    ev.evaluate(&warm, &pop, &Instance::nominal_set(&[scenario])).context("warm-up")?;
                     let t0 = Instant::now();
                     let r = ev.evaluate(&physics, &pop, &Instance::nominal_set(&[scenario]))?;
                     let t = t0.elapsed().as_secs_f64();

@@ -1,5 +1,6 @@
 //! `quadtune-gpu simulate`: one controller, one scenario, its figures beside the paper's.
 
+use quadtune::instances::Instance;
 use super::common::ConfigArgs;
 use anyhow::Context;
 use clap::Args;
@@ -7,7 +8,6 @@ use quadtune::analysis::{analyse, Analysis};
 use quadtune::config::Config;
 use quadtune::controller::Gains;
 use quadtune::cost::AXES;
-use quadtune::instances::Instance;
 use quadtune::model::STATE_NAMES;
 use quadtune::paper;
 use quadtune::scenario::Scenario;
@@ -111,11 +111,7 @@ fn backend_costs(
     }
     let physics = cfg.physics();
     let mut ev = make_evaluator(backend, 0)?;
-    let c = ev.evaluate(
-        &physics,
-        &[cfg.gains.genome()],
-        &Instance::nominal_set(&[a.scenario]),
-    )?[0];
+    let c = ev.evaluate(&physics, &[cfg.gains.genome()], &Instance::nominal_set(&[a.scenario]))?[0];
     let axis_opi = physics.cost.axis_opi(&c.itae, &c.usqr);
     for (i, ax) in a.axes.iter_mut().enumerate() {
         ax.itae = c.itae[i];

@@ -7,8 +7,8 @@
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
 use crate::config::Physics;
-use crate::instances::Instance;
 use crate::num::Real;
+use crate::instances::Instance;
 use crate::sim::{RunCosts, RunSetup, RunState};
 use rayon::prelude::*;
 

@@ -156,9 +156,7 @@ impl Instance {
     /// member and its allowed range.
     pub fn validate(&self, field: &str, dt: f64) -> Result<(), String> {
         let bad = |m: &str, v: f64, range: &str| {
-            Err(format!(
-                "{field}.{m} = {v} is outside the allowed range {range}"
-            ))
+            Err(format!("{field}.{m} = {v} is outside the allowed range {range}"))
         };
         let factor = |m: &str, v: f64| {
             if v.is_finite() && (0.1..=10.0).contains(&v) {
@@ -167,13 +165,7 @@ impl Instance {
                 bad(m, v, "[0.1, 10]")
             }
         };
-        let finite = |m: &str, v: f64| {
-            if v.is_finite() {
-                Ok(())
-            } else {
-                bad(m, v, "finite")
-            }
-        };
+        let finite = |m: &str, v: f64| if v.is_finite() { Ok(()) } else { bad(m, v, "finite") };
         factor("mass_factor", self.mass_factor)?;
         factor("arm_factor", self.arm_factor)?;
         for i in 0..3 {

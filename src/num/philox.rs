@@ -91,16 +91,8 @@ mod tests {
         let m = 4.0 * n as f64;
         // Sampling errors: sd(mean) = 1/sqrt(m), sd(var) = sqrt(2/m), sd(4th) = sqrt(96/m).
         assert!((s1 / m).abs() < 5.0 / m.sqrt(), "mean {}", s1 / m);
-        assert!(
-            (s2 / m - 1.0).abs() < 5.0 * (2.0 / m).sqrt(),
-            "var {}",
-            s2 / m
-        );
-        assert!(
-            (s4 / m - 3.0).abs() < 5.0 * (96.0 / m).sqrt(),
-            "kurt {}",
-            s4 / m
-        );
+        assert!((s2 / m - 1.0).abs() < 5.0 * (2.0 / m).sqrt(), "var {}", s2 / m);
+        assert!((s4 / m - 3.0).abs() < 5.0 * (96.0 / m).sqrt(), "kurt {}", s4 / m);
     }
 
     #[test]
