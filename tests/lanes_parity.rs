@@ -186,3 +186,50 @@ fn lanes_refuse_what_they_cannot_do() {
         assert!(e.contains("avx512"), "{e}");
     }
 }
+
+/// Perturbed scenario instances (tests/parity's `random_instances`: vehicle factors, wind,
+/// gust, Dryden turbulence, sensor noise, a 4-dt controller period on every other
+/// instance) under zoh with rotor limits off and on, and under every-stage (no control
+/// period), at the tolerances; the oscillation measure agrees with the reference.
+#[test]
+fn parity_perturbed_instances() {
+    let seed = seed();
+    let mut rng = ChaCha8Rng::seed_from_u64(seed ^ 0x1057);
+    let pop: Vec<Genome> = population(&mut ChaCha8Rng::seed_from_u64(seed), 32)
+        .into_iter()
+        .enumerate()
+        .filter(|(k, _)| k % 4 != 3)
+        .map(|(_, g)| g)
+        .collect();
+    let mut ph = physics(4.0, 2e-3);
+    ph.oscillation.window = 1.5;
+    let zoh = random_instances(&mut rng, 15, ph.sim.dt, Some(4));
+    let es = random_instances(&mut rng, 10, ph.sim.dt, None);
+    for (label, update, rotors, inst) in [
+        ("zoh", ControlUpdate::Zoh, false, &zoh),
+        ("zoh, rotor limits", ControlUpdate::Zoh, true, &zoh),
+        ("every-stage", ControlUpdate::EveryStage, false, &es),
+        (
+            "every-stage, rotor limits",
+            ControlUpdate::EveryStage,
+            true,
+            &es,
+        ),
+    ] {
+        ph.reading.control_update = update;
+        ph.rotors.enabled = rotors;
+        let lc = lanes().evaluate(&ph, &pop, inst).expect("lanes");
+        let cc = cpu().evaluate(&ph, &pop, inst).expect("reference");
+        let tw = f32_twin_instances(&ph, &pop, inst);
+        let c = compare(&lc, &cc, &tw, &scenarios_of(inst), (OPI_TOL, AXIS_TOL));
+        assert!(c.converged * 2 >= lc.len(), "{label}: {}", c.report(label));
+        c.assert_ok(&format!("lanes, {label}"), seed);
+        let (fail, worst) =
+            compare_oscillation(&lc, &cc, &ph.oscillation.tolerance, OSC_TOL, OSC_FLOOR);
+        eprintln!("{label}: oscillation worst rel. error above the floor {worst:.2e}");
+        assert!(
+            fail.is_empty(),
+            "{label}: oscillation vs reference: {fail:#?}"
+        );
+    }
+}
