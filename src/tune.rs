@@ -187,7 +187,8 @@ impl QuadProblem {
             Objective::Paper => c.opi,
             Objective::Flyable if c.diverged => c.opi,
             Objective::Flyable => {
-                c.opi + self.tune.oscillation_weight * self.physics.oscillation.excess(&c.oscillation)
+                c.opi
+                    + self.tune.oscillation_weight * self.physics.oscillation.excess(&c.oscillation)
             }
         }
     }
@@ -965,5 +966,9 @@ pub fn scored_on(cfg: &Config) -> String {
         let names: Vec<&str> = t.scenarios.iter().map(|s| s.name()).collect();
         format!("[{}]", names.join(", "))
     };
-    format!("the {} score, the {} over {over}", t.objective.name(), t.aggregate.name())
+    format!(
+        "the {} score, the {} over {over}",
+        t.objective.name(),
+        t.aggregate.name()
+    )
 }

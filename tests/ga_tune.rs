@@ -73,7 +73,11 @@ fn same_seed_gives_the_same_history_and_gains() {
 #[test]
 fn ga_history_is_pinned_to_the_pre_interface_code() {
     // The code pinned had eq. 19 alone as its objective.
-    let c = cfg(&["tune.population=24", "tune.generations=4", "tune.objective=paper"]);
+    let c = cfg(&[
+        "tune.population=24",
+        "tune.generations=4",
+        "tune.objective=paper",
+    ]);
     let d = tmp("pinned");
     let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
     let best: Vec<f64> = r.state.history.iter().map(|h| h.best).collect();

@@ -49,7 +49,10 @@ fn factors_of_one_reproduce_the_nominal_scenario_exactly() {
     let mut lanes = LanesEvaluator::new(1).unwrap();
     for s in quadtune::scenario::ALL_SCENARIOS {
         let nominal = run::<f64>(&ph, &g, s);
-        assert!(same_bits(&nominal, &run::<f64>(&ph, &g, inert(s))), "{s:?} f64");
+        assert!(
+            same_bits(&nominal, &run::<f64>(&ph, &g, inert(s))),
+            "{s:?} f64"
+        );
         let a = lanes.evaluate(&ph, &[g], &[Instance::nominal(s)]).unwrap();
         let b = lanes.evaluate(&ph, &[g], &[inert(s)]).unwrap();
         assert!(same_bits(&a[0], &b[0]), "{s:?} lanes");
@@ -107,10 +110,16 @@ fn rotor_speeds_never_leave_their_bounds() {
         };
         let out = stage.limit(&a);
         for s in stage.squared_speeds(&out) {
-            assert!(s >= -1e-9 * max_sq && s <= max_sq * (1.0 + 1e-9), "{s} from {a:?}");
+            assert!(
+                s >= -1e-9 * max_sq && s <= max_sq * (1.0 + 1e-9),
+                "{s} from {a:?}"
+            );
         }
         // Inside the limits the command passes unchanged.
-        let inside = stage.squared_speeds(&a).iter().all(|&s| (0.0..=max_sq).contains(&s));
+        let inside = stage
+            .squared_speeds(&a)
+            .iter()
+            .all(|&s| (0.0..=max_sq).contains(&s));
         if inside {
             assert_eq!(out, a);
         }
@@ -184,7 +193,11 @@ fn dryden_turbulence_has_its_variance_and_correlation() {
     let f = DrydenFilter::new(&t, dt);
     let n = 2_500_000usize;
     let mut st = FilterState::default();
-    let mut series = [Vec::with_capacity(n), Vec::with_capacity(n), Vec::with_capacity(n)];
+    let mut series = [
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+        Vec::with_capacity(n),
+    ];
     for k in 0..n + 2000 {
         let force = f.force(&st);
         let z = normals4([k as u32, TURBULENCE_BLOCK, 0, 0], [7, 0]);
@@ -202,7 +215,11 @@ fn dryden_turbulence_has_its_variance_and_correlation() {
     // Independent samples in the record: about T / (2 tau) = 12,500: 1 % on the variance.
     for (i, s) in t.sigma.iter().enumerate() {
         let var = cov(&series[i], 0);
-        assert!((var / (s * s) - 1.0).abs() < 0.05, "axis {i}: variance {var} vs {}", s * s);
+        assert!(
+            (var / (s * s) - 1.0).abs() < 0.05,
+            "axis {i}: variance {var} vs {}",
+            s * s
+        );
         for lag_tau in [0.5, 1.0, 2.0] {
             let lag = (lag_tau * tau / dt).round() as usize;
             let x = lag as f64 * dt / tau;
@@ -212,7 +229,10 @@ fn dryden_turbulence_has_its_variance_and_correlation() {
                 (1.0 - x / 2.0) * (-x).exp()
             };
             let r = cov(&series[i], lag) / (s * s);
-            assert!((r - expect).abs() < 0.04, "axis {i} lag {lag_tau} tau: {r} vs {expect}");
+            assert!(
+                (r - expect).abs() < 0.04,
+                "axis {i} lag {lag_tau} tau: {r} vs {expect}"
+            );
         }
     }
 }
@@ -270,7 +290,12 @@ fn noise_and_a_slower_autopilot_change_the_costs_but_not_by_much() {
     );
     for c in [&noisy, &slow] {
         assert!(!c.diverged && c.opi != nominal.opi);
-        assert!((c.opi / nominal.opi - 1.0).abs() < 0.1, "{} vs {}", c.opi, nominal.opi);
+        assert!(
+            (c.opi / nominal.opi - 1.0).abs() < 0.1,
+            "{} vs {}",
+            c.opi,
+            nominal.opi
+        );
     }
     // Noise the controller reacts to makes the controls move: more oscillation.
     assert!(noisy.oscillation[3] > nominal.oscillation[3]);
@@ -283,7 +308,10 @@ fn bad_instances_name_the_field() {
         ..Instance::nominal(Scenario::Step)
     };
     let e = bad.validate("scenarios.instances[2]", 1e-3).unwrap_err();
-    assert!(e.contains("scenarios.instances[2].mass_factor") && e.contains("[0.1, 10]"), "{e}");
+    assert!(
+        e.contains("scenarios.instances[2].mass_factor") && e.contains("[0.1, 10]"),
+        "{e}"
+    );
     let bad = Instance {
         control_period: Some(2.5e-3),
         ..Instance::nominal(Scenario::Step)

@@ -41,10 +41,10 @@ pub fn mean(scores: &[f64]) -> f64 {
 
 /// The largest score (NaN if any is NaN: a broken run is never hidden).
 pub fn worst(scores: &[f64]) -> f64 {
-    scores
-        .iter()
-        .copied()
-        .fold(f64::NEG_INFINITY, |a, b| if b.is_nan() || b > a { b } else { a })
+    scores.iter().copied().fold(
+        f64::NEG_INFINITY,
+        |a, b| if b.is_nan() || b > a { b } else { a },
+    )
 }
 
 /// Mean of the worst ceil(alpha n) scores: alpha = 1 gives the mean, alpha -> 0 the worst.
@@ -79,7 +79,10 @@ mod tests {
             let s: Vec<f64> = (0..n).map(|_| rng.random_range(0.0..10.0)).collect();
             let a = rng.random_range(0.01..1.0);
             let (m, w, c) = (mean(&s), worst(&s), cvar(&s, a));
-            assert!(w >= m - 1e-12 && c >= m - 1e-12 && c <= w + 1e-12, "{m} {c} {w}");
+            assert!(
+                w >= m - 1e-12 && c >= m - 1e-12 && c <= w + 1e-12,
+                "{m} {c} {w}"
+            );
         }
     }
 
