@@ -612,7 +612,7 @@ impl RunFiles {
                 "{k},{:?},{:?},{:?},{}\n",
                 j[0],
                 j[1],
-                f.value,
+                j[0] + j[1],
                 genes.join(",")
             );
             let text = format!(

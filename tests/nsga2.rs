@@ -109,6 +109,8 @@ fn tuner_front_is_non_dominated_and_members_load() {
             "sim.horizon=2.0".to_string(),
             "tune.backend=\"cpu\"".to_string(),
             "tune.optimizer=\"nsga2\"".to_string(),
+            // Eq. 19's halves and their sum, as the paper scores them.
+            "tune.objective=\"paper\"".to_string(),
             "tune.population=24".to_string(),
             "tune.generations=3".to_string(),
             "tune.time_budget_s=0".to_string(),

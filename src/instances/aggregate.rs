@@ -1,5 +1,6 @@
 //! An individual's fitness over a scenario set, from its per-instance scores (`tune.aggregate`):
-//! the mean, the worst case, or the CVaR tail mean (the mean of the worst alpha fraction).
+//! the mean, the worst case, or the CVaR tail mean (the mean of the worst alpha fraction),
+//! with the statistics of [`super::stats`].
 
 use serde::{Deserialize, Serialize};
 
@@ -12,7 +13,8 @@ pub enum Aggregate {
     Mean,
     /// The largest score.
     Worst,
-    /// The mean of the worst ceil(alpha n) scores (`tune.cvar_alpha`).
+    /// The mean of the worst alpha fraction of the scores, the boundary one weighted by its
+    /// share (`tune.cvar_alpha`; [`super::stats::cvar`]).
     Cvar,
 }
 
@@ -35,9 +37,7 @@ impl Aggregate {
     }
 }
 
-pub fn mean(scores: &[f64]) -> f64 {
-    scores.iter().sum::<f64>() / scores.len() as f64
-}
+pub use super::stats::{cvar, mean};
 
 /// The largest score (NaN if any is NaN: a broken run is never hidden).
 pub fn worst(scores: &[f64]) -> f64 {
@@ -45,14 +45,6 @@ pub fn worst(scores: &[f64]) -> f64 {
         f64::NEG_INFINITY,
         |a, b| if b.is_nan() || b > a { b } else { a },
     )
-}
-
-/// Mean of the worst ceil(alpha n) scores: alpha = 1 gives the mean, alpha -> 0 the worst.
-pub fn cvar(scores: &[f64], alpha: f64) -> f64 {
-    let mut v = scores.to_vec();
-    v.sort_by(|a, b| b.total_cmp(a));
-    let k = ((alpha * v.len() as f64).ceil() as usize).clamp(1, v.len());
-    mean(&v[..k])
 }
 
 #[cfg(test)]
@@ -65,7 +57,7 @@ mod tests {
         assert_eq!(mean(&s), 31.0 / 8.0);
         assert_eq!(worst(&s), 9.0);
         assert_eq!(cvar(&s, 0.25), 7.5);
-        assert_eq!(cvar(&s, 0.3), (9.0 + 6.0 + 5.0) / 3.0);
+        assert!((cvar(&s, 0.3) - (9.0 + 6.0 + 0.4 * 5.0) / 2.4).abs() < 1e-12);
         assert_eq!(cvar(&s, 1.0), mean(&s));
         assert_eq!(cvar(&s, 1e-9), 9.0);
     }

@@ -51,7 +51,7 @@ pub fn summarise(values: &[f64], alpha: f64) -> Summary {
     assert!(!values.is_empty(), "summary of an empty set");
     Summary {
         mean: mean(values),
-        worst: values.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+        worst: super::aggregate::worst(values),
         cvar: cvar(values, alpha),
         alpha,
     }
