@@ -150,7 +150,13 @@ impl GenomeMap {
 pub struct QuadProblem {
     evaluator: Box<dyn Evaluator + Send>,
     physics: Physics,
-    instances: Vec<Instance>,
+    /// The scenario set, then (flyable objective, every instance disturbed) the still-air
+    /// probe of [`oscillation_probes`].
+    runs: Vec<Instance>,
+    /// How many of `runs` are the set (scored by eq. 19 and aggregated).
+    set_len: usize,
+    /// Indices into `runs` whose oscillation measure gives the flyable penalty.
+    probes: Vec<usize>,
     tune: TuneConfig,
     map: GenomeMap,
     bounds: Bounds,
@@ -162,10 +168,18 @@ pub struct QuadProblem {
 impl QuadProblem {
     pub fn new(cfg: &Config, evaluator: Box<dyn Evaluator + Send>) -> Self {
         let map = GenomeMap::new(cfg);
+        let mut runs = cfg.instances();
+        let set_len = runs.len();
+        let probes = match cfg.tune.objective {
+            Objective::Paper => Vec::new(),
+            Objective::Flyable => oscillation_probes(&mut runs),
+        };
         QuadProblem {
             evaluator,
             physics: cfg.physics(),
-            instances: cfg.instances(),
+            runs,
+            set_len,
+            probes,
             tune: cfg.tune.clone(),
             bounds: map.bounds(),
             map,
@@ -180,17 +194,23 @@ impl QuadProblem {
         self.evaluator.name()
     }
 
-    /// The score of one run: its OPI (or divergence penalty), plus the oscillation penalty
-    /// under the flyable objective.
-    pub fn score(&self, c: &RunCosts) -> f64 {
-        match self.tune.objective {
-            Objective::Paper => c.opi,
-            Objective::Flyable if c.diverged => c.opi,
-            Objective::Flyable => {
-                c.opi
-                    + self.tune.oscillation_weight * self.physics.oscillation.excess(&c.oscillation)
-            }
+    /// The flyable objective's penalty: the mean over the probe runs of `oscillation_weight`
+    /// times how far each loop's oscillation is above its tolerance (a diverged probe adds
+    /// its divergence penalty). 0 under the paper objective.
+    fn penalty(&self, runs: &[RunCosts]) -> f64 {
+        if self.probes.is_empty() {
+            return 0.0;
         }
+        let w = self.tune.oscillation_weight;
+        let each = self.probes.iter().map(|&i| {
+            let c = &runs[i];
+            if c.diverged {
+                c.opi
+            } else {
+                w * self.physics.oscillation.excess(&c.oscillation)
+            }
+        });
+        each.sum::<f64>() / self.probes.len() as f64
     }
 
     /// Whether the tuned loops of an individual pass Theorem 1.
@@ -211,7 +231,7 @@ impl Problem for QuadProblem {
     }
 
     fn runs_per_individual(&self) -> usize {
-        self.instances.len()
+        self.runs.len()
     }
 
     fn evaluate(&mut self, genes: &[Vec<f64>]) -> anyhow::Result<Vec<Fitness>> {
@@ -223,10 +243,10 @@ impl Problem for QuadProblem {
             return Ok(out);
         }
         let genomes: Vec<Genome> = todo.iter().map(|&i| self.map.genome(&genes[i])).collect();
-        let n = self.instances.len();
+        let n = self.runs.len();
         let costs = self
             .evaluator
-            .evaluate(&self.physics, &genomes, &self.instances)
+            .evaluate(&self.physics, &genomes, &self.runs)
             .map_err(|e| anyhow::anyhow!("evaluation failed: {e}"))?;
         anyhow::ensure!(
             costs.len() == genomes.len() * n,
@@ -236,10 +256,11 @@ impl Problem for QuadProblem {
         );
         let t = &self.tune;
         for (k, &i) in todo.iter().enumerate() {
-            let runs = &costs[k * n..(k + 1) * n];
-            let diverged = runs.iter().any(|c| c.diverged);
-            let scores: Vec<f64> = runs.iter().map(|c| self.score(c)).collect();
-            let v = t.aggregate.of(&scores, t.cvar_alpha);
+            let all = &costs[k * n..(k + 1) * n];
+            let diverged = all.iter().any(|c| c.diverged);
+            let runs = &all[..self.set_len];
+            let opi: Vec<f64> = runs.iter().map(|c| c.opi).collect();
+            let v = t.aggregate.of(&opi, t.cvar_alpha) + self.penalty(all);
             // J1 and J2, aggregated over the instances like the score; a diverged run has
             // the penalty in both.
             let halves: Vec<[f64; 2]> = runs
@@ -971,4 +992,24 @@ pub fn scored_on(cfg: &Config) -> String {
         t.objective.name(),
         t.aggregate.name()
     )
+}
+
+/// The runs whose oscillation measure the flyable penalty reads: the instances in still air
+/// without sensor noise (there, a control that keeps moving is chatter). Under noise or
+/// turbulence the measure reads the disturbance the controls pass on instead, so when every
+/// instance has some, the nominal instance of the first one's reference (the configured
+/// vehicle in still air) is appended to `runs` and scored for the penalty only: whatever the
+/// set, the tuned controller must settle on the vehicle it was designed for.
+pub fn oscillation_probes(runs: &mut Vec<Instance>) -> Vec<usize> {
+    let still = |i: &Instance| !i.has_noise() && i.turbulence.is_none() && i.gust.is_none();
+    let quiet: Vec<usize> = (0..runs.len()).filter(|&i| still(&runs[i])).collect();
+    if !quiet.is_empty() {
+        return quiet;
+    }
+    let probe = Instance {
+        step: runs[0].step,
+        ..Instance::nominal(runs[0].scenario)
+    };
+    runs.push(probe);
+    vec![runs.len() - 1]
 }

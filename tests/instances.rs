@@ -325,3 +325,36 @@ fn bad_instances_name_the_field() {
         .to_string();
     assert!(e.contains("control_period"), "{e}");
 }
+
+#[test]
+fn the_flyable_penalty_reads_still_air_noise_free_runs() {
+    use quadtune::tune::oscillation_probes;
+    let quiet = Instance::nominal(Scenario::Step);
+    let noisy = Instance {
+        noise: [0.01; 12],
+        mass_factor: 1.1,
+        wind_force: [0.5, 0.0, 0.0],
+        seed: 4,
+        ..quiet
+    };
+    // Quiet instances are their own probes; nothing is added.
+    let mut runs = vec![noisy, quiet, noisy];
+    assert_eq!(oscillation_probes(&mut runs), vec![1]);
+    assert_eq!(runs.len(), 3);
+    // Every instance disturbed: the nominal instance of the first one's reference is added.
+    let mut runs = vec![
+        Instance {
+            step: [2.0, 0.0, 1.0, 0.0],
+            ..noisy
+        },
+        noisy,
+    ];
+    assert_eq!(oscillation_probes(&mut runs), vec![2]);
+    assert_eq!(
+        runs[2],
+        Instance {
+            step: [2.0, 0.0, 1.0, 0.0],
+            ..Instance::nominal(Scenario::Step)
+        }
+    );
+}

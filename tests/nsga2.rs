@@ -157,7 +157,13 @@ fn tuner_front_is_non_dominated_and_members_load() {
             &g.genome(),
             quadtune::scenario::Scenario::Step,
         );
-        assert_eq!(cst.opi, row[3]);
+        // pareto.csv's opi is J1 + J2: eq. 19's OPI up to the order of the sum.
+        assert!(
+            (cst.opi - row[3]).abs() <= 1e-12 * cst.opi,
+            "{} vs {}",
+            cst.opi,
+            row[3]
+        );
         let j = tune::objectives(&c.physics().cost, &cst.itae, &cst.usqr);
         assert_eq!([j[0], j[1]], [row[1], row[2]]);
     }

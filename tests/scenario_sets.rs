@@ -294,7 +294,14 @@ fn robust_configs_differ_only_in_the_seed() {
     assert!(ts.noise.position > 0.0 && ts.noise.angle > 0.0);
     assert!(train.rotors.enabled);
     assert_eq!(train.sim, default.sim);
-    assert_eq!(train.tune, default.tune);
+    // The robust configs aggregate by CVaR; the rest of [tune] is the default one.
+    assert_eq!(
+        train.tune,
+        quadtune::tune_config::TuneConfig {
+            aggregate: quadtune::instances::aggregate::Aggregate::Cvar,
+            ..default.tune.clone()
+        }
+    );
     assert_eq!(train.vehicle, default.vehicle);
     assert_eq!(train.reading, default.reading);
     assert_eq!(train.cost, default.cost);
