@@ -415,12 +415,7 @@ pub fn set_json(
         .iter()
         .map(|r| {
             let i = &r.instance;
-            let unsettled: Vec<&str> = cfg
-                .oscillation
-                .unsettled(&r.costs.oscillation)
-                .into_iter()
-                .map(|l| AXES[l])
-                .collect();
+            let unsettled = unsettled_axes(cfg, &r.costs);
             serde_json::json!({
                 "index": r.index,
                 "scenario": i.scenario.name(),
@@ -496,12 +491,7 @@ pub fn set_table(cfg: &Config, runs: &[InstanceRun], summary: &Summary) -> Strin
     );
     for r in runs {
         let i = &r.instance;
-        let unsettled: Vec<&str> = cfg
-            .oscillation
-            .unsettled(&r.costs.oscillation)
-            .into_iter()
-            .map(|l| AXES[l])
-            .collect();
+        let unsettled = unsettled_axes(cfg, &r.costs);
         s += &format!(
             "{:>4} {:<7} {:>5.3} {:>17} {:>6.3} {:>6} {:>12.5} {:>6} {:<18} {}\n",
             r.index,
@@ -540,4 +530,13 @@ pub fn set_table(cfg: &Config, runs: &[InstanceRun], summary: &Summary) -> Strin
         cfg.rotors.max_speed, cfg.oscillation.window
     );
     s
+}
+
+/// The axes whose oscillation measure is above its tolerance.
+fn unsettled_axes(cfg: &Config, costs: &quadtune::sim::RunCosts) -> Vec<&'static str> {
+    cfg.oscillation
+        .unsettled(&costs.oscillation)
+        .into_iter()
+        .map(|l| AXES[l])
+        .collect()
 }

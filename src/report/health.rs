@@ -74,13 +74,7 @@ pub fn health_section(rows: &[HealthRow], physics: &Physics) -> String {
         let cells: Vec<String> = (0..6)
             .map(|l| flagged(r.oscillation[l], osc.tolerance[l]))
             .collect();
-        let _ = writeln!(
-            md,
-            "| {} | {} | {} |",
-            r.label,
-            r.scenario,
-            cells.join(" | ")
-        );
+        table_row(&mut md, &r.label, &r.scenario, &cells);
     }
     let _ = writeln!(md);
     if physics.rotors.enabled {
@@ -100,13 +94,7 @@ pub fn health_section(rows: &[HealthRow], physics: &Physics) -> String {
                 let cells: Vec<String> = (0..4)
                     .map(|i| format!("{} / {}", pct(s.at_zero[i]), pct(s.at_max[i])))
                     .collect();
-                let _ = writeln!(
-                    md,
-                    "| {} | {} | {} |",
-                    r.label,
-                    r.scenario,
-                    cells.join(" | ")
-                );
+                table_row(&mut md, &r.label, &r.scenario, &cells);
             }
         }
         let _ = writeln!(md);
@@ -183,6 +171,11 @@ pub fn set_section(
         }
     }
     md
+}
+
+/// One markdown row: the controller, the case, then the cells.
+fn table_row(md: &mut String, label: &str, scenario: &str, cells: &[String]) {
+    let _ = writeln!(md, "| {label} | {scenario} | {} |", cells.join(" | "));
 }
 
 #[cfg(test)]
