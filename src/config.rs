@@ -366,6 +366,19 @@ impl Physics {
             self.rotors.max_speed,
             "(0, inf) rad/s",
         )?;
+        let tau = self.rotors.time_constant;
+        check(
+            tau.is_finite() && tau >= 0.0,
+            "rotors.time_constant",
+            tau,
+            "[0, inf) s (0: no motor lag)",
+        )?;
+        if tau > 0.0 && !self.rotors.enabled {
+            return Err(ConfigError::Invalid(format!(
+                "rotors.time_constant = {tau} needs rotors.enabled = true (the lag acts on \
+                 the rotor stage)"
+            )));
+        }
         self.oscillation.validate()?;
         Ok(())
     }

@@ -309,6 +309,9 @@ pub struct RotorLimits {
     /// omega_max, rad/s. The default, 250 rad/s, gives Table 2's vehicle a thrust-to-weight
     /// ratio of 4 b omega_max^2 / (m g) = 2.02.
     pub max_speed: f64,
+    /// Motor time constant tau, s (0: none): each rotor's squared speed (its thrust) follows
+    /// the clamped command through 1 / (1 + tau s).
+    pub time_constant: f64,
 }
 
 impl Default for RotorLimits {
@@ -316,6 +319,7 @@ impl Default for RotorLimits {
         RotorLimits {
             enabled: false,
             max_speed: 250.0,
+            time_constant: 0.0,
         }
     }
 }
@@ -372,6 +376,26 @@ impl<T: Real> RotorStage<T> {
         ]
     }
 
+    /// The squared speeds clamped to [0, omega_max^2].
+    #[inline(always)]
+    pub fn clamped_squared(&self, a: &Actuation<T>) -> [T; 4] {
+        self.squared_speeds(a)
+            .map(|s| s.max(T::zero()).min(self.max_sq))
+    }
+
+    /// Eq. 2: the actuation of four squared speeds.
+    #[inline(always)]
+    pub fn from_squared(&self, c: &[T; 4]) -> Actuation<T> {
+        Actuation {
+            thrust: self.b * (c[0] + c[1] + c[2] + c[3]),
+            torque: [
+                self.bl * (c[2] - c[0]),
+                self.bl * (c[3] - c[1]),
+                self.d * (c[1] + c[3] - c[0] - c[2]),
+            ],
+        }
+    }
+
     /// The actuation the rotors deliver: unchanged when every speed is within its limits
     /// (exactly, lane by lane), else eq. 2 of the clamped speeds.
     #[inline(always)]
@@ -385,18 +409,40 @@ impl<T: Real> RotorStage<T> {
         if !out.any() {
             return *a;
         }
-        let c = o.map(|s| s.max(zero).min(self.max_sq));
-        let limited = Actuation {
-            thrust: self.b * (c[0] + c[1] + c[2] + c[3]),
-            torque: [
-                self.bl * (c[2] - c[0]),
-                self.bl * (c[3] - c[1]),
-                self.d * (c[1] + c[3] - c[0] - c[2]),
-            ],
-        };
+        let limited = self.from_squared(&o.map(|s| s.max(zero).min(self.max_sq)));
         Actuation {
             thrust: T::select(out, limited.thrust, a.thrust),
             torque: std::array::from_fn(|i| T::select(out, limited.torque[i], a.torque[i])),
         }
+    }
+}
+
+/// The motor lag over one step of length dt toward a held target (squared speeds):
+/// `state` moves to target + (state - target) decay with decay = exp(-dt/tau), and the
+/// return value is its mean over the step, target + (state - target) (1 - decay) tau/dt, so
+/// that the impulse the rotors deliver is exact for the held command.
+#[derive(Debug, Clone, Copy)]
+pub struct MotorLag<T> {
+    pub decay: T,
+    pub mean_factor: T,
+}
+
+impl<T: Real> MotorLag<T> {
+    pub fn new(time_constant: f64, dt: f64) -> Self {
+        let decay = (-dt / time_constant).exp();
+        MotorLag {
+            decay: T::c(decay),
+            mean_factor: T::c((1.0 - decay) * time_constant / dt),
+        }
+    }
+
+    /// One step: the mean squared speeds over it; advances `state`.
+    #[inline(always)]
+    pub fn step(&self, state: &mut [T; 4], target: &[T; 4]) -> [T; 4] {
+        std::array::from_fn(|i| {
+            let gap = state[i] - target[i];
+            state[i] = target[i] + gap * self.decay;
+            target[i] + gap * self.mean_factor
+        })
     }
 }

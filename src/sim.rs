@@ -22,7 +22,7 @@ use crate::cost::divergence_penalty;
 use crate::instances::disturbance::{Disturbance, FilterState, StepDisturbance};
 use crate::instances::Instance;
 use crate::integrator::{compensated_add, rk4_increment_from, trapezoid_weight, KahanSum, Rhs};
-use crate::model::{self, idx, Actuation, Kinematics, Plant, RotorStage, N_STATES};
+use crate::model::{self, idx, Actuation, Kinematics, MotorLag, Plant, RotorStage, N_STATES};
 use crate::num::{Mask, Real};
 use crate::scenario::{Reference, Scenario};
 use serde::Serialize;
@@ -70,6 +70,8 @@ pub struct RunSetup<T> {
     pub stride: u32,
     /// The rotor-limit stage, when `[rotors]` is enabled.
     pub rotors: Option<RotorStage<T>>,
+    /// The motor lag, when `rotors.time_constant` > 0.
+    pub motor_lag: Option<MotorLag<T>>,
     /// The first sample of the oscillation window.
     pub osc_from: u32,
 }
@@ -129,6 +131,8 @@ impl<T: Real> RunSetup<T> {
                 .rotors
                 .enabled
                 .then(|| RotorStage::new(&flown, flown.arm_length, &physics.rotors)),
+            motor_lag: (physics.rotors.enabled && physics.rotors.time_constant > 0.0)
+                .then(|| MotorLag::new(physics.rotors.time_constant, physics.sim.dt)),
             osc_from: steps.saturating_sub(window).max(1),
         }
     }
@@ -216,6 +220,8 @@ pub struct RunState<T: Real> {
     /// The previous sample's controls and the oscillation sums (squared differences).
     pub u_prev: [T; 6],
     pub osc: [T; 6],
+    /// The rotors' squared speeds under a motor lag (set to the first command at t = 0).
+    pub motor: [T; 4],
 }
 
 /// Most lanes a [`RunState`] carries.
@@ -416,6 +422,7 @@ impl<T: Real> RunState<T> {
             held_setpoint: [T::zero(); 2],
             u_prev: [T::zero(); 6],
             osc: [T::zero(); 6],
+            motor: [T::zero(); 4],
         }
     }
 
@@ -501,7 +508,9 @@ impl<T: Real> RunState<T> {
                     }
                     observe(t, &self.x, &sample);
                     if !last {
-                        let a = su.actuate(&sample.actuation());
+                        let a = self
+                            .held_actuation(su, &sample.actuation(), k == 0)
+                            .unwrap_or_else(|| su.actuate(&sample.actuation()));
                         let dx = rk4_increment_from(
                             model::derivative_with(&plant, &self.x, &kin, &a),
                             &mut HeldActuation(&plant, a),
@@ -524,6 +533,7 @@ impl<T: Real> RunState<T> {
                             plant,
                             noise,
                             offsets,
+                            motor: self.held_actuation(su, &sample.actuation(), k == 0),
                         };
                         self.every_stage_step(su, &step, t, &kin, &sample, active);
                     }
@@ -579,6 +589,23 @@ impl<T: Real> RunState<T> {
             inv_dt: T::one() / h,
         };
         control_with(su, t, x, kin, &self.x_carry, &mut inputs)
+    }
+
+    /// Under a motor lag, the actuation the rotors deliver over this step (their mean
+    /// squared speeds while lagging toward the clamped command); None without a lag.
+    #[inline(always)]
+    fn held_actuation(
+        &mut self,
+        su: &RunSetup<T>,
+        command: &Actuation<T>,
+        first: bool,
+    ) -> Option<Actuation<T>> {
+        let (rotors, lag) = (su.rotors.as_ref()?, su.motor_lag.as_ref()?);
+        let target = rotors.clamped_squared(command);
+        if first {
+            self.motor = target;
+        }
+        Some(rotors.from_squared(&lag.step(&mut self.motor, &target)))
     }
 
     /// The disturbance of step k, when the instance has any (advances the turbulence).
@@ -680,6 +707,8 @@ struct StepInputs<T> {
     plant: Plant<T>,
     noise: Option<[f64; N_STATES]>,
     offsets: Option<[T; 6]>,
+    /// Under a motor lag, the rotors' actuation held over the step's stages.
+    motor: Option<Actuation<T>>,
 }
 
 /// The true errors from the measured ones (unchanged without noise).
@@ -730,7 +759,8 @@ fn stage_slope<T: Real>(
     kin: &Kinematics<T>,
     cs: &ControlSample<T>,
 ) -> [T; AUG] {
-    let dx = model::derivative_with(&step.plant, xs, kin, &su.actuate(&cs.actuation()));
+    let a = step.motor.unwrap_or_else(|| su.actuate(&cs.actuation()));
+    let dx = model::derivative_with(&step.plant, xs, kin, &a);
     let e = true_errors(&cs.error, &step.offsets);
     let mut out = [T::zero(); AUG];
     out[..N_STATES].copy_from_slice(&dx);

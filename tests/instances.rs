@@ -78,6 +78,7 @@ fn wide_rotor_limits_change_nothing_and_tight_ones_do() {
     wide.rotors = RotorLimits {
         enabled: true,
         max_speed: 1e4,
+        time_constant: 0.0,
     };
     let a = run::<f64>(&free, &g, Scenario::Step);
     assert!(same_bits(&a, &run::<f64>(&wide, &g, Scenario::Step)));
@@ -95,6 +96,7 @@ fn rotor_speeds_never_leave_their_bounds() {
     let lim = RotorLimits {
         enabled: true,
         max_speed: 250.0,
+        time_constant: 0.0,
     };
     let stage = RotorStage::<f64>::new(&v, v.arm_length, &lim);
     let mut rng = rand_chacha::ChaCha8Rng::seed_from_u64(3);
@@ -357,4 +359,92 @@ fn the_flyable_penalty_reads_still_air_noise_free_runs() {
             ..Instance::nominal(Scenario::Step)
         }
     );
+}
+
+/// The motor lag's held value is the exact mean of the first-order response over each step:
+/// summed over the steps it gives the integral of 1 - exp(-t/tau) for a unit step.
+#[test]
+fn the_motor_lag_delivers_the_exact_impulse() {
+    use quadtune::model::MotorLag;
+    let (tau, dt, n) = (0.05, 1e-3, 200);
+    let lag = MotorLag::<f64>::new(tau, dt);
+    let mut state = [0.0; 4];
+    let target = [1.0, 2.0, 0.5, 0.0];
+    let mut impulse = [0.0; 4];
+    for _ in 0..n {
+        let mean = lag.step(&mut state, &target);
+        for i in 0..4 {
+            impulse[i] += mean[i] * dt;
+        }
+    }
+    let t = n as f64 * dt;
+    let unit = t - tau * (1.0 - (-t / tau).exp());
+    for i in 0..4 {
+        assert!(
+            (impulse[i] - target[i] * unit).abs() < 1e-12,
+            "{i}: {}",
+            impulse[i]
+        );
+        let end = target[i] * (1.0 - (-t / tau).exp());
+        assert!((state[i] - end).abs() < 1e-12);
+    }
+}
+
+#[test]
+fn a_slower_motor_moves_the_costs_further() {
+    let g = nlpid_gains().genome();
+    let mut ph = short(5.0);
+    ph.rotors.enabled = true;
+    let at = |tau: f64| {
+        let mut p = ph;
+        p.rotors.time_constant = tau;
+        run::<f64>(&p, &g, Scenario::Step)
+    };
+    let none = at(0.0);
+    let tiny = at(1e-7);
+    let (fast, slow) = (at(0.01), at(0.05));
+    let gap = |c: &RunCosts| (c.opi / none.opi - 1.0).abs();
+    assert!(gap(&tiny) < 1e-6, "tau -> 0 is no lag: {}", gap(&tiny));
+    assert!(!fast.diverged && !slow.diverged);
+    assert!(
+        gap(&fast) > 1e-6 && gap(&slow) > gap(&fast),
+        "{} {}",
+        gap(&fast),
+        gap(&slow)
+    );
+    // A lag without the rotor stage is a configuration error naming the field.
+    let mut bad = quadtune::config::Config::default();
+    bad.rotors.time_constant = 0.02;
+    let e = bad.validate().unwrap_err().to_string();
+    assert!(
+        e.contains("rotors.time_constant") && e.contains("rotors.enabled"),
+        "{e}"
+    );
+}
+
+#[test]
+fn the_lanes_fly_the_motor_lag_as_the_reference_does() {
+    use quadtune::evaluator::CpuEvaluator;
+    let mut ph = short(5.0);
+    ph.rotors.enabled = true;
+    ph.rotors.time_constant = 0.03;
+    let g = nlpid_gains().genome();
+    let inst = [Instance::nominal(Scenario::Step)];
+    let l = LanesEvaluator::new(1)
+        .unwrap()
+        .evaluate(&ph, &[g], &inst)
+        .unwrap();
+    let r = CpuEvaluator::new(1)
+        .unwrap()
+        .evaluate(&ph, &[g], &inst)
+        .unwrap();
+    // The GPU parity tolerance on the OPI (tests/parity/mod.rs).
+    assert!(
+        (l[0].opi / r[0].opi - 1.0).abs() < 1e-3,
+        "{} vs {}",
+        l[0].opi,
+        r[0].opi
+    );
+    let free = run::<f64>(&short(5.0), &g, Scenario::Step);
+    assert_ne!(r[0].opi, free.opi);
 }

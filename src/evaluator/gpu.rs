@@ -424,6 +424,13 @@ impl Evaluator for GpuEvaluator {
         instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError> {
         check_inputs(physics, genomes, instances)?;
+        if physics.rotors.enabled && physics.rotors.time_constant > 0.0 {
+            return Err(EvalError::Invalid(format!(
+                "rotors.time_constant = {}: the GPU evaluator does not model the motor lag; \
+                 use --backend cpu or --backend reference",
+                physics.rotors.time_constant
+            )));
+        }
         let result = self.evaluate_on_device(physics, genomes, instances);
         if self.readback_open {
             // The run failed while reading back: the staging buffer may still be mapped, and
