@@ -859,14 +859,19 @@ pub fn check_memory(cfg: &Config, available: Option<u64>) -> anyhow::Result<()> 
             },
         ),
     };
-    let per = bytes_per_individual(genes, t.scenarios.len());
+    // Every instance of the set, and the flyable objective's still-air probe if one is added.
+    let mut instances = cfg.instances();
+    if t.objective == Objective::Flyable {
+        oscillation_probes(&mut instances);
+    }
+    let runs = instances.len();
+    let per = bytes_per_individual(genes, runs);
     let need = per.saturating_mul(individuals);
     anyhow::ensure!(
         need <= avail,
         "{field} = {individuals} does not fit in memory: about {per} bytes per individual \
-         ({genes} genes, {} scenarios) x {individuals} = {:.1} GB, but {:.1} GB is available \
+         ({genes} genes, {runs} runs) x {individuals} = {:.1} GB, but {:.1} GB is available \
          (MemAvailable / cgroup memory.max); the largest population that fits is about {}",
-        t.scenarios.len(),
         need as f64 / 1e9,
         avail as f64 / 1e9,
         avail / per.max(1)
