@@ -446,7 +446,7 @@ fn best_line(t: &quadtune::tune_config::TuneConfig, f: &quadtune::optim::Fitness
             format!(
                 "score {:.6} (OPI {opi:.6} + oscillation penalty {:.6})",
                 f.value,
-                f.value - opi
+                (f.value - opi).max(0.0)
             )
         }
         _ => format!("score {:.6}", f.value),
