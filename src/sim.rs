@@ -433,12 +433,16 @@ impl<T: Real> RunState<T> {
 
     /// Plant steps taken so far by lane i.
     pub fn steps_taken_lane(&self, su: &RunSetup<T>, lane: usize) -> u32 {
-        let samples = if self.diverged.lane(lane) {
+        self.samples_taken_lane(lane).min(su.steps)
+    }
+
+    /// Samples taken so far by lane i (a diverged lane stopped at its divergence).
+    pub fn samples_taken_lane(&self, lane: usize) -> u32 {
+        if self.diverged.lane(lane) {
             self.diverged_at[lane]
         } else {
             self.sample
-        };
-        samples.min(su.steps)
+        }
     }
 
     /// Plant steps taken so far (lane 0).
@@ -834,6 +838,14 @@ impl<T: Real> Rhs<T, AUG> for ClosedLoop<'_, T> {
     }
 }
 
+/// The oscillation measure of each loop from its sum of squared control differences:
+/// sqrt(sum / n) / dt over the n samples from `osc_from` to the `samples` taken (every
+/// backend scores its sums with this).
+pub fn oscillation_measure(sums: [f64; 6], samples: u32, osc_from: u32, dt: f64) -> [f64; 6] {
+    let window = samples.saturating_sub(osc_from).max(1) as f64;
+    sums.map(|s| (s / window).sqrt() / dt)
+}
+
 /// The result of one run, in f64 whatever precision it ran in.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize)]
 pub struct RunCosts {
@@ -905,17 +917,16 @@ pub fn run<T: Real>(
 impl<T: Real> RunState<T> {
     /// The scored result of lane i's run so far.
     pub fn lane_costs(&self, physics: &Physics, su: &RunSetup<T>, lane: usize) -> RunCosts {
-        let samples = if self.diverged.lane(lane) {
-            self.diverged_at[lane]
-        } else {
-            self.sample
-        };
-        let window = samples.saturating_sub(su.osc_from).max(1) as f64;
         RunCosts::score(
             physics,
             self.itae.map(|k| k.lane_value(lane)),
             self.usqr.map(|k| k.lane_value(lane)),
-            self.osc.map(|s| (s.lane(lane) / window).sqrt() / su.dt64),
+            oscillation_measure(
+                self.osc.map(|s| s.lane(lane)),
+                self.samples_taken_lane(lane),
+                su.osc_from,
+                su.dt64,
+            ),
             self.diverged.lane(lane),
             self.steps_taken_lane(su, lane),
             su.steps,

@@ -4,7 +4,8 @@
 
 use quadtune::config::{AltitudeSign, OuterMixing, Physics};
 use quadtune::controller::{Gains, GENOME_LEN};
-use quadtune::evaluator::{mean_opi, CpuEvaluator, Evaluator};
+use quadtune::evaluator::{CpuEvaluator, Evaluator};
+use quadtune::instances::aggregate::Aggregate;
 use quadtune::instances::Instance;
 use quadtune::model::{self, idx, Actuation, Trig, N_STATES};
 use quadtune::num::Real;
@@ -177,7 +178,11 @@ fn a_diverging_member_does_not_disturb_its_population() {
             );
         }
     }
-    let fitness = mean_opi(&out, scenarios.len());
+    // The tuner's mean over the instances (tune.aggregate = "mean").
+    let fitness: Vec<f64> = out
+        .chunks(scenarios.len())
+        .map(|c| Aggregate::Mean.of(&c.iter().map(|r| r.opi).collect::<Vec<_>>(), 1.0))
+        .collect();
     assert!(fitness.iter().all(|f| f.is_finite()));
     assert!(fitness[1] > fitness[0] && fitness[3] > fitness[2]);
     assert!(fitness[0] < physics.divergence.penalty && fitness[2] < physics.divergence.penalty);

@@ -613,14 +613,11 @@ fn costs_of(
             if diverged { ", diverged" } else { "" },
         )));
     }
-    // sim.rs lane_costs: RMS of the control differences over the window's samples, per dt.
-    let window = o.sample.saturating_sub(e.osc_from).max(1) as f64;
-    let dt = physics.sim.dt;
     Ok(RunCosts::score(
         physics,
         o.itae(),
         o.usqr(),
-        o.oscillation_sums().map(|s| (s / window).sqrt() / dt),
+        crate::sim::oscillation_measure(o.oscillation_sums(), o.sample, e.osc_from, physics.sim.dt),
         diverged,
         o.sample.min(e.steps),
         e.steps,

@@ -104,14 +104,6 @@ pub fn check_f32_steps(
     Ok(())
 }
 
-/// The fitness of each genome: the mean OPI over the scenarios.
-pub fn mean_opi(costs: &[RunCosts], n_scenarios: usize) -> Vec<f64> {
-    costs
-        .chunks(n_scenarios)
-        .map(|c| c.iter().map(|r| r.opi).sum::<f64>() / n_scenarios as f64)
-        .collect()
-}
-
 /// Which evaluator a command uses (`--backend`).
 #[derive(
     Debug,
