@@ -11,6 +11,8 @@
 //!   population 4096, IPOP restarts) and `ga-4096` (GA, population 4096), the GPU user's
 //!   comparison (issue target 2). `NAME@B1,B2` is not supported: budgets are shared.
 //! - `QT_TQ_THREADS`: evaluator threads (0 = every core, the default).
+//! - `QT_TQ_OBJECTIVE`: `paper` (eq. 19 alone, the default: the optimisers are compared on
+//!   the OPI, as the pycma peer is) or `flyable` (the tuner's default objective).
 //! - `QT_TQ_JSON`: also write every run's readings to this file.
 //!
 //! NSGA-II's figure is its best OPI so far, which is the lowest-OPI member of a front it
@@ -20,7 +22,7 @@
 use quadtune::config::Config;
 use quadtune::evaluator::{make_evaluator, Backend};
 use quadtune::optim::GenerationStats;
-use quadtune::tune_config::{OptimizerKind, NO_GENERATION_LIMIT};
+use quadtune::tune_config::{Objective, OptimizerKind, NO_GENERATION_LIMIT};
 use std::time::Instant;
 
 /// One optimiser setting of the benchmark.
@@ -144,6 +146,11 @@ fn main() -> anyhow::Result<()> {
         s.parse()
             .map_err(|_| anyhow::anyhow!("QT_TQ_THREADS: {s:?} must be a non-negative integer"))
     })?;
+    let objective = match std::env::var("QT_TQ_OBJECTIVE").as_deref() {
+        Err(_) | Ok("paper") => Objective::Paper,
+        Ok("flyable") => Objective::Flyable,
+        Ok(o) => anyhow::bail!("QT_TQ_OBJECTIVE: {o:?} must be paper or flyable"),
+    };
     let max_budget = *budgets.last().expect("at least one budget");
 
     let mut all: Vec<(Setting, Vec<RunResult>)> = Vec::new();
@@ -153,6 +160,7 @@ fn main() -> anyhow::Result<()> {
             let mut cfg = base.clone();
             let t = &mut cfg.tune;
             t.optimizer = set.kind;
+            t.objective = objective;
             t.seed = seed;
             t.max_evaluations = max_budget;
             t.generations = NO_GENERATION_LIMIT;

@@ -330,6 +330,7 @@ pub fn cmaes(cfg: &Config) -> Cmaes {
         population: t.cmaes_population,
         sigma0: t.cmaes_sigma0,
         max_restarts: t.cmaes_restarts,
+        active: t.cmaes_active,
         ..Cmaes::default()
     }
 }

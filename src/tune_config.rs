@@ -186,6 +186,9 @@ pub struct TuneConfig {
     pub cmaes_sigma0: f64,
     /// CMA-ES restarts after the first run (0: none).
     pub cmaes_restarts: u32,
+    /// CMA-ES active covariance update (negative weights for the worst half; pycma's
+    /// default). `false` gives the positive-weights-only update of Hansen & Ostermeier 2001.
+    pub cmaes_active: bool,
     /// Bounds overriding the built-in ones: `param = [lo, hi]` for every tuned loop, or
     /// `loop = { param = [lo, hi] }` for one loop, e.g. `k11 = [0.0, 3.0]`,
     /// `z = { k31 = [0.0, 40.0] }` (`--set tune.bounds.z.k31=[0,40]`).
@@ -238,6 +241,7 @@ impl Default for TuneConfig {
             cmaes_population: 0,
             cmaes_sigma0: 0.25,
             cmaes_restarts: 9,
+            cmaes_active: true,
             bounds: BTreeMap::new(),
             include_config_gains: false,
             require_hurwitz: false,

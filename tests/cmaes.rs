@@ -8,8 +8,13 @@
 //! condition 1e6 about 6,000-9,000, Rosenbrock about 5,000-10,000 (a run that falls into its
 //! local minimum restarts). The bounds below widen them a little for the 1e-8 target and
 //! the seed-to-seed spread; the figures are quoted from those sources' plots as we read
-//! them, not re-derived here. Measured (median of 5 seeds): sphere 1,440, ellipsoid 5,840,
-//! Rosenbrock 6,190; sphere at n = 72: 8,848 (3 seeds).
+//! them, not re-derived here. The active update (the default, as in pycma) learns an
+//! ill-conditioned covariance faster: Jastrebski & Arnold (CEC 2006) and Hansen & Ros
+//! (BBOB-2010, "Benchmarking a weighted negative covariance matrix update") report up to
+//! about 2x fewer evaluations on the ellipsoid and little change on the sphere, so the active
+//! ellipsoid range is 3,000-6,500 and the positive-only one keeps 4,500-9,000. Measured
+//! (median of 5 seeds): active sphere 1,420, ellipsoid 4,050, Rosenbrock 5,100; positive-only
+//! ellipsoid 5,840; active sphere at n = 72: 8,752 (3 seeds).
 
 use quadtune::optim::cmaes::{default_population, Cmaes};
 use quadtune::optim::{
@@ -59,12 +64,12 @@ fn rosenbrock(x: &[f64]) -> f64 {
 }
 
 /// Evaluations to reach 1e-8.
-fn evals_to_target(f: fn(&[f64]) -> f64, n: usize, seed: u64) -> u64 {
+fn evals_to_target(f: fn(&[f64]) -> f64, n: usize, seed: u64, cm: &Cmaes) -> u64 {
     let p = Func {
         bounds: Bounds::new(vec![-5.0; n], vec![5.0; n]).unwrap(),
         f,
     };
-    let (s, r) = Executor::new(p, Cmaes::default(), seed)
+    let (s, r) = Executor::new(p, cm.clone(), seed)
         .termination(Termination {
             max_generations: u64::MAX,
             max_evaluations: Some(2_000_000),
@@ -83,14 +88,27 @@ fn median(mut v: Vec<u64>) -> u64 {
     v[v.len() / 2]
 }
 
-fn check(name: &str, f: fn(&[f64]) -> f64, n: usize, seeds: u64, lo: u64, hi: u64) {
-    let runs: Vec<u64> = (1..=seeds).map(|s| evals_to_target(f, n, s)).collect();
+fn check(name: &str, f: fn(&[f64]) -> f64, n: usize, seeds: u64, lo: u64, hi: u64) -> u64 {
+    check_with(&Cmaes::default(), name, f, n, seeds, lo, hi)
+}
+
+fn check_with(
+    cm: &Cmaes,
+    name: &str,
+    f: fn(&[f64]) -> f64,
+    n: usize,
+    seeds: u64,
+    lo: u64,
+    hi: u64,
+) -> u64 {
+    let runs: Vec<u64> = (1..=seeds).map(|s| evals_to_target(f, n, s, cm)).collect();
     let m = median(runs.clone());
     eprintln!("{name} n={n}: evaluations to 1e-8 {runs:?}, median {m}");
     assert!(
         (lo..=hi).contains(&m),
         "{name} n={n}: median {m} evaluations outside [{lo}, {hi}] ({runs:?})"
     );
+    m
 }
 
 #[test]
@@ -98,9 +116,28 @@ fn sphere_10() {
     check("sphere", sphere, 10, 5, 800, 2_000);
 }
 
+/// The active update against the positive-only one on the same seeds: it must learn the
+/// 1e6 conditioning faster, each within its literature range.
 #[test]
-fn ellipsoid_10() {
-    check("ellipsoid", ellipsoid, 10, 5, 4_500, 9_000);
+fn ellipsoid_10_active_beats_positive_only() {
+    let active = check("ellipsoid", ellipsoid, 10, 5, 3_000, 6_500);
+    let passive = Cmaes {
+        active: false,
+        ..Cmaes::default()
+    };
+    let positive = check_with(
+        &passive,
+        "ellipsoid (positive only)",
+        ellipsoid,
+        10,
+        5,
+        4_500,
+        9_000,
+    );
+    assert!(
+        active < positive,
+        "active {active} evaluations, positive-only {positive}"
+    );
 }
 
 #[test]

@@ -31,6 +31,10 @@ pub struct Cmaes {
     pub sigma0: f64,
     /// IPOP restarts after the first run (0: none).
     pub max_restarts: u32,
+    /// Active covariance update (the default of pycma and of Hansen's tutorial since 2016):
+    /// the worst half of each population gets negative recombination weights in the rank-mu
+    /// update, so the covariance also shrinks along directions that failed.
+    pub active: bool,
     /// Population growth per restart.
     pub increase_popsize: f64,
     /// The largest population a restart may have (a restart beyond it stops the run).
@@ -49,6 +53,7 @@ impl Default for Cmaes {
             population: 0,
             sigma0: 0.25,
             max_restarts: 9,
+            active: true,
             increase_popsize: 2.0,
             max_population: 1 << 20,
             tolfun: 1e-11,
@@ -155,7 +160,10 @@ impl PopulationView for CmaesState {
 pub struct Params {
     pub lambda: usize,
     pub mu: usize,
+    /// The positive recombination weights of ranks 1..=mu (summing to 1).
     pub weights: Vec<f64>,
+    /// The active update's weights of ranks mu+1..=lambda (<= 0; empty when not active).
+    pub negative_weights: Vec<f64>,
     pub mueff: f64,
     pub cc: f64,
     pub cs: f64,
@@ -166,14 +174,15 @@ pub struct Params {
 }
 
 impl Params {
-    pub fn new(n: usize, lambda: usize) -> Params {
+    /// Hansen's tutorial (2016), eq. 49-53 and Table 1; `active` adds the negative weights.
+    pub fn new(n: usize, lambda: usize, active: bool) -> Params {
         let nf = n as f64;
         let mu = lambda / 2;
-        let raw: Vec<f64> = (1..=mu)
+        let raw: Vec<f64> = (1..=lambda)
             .map(|i| ((lambda as f64 + 1.0) / 2.0).ln() - (i as f64).ln())
             .collect();
-        let sum: f64 = raw.iter().sum();
-        let weights: Vec<f64> = raw.iter().map(|w| w / sum).collect();
+        let sum: f64 = raw[..mu].iter().sum();
+        let weights: Vec<f64> = raw[..mu].iter().map(|w| w / sum).collect();
         let mueff = 1.0 / weights.iter().map(|w| w * w).sum::<f64>();
         let cc = (4.0 + mueff / nf) / (nf + 4.0 + 2.0 * mueff / nf);
         let cs = (mueff + 2.0) / (nf + mueff + 5.0);
@@ -181,10 +190,25 @@ impl Params {
         let cmu = (1.0 - c1).min(2.0 * (mueff - 2.0 + 1.0 / mueff) / ((nf + 2.0).powi(2) + mueff));
         let damps = 1.0 + 2.0 * (((mueff - 1.0) / (nf + 1.0)).sqrt() - 1.0).max(0.0) + cs;
         let chi_n = nf.sqrt() * (1.0 - 1.0 / (4.0 * nf) + 1.0 / (21.0 * nf * nf));
+        // Eq. 53: the negative weights scaled by the smallest of alpha_mu^-, alpha_mueff^-
+        // and alpha_posdef^- (which keeps C positive definite for any y).
+        let tail = &raw[mu..];
+        let negative_weights = if active && cmu > 0.0 && tail.iter().any(|&w| w < 0.0) {
+            let neg_sum: f64 = tail.iter().filter(|&&w| w < 0.0).map(|w| -w).sum();
+            let neg_sq: f64 = tail.iter().filter(|&&w| w < 0.0).map(|w| w * w).sum();
+            let mueff_neg = neg_sum * neg_sum / neg_sq;
+            let scale = (1.0 + c1 / cmu)
+                .min(1.0 + 2.0 * mueff_neg / (mueff + 2.0))
+                .min((1.0 - c1 - cmu) / (nf * cmu));
+            tail.iter().map(|&w| scale * w.min(0.0) / neg_sum).collect()
+        } else {
+            Vec::new()
+        };
         Params {
             lambda,
             mu,
             weights,
+            negative_weights,
             mueff,
             cc,
             cs,
@@ -415,7 +439,7 @@ impl Optimizer for Cmaes {
             fitness.len(),
             st.asked.len()
         );
-        let p = Params::new(n, st.lambda);
+        let p = Params::new(n, st.lambda, self.active);
         let mut order: Vec<usize> = (0..fitness.len()).collect();
         order.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
         let asked = std::mem::take(&mut st.asked);
@@ -452,12 +476,34 @@ impl Optimizer for Cmaes {
         for (pc, y) in st.pc.iter_mut().zip(&yw) {
             *pc = (1.0 - p.cc) * *pc + h * ccn * y;
         }
-        // Rank-one and rank-mu updates.
-        let keep = 1.0 - p.c1 - p.cmu + (1.0 - h) * p.c1 * p.cc * (2.0 - p.cc);
+        // The active update's steps (ranks mu+1..): each scaled to the Mahalanobis length
+        // sqrt(n) (eq. 46's w_i n / |C^{-1/2} y_i|^2), so a long failed step cannot shrink
+        // C by more than a short one.
+        let negs: Vec<(f64, Vec<f64>)> = order[p.mu..]
+            .iter()
+            .zip(&p.negative_weights)
+            .filter(|(_, &w)| w < 0.0)
+            .map(|(&k, &w)| {
+                let y: Vec<f64> = (0..n).map(|i| (asked[k][i] - old[i]) / st.sigma).collect();
+                let z2: f64 = (0..n)
+                    .map(|j| {
+                        let v = (0..n).map(|i| b[i * n + j] * y[i]).sum::<f64>() / st.eig_sqrt[j];
+                        v * v
+                    })
+                    .sum();
+                (w * n as f64 / z2.max(f64::MIN_POSITIVE), y)
+            })
+            .collect();
+        let weight_sum = 1.0 + p.negative_weights.iter().sum::<f64>();
+        // Rank-one and rank-mu updates (eq. 47).
+        let keep = 1.0 - p.c1 - p.cmu * weight_sum + (1.0 - h) * p.c1 * p.cc * (2.0 - p.cc);
         for i in 0..n {
             for j in 0..=i {
                 let mut rank_mu = 0.0;
                 for (w, y) in p.weights.iter().zip(&ys) {
+                    rank_mu += w * y[i] * y[j];
+                }
+                for (w, y) in &negs {
                     rank_mu += w * y[i] * y[j];
                 }
                 let v = keep * st.cov[i * n + j] + p.c1 * st.pc[i] * st.pc[j] + p.cmu * rank_mu;
