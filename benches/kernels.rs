@@ -7,10 +7,10 @@
 //! Compiled for the build's target features (the baseline unless RUSTFLAGS says otherwise),
 //! so the lane figures here are the portable copy's, not the run-time-dispatched AVX ones.
 
-use quadtune::config::Physics;
+use quadtune::model::scenario::Scenario;
 use quadtune::model::Kinematics;
 use quadtune::num::{special, Lanes, Real};
-use quadtune::scenario::Scenario;
+use quadtune::sim::physics::Physics;
 use quadtune::sim::{control_with, RunSetup};
 use std::hint::black_box;
 use std::time::Instant;
@@ -65,7 +65,7 @@ fn main() {
     per("sin_cos (std f32)", &|x| x.sin_cos().0);
 
     let physics = Physics::default();
-    let genome = quadtune::paper::nlpid_gains().genome();
+    let genome = quadtune::model::paper::nlpid_gains().genome();
     let m = 2_000_000;
     time(
         "controller sample, f64",

@@ -3,10 +3,10 @@
 //!
 //! `cargo run --release --example f32_vs_f64`
 
-use quadtune::config::Physics;
-use quadtune::cost::AXES;
-use quadtune::paper;
-use quadtune::scenario::ALL_SCENARIOS;
+use quadtune::model::paper;
+use quadtune::model::scenario::ALL_SCENARIOS;
+use quadtune::sim::cost::AXES;
+use quadtune::sim::physics::Physics;
 use quadtune::sim::run;
 
 fn main() {

@@ -5,10 +5,10 @@
 //!
 //! `cargo run --release --example ideal_loops`
 
-use quadtune::controller::{nlpid, LOOPS};
-use quadtune::integrator::rk4_step;
+use quadtune::model::controller::{nlpid, LOOPS};
+use quadtune::model::integrator::rk4_step;
+use quadtune::model::paper;
 use quadtune::model::Vehicle;
-use quadtune::paper;
 
 /// ITAE, USQR and settled error of eta'' = h U(e, e', int e) for a unit step over `horizon` s.
 fn ideal_itae(params: &[f64; 12], h: f64, dt: f64, horizon: f64) -> (f64, f64, f64) {

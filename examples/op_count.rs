@@ -10,9 +10,9 @@
 // The operators count (a `+=` on a counter) and then compute.
 #![allow(clippy::suspicious_arithmetic_impl)]
 
-use quadtune::config::{ControlUpdate, Physics};
+use quadtune::model::scenario::Scenario;
 use quadtune::num::{Mask, Real};
-use quadtune::scenario::Scenario;
+use quadtune::sim::physics::{ControlUpdate, Physics};
 use quadtune::sim::{RunSetup, RunState};
 use std::cell::RefCell;
 use std::ops::{Add, AddAssign, Div, Mul, Neg, Sub};
@@ -132,7 +132,7 @@ impl Real for N {
 }
 
 fn main() {
-    let genome = quadtune::paper::nlpid_gains().genome();
+    let genome = quadtune::model::paper::nlpid_gains().genome();
     println!("| mode | add/sub | mul | div | other | exp | ln | sin_cos | flops (add+mul+div) |");
     println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
     for update in [ControlUpdate::Zoh, ControlUpdate::EveryStage] {

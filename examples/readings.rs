@@ -4,9 +4,11 @@
 //! `cargo run --release --example readings`
 
 use quadtune::analysis::analyse;
-use quadtune::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, Reading};
-use quadtune::paper;
-use quadtune::scenario::{Scenario, ALL_SCENARIOS};
+use quadtune::model::paper;
+use quadtune::model::scenario::{Scenario, ALL_SCENARIOS};
+use quadtune::sim::physics::{
+    ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, Reading,
+};
 
 /// Mean |ln(ours / paper)| over Table 11's eight ITAE/USQR entries and the OPI.
 fn distance(physics: &Physics, kind: &str) -> (f64, f64, bool) {

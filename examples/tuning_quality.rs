@@ -17,10 +17,10 @@
 //! evaluated (the OPI = J1 + J2 minimiser of a population is non-dominated); the run's
 //! final population is checked against it and a difference is reported.
 
+use quadtune::config::tune::{OptimizerKind, NO_GENERATION_LIMIT};
 use quadtune::config::Config;
 use quadtune::evaluator::{make_evaluator, Backend};
 use quadtune::optim::GenerationStats;
-use quadtune::tune_config::{OptimizerKind, NO_GENERATION_LIMIT};
 use std::time::Instant;
 
 /// One optimiser setting of the benchmark.

@@ -1,13 +1,27 @@
 //! quadtune: NLPID tuning for the 6-DOF quadrotor of Najm & Ibraheem, with a CPU reference
 //! and a WGSL/wgpu evaluator.
 //!
-//! Data path: [`config`] -> [`scenario`] -> [`evaluator`] (reference | lanes | gpu) -> [`cost`]
-//! -> [`optim`] (GA, CMA-ES, NSGA-II) -> [`tune`] (run directory).
+//! Data path: [`config`] -> [`instances`] (the scenario set, references in
+//! [`model::scenario`]) -> [`evaluator`] (reference | lanes | gpu) -> [`sim`] costs
+//! ([`sim::cost`]) -> [`optim`] (GA, CMA-ES, NSGA-II) -> [`tune`] (run directory).
+//!
+//! The layers, each importing only those above it:
+//! - [`num`]: scalar and lane traits, masks, Philox, special functions;
+//! - [`model`]: the plant of eq. 3, the NLPID/LPID controllers, RK4, the references, the
+//!   paper's gains and tables;
+//! - [`instances`]: scenario instances (vehicle, air, disturbance), sampled sets, aggregation;
+//! - [`sim`]: the plain-data physics settings ([`sim::physics`]), one resumable closed-loop run
+//!   and its costs ([`sim::cost`]);
+//! - [`gpu`]: the wgpu context, the kernel and its layout twins;
+//! - [`evaluator`]: scoring a batch (f64 reference, f32 lanes, GPU) and the backend choice;
+//! - [`optim`]: the optimisers behind one interface, bounds, the executor;
+//! - [`config`]: the TOML schema, overrides and errors; `[tune]` in [`config::tune`];
+//! - [`tune`]: the quadrotor tuning problem and its run directory;
+//! - [`analysis`]: single-run traces and metrics, the Hurwitz check;
+//! - [`report`]: markdown, plots, robustness and health reports.
 
 pub mod analysis;
 pub mod config;
-pub mod controller;
-pub mod cost;
 pub mod evaluator;
 /// The former home of the GA: everything of [`optim`] and [`optim::ga`] under the old path.
 pub mod ga {
@@ -15,15 +29,10 @@ pub mod ga {
     pub use crate::optim::*;
 }
 pub mod gpu;
-pub mod hurwitz;
 pub mod instances;
-pub mod integrator;
 pub mod model;
 pub mod num;
 pub mod optim;
-pub mod paper;
 pub mod report;
-pub mod scenario;
 pub mod sim;
 pub mod tune;
-pub mod tune_config;

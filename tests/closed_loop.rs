@@ -2,15 +2,15 @@
 //! divergence handling, chunked advance, f32 against f64, the outer-loop inverse and the
 //! quadrature of the cost integrals.
 
-use quadtune::config::{AltitudeSign, OuterMixing, Physics};
-use quadtune::controller::{Gains, GENOME_LEN};
 use quadtune::evaluator::{CpuEvaluator, Evaluator};
 use quadtune::instances::aggregate::Aggregate;
 use quadtune::instances::Instance;
+use quadtune::model::controller::{Gains, GENOME_LEN};
+use quadtune::model::paper;
+use quadtune::model::scenario::{Scenario, ALL_SCENARIOS};
 use quadtune::model::{self, idx, Actuation, Trig, N_STATES};
 use quadtune::num::Real;
-use quadtune::paper;
-use quadtune::scenario::{Scenario, ALL_SCENARIOS};
+use quadtune::sim::physics::{AltitudeSign, OuterMixing, Physics};
 use quadtune::sim::{control, run, run_with, RunSetup, RunState, LPSI, LX, LY, LZ};
 
 fn paper_gains() -> [Gains; 2] {
@@ -264,7 +264,7 @@ fn chunked_advance_equals_one_shot() {
     // A diverging run too (it stops mid-chunk).
     chunked::<f64>(&physics, &absurd_genome(), Scenario::Step, 7);
     // And the every-stage reading.
-    physics.reading.control_update = quadtune::config::ControlUpdate::EveryStage;
+    physics.reading.control_update = quadtune::sim::physics::ControlUpdate::EveryStage;
     chunked::<f64>(
         &physics,
         &paper::nlpid_gains().genome(),
@@ -544,7 +544,7 @@ fn controller_error_integral_of_a_varying_error_is_the_trapezoid() {
         genome[l * 12 + 9..l * 12 + 12].copy_from_slice(&[1.0; 3]);
     }
     genome[4] = 1.0;
-    let w = quadtune::scenario::CIRCLE_RATE;
+    let w = quadtune::model::scenario::CIRCLE_RATE;
     let mut worst = 0.0_f64;
     let mut x_seen = Vec::new();
     run_with::<f64>(&physics, &genome, Scenario::Circle, &mut |t, x, cs| {
@@ -570,7 +570,7 @@ fn zoh_converges_at_first_order_to_the_continuous_controller() {
     // every-stage controller at a fine step is the continuous limit. Halving dt must halve the
     // ZOH's distance to it.
     for g in paper_gains() {
-        let costs = |dt: f64, update: quadtune::config::ControlUpdate| {
+        let costs = |dt: f64, update: quadtune::sim::physics::ControlUpdate| {
             let mut p = Physics::default();
             p.sim.dt = dt;
             p.reading.control_update = update;
@@ -578,7 +578,7 @@ fn zoh_converges_at_first_order_to_the_continuous_controller() {
             assert!(!c.diverged);
             [c.itae[LZ], c.usqr[LZ], c.itae[LPSI]]
         };
-        use quadtune::config::ControlUpdate::{EveryStage, Zoh};
+        use quadtune::sim::physics::ControlUpdate::{EveryStage, Zoh};
         let limit = costs(5e-4, EveryStage);
         let coarse = costs(2e-3, Zoh);
         let fine = costs(1e-3, Zoh);
@@ -605,8 +605,8 @@ fn every_stage_costs_converge_with_the_integrator() {
     // both controllers with m/T at the hover thrust. (The paper's LPID commands thrust down to
     // -19.6 N, below the floor of the live m/T: that kink in the dynamics limits any fixed-step
     // integrator to low order, whatever the quadrature; see docs/performance.md.)
-    use quadtune::config::ControlUpdate::EveryStage;
-    use quadtune::config::OuterThrust;
+    use quadtune::sim::physics::ControlUpdate::EveryStage;
+    use quadtune::sim::physics::OuterThrust;
     let [nlpid, lpid] = paper_gains();
     let costs = |g: &Gains, hover: bool, dt: f64| {
         let mut p = Physics::default();
@@ -631,7 +631,7 @@ fn every_stage_costs_converge_with_the_integrator() {
                     rel(c, f) <= 1e-5,
                     "{} (hover m/T: {hover}) {what}_{}: {c} at 1 ms vs {f} at 0.1 ms (rel {:.2e})",
                     g.kind(),
-                    quadtune::cost::AXES[a],
+                    quadtune::sim::cost::AXES[a],
                     rel(c, f)
                 );
             }

@@ -1,9 +1,10 @@
 //! Configuration parsing, validation and `--set` overrides: the paper's configs load, and every
 //! malformed input is an error that names the field at fault.
 
-use quadtune::config::{AltitudeSign, Config, ConfigError, OuterMixing};
-use quadtune::controller::Gains;
-use quadtune::paper;
+use quadtune::config::{Config, ConfigError};
+use quadtune::model::controller::Gains;
+use quadtune::model::paper;
+use quadtune::sim::physics::{AltitudeSign, OuterMixing};
 
 const NLPID: &str = include_str!("../configs/paper-nlpid.toml");
 const LPID: &str = include_str!("../configs/paper-lpid.toml");

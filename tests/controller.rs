@@ -1,10 +1,10 @@
 //! The NLPID law of eq. 6, the LPID law of eq. 5, and the genome mapping of eq. 19's Gamma.
 
-use quadtune::controller::{
+use quadtune::model::controller::{
     lpid, nlpid, nlpid_term, nonlinear_gain, signed_power, Gains, LpidLoop, NlpidLoop, PerLoop,
     GENOME_LEN, LOOPS, NLPID_PARAMS,
 };
-use quadtune::paper;
+use quadtune::model::paper;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

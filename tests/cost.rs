@@ -1,8 +1,8 @@
 //! Eq. 19's objective, the divergence penalty, and the step metrics of Table 6 on responses
 //! whose rise, settling and overshoot are known in closed form.
 
-use quadtune::cost::{divergence_penalty, step_metrics, CostWeights};
-use quadtune::paper;
+use quadtune::model::paper;
+use quadtune::sim::cost::{divergence_penalty, step_metrics, CostWeights};
 
 #[test]
 fn eq19_of_table11_gives_the_published_opi() {

@@ -2,8 +2,8 @@
 //! resume, progress over generations, run files, configuration errors.
 
 use quadtune::config::Config;
-use quadtune::controller::{Gains, LOOPS};
 use quadtune::evaluator::{CpuEvaluator, Evaluator};
+use quadtune::model::controller::{Gains, LOOPS};
 use quadtune::optim::{Problem, TerminationReason};
 use quadtune::tune::{self, files, GenomeMap, QuadProblem};
 use std::path::PathBuf;
@@ -180,7 +180,7 @@ fn small_tuning_beats_its_initial_best() {
     let costs = quadtune::sim::run::<f64>(
         &c.physics(),
         &gains.genome(),
-        quadtune::scenario::Scenario::Step,
+        quadtune::model::scenario::Scenario::Step,
     );
     // The default (flyable) objective: eq. 19's OPI plus the oscillation penalty.
     let ph = c.physics();
@@ -212,7 +212,7 @@ fn held_loops_keep_the_config_gains_and_lpid_targets_write_lpid() {
         "tune.population=16",
         "tune.generations=2",
     ]);
-    c.gains = quadtune::paper::lpid_gains();
+    c.gains = quadtune::model::paper::lpid_gains();
     let map = GenomeMap::new(&c);
     assert_eq!(map.len(), 6);
     assert_eq!(
@@ -232,7 +232,7 @@ fn held_loops_keep_the_config_gains_and_lpid_targets_write_lpid() {
             assert_eq!((p.x.kp, p.x.ki, p.x.kd), (0.5, 0.01, 1.0));
             assert_eq!(
                 p.z,
-                match quadtune::paper::lpid_gains() {
+                match quadtune::model::paper::lpid_gains() {
                     Gains::Lpid(q) => q.z,
                     _ => unreachable!(),
                 }
@@ -263,8 +263,8 @@ fn held_loops_keep_the_config_gains_and_lpid_targets_write_lpid() {
 #[test]
 fn default_bounds_bracket_the_papers_gains() {
     for (kind, gains) in [
-        ("nlpid", quadtune::paper::nlpid_gains()),
-        ("lpid", quadtune::paper::lpid_gains()),
+        ("nlpid", quadtune::model::paper::nlpid_gains()),
+        ("lpid", quadtune::model::paper::lpid_gains()),
     ] {
         let c = cfg(&[&format!("tune.controller=\"{kind}\"")]);
         let map = GenomeMap::new(&c);
@@ -367,7 +367,7 @@ fn hurwitz_failures_get_the_penalty_without_simulating() {
     assert!(!f[0].diverged, "{f:?}");
     assert!(f[1].diverged);
     assert_eq!(f[1].value, 2.0 * c.divergence.penalty);
-    let rep = quadtune::hurwitz::check(&p.map().gains(&paper), &c.vehicle);
+    let rep = quadtune::analysis::hurwitz::check(&p.map().gains(&paper), &c.vehicle);
     assert!(rep.loops[0].passes);
     assert_eq!(LOOPS[0], "x");
 }

@@ -9,12 +9,12 @@
 mod parity;
 
 use parity::*;
-use quadtune::config::{ControlUpdate, Physics};
 use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions, LanesEvaluator};
 use quadtune::gpu::test_context;
 use quadtune::instances::{Gust, Instance, Turbulence};
+use quadtune::model::scenario::ALL_SCENARIOS;
 use quadtune::num::philox::{normals4, philox4x32_10};
-use quadtune::scenario::ALL_SCENARIOS;
+use quadtune::sim::physics::{ControlUpdate, Physics};
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -354,7 +354,7 @@ fn noise_follows_the_seed() {
     };
     let ph = physics(1.0, 2e-3);
     let genome = config(PAPER_NLPID).gains.genome();
-    let mut inst = Instance::nominal(quadtune::scenario::Scenario::Step);
+    let mut inst = Instance::nominal(quadtune::model::scenario::Scenario::Step);
     inst.noise = [2e-3; 12];
     let set = [inst, Instance { seed: 1, ..inst }, inst];
     let r = g.evaluate(&ph, &[genome], &set).expect("noisy");

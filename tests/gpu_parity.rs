@@ -11,13 +11,13 @@
 mod parity;
 
 use parity::*;
-use quadtune::config::{ControlUpdate, Derivative};
-use quadtune::controller::GENOME_LEN;
-use quadtune::cost::AXES;
 use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions};
 use quadtune::gpu::test_context;
 use quadtune::instances::Instance;
-use quadtune::scenario::{Scenario, ALL_SCENARIOS};
+use quadtune::model::controller::GENOME_LEN;
+use quadtune::model::scenario::{Scenario, ALL_SCENARIOS};
+use quadtune::sim::cost::AXES;
+use quadtune::sim::physics::{ControlUpdate, Derivative};
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
 

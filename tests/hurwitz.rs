@@ -1,10 +1,10 @@
 //! Theorem 1 (src/hurwitz.rs) against a numeric eigen-decomposition of A_c (nalgebra).
 
 use nalgebra::Matrix3;
-use quadtune::controller::{nlpid, Gains, LpidLoop, NlpidLoop, PerLoop};
-use quadtune::hurwitz::{check, closed_loop_matrix, deltas, loop_h, LoopHurwitz};
+use quadtune::analysis::hurwitz::{check, closed_loop_matrix, deltas, loop_h, LoopHurwitz};
+use quadtune::model::controller::{nlpid, Gains, LpidLoop, NlpidLoop, PerLoop};
+use quadtune::model::paper;
 use quadtune::model::Vehicle;
-use quadtune::paper;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 

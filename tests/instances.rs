@@ -2,14 +2,14 @@
 //! the vehicle as its force predicts, Dryden turbulence has its specified variance and
 //! correlation, the rotor stage keeps every speed in its bounds, and the draws are keyed.
 
-use quadtune::config::Physics;
 use quadtune::evaluator::{Evaluator, LanesEvaluator};
 use quadtune::instances::disturbance::{Disturbance, DrydenFilter, FilterState, TURBULENCE_BLOCK};
 use quadtune::instances::{Gust, Instance, Turbulence};
+use quadtune::model::paper::nlpid_gains;
+use quadtune::model::scenario::Scenario;
 use quadtune::model::{idx, Actuation, RotorLimits, RotorStage, Vehicle};
 use quadtune::num::philox::normals4;
-use quadtune::paper::nlpid_gains;
-use quadtune::scenario::Scenario;
+use quadtune::sim::physics::Physics;
 use quadtune::sim::{run, run_with, RunCosts};
 
 fn short(horizon: f64) -> Physics {
@@ -47,7 +47,7 @@ fn factors_of_one_reproduce_the_nominal_scenario_exactly() {
     let ph = short(3.0);
     let g = nlpid_gains().genome();
     let mut lanes = LanesEvaluator::new(1).unwrap();
-    for s in quadtune::scenario::ALL_SCENARIOS {
+    for s in quadtune::model::scenario::ALL_SCENARIOS {
         let nominal = run::<f64>(&ph, &g, s);
         assert!(
             same_bits(&nominal, &run::<f64>(&ph, &g, inert(s))),
@@ -58,7 +58,7 @@ fn factors_of_one_reproduce_the_nominal_scenario_exactly() {
         assert!(same_bits(&a[0], &b[0]), "{s:?} lanes");
     }
     let mut every = ph;
-    every.reading.control_update = quadtune::config::ControlUpdate::EveryStage;
+    every.reading.control_update = quadtune::sim::physics::ControlUpdate::EveryStage;
     let s = Scenario::Step;
     let inert_es = Instance {
         control_period: None,

@@ -1,6 +1,6 @@
 //! RK4's order, the Kahan sum, and the composite trapezoid the simulator's cost integrals use.
 
-use quadtune::integrator::{rk4_step, trapezoid_weight, KahanSum};
+use quadtune::model::integrator::{rk4_step, trapezoid_weight, KahanSum};
 use quadtune::num::Real;
 
 /// x' = x cos t, x(0) = 1: x(t) = exp(sin t). Depends on both t and x.

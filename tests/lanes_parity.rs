@@ -7,10 +7,10 @@
 mod parity;
 
 use parity::*;
-use quadtune::config::ControlUpdate;
 use quadtune::evaluator::{Evaluator, Genome, Isa, LanesEvaluator};
 use quadtune::instances::Instance;
-use quadtune::scenario::{Scenario, ALL_SCENARIOS};
+use quadtune::model::scenario::{Scenario, ALL_SCENARIOS};
+use quadtune::sim::physics::ControlUpdate;
 use quadtune::sim::RunCosts;
 use rand::SeedableRng;
 use rand_chacha::ChaCha8Rng;
@@ -67,7 +67,8 @@ fn parity_reading_options() {
             .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("reference");
         let tw = f32_twin(&ph, &pop, &ALL_SCENARIOS);
-        let difference = ph.reading.derivative == quadtune::config::Derivative::ErrorDifference;
+        let difference =
+            ph.reading.derivative == quadtune::sim::physics::Derivative::ErrorDifference;
         let tol = if difference {
             (OPI_TOL, AXIS_TOL)
         } else {

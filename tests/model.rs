@@ -2,7 +2,7 @@
 //! worked out by hand (Table 2's parameters, z pointing down).
 
 use nalgebra::{Matrix3, Rotation3, Vector3};
-use quadtune::integrator::rk4_step;
+use quadtune::model::integrator::rk4_step;
 use quadtune::model::{
     derivative, euler_rates, idx, position_rates, rotation, rotor_mixing, rotor_speeds_limited,
     rotor_speeds_squared, Actuation, Plant, Trig, Vehicle, Wind, N_STATES,

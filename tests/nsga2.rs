@@ -150,12 +150,12 @@ fn tuner_front_is_non_dominated_and_members_load() {
         let p = d
             .join(files::PARETO_DIR)
             .join(format!("member-{k:03}.toml"));
-        let g: quadtune::controller::Gains =
+        let g: quadtune::model::controller::Gains =
             toml::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
         let cst = quadtune::sim::run::<f64>(
             &c.physics(),
             &g.genome(),
-            quadtune::scenario::Scenario::Step,
+            quadtune::model::scenario::Scenario::Step,
         );
         // pareto.csv's opi is J1 + J2: eq. 19's OPI up to the order of the sum.
         assert!(

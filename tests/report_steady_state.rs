@@ -3,10 +3,10 @@
 
 use quadtune::analysis::{analyse, tracked_outputs};
 use quadtune::config::Config;
-use quadtune::paper;
+use quadtune::model::paper;
+use quadtune::model::scenario::Scenario;
 use quadtune::report::history::History;
 use quadtune::report::{steady_window, CaseRun, SteadyState, STEADY_WINDOW_S};
-use quadtune::scenario::Scenario;
 
 fn paper_config(kind: &str) -> Config {
     let p = format!("{}/configs/paper-{kind}.toml", env!("CARGO_MANIFEST_DIR"));

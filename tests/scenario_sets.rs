@@ -4,7 +4,7 @@
 use quadtune::config::{Config, ConfigError};
 use quadtune::instances::sample::SampleSpec;
 use quadtune::instances::Instance;
-use quadtune::scenario::Scenario;
+use quadtune::model::scenario::Scenario;
 use std::path::Path;
 
 const SAMPLED: &str = r#"
@@ -297,7 +297,7 @@ fn robust_configs_differ_only_in_the_seed() {
     // The robust configs aggregate by CVaR; the rest of [tune] is the default one.
     assert_eq!(
         train.tune,
-        quadtune::tune_config::TuneConfig {
+        quadtune::config::tune::TuneConfig {
             aggregate: quadtune::instances::aggregate::Aggregate::Cvar,
             ..default.tune.clone()
         }

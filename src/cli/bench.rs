@@ -10,13 +10,13 @@
 use super::common::ConfigArgs;
 use anyhow::Context;
 use clap::Args;
-use quadtune::config::{ControlUpdate, Physics};
 use quadtune::evaluator::{
     CpuEvaluator, Evaluator, Genome, GpuEvaluator, GpuOptions, Isa, LanesEvaluator,
 };
 use quadtune::gpu::{AdapterPolicy, GpuContext};
 use quadtune::instances::Instance;
-use quadtune::scenario::Scenario;
+use quadtune::model::scenario::Scenario;
+use quadtune::sim::physics::{ControlUpdate, Physics};
 use serde::Serialize;
 use std::time::Instant;
 

@@ -6,9 +6,9 @@
 use super::common::ConfigArgs;
 use super::simulate::{load_gains, resolve};
 use clap::Args;
-use quadtune::controller::Gains;
-use quadtune::hurwitz::{check, HurwitzReport};
-use quadtune::paper;
+use quadtune::analysis::hurwitz::{check, HurwitzReport};
+use quadtune::model::controller::Gains;
+use quadtune::model::paper;
 use quadtune::report::markdown::g;
 use std::io::Write;
 use std::path::PathBuf;

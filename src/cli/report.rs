@@ -11,12 +11,13 @@ use super::simulate::{load_gains, oscillation_json, resolve, to_json};
 use anyhow::Context;
 use clap::Args;
 use quadtune::analysis::analyse;
+use quadtune::analysis::hurwitz;
 use quadtune::config::Config;
-use quadtune::controller::Gains;
-use quadtune::hurwitz;
 use quadtune::instances::stats::{summarise, REPORT_ALPHA};
 use quadtune::instances::Instance;
-use quadtune::paper;
+use quadtune::model::controller::Gains;
+use quadtune::model::paper;
+use quadtune::model::scenario::ALL_SCENARIOS;
 use quadtune::report::health::{health_section, set_section, HealthRow, SetRow};
 use quadtune::report::history::History;
 use quadtune::report::markdown::{markdown, MarkdownInput};
@@ -24,7 +25,6 @@ use quadtune::report::robust::{bands, run_instance, run_set};
 use quadtune::report::{
     plot, CaseRun, ControllerReport, FigureRef, PLOT_SAMPLE_S, STEADY_WINDOW_S,
 };
-use quadtune::scenario::ALL_SCENARIOS;
 use serde_json::json;
 use std::path::{Path, PathBuf};
 
@@ -159,7 +159,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             cfg.sim.horizon = None;
         }
         if args.config.dt.is_none() {
-            cfg.sim.dt = quadtune::config::SimSettings::default().dt;
+            cfg.sim.dt = quadtune::sim::physics::SimSettings::default().dt;
         }
         cfg.validate()?;
     }
@@ -289,7 +289,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             "controller": h.label,
             "scenario": h.scenario,
             "oscillation": h.oscillation,
-            "unsettled": cfg.oscillation.unsettled(&h.oscillation).into_iter().map(|l| quadtune::cost::AXES[l]).collect::<Vec<_>>(),
+            "unsettled": cfg.oscillation.unsettled(&h.oscillation).into_iter().map(|l| quadtune::sim::cost::AXES[l]).collect::<Vec<_>>(),
             "rotor_saturation": h.saturation,
         })).collect::<Vec<_>>(),
         "oscillation": cfg.oscillation,

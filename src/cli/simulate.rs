@@ -5,14 +5,14 @@ use anyhow::Context;
 use clap::Args;
 use quadtune::analysis::{analyse, Analysis};
 use quadtune::config::Config;
-use quadtune::controller::Gains;
-use quadtune::cost::AXES;
 use quadtune::instances::stats::{summarise, Summary, REPORT_ALPHA};
 use quadtune::instances::Instance;
+use quadtune::model::controller::Gains;
+use quadtune::model::paper;
+use quadtune::model::scenario::Scenario;
 use quadtune::model::STATE_NAMES;
-use quadtune::paper;
 use quadtune::report::robust::{run_instance, run_set, InstanceRun, Saturation};
-use quadtune::scenario::Scenario;
+use quadtune::sim::cost::AXES;
 use std::io::Write;
 use std::path::{Path, PathBuf};
 

@@ -5,15 +5,15 @@ use super::common::ConfigArgs;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use quadtune::config::Config;
-use quadtune::evaluator::{make_evaluator, Backend};
-use quadtune::optim::{AnyState, Event, Observer};
-use quadtune::scenario::Scenario;
-use quadtune::tune::State;
-use quadtune::tune::{self, files};
-use quadtune::tune_config::{
+use quadtune::config::tune::{
     CrossoverKind, MutationKind, OptimizerKind, TargetController, NO_GENERATION_LIMIT,
 };
+use quadtune::config::Config;
+use quadtune::evaluator::{make_evaluator, Backend};
+use quadtune::model::scenario::Scenario;
+use quadtune::optim::{AnyState, Event, Observer};
+use quadtune::tune::State;
+use quadtune::tune::{self, files};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -436,9 +436,9 @@ fn display(p: &Path) -> String {
 }
 
 /// "OPI x" (paper objective) or "score x (OPI y + oscillation penalty z)" (flyable).
-fn best_line(t: &quadtune::tune_config::TuneConfig, f: &quadtune::optim::Fitness) -> String {
+fn best_line(t: &quadtune::config::tune::TuneConfig, f: &quadtune::optim::Fitness) -> String {
+    use quadtune::config::tune::Objective;
     use quadtune::instances::aggregate::Aggregate;
-    use quadtune::tune_config::Objective;
     match (t.objective, t.aggregate, f.objectives) {
         (Objective::Paper, ..) => format!("OPI {:.6}", f.value),
         (Objective::Flyable, Aggregate::Mean, Some(j)) if !f.diverged => {

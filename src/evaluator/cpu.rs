@@ -1,8 +1,8 @@
 //! The CPU reference evaluator: f64, one rayon task per (genome, scenario).
 
 use super::{check_inputs, EvalError, Evaluator, Genome};
-use crate::config::Physics;
 use crate::instances::Instance;
+use crate::sim::physics::Physics;
 use crate::sim::{run, RunCosts};
 use rayon::prelude::*;
 

@@ -3,7 +3,6 @@
 //! flies one instance), long runs split over several dispatches.
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
-use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource};
 use crate::gpu::kernel::{
     loop_iterations_per_dispatch, EvaluateKernel, DEFAULT_SAMPLES_PER_DISPATCH,
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
@@ -14,8 +13,11 @@ use crate::gpu::layout::{
 };
 use crate::gpu::{AdapterPolicy, GpuContext};
 use crate::instances::Instance;
+use crate::model::scenario::Scenario;
 use crate::num::philox::key_of;
-use crate::scenario::Scenario;
+use crate::sim::physics::{
+    ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
+};
 use crate::sim::{RunCosts, RunSetup};
 use bytemuck::Zeroable;
 use std::mem::size_of;

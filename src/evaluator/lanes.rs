@@ -6,9 +6,9 @@
 //! baseline (SSE2) and (portable arrays) on other architectures.
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
-use crate::config::Physics;
 use crate::instances::Instance;
 use crate::num::Real;
+use crate::sim::physics::Physics;
 use crate::sim::{RunCosts, RunSetup, RunState};
 use rayon::prelude::*;
 

@@ -5,16 +5,16 @@ pub mod cpu;
 pub mod gpu;
 pub mod lanes;
 
-use crate::config::Physics;
-use crate::controller::GENOME_LEN;
 use crate::instances::Instance;
+use crate::model::controller::GENOME_LEN;
+use crate::sim::physics::Physics;
 use crate::sim::RunCosts;
 
 pub use cpu::CpuEvaluator;
 pub use gpu::{GpuEvaluator, GpuOptions};
 pub use lanes::{Isa, LanesEvaluator};
 
-/// A 72-gene NLPID genome (see [`crate::controller::Gains::genome`]).
+/// A 72-gene NLPID genome (see [`crate::model::controller::Gains::genome`]).
 pub type Genome = [f64; GENOME_LEN];
 
 /// Why an evaluation could not be done.
@@ -50,7 +50,7 @@ pub fn check_inputs(
 ) -> Result<(), EvalError> {
     physics
         .validate()
-        .map_err(|e| EvalError::Invalid(e.to_string()))?;
+        .map_err(|e| EvalError::Invalid(format!("invalid config: {e}")))?;
     if instances.is_empty() {
         return Err(EvalError::Invalid("no scenarios to evaluate".into()));
     }
@@ -58,7 +58,7 @@ pub fn check_inputs(
         inst.validate(&format!("scenario instance {i}"), physics.sim.dt)
             .map_err(EvalError::Invalid)?;
         if inst.control_period.is_some()
-            && physics.reading.control_update != crate::config::ControlUpdate::Zoh
+            && physics.reading.control_update != crate::sim::physics::ControlUpdate::Zoh
         {
             return Err(EvalError::Invalid(format!(
                 "scenario instance {i}: control_period needs reading.control_update = \"zoh\" \
@@ -70,8 +70,8 @@ pub fn check_inputs(
         if let Some(p) = g.iter().position(|v| !v.is_finite()) {
             return Err(EvalError::Invalid(format!(
                 "genome {i}: gene {p} ({}.{}) is {} (must be finite)",
-                crate::controller::LOOPS[p / 12],
-                crate::controller::NLPID_PARAMS[p % 12],
+                crate::model::controller::LOOPS[p / 12],
+                crate::model::controller::NLPID_PARAMS[p % 12],
                 g[p]
             )));
         }

@@ -12,7 +12,7 @@ use std::mem::{offset_of, size_of};
 /// Written by the shader into [`Output::magic`]: an output without it was never overwritten.
 pub const OUT_MAGIC: u32 = 0x51D0_C0DE;
 /// Floats per genome in the genome buffer.
-pub const GENOME_FLOATS: usize = crate::controller::GENOME_LEN;
+pub const GENOME_FLOATS: usize = crate::model::controller::GENOME_LEN;
 /// Invocations per workgroup (`@workgroup_size` in the shader).
 pub const WORKGROUP_SIZE: u32 = 64;
 

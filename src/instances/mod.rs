@@ -22,8 +22,8 @@ pub mod disturbance;
 pub mod sample;
 pub mod stats;
 
+use crate::model::scenario::Scenario;
 use crate::model::{Vehicle, Wind, N_STATES};
-use crate::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 
 /// A 1-cosine gust: force(t) = amplitude/2 (1 - cos(2 pi (t - start)/length)) along

@@ -20,8 +20,8 @@
 //! velocities u, v, w in m/s; rates p, q, r in rad/s) and the controller period.
 
 use super::{Gust, Instance, Turbulence};
+use crate::model::scenario::Scenario;
 use crate::model::N_STATES;
-use crate::scenario::Scenario;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha20Rng;
 use serde::{Deserialize, Serialize};

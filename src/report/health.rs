@@ -5,9 +5,9 @@
 use super::markdown::g;
 use super::robust::Saturation;
 use super::FigureRef;
-use crate::config::Physics;
-use crate::cost::AXES;
 use crate::instances::stats::Summary;
+use crate::sim::cost::AXES;
+use crate::sim::physics::Physics;
 use std::fmt::Write;
 
 /// One run's health: a controller on a scenario.

@@ -3,11 +3,11 @@
 
 use super::history::History;
 use super::{CaseRun, ControllerReport, FigureRef, STEADY_NAMES, STEADY_WINDOW_S};
-use crate::config::Physics;
-use crate::cost::AXES;
-use crate::hurwitz::HurwitzReport;
-use crate::paper;
-use crate::scenario::{Scenario, ALL_SCENARIOS};
+use crate::analysis::hurwitz::HurwitzReport;
+use crate::model::paper;
+use crate::model::scenario::{Scenario, ALL_SCENARIOS};
+use crate::sim::cost::AXES;
+use crate::sim::physics::Physics;
 use std::fmt::Write;
 
 /// Everything the Markdown shows.

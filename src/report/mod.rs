@@ -14,11 +14,11 @@ pub mod plot;
 pub mod raster;
 pub mod robust;
 
+use crate::analysis::hurwitz::HurwitzReport;
 use crate::analysis::{tracked_outputs, Analysis, TracePoint};
-use crate::config::Physics;
-use crate::controller::Gains;
-use crate::hurwitz::HurwitzReport;
-use crate::scenario::{Scenario, CIRCLE_RATE};
+use crate::model::controller::Gains;
+use crate::model::scenario::{Scenario, CIRCLE_RATE};
+use crate::sim::physics::Physics;
 use serde::Serialize;
 
 /// Length of the steady-state window, s: one full period of the circle and the helix,
@@ -150,7 +150,7 @@ pub struct ControllerReport {
     pub paper_kind: Option<String>,
     pub gains: Gains,
     pub hurwitz: HurwitzReport,
-    /// In [`crate::scenario::ALL_SCENARIOS`] order.
+    /// In [`crate::model::scenario::ALL_SCENARIOS`] order.
     pub runs: Vec<CaseRun>,
 }
 

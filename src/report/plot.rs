@@ -8,8 +8,8 @@
 use super::history::History;
 use super::{altitude_sign, CaseRun, ControllerReport, FigureRef, STEADY_WINDOW_S};
 use crate::analysis::{tracked_outputs, TracePoint};
-use crate::config::Physics;
-use crate::scenario::{Scenario, CIRCLE_START};
+use crate::model::scenario::{Scenario, CIRCLE_START};
+use crate::sim::physics::Physics;
 use plotters::coord::ranged1d::ValueFormatter;
 use plotters::coord::Shift;
 use plotters::prelude::*;

@@ -2,11 +2,11 @@
 //! how long each rotor's commanded speed sat at a limit, and the envelope (band) of the
 //! tracked outputs over the instances around the nominal response.
 
-use crate::config::Physics;
-use crate::controller::Gains;
 use crate::instances::Instance;
+use crate::model::controller::Gains;
+use crate::model::scenario::Scenario;
 use crate::model::{idx, RotorStage, N_STATES};
-use crate::scenario::Scenario;
+use crate::sim::physics::Physics;
 use crate::sim::{run_with, ControlSample, RunCosts};
 use rayon::prelude::*;
 use serde::Serialize;
@@ -189,7 +189,7 @@ pub fn bands(
     record_every: usize,
 ) -> Vec<Band> {
     let mut out = Vec::new();
-    for sc in crate::scenario::ALL_SCENARIOS {
+    for sc in crate::model::scenario::ALL_SCENARIOS {
         let of: Vec<&InstanceRun> = runs.iter().filter(|r| r.instance.scenario == sc).collect();
         if of.is_empty() {
             continue;

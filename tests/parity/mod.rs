@@ -5,13 +5,14 @@
 // Axis loops index several parallel [f64; 6] arrays at once; not every test file uses all.
 #![allow(clippy::needless_range_loop, dead_code)]
 
-use quadtune::config::{
-    AltitudeSign, Config, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
-};
-use quadtune::controller::GENOME_LEN;
-use quadtune::cost::AXES;
+use quadtune::config::Config;
 use quadtune::evaluator::{CpuEvaluator, Genome};
-use quadtune::scenario::Scenario;
+use quadtune::model::controller::GENOME_LEN;
+use quadtune::model::scenario::Scenario;
+use quadtune::sim::cost::AXES;
+use quadtune::sim::physics::{
+    AltitudeSign, ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
+};
 use quadtune::sim::RunCosts;
 use rand::Rng;
 
@@ -365,7 +366,7 @@ pub fn random_instances(
     period_steps: Option<u32>,
 ) -> Vec<quadtune::instances::Instance> {
     use quadtune::instances::{Gust, Instance, Turbulence};
-    use quadtune::scenario::ALL_SCENARIOS;
+    use quadtune::model::scenario::ALL_SCENARIOS;
     let mut u = |lo: f64, hi: f64| lo + (hi - lo) * rng.random::<f64>();
     (0..n)
         .map(|i| {

@@ -5,9 +5,9 @@
 //! `configs/default.toml` uses a short horizon so that a default run takes minutes on a CPU)
 //! on the scenarios listed here; loops not listed in `loops` are held at `[gains]`.
 
-use crate::controller::{LOOPS, LPID_PARAMS, NLPID_PARAMS};
 use crate::evaluator::Backend;
-use crate::scenario::Scenario;
+use crate::model::controller::{LOOPS, LPID_PARAMS, NLPID_PARAMS};
+use crate::model::scenario::Scenario;
 use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
@@ -98,7 +98,7 @@ pub enum BoundSpec {
 /// TOML holds).
 pub const NO_GENERATION_LIMIT: u64 = i64::MAX as u64;
 
-pub use crate::evaluator::cpu::MAX_CPU_THREADS;
+use crate::evaluator::cpu::MAX_CPU_THREADS;
 
 /// What the tuner minimises per scenario instance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]

@@ -14,10 +14,13 @@
 //! - `summary.json`: why the run stopped, the best OPI, evaluations, wall time split into
 //!   evaluation and host seconds, and the optimiser's own summary.
 
-use crate::config::{Config, Physics};
-use crate::controller::{Gains, LpidLoop, PerLoop, LOOPS};
+use crate::config::tune::{
+    CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind, TargetController, TuneConfig,
+};
+use crate::config::Config;
 use crate::evaluator::{make_evaluator, Evaluator, Genome};
 use crate::instances::Instance;
+use crate::model::controller::{Gains, LpidLoop, PerLoop, LOOPS};
 use crate::model::Vehicle;
 use crate::optim::any::ConfiguredGa;
 use crate::optim::cmaes::Cmaes;
@@ -27,10 +30,8 @@ use crate::optim::{
     Fitness, GaussianMutation, GeneticAlgorithm, Observer, Optimizer, PolynomialMutation, Problem,
     Sbx, Snapshot, Termination, TerminationReason, Tournament,
 };
+use crate::sim::physics::Physics;
 use crate::sim::RunCosts;
-use crate::tune_config::{
-    CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind, TargetController, TuneConfig,
-};
 use anyhow::Context;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -184,7 +185,7 @@ impl QuadProblem {
             bounds: map.bounds(),
             map,
             hurwitz: cfg.tune.require_hurwitz.then_some(cfg.vehicle),
-            reject: crate::cost::divergence_penalty(cfg.divergence.penalty, 0.0),
+            reject: crate::sim::cost::divergence_penalty(cfg.divergence.penalty, 0.0),
         }
     }
     pub fn map(&self) -> &GenomeMap {
@@ -218,7 +219,7 @@ impl QuadProblem {
         match &self.hurwitz {
             None => true,
             Some(v) => {
-                let r = crate::hurwitz::check(&self.map.gains(genes), v);
+                let r = crate::analysis::hurwitz::check(&self.map.gains(genes), v);
                 self.map.tuned.iter().all(|&l| r.loops[l].passes)
             }
         }
@@ -314,7 +315,7 @@ pub fn nsga2(cfg: &Config, map: &GenomeMap) -> Nsga2 {
 /// Eq. 19's two halves for one run: J1 = sum_i w_hat_i w1_i ITAE_i / N1_i and
 /// J2 = sum_i w_hat_i w2_i USQR_i / N2_i, so that OPI = J1 + J2 (the weights w1 = 0.6 and
 /// w2 = 0.4 are inside J1 and J2).
-pub fn objectives(w: &crate::cost::CostWeights, itae: &[f64; 6], usqr: &[f64; 6]) -> [f64; 2] {
+pub fn objectives(w: &crate::sim::cost::CostWeights, itae: &[f64; 6], usqr: &[f64; 6]) -> [f64; 2] {
     let mut j = [0.0; 2];
     for (i, a) in w.as_array().iter().enumerate() {
         j[0] += a.axis_weight * a.itae_weight * itae[i] / a.itae_norm;
@@ -677,12 +678,12 @@ impl RunFiles {
         let mut marks = vec![
             (
                 "paper NLPID (Table 5)".to_string(),
-                paper(crate::paper::nlpid_gains()),
+                paper(crate::model::paper::nlpid_gains()),
                 plotters::style::RGBColor(31, 90, 200),
             ),
             (
                 "paper LPID (Table 4)".to_string(),
-                paper(crate::paper::lpid_gains()),
+                paper(crate::model::paper::lpid_gains()),
                 plotters::style::RGBColor(214, 39, 40),
             ),
         ];

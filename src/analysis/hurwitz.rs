@@ -40,7 +40,7 @@
 //! stretched). It says nothing about the coupled nonlinear plant of eq. 3: a loop can pass and
 //! the full simulation still diverge (or the reverse).
 
-use crate::controller::{Gains, NlpidLoop, LOOPS};
+use crate::model::controller::{Gains, NlpidLoop, LOOPS};
 use crate::model::Vehicle;
 use serde::Serialize;
 

@@ -16,15 +16,23 @@
 //! on values are masks; a lane that diverges is frozen (state, costs, step count) while the
 //! others go on, and the run ends when every lane has diverged or finished.
 
-use crate::config::{ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource};
-use crate::controller::{nlpid, LoopParams, GENOME_LEN};
-use crate::cost::divergence_penalty;
+pub mod cost;
+pub mod error;
+pub mod physics;
+
 use crate::instances::disturbance::{Disturbance, FilterState, StepDisturbance};
 use crate::instances::Instance;
-use crate::integrator::{compensated_add, rk4_increment_from, trapezoid_weight, KahanSum, Rhs};
+use crate::model::controller::{nlpid, LoopParams, GENOME_LEN};
+use crate::model::integrator::{
+    compensated_add, rk4_increment_from, trapezoid_weight, KahanSum, Rhs,
+};
+use crate::model::scenario::{Reference, Scenario};
 use crate::model::{self, idx, Actuation, Kinematics, MotorLag, Plant, RotorStage, N_STATES};
 use crate::num::{Mask, Real};
-use crate::scenario::{Reference, Scenario};
+use crate::sim::cost::divergence_penalty;
+use crate::sim::physics::{
+    ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
+};
 use serde::Serialize;
 
 /// Loop indices (eq. 19's order).
@@ -856,7 +864,7 @@ pub struct RunCosts {
     pub diverged: bool,
     /// Plant steps actually taken.
     pub steps: u32,
-    /// The oscillation measure of each loop's control (see [`crate::cost::Oscillation`]).
+    /// The oscillation measure of each loop's control (see [`crate::sim::cost::Oscillation`]).
     pub oscillation: [f64; 6],
 }
 

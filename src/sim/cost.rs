@@ -1,6 +1,6 @@
 //! The objective of eq. 19 and the time-domain metrics of Tables 6-7.
 
-use crate::config::ConfigError;
+use super::error::FieldError;
 use serde::{Deserialize, Serialize};
 
 /// The six axes costs are kept for, in loop order.
@@ -61,7 +61,7 @@ impl CostWeights {
         [self.x, self.y, self.z, self.phi, self.theta, self.psi]
     }
 
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         for (name, a) in AXES.iter().zip(self.as_array()) {
             for (f, v, pos) in [
                 ("itae_weight", a.itae_weight, false),
@@ -73,7 +73,7 @@ impl CostWeights {
                 let ok = v.is_finite() && if pos { v > 0.0 } else { v >= 0.0 };
                 if !ok {
                     let range = if pos { "(0, inf)" } else { "[0, inf)" };
-                    return Err(ConfigError::Invalid(format!(
+                    return Err(FieldError(format!(
                         "cost.{name}.{f} = {v} is outside the allowed range {range}, finite"
                     )));
                 }
@@ -128,16 +128,16 @@ impl Default for Oscillation {
 }
 
 impl Oscillation {
-    pub fn validate(&self) -> Result<(), ConfigError> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         if !(self.window.is_finite() && self.window > 0.0) {
-            return Err(ConfigError::Invalid(format!(
+            return Err(FieldError(format!(
                 "oscillation.window = {} is outside the allowed range (0, inf) s",
                 self.window
             )));
         }
         for (i, &t) in self.tolerance.iter().enumerate() {
             if !(t.is_finite() && t > 0.0) {
-                return Err(ConfigError::Invalid(format!(
+                return Err(FieldError(format!(
                     "oscillation.tolerance[{i}] = {t} is outside the allowed range (0, inf)"
                 )));
             }

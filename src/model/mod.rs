@@ -3,6 +3,11 @@
 //! State order (eq. 1): `[x, y, z, phi, theta, psi, u, v, w, p, q, r]`; the frame is eq. 3's
 //! own (z points down, thrust acts along -z_body, gravity along +z).
 
+pub mod controller;
+pub mod integrator;
+pub mod paper;
+pub mod scenario;
+
 use crate::num::{wrap_angle, Mask, Real};
 use serde::{Deserialize, Serialize};
 

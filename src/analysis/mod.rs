@@ -1,10 +1,12 @@
 //! A detailed single run: the trace, the costs, and the metrics of Tables 6 and 7.
 
-use crate::config::Physics;
-use crate::controller::Gains;
-use crate::cost::{step_metrics, StepMetrics};
+pub mod hurwitz;
+
+use crate::model::controller::Gains;
+use crate::model::scenario::Scenario;
 use crate::model::{idx, N_STATES};
-use crate::scenario::Scenario;
+use crate::sim::cost::{step_metrics, StepMetrics};
+use crate::sim::physics::Physics;
 use crate::sim::{run_with, RunCosts};
 use serde::Serialize;
 

@@ -1,7 +1,7 @@
 //! The paper's tuned gains (Tables 4-5) and published results (Tables 6, 7, 11), used as the
 //! defaults of `configs/paper-*.toml` and printed beside our numbers.
 
-use crate::controller::{Gains, LpidLoop, NlpidLoop, PerLoop};
+use crate::model::controller::{Gains, LpidLoop, NlpidLoop, PerLoop};
 
 /// Table 5.
 pub fn nlpid_gains() -> Gains {

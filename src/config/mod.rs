@@ -1,0 +1,221 @@
+//! The configuration: what is simulated, under which reading of the paper, and how it is scored.
+//!
+//! Every section rejects unknown fields; [`Config::validate`] names the field and the allowed
+//! range of anything out of range. `--set key=value` overrides go through [`Config::with_overrides`].
+
+pub mod tune;
+
+use crate::instances::sample::ScenarioSet;
+use crate::instances::Instance;
+use crate::model::controller::Gains;
+use crate::model::{RotorLimits, Vehicle, Wind};
+use crate::sim::cost::{CostWeights, Oscillation};
+use crate::sim::error::FieldError;
+use crate::sim::physics::{Divergence, Physics, Reading, SimSettings};
+use serde::{Deserialize, Serialize};
+use std::path::Path;
+
+/// A configuration problem, naming the field at fault.
+#[derive(Debug, thiserror::Error)]
+pub enum ConfigError {
+    #[error("cannot read config {path}")]
+    Io {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("invalid config {origin}: {message}")]
+    Parse { origin: String, message: String },
+    #[error("invalid config: {0}")]
+    Invalid(String),
+    #[error("invalid override '{0}': {1}")]
+    Override(String, String),
+}
+
+impl From<FieldError> for ConfigError {
+    fn from(e: FieldError) -> Self {
+        ConfigError::Invalid(e.0)
+    }
+}
+
+/// The whole configuration file.
+#[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
+#[serde(deny_unknown_fields)]
+pub struct Config {
+    #[serde(default)]
+    pub vehicle: Vehicle,
+    #[serde(default)]
+    pub wind: Wind,
+    #[serde(default)]
+    pub reading: Reading,
+    #[serde(default)]
+    pub sim: SimSettings,
+    #[serde(default)]
+    pub cost: CostWeights,
+    #[serde(default)]
+    pub divergence: Divergence,
+    #[serde(default)]
+    pub rotors: RotorLimits,
+    #[serde(default)]
+    pub oscillation: Oscillation,
+    /// The controller simulated by `simulate` (and the held loops when tuning).
+    #[serde(default = "crate::model::paper::nlpid_gains")]
+    pub gains: Gains,
+    /// Tuner settings (used by `tune`).
+    #[serde(default)]
+    pub tune: tune::TuneConfig,
+    /// A scenario set (explicit or sampled); absent: the nominal instances of
+    /// `tune.scenarios`.
+    #[serde(default, skip_serializing_if = "Option::is_none")]
+    pub scenarios: Option<ScenarioSet>,
+}
+
+impl Default for Config {
+    fn default() -> Self {
+        Config {
+            vehicle: Vehicle::default(),
+            wind: Wind::default(),
+            reading: Reading::default(),
+            sim: SimSettings::default(),
+            cost: CostWeights::default(),
+            divergence: Divergence::default(),
+            rotors: RotorLimits::default(),
+            oscillation: Oscillation::default(),
+            gains: crate::model::paper::nlpid_gains(),
+            tune: Default::default(),
+            scenarios: None,
+        }
+    }
+}
+
+impl Config {
+    /// The simulation-and-cost part of the configuration.
+    pub fn physics(&self) -> Physics {
+        Physics {
+            vehicle: self.vehicle,
+            wind: self.wind,
+            reading: self.reading,
+            sim: self.sim,
+            cost: self.cost,
+            divergence: self.divergence,
+            rotors: self.rotors,
+            oscillation: self.oscillation,
+        }
+    }
+
+    /// The scenario instances the tuner scores: those of `[scenarios]` when present, else
+    /// the nominal instances of `tune.scenarios`.
+    pub fn instances(&self) -> Vec<Instance> {
+        match &self.scenarios {
+            Some(set) => set.instances(),
+            None => Instance::nominal_set(&self.tune.scenarios),
+        }
+    }
+
+    /// Parses a TOML text (`origin` names it in errors) and validates it.
+    pub fn from_toml_str(text: &str, origin: &str) -> Result<Config, ConfigError> {
+        let cfg: Config = toml::from_str(text).map_err(|e| ConfigError::Parse {
+            origin: origin.into(),
+            message: e.to_string(),
+        })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+
+    /// Reads and validates a TOML file.
+    pub fn load(path: &Path) -> Result<Config, ConfigError> {
+        let text = std::fs::read_to_string(path).map_err(|e| ConfigError::Io {
+            path: path.display().to_string(),
+            source: e,
+        })?;
+        Config::from_toml_str(&text, &path.display().to_string())
+    }
+
+    /// Checks every field; the error names the field and its allowed range.
+    pub fn validate(&self) -> Result<(), ConfigError> {
+        self.physics().validate()?;
+        self.gains.validate().map_err(ConfigError::Invalid)?;
+        self.tune.validate().map_err(ConfigError::Invalid)?;
+        if let Some(set) = &self.scenarios {
+            // The set's instances carry their own scenarios: a tune.scenarios other than
+            // its default would be silently ignored, so it is an error.
+            let default_scenarios = tune::TuneConfig::default().scenarios;
+            if self.tune.scenarios != default_scenarios {
+                return Err(ConfigError::Invalid(format!(
+                    "tune.scenarios = {:?} and [scenarios] are both given: the set's instances \
+                     name their own scenarios (remove tune.scenarios, or leave it [\"step\"])",
+                    self.tune
+                        .scenarios
+                        .iter()
+                        .map(|s| s.name())
+                        .collect::<Vec<_>>()
+                )));
+            }
+            set.validate(self.sim.dt).map_err(ConfigError::Invalid)?;
+        }
+        Ok(())
+    }
+
+    /// The configuration as TOML (what `--dump-config` prints).
+    pub fn to_toml(&self) -> String {
+        toml::to_string_pretty(self).expect("config serialises")
+    }
+
+    /// Applies `key=value` overrides (dotted paths, TOML values; bare words are strings)
+    /// and validates the result.
+    pub fn with_overrides(&self, overrides: &[String]) -> Result<Config, ConfigError> {
+        if overrides.is_empty() {
+            return Ok(self.clone());
+        }
+        let mut root = toml::Value::try_from(self).expect("config serialises");
+        for ov in overrides {
+            let (key, raw) = ov
+                .split_once('=')
+                .ok_or_else(|| ConfigError::Override(ov.clone(), "expected key=value".into()))?;
+            let key = key.trim();
+            if key.is_empty() || key.split('.').any(str::is_empty) {
+                return Err(ConfigError::Override(
+                    ov.clone(),
+                    "empty key (expected section.field=value)".into(),
+                ));
+            }
+            let value = parse_value(raw.trim());
+            set_path(&mut root, key, value).map_err(|m| ConfigError::Override(ov.clone(), m))?;
+        }
+        let cfg: Config = root
+            .try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse {
+                origin: "after --set".into(),
+                message: e.to_string(),
+            })?;
+        cfg.validate()?;
+        Ok(cfg)
+    }
+}
+
+fn parse_value(raw: &str) -> toml::Value {
+    // Parse as a TOML value via a one-line document; fall back to a plain string.
+    let doc = format!("v = {raw}");
+    match toml::from_str::<toml::Table>(&doc) {
+        Ok(mut t) => t.remove("v").unwrap_or(toml::Value::String(raw.into())),
+        Err(_) => toml::Value::String(raw.into()),
+    }
+}
+
+fn set_path(root: &mut toml::Value, key: &str, value: toml::Value) -> Result<(), String> {
+    let parts: Vec<&str> = key.split('.').collect();
+    let mut cur = root;
+    for (i, part) in parts.iter().enumerate() {
+        let table = cur
+            .as_table_mut()
+            .ok_or_else(|| format!("'{}' is not a table", parts[..i].join(".")))?;
+        if i + 1 == parts.len() {
+            // Unknown leaf keys are added and then rejected by deny_unknown_fields, naming them.
+            table.insert(part.to_string(), value);
+            return Ok(());
+        }
+        cur = table
+            .entry(part.to_string())
+            .or_insert_with(|| toml::Value::Table(Default::default()));
+    }
+    Err("empty key".into())
+}
