@@ -5,7 +5,9 @@ use quadtune::config::Config;
 use quadtune::evaluator::{CpuEvaluator, Evaluator};
 use quadtune::model::controller::{Gains, LOOPS};
 use quadtune::optim::{Problem, TerminationReason};
-use quadtune::tune::{self, files, GenomeMap, QuadProblem};
+use quadtune::tune;
+use quadtune::tune::problem::{GenomeMap, QuadProblem};
+use quadtune::tune::rundir::files;
 use std::path::PathBuf;
 
 const DEFAULT: &str = include_str!("../configs/default.toml");
@@ -129,8 +131,8 @@ fn resume_equals_uninterrupted() {
     assert_eq!(saved, part);
     let mut more = saved.clone();
     more.tune.generations = 7;
-    tune::check_resume_compatible(&saved, &more).unwrap();
-    let state = tune::load_checkpoint(&b).unwrap();
+    tune::rundir::check_resume_compatible(&saved, &more).unwrap();
+    let state = tune::rundir::load_checkpoint(&b).unwrap();
     assert_eq!(state.generation, 3);
     let r = tune::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
     assert_eq!(r.state.generation, 7);
@@ -142,7 +144,7 @@ fn resume_equals_uninterrupted() {
     // Only the stop criteria and the evaluator may change on resume.
     let mut other = saved.clone();
     other.tune.mutation_rate = 0.5;
-    let e = tune::check_resume_compatible(&saved, &other).unwrap_err();
+    let e = tune::rundir::check_resume_compatible(&saved, &other).unwrap_err();
     assert!(e.to_string().contains("tune.mutation_rate"), "{e}");
     for p in [a, b] {
         let _ = std::fs::remove_dir_all(p);
@@ -392,7 +394,7 @@ fn cmaes_resume_equals_uninterrupted() {
     let saved = Config::load(&b.join(files::CONFIG)).unwrap();
     let mut more = saved.clone();
     more.tune.generations = 9;
-    let state = tune::load_checkpoint(&b).unwrap();
+    let state = tune::rundir::load_checkpoint(&b).unwrap();
     assert_eq!(state.generation, 4);
     let rb = tune::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
     assert_eq!(history_without_timing(&a), history_without_timing(&b));
@@ -403,7 +405,7 @@ fn cmaes_resume_equals_uninterrupted() {
     let g = cfg(&["tune.population=8", "tune.generations=1", "sim.horizon=1.0"]);
     let c = tmp("cm-resume-c");
     tune::run_with(&g, &c, None, None, vec![], cpu()).unwrap();
-    let ga_state = tune::load_checkpoint(&c).unwrap();
+    let ga_state = tune::rundir::load_checkpoint(&c).unwrap();
     let e = tune::run_with(&full, &c, Some(ga_state), None, vec![], cpu()).unwrap_err();
     assert!(e.to_string().contains("tune.optimizer"), "{e}");
     for p in [a, b, c] {
@@ -459,7 +461,11 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
     // While the run goes, population.csv is not written (population_file_every = 0).
     struct NoPopFile(PathBuf, usize);
     impl quadtune::optim::Observer<quadtune::optim::AnyState> for NoPopFile {
-        fn observe(&mut self, _: &tune::State, e: quadtune::optim::Event) -> anyhow::Result<()> {
+        fn observe(
+            &mut self,
+            _: &tune::problem::State,
+            e: quadtune::optim::Event,
+        ) -> anyhow::Result<()> {
             if e == quadtune::optim::Event::Generation {
                 assert!(!self.0.join(files::POPULATION).exists());
                 assert!(self.0.join(files::CHECKPOINT).exists());
@@ -473,15 +479,15 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
     assert_eq!(spy.1, 4);
     assert!(d.join(files::POPULATION).exists());
     let bytes = std::fs::read(d.join(files::CHECKPOINT)).unwrap();
-    assert!(bytes.starts_with(tune::CHECKPOINT_MAGIC));
+    assert!(bytes.starts_with(tune::rundir::CHECKPOINT_MAGIC));
     // Compact: about 8 bytes a gene (72 genes x 16 individuals) plus the history.
     assert!(bytes.len() < 16 * 72 * 8 + 4000, "{} bytes", bytes.len());
-    let back = tune::state_from_checkpoint_bytes(&bytes).unwrap();
+    let back = tune::rundir::state_from_checkpoint_bytes(&bytes).unwrap();
     assert_eq!(back.opt, r.state.opt);
     assert_eq!(back.history, r.state.history);
-    let e = tune::state_from_checkpoint_bytes(b"population = []").unwrap_err();
+    let e = tune::rundir::state_from_checkpoint_bytes(b"population = []").unwrap_err();
     assert!(e.contains("magic"), "{e}");
-    let e = tune::state_from_checkpoint_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
+    let e = tune::rundir::state_from_checkpoint_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
     assert!(e.contains("corrupt"), "{e}");
     // Asked for, it comes every N generations.
     let c = cfg(&[
@@ -493,7 +499,11 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
     let d2 = tmp("binary-pop");
     struct PopFile(PathBuf);
     impl quadtune::optim::Observer<quadtune::optim::AnyState> for PopFile {
-        fn observe(&mut self, _: &tune::State, e: quadtune::optim::Event) -> anyhow::Result<()> {
+        fn observe(
+            &mut self,
+            _: &tune::problem::State,
+            e: quadtune::optim::Event,
+        ) -> anyhow::Result<()> {
             if e == quadtune::optim::Event::Generation {
                 assert!(self.0.join(files::POPULATION).exists());
             }

@@ -330,7 +330,7 @@ fn bad_instances_name_the_field() {
 
 #[test]
 fn the_flyable_penalty_reads_still_air_noise_free_runs() {
-    use quadtune::tune::oscillation_probes;
+    use quadtune::tune::problem::oscillation_probes;
     let quiet = Instance::nominal(Scenario::Step);
     let noisy = Instance {
         noise: [0.01; 12],

@@ -102,7 +102,8 @@ fn zdt1_front_is_non_dominated_spread_and_near_the_true_front() {
 fn tuner_front_is_non_dominated_and_members_load() {
     use quadtune::config::Config;
     use quadtune::evaluator::CpuEvaluator;
-    use quadtune::tune::{self, files};
+    use quadtune::tune;
+    use quadtune::tune::rundir::files;
     let base = Config::from_toml_str(include_str!("../configs/default.toml"), "default").unwrap();
     let c = base
         .with_overrides(&[
@@ -164,7 +165,7 @@ fn tuner_front_is_non_dominated_and_members_load() {
             cst.opi,
             row[3]
         );
-        let j = tune::objectives(&c.physics().cost, &cst.itae, &cst.usqr);
+        let j = tune::problem::objectives(&c.physics().cost, &cst.itae, &cst.usqr);
         assert_eq!([j[0], j[1]], [row[1], row[2]]);
     }
     assert!(d.join("pareto.png").exists() && d.join("pareto.svg").exists());

@@ -12,8 +12,9 @@ use quadtune::config::Config;
 use quadtune::evaluator::{make_evaluator, Backend};
 use quadtune::model::scenario::Scenario;
 use quadtune::optim::{AnyState, Event, Observer};
-use quadtune::tune::State;
-use quadtune::tune::{self, files};
+use quadtune::tune;
+use quadtune::tune::problem::State;
+use quadtune::tune::rundir::files;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -173,11 +174,11 @@ impl TuneArgs {
                     ..self.config.clone()
                 };
                 let cfg = self.apply(ca.resolve(DEFAULT_CONFIG)?)?;
-                tune::check_resume_compatible(&saved, &cfg)?;
+                tune::rundir::check_resume_compatible(&saved, &cfg)?;
                 let state = if self.dump_config {
                     None
                 } else {
-                    Some(tune::load_checkpoint(dir)?)
+                    Some(tune::rundir::load_checkpoint(dir)?)
                 };
                 Ok((cfg, dir.clone(), state))
             }
@@ -352,7 +353,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
     let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let t = &cfg.tune;
-    let scen = [quadtune::tune::scored_on(&cfg)];
+    let scen = [quadtune::tune::problem::scored_on(&cfg)];
     eprintln!(
         "tuning {} loops [{}] ({} genes) on {} (dt {} s, T {}), {}, {} generations, {} \
          evaluations, budget {}, seed {}, {} -> {}",

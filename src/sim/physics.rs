@@ -1,7 +1,7 @@
 //! What one closed-loop simulation needs besides the gains and the scenario instance: the
 //! vehicle, air, the reading of the paper, integration, costs, divergence and rotor limits.
 //!
-//! Plain data: the configuration file ([`crate::config`]) embeds these sections and wraps
+//! Plain data: the configuration file (`config`) embeds these sections and wraps
 //! their [`FieldError`]s; the simulation and the evaluators read them without knowing the file.
 
 use super::cost::{CostWeights, Oscillation};

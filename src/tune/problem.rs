@@ -1,0 +1,402 @@
+//! The tuning problem: genes <-> gains ([`GenomeMap`]), the scored [`QuadProblem`], and the
+//! optimisers and stop criteria built from `[tune]`.
+
+use crate::config::tune::{
+    CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind, TargetController, TuneConfig,
+};
+use crate::config::Config;
+use crate::evaluator::{Evaluator, Genome};
+use crate::instances::Instance;
+use crate::model::controller::{Gains, LpidLoop, PerLoop, LOOPS};
+use crate::model::Vehicle;
+use crate::optim::any::ConfiguredGa;
+use crate::optim::cmaes::Cmaes;
+use crate::optim::nsga2::Nsga2;
+use crate::optim::{
+    AnyCrossover, AnyMutation, AnyOptimizer, AnyState, BlxAlpha, Bounds, Elitism, Fitness,
+    GaussianMutation, GeneticAlgorithm, PolynomialMutation, Problem, Sbx, Termination, Tournament,
+};
+use crate::sim::physics::Physics;
+use crate::sim::RunCosts;
+use std::sync::atomic::AtomicBool;
+use std::sync::Arc;
+
+/// Genome index of LPID's kp, ki, kd inside a loop's 12 NLPID parameters (k11, k31, k21).
+const LPID_SLOTS: [usize; 3] = [0, 4, 2];
+
+/// Maps the tuned genes onto full controllers.
+#[derive(Debug, Clone)]
+pub struct GenomeMap {
+    /// The genome of the held gains, with the tuned loops' fixed parameters set (LPID: k_i2 =
+    /// 0, mu = 0, alpha = 1).
+    base: Genome,
+    genes: Vec<GeneSpec>,
+    controller: TargetController,
+    tuned: Vec<usize>,
+    held: Gains,
+}
+
+impl GenomeMap {
+    pub fn new(cfg: &Config) -> Self {
+        let t = &cfg.tune;
+        let mut base = cfg.gains.genome();
+        let tuned = t.tuned_loops();
+        if t.controller == TargetController::Lpid {
+            let lp = LpidLoop {
+                kp: 0.0,
+                ki: 0.0,
+                kd: 0.0,
+            }
+            .as_nlpid()
+            .to_array();
+            for &l in &tuned {
+                base[l * 12..(l + 1) * 12].copy_from_slice(&lp);
+            }
+        }
+        GenomeMap {
+            base,
+            genes: t.genes(),
+            controller: t.controller,
+            tuned,
+            held: cfg.gains,
+        }
+    }
+
+    pub fn len(&self) -> usize {
+        self.genes.len()
+    }
+    pub fn is_empty(&self) -> bool {
+        self.genes.is_empty()
+    }
+    pub fn specs(&self) -> &[GeneSpec] {
+        &self.genes
+    }
+    pub fn names(&self) -> Vec<String> {
+        self.genes.iter().map(|g| g.name.clone()).collect()
+    }
+    pub fn bounds(&self) -> Bounds {
+        Bounds::new(
+            self.genes.iter().map(|g| g.lo).collect(),
+            self.genes.iter().map(|g| g.hi).collect(),
+        )
+        .expect("validated bounds")
+    }
+
+    fn slot(&self, g: &GeneSpec) -> usize {
+        g.loop_index * 12
+            + match self.controller {
+                TargetController::Nlpid => g.param_index,
+                TargetController::Lpid => LPID_SLOTS[g.param_index],
+            }
+    }
+
+    /// The full 72-gene genome of an individual.
+    pub fn genome(&self, genes: &[f64]) -> Genome {
+        let mut out = self.base;
+        for (g, &v) in self.genes.iter().zip(genes) {
+            out[self.slot(g)] = v;
+        }
+        out
+    }
+
+    /// The genes of a controller (the inverse of [`genome`](Self::genome) on the tuned loops).
+    pub fn genes_of(&self, gains: &Gains) -> Vec<f64> {
+        let g = gains.genome();
+        self.genes.iter().map(|s| g[self.slot(s)]).collect()
+    }
+
+    /// The controller of an individual: LPID tables when the target is LPID and every loop is
+    /// LPID (all tuned, or the held ones LPID), NLPID tables otherwise.
+    pub fn gains(&self, genes: &[f64]) -> Gains {
+        let genome = self.genome(genes);
+        if self.controller == TargetController::Lpid {
+            let held = match self.held {
+                Gains::Lpid(h) => Some(h.as_array()),
+                Gains::Nlpid(_) if self.tuned.len() == LOOPS.len() => None,
+                Gains::Nlpid(_) => return Gains::from_genome(&genome),
+            };
+            let loops: [LpidLoop; 6] = std::array::from_fn(|l| match held {
+                Some(h) if !self.tuned.contains(&l) => h[l],
+                _ => LpidLoop {
+                    kp: genome[l * 12],
+                    ki: genome[l * 12 + 4],
+                    kd: genome[l * 12 + 2],
+                },
+            });
+            return Gains::Lpid(PerLoop::from_array(loops));
+        }
+        Gains::from_genome(&genome)
+    }
+}
+
+/// The quadrotor tuning problem: fitness = mean OPI (eq. 19) over the scenarios; a run that
+/// diverges on any scenario is diverged.
+pub struct QuadProblem {
+    evaluator: Box<dyn Evaluator + Send>,
+    physics: Physics,
+    /// The scenario set, then (flyable objective, every instance disturbed) the still-air
+    /// probe of [`oscillation_probes`].
+    runs: Vec<Instance>,
+    /// How many of `runs` are the set (scored by eq. 19 and aggregated).
+    set_len: usize,
+    /// Indices into `runs` whose oscillation measure gives the flyable penalty.
+    probes: Vec<usize>,
+    tune: TuneConfig,
+    map: GenomeMap,
+    bounds: Bounds,
+    hurwitz: Option<Vehicle>,
+    /// Score of a non-finite or Hurwitz-rejected individual (the penalty at t = 0).
+    reject: f64,
+}
+
+impl QuadProblem {
+    pub fn new(cfg: &Config, evaluator: Box<dyn Evaluator + Send>) -> Self {
+        let map = GenomeMap::new(cfg);
+        let mut runs = cfg.instances();
+        let set_len = runs.len();
+        let probes = match cfg.tune.objective {
+            Objective::Paper => Vec::new(),
+            Objective::Flyable => oscillation_probes(&mut runs),
+        };
+        QuadProblem {
+            evaluator,
+            physics: cfg.physics(),
+            runs,
+            set_len,
+            probes,
+            tune: cfg.tune.clone(),
+            bounds: map.bounds(),
+            map,
+            hurwitz: cfg.tune.require_hurwitz.then_some(cfg.vehicle),
+            reject: crate::sim::cost::divergence_penalty(cfg.divergence.penalty, 0.0),
+        }
+    }
+    pub fn map(&self) -> &GenomeMap {
+        &self.map
+    }
+    pub fn evaluator_name(&self) -> String {
+        self.evaluator.name()
+    }
+
+    /// The flyable objective's penalty: the mean over the probe runs of `oscillation_weight`
+    /// times how far each loop's oscillation is above its tolerance (a diverged probe adds
+    /// its divergence penalty). 0 under the paper objective.
+    fn penalty(&self, runs: &[RunCosts]) -> f64 {
+        if self.probes.is_empty() {
+            return 0.0;
+        }
+        let w = self.tune.oscillation_weight;
+        let each = self.probes.iter().map(|&i| {
+            let c = &runs[i];
+            if c.diverged {
+                c.opi
+            } else {
+                w * self.physics.oscillation.excess(&c.oscillation)
+            }
+        });
+        each.sum::<f64>() / self.probes.len() as f64
+    }
+
+    /// Whether the tuned loops of an individual pass Theorem 1.
+    fn hurwitz_ok(&self, genes: &[f64]) -> bool {
+        match &self.hurwitz {
+            None => true,
+            Some(v) => {
+                let r = crate::analysis::hurwitz::check(&self.map.gains(genes), v);
+                self.map.tuned.iter().all(|&l| r.loops[l].passes)
+            }
+        }
+    }
+}
+
+impl Problem for QuadProblem {
+    fn bounds(&self) -> &Bounds {
+        &self.bounds
+    }
+
+    fn runs_per_individual(&self) -> usize {
+        self.runs.len()
+    }
+
+    fn evaluate(&mut self, genes: &[Vec<f64>]) -> anyhow::Result<Vec<Fitness>> {
+        let mut out = vec![Fitness::new(self.reject, true); genes.len()];
+        let todo: Vec<usize> = (0..genes.len())
+            .filter(|&i| self.hurwitz_ok(&genes[i]))
+            .collect();
+        if todo.is_empty() {
+            return Ok(out);
+        }
+        let genomes: Vec<Genome> = todo.iter().map(|&i| self.map.genome(&genes[i])).collect();
+        let n = self.runs.len();
+        let costs = self
+            .evaluator
+            .evaluate(&self.physics, &genomes, &self.runs)
+            .map_err(|e| anyhow::anyhow!("evaluation failed: {e}"))?;
+        anyhow::ensure!(
+            costs.len() == genomes.len() * n,
+            "the evaluator returned {} costs for {} runs",
+            costs.len(),
+            genomes.len() * n
+        );
+        let t = &self.tune;
+        for (k, &i) in todo.iter().enumerate() {
+            let all = &costs[k * n..(k + 1) * n];
+            let diverged = all.iter().any(|c| c.diverged);
+            let runs = &all[..self.set_len];
+            let opi: Vec<f64> = runs.iter().map(|c| c.opi).collect();
+            let v = t.aggregate.of(&opi, t.cvar_alpha) + self.penalty(all);
+            // J1 and J2, aggregated over the instances like the score; a diverged run has
+            // the penalty in both.
+            let halves: Vec<[f64; 2]> = runs
+                .iter()
+                .map(|c| {
+                    if c.diverged {
+                        [c.opi, c.opi]
+                    } else {
+                        objectives(&self.physics.cost, &c.itae, &c.usqr)
+                    }
+                })
+                .collect();
+            let j = [0, 1].map(|h| {
+                let v: Vec<f64> = halves.iter().map(|o| o[h]).collect();
+                t.aggregate.of(&v, t.cvar_alpha)
+            });
+            out[i] = if v.is_finite() {
+                Fitness::with_objectives(v, diverged, j)
+            } else {
+                Fitness::new(self.reject, true)
+            };
+        }
+        Ok(out)
+    }
+}
+
+/// The state of a tuning run.
+pub type State = crate::optim::State<AnyState>;
+
+/// The optimiser the configuration names.
+pub fn optimizer(cfg: &Config, map: &GenomeMap) -> AnyOptimizer {
+    match cfg.tune.optimizer {
+        OptimizerKind::Ga => AnyOptimizer::Ga(ga(cfg, map)),
+        OptimizerKind::Cmaes => AnyOptimizer::Cmaes(cmaes(cfg)),
+        OptimizerKind::Nsga2 => AnyOptimizer::Nsga2(nsga2(cfg, map)),
+    }
+}
+
+/// The NSGA-II the configuration describes: the GA's population, crossover and mutation.
+pub fn nsga2(cfg: &Config, map: &GenomeMap) -> Nsga2 {
+    let g = ga(cfg, map);
+    Nsga2 {
+        population: g.population,
+        crossover: g.crossover,
+        crossover_rate: g.crossover_rate,
+        mutation: g.mutation,
+        seeds: g.seeds,
+    }
+}
+
+/// Eq. 19's two halves for one run: J1 = sum_i w_hat_i w1_i ITAE_i / N1_i and
+/// J2 = sum_i w_hat_i w2_i USQR_i / N2_i, so that OPI = J1 + J2 (the weights w1 = 0.6 and
+/// w2 = 0.4 are inside J1 and J2).
+pub fn objectives(w: &crate::sim::cost::CostWeights, itae: &[f64; 6], usqr: &[f64; 6]) -> [f64; 2] {
+    let mut j = [0.0; 2];
+    for (i, a) in w.as_array().iter().enumerate() {
+        j[0] += a.axis_weight * a.itae_weight * itae[i] / a.itae_norm;
+        j[1] += a.axis_weight * a.usqr_weight * usqr[i] / a.usqr_norm;
+    }
+    j
+}
+
+/// The CMA-ES the configuration describes.
+pub fn cmaes(cfg: &Config) -> Cmaes {
+    let t = &cfg.tune;
+    Cmaes {
+        population: t.cmaes_population,
+        sigma0: t.cmaes_sigma0,
+        max_restarts: t.cmaes_restarts,
+        ..Cmaes::default()
+    }
+}
+
+/// The GA the configuration describes.
+pub fn ga(cfg: &Config, map: &GenomeMap) -> ConfiguredGa {
+    let t = &cfg.tune;
+    GeneticAlgorithm {
+        population: t.population,
+        selection: Tournament {
+            size: t.tournament_size,
+        },
+        crossover: match t.crossover {
+            CrossoverKind::Sbx => AnyCrossover::Sbx(Sbx { eta: t.sbx_eta }),
+            CrossoverKind::Blx => AnyCrossover::Blx(BlxAlpha { alpha: t.blx_alpha }),
+        },
+        crossover_rate: t.crossover_rate,
+        mutation: match t.mutation {
+            MutationKind::Polynomial => AnyMutation::Polynomial(PolynomialMutation {
+                rate: t.mutation_rate,
+                eta: t.mutation_eta,
+            }),
+            MutationKind::Gaussian => AnyMutation::Gaussian(GaussianMutation {
+                rate: t.mutation_rate,
+                sigma: t.mutation_sigma,
+            }),
+        },
+        elitism: Elitism { count: t.elitism },
+        seeds: if t.include_config_gains {
+            vec![map.genes_of(&cfg.gains)]
+        } else {
+            Vec::new()
+        },
+    }
+}
+
+/// The stop criteria of a configuration.
+pub fn termination(cfg: &Config, stop: Option<Arc<AtomicBool>>) -> Termination {
+    let t = &cfg.tune;
+    Termination {
+        max_generations: t.generations,
+        time_budget_s: (t.time_budget_s > 0.0).then_some(t.time_budget_s),
+        max_evaluations: (t.max_evaluations > 0).then_some(t.max_evaluations),
+        stall_generations: t.stall_generations,
+        stall_tolerance: t.stall_tolerance,
+        target: t.target_opi,
+        stop,
+    }
+}
+
+/// What a run's score is taken over, in words: "the flyable score, the mean over [step]" or
+/// "the paper score, the cvar over the 64 instances of [scenarios]".
+pub fn scored_on(cfg: &Config) -> String {
+    let t = &cfg.tune;
+    let over = if cfg.scenarios.is_some() {
+        format!("the {} instances of [scenarios]", cfg.instances().len())
+    } else {
+        let names: Vec<&str> = t.scenarios.iter().map(|s| s.name()).collect();
+        format!("[{}]", names.join(", "))
+    };
+    format!(
+        "the {} score, the {} over {over}",
+        t.objective.name(),
+        t.aggregate.name()
+    )
+}
+
+/// The runs whose oscillation measure the flyable penalty reads: the instances in still air
+/// without sensor noise (there, a control that keeps moving is chatter). Under noise or
+/// turbulence the measure reads the disturbance the controls pass on instead, so when every
+/// instance has some, the nominal instance of the first one's reference (the configured
+/// vehicle in still air) is appended to `runs` and scored for the penalty only: whatever the
+/// set, the tuned controller must settle on the vehicle it was designed for.
+pub fn oscillation_probes(runs: &mut Vec<Instance>) -> Vec<usize> {
+    let still = |i: &Instance| !i.has_noise() && i.turbulence.is_none() && i.gust.is_none();
+    let quiet: Vec<usize> = (0..runs.len()).filter(|&i| still(&runs[i])).collect();
+    if !quiet.is_empty() {
+        return quiet;
+    }
+    let probe = Instance {
+        step: runs[0].step,
+        ..Instance::nominal(runs[0].scenario)
+    };
+    runs.push(probe);
+    vec![runs.len() - 1]
+}
