@@ -5,7 +5,7 @@
 //! [`model::scenario`]) -> [`evaluator`] (reference | lanes | gpu) -> [`sim`] costs
 //! ([`sim::cost`]) -> [`optim`] (GA, CMA-ES, NSGA-II) -> [`tune`] (run directory).
 //!
-//! The layers, each importing only those above it:
+//! The layers, each importing only those above it (doc links aside):
 //! - [`num`]: scalar and lane traits, masks, Philox, special functions;
 //! - [`model`]: the plant of eq. 3, the NLPID/LPID controllers, RK4, the references, the
 //!   paper's gains and tables;
@@ -15,10 +15,11 @@
 //! - [`gpu`]: the wgpu context, the kernel and its layout twins;
 //! - [`evaluator`]: scoring a batch (f64 reference, f32 lanes, GPU) and the backend choice;
 //! - [`optim`]: the optimisers behind one interface, bounds, the executor;
-//! - [`config`]: the TOML schema, overrides and errors; `[tune]` in [`config::tune`];
-//! - [`tune`]: the quadrotor tuning problem and its run directory;
 //! - [`analysis`]: single-run traces and metrics, the Hurwitz check;
-//! - [`report`]: markdown, plots, robustness and health reports.
+//! - [`report`]: markdown, plots, robustness and health reports;
+//! - [`config`]: the TOML schema, overrides and errors; `[tune]` in [`config::tune`];
+//! - [`tune`]: the quadrotor tuning problem ([`tune::problem`]) and its run directory
+//!   ([`tune::rundir`]).
 
 pub mod analysis;
 pub mod config;

@@ -13,6 +13,9 @@
 //!   binary behind a magic header, every `tune.checkpoint_every` generations and at the end;
 //! - `summary.json`: why the run stopped, the best OPI, evaluations, wall time split into
 //!   evaluation and host seconds, and the optimiser's own summary.
+//!
+//! The problem and the optimisers built from `[tune]` are in [`problem`], the run directory's
+//! files, checkpoints and resume check in [`rundir`]; this module runs them.
 
 pub mod problem;
 pub mod rundir;
