@@ -102,7 +102,8 @@ fn zdt1_front_is_non_dominated_spread_and_near_the_true_front() {
 fn tuner_front_is_non_dominated_and_members_load() {
     use quadtune::config::Config;
     use quadtune::evaluator::CpuEvaluator;
-    use quadtune::tune::{self, files};
+    use quadtune::tune;
+    use quadtune::tune::rundir::files;
     let base = Config::from_toml_str(include_str!("../configs/default.toml"), "default").unwrap();
     let c = base
         .with_overrides(&[
@@ -150,12 +151,12 @@ fn tuner_front_is_non_dominated_and_members_load() {
         let p = d
             .join(files::PARETO_DIR)
             .join(format!("member-{k:03}.toml"));
-        let g: quadtune::controller::Gains =
+        let g: quadtune::model::controller::Gains =
             toml::from_str(&std::fs::read_to_string(p).unwrap()).unwrap();
         let cst = quadtune::sim::run::<f64>(
             &c.physics(),
             &g.genome(),
-            quadtune::scenario::Scenario::Step,
+            quadtune::model::scenario::Scenario::Step,
         );
         // pareto.csv's opi is J1 + J2: eq. 19's OPI up to the order of the sum.
         assert!(
@@ -164,7 +165,7 @@ fn tuner_front_is_non_dominated_and_members_load() {
             cst.opi,
             row[3]
         );
-        let j = tune::objectives(&c.physics().cost, &cst.itae, &cst.usqr);
+        let j = tune::problem::objectives(&c.physics().cost, &cst.itae, &cst.usqr);
         assert_eq!([j[0], j[1]], [row[1], row[2]]);
     }
     assert!(d.join("pareto.png").exists() && d.join("pareto.svg").exists());

@@ -5,15 +5,16 @@ use super::common::ConfigArgs;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use quadtune::config::Config;
-use quadtune::evaluator::{make_evaluator, Backend};
-use quadtune::optim::{AnyState, Event, Observer};
-use quadtune::scenario::Scenario;
-use quadtune::tune::State;
-use quadtune::tune::{self, files};
-use quadtune::tune_config::{
+use quadtune::config::tune::{
     CrossoverKind, MutationKind, OptimizerKind, TargetController, NO_GENERATION_LIMIT,
 };
+use quadtune::config::Config;
+use quadtune::evaluator::{make_evaluator, Backend};
+use quadtune::model::scenario::Scenario;
+use quadtune::optim::{AnyState, Event, Observer};
+use quadtune::tune;
+use quadtune::tune::problem::State;
+use quadtune::tune::rundir::files;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -173,11 +174,11 @@ impl TuneArgs {
                     ..self.config.clone()
                 };
                 let cfg = self.apply(ca.resolve(DEFAULT_CONFIG)?)?;
-                tune::check_resume_compatible(&saved, &cfg)?;
+                tune::rundir::check_resume_compatible(&saved, &cfg)?;
                 let state = if self.dump_config {
                     None
                 } else {
-                    Some(tune::load_checkpoint(dir)?)
+                    Some(tune::rundir::load_checkpoint(dir)?)
                 };
                 Ok((cfg, dir.clone(), state))
             }
@@ -352,7 +353,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
     let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let t = &cfg.tune;
-    let scen = [quadtune::tune::scored_on(&cfg)];
+    let scen = [quadtune::tune::problem::scored_on(&cfg)];
     eprintln!(
         "tuning {} loops [{}] ({} genes) on {} (dt {} s, T {}), {}, {} generations, {} \
          evaluations, budget {}, seed {}, {} -> {}",
@@ -436,9 +437,9 @@ fn display(p: &Path) -> String {
 }
 
 /// "OPI x" (paper objective) or "score x (OPI y + oscillation penalty z)" (flyable).
-fn best_line(t: &quadtune::tune_config::TuneConfig, f: &quadtune::optim::Fitness) -> String {
+fn best_line(t: &quadtune::config::tune::TuneConfig, f: &quadtune::optim::Fitness) -> String {
+    use quadtune::config::tune::Objective;
     use quadtune::instances::aggregate::Aggregate;
-    use quadtune::tune_config::Objective;
     match (t.objective, t.aggregate, f.objectives) {
         (Objective::Paper, ..) => format!("OPI {:.6}", f.value),
         (Objective::Flyable, Aggregate::Mean, Some(j)) if !f.diverged => {
