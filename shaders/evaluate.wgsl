@@ -1,5 +1,5 @@
 // evaluate.wgsl: one invocation per (individual, scenario instance) pair runs the closed loop of
-// src/sim.rs in f32: the eq. 3 quadrotor, the six NLPID loops of the cascade (x, y, z, then
+// src/sim/mod.rs in f32: the eq. 3 quadrotor, the six NLPID loops of the cascade (x, y, z, then
 // the eq. 15 mixing into phi_de / theta_de, then phi, theta, psi), RK4, and the trapezoid
 // ITAE / USQR integrals with Kahan compensation. Every line mirrors the CPU reference; the
 // host-side twins of the structs below are in src/gpu/layout.rs (same sizes and offsets,

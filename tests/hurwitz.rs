@@ -1,4 +1,4 @@
-//! Theorem 1 (src/hurwitz.rs) against a numeric eigen-decomposition of A_c (nalgebra).
+//! Theorem 1 (src/analysis/hurwitz.rs) against a numeric eigen-decomposition of A_c (nalgebra).
 
 use nalgebra::Matrix3;
 use quadtune::analysis::hurwitz::{check, closed_loop_matrix, deltas, loop_h, LoopHurwitz};
@@ -8,7 +8,7 @@ use quadtune::model::Vehicle;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
-/// A_c built independently of src/hurwitz.rs: the error dynamics of the proof,
+/// A_c built independently of src/analysis/hurwitz.rs: the error dynamics of the proof,
 /// e0' = e1, e1' = e2, e2' = -h U, with U the simulator's own control law (eq. 6 with
 /// alpha = 1 and k_i2 = 0, parameters in genome order) applied to each unit error. A wrong
 /// gain-to-coefficient mapping in the Hurwitz check would disagree with it.

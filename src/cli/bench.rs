@@ -36,8 +36,9 @@ pub struct BenchArgs {
         default_value = "256,1024,4096,16384,65536"
     )]
     pub sizes: Vec<usize>,
-    /// Backends: reference (f64), cpu (f32 lanes, the widest instruction set), cpu-avx2,
-    /// cpu-baseline (narrower lane copies), gpu (any adapter, lavapipe included).
+    /// Backends: reference (f64), cpu (f32 lanes, the widest instruction set; interleaved
+    /// under every-stage on AVX-512), cpu-avx512x2, cpu-avx512, cpu-avx2, cpu-baseline (one
+    /// lane copy each, in both modes), gpu (any adapter, lavapipe included).
     /// Default: reference, cpu and, when an adapter exists, gpu.
     #[arg(long, value_delimiter = ',')]
     pub backends: Vec<String>,
@@ -107,9 +108,11 @@ struct Machine {
     logical_cpus: usize,
     /// The SIMD features the CPU reports that the lane evaluator can use.
     cpu_features: Vec<&'static str>,
-    /// The instruction set the `cpu` backend runs.
+    /// The instruction set the `cpu` backend runs under `zoh`, and under `every-stage`.
     lanes_isa: &'static str,
     lanes: usize,
+    every_stage_isa: &'static str,
+    every_stage_lanes: usize,
     adapter: Option<String>,
 }
 
@@ -191,6 +194,14 @@ fn evaluators(
         match n.as_str() {
             "reference" => out.push(("reference".into(), Box::new(CpuEvaluator::new(threads)?))),
             "cpu" => out.push(("cpu".into(), Box::new(LanesEvaluator::new(threads)?))),
+            "cpu-avx512" => out.push((
+                n.clone(),
+                Box::new(LanesEvaluator::with_isa(threads, Isa::Avx512)?),
+            )),
+            "cpu-avx512x2" => out.push((
+                n.clone(),
+                Box::new(LanesEvaluator::with_isa(threads, Isa::Avx512x2)?),
+            )),
             "cpu-avx2" => out.push((
                 n.clone(),
                 Box::new(LanesEvaluator::with_isa(threads, Isa::Avx2)?),
@@ -209,8 +220,8 @@ fn evaluators(
                 Err(e) => return Err(e).context("--backends gpu"),
             },
             other => anyhow::bail!(
-                "--backends: '{other}' is not a backend (allowed: reference, cpu, cpu-avx2, \
-                 cpu-baseline, gpu)"
+                "--backends: '{other}' is not a backend (allowed: reference, cpu, \
+                 cpu-avx512x2, cpu-avx512, cpu-avx2, cpu-baseline, gpu)"
             ),
         }
     }
@@ -243,6 +254,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         cpu_features: cpu_features(),
         lanes_isa: isa.name(),
         lanes: isa.lanes(),
+        every_stage_isa: isa.for_update(ControlUpdate::EveryStage).name(),
+        every_stage_lanes: isa.for_update(ControlUpdate::EveryStage).lanes(),
         adapter,
     };
     let scenario = Scenario::Step;
@@ -257,8 +270,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             machine.cpu_features.join(" ")
         );
         println!(
-            "cpu backend: {} x {} f32 lanes; reference: f64 scalar",
-            machine.lanes_isa, machine.lanes
+            "cpu backend: {} x {} f32 lanes ({} x {} under every-stage); reference: f64 scalar",
+            machine.lanes_isa, machine.lanes, machine.every_stage_isa, machine.every_stage_lanes
         );
         if let Some(a) = &machine.adapter {
             println!("adapter: {a}");

@@ -196,7 +196,7 @@ pub struct TuneConfig {
     /// Put the configuration's `[gains]` (clamped to the bounds) into the initial population.
     pub include_config_gains: bool,
     /// Give individuals whose tuned loops fail Theorem 1 (Routh-Hurwitz on the linearised
-    /// loops, src/hurwitz.rs) the divergence penalty without simulating them.
+    /// loops, src/analysis/hurwitz.rs) the divergence penalty without simulating them.
     pub require_hurwitz: bool,
     /// Write a checkpoint every this many generations (0: only at the end).
     pub checkpoint_every: u64,

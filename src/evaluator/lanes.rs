@@ -2,19 +2,23 @@
 //! the same scenario in lock-step (time, references and reading branches are shared), blocks
 //! spread over a rayon pool. The closed loop is the same generic source as the f64 reference
 //! (`sim.rs` over a lane type); it is compiled once per instruction set and the widest one
-//! this CPU has is chosen at run time: 16 lanes on AVX-512, 8 on AVX2, 4 on the x86-64
-//! baseline (SSE2) and (portable arrays) on other architectures.
+//! this CPU has is chosen at run time: 16 lanes on AVX-512 (32, two vectors interleaved,
+//! under `every-stage`), 8 on AVX2, 4 on the x86-64 baseline (SSE2) and (portable arrays)
+//! on other architectures.
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
 use crate::instances::Instance;
 use crate::num::Real;
-use crate::sim::physics::Physics;
+use crate::sim::physics::{ControlUpdate, Physics};
 use crate::sim::{RunCosts, RunSetup, RunState};
 use rayon::prelude::*;
 
 /// An instruction set the closed loop is compiled for.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
+    /// AVX-512 F/VL/DQ, two vectors interleaved: 32 lanes. Chosen for `every-stage` on an
+    /// AVX-512 CPU (measured 1.15x the single vector there; no gain under `zoh`).
+    Avx512x2,
     /// AVX-512 F/VL/DQ: 16 lanes.
     Avx512,
     /// AVX2 (+ FMA, which the kernel does not use: every path rounds alike): 8 lanes.
@@ -46,14 +50,34 @@ impl Isa {
     /// Every instruction set this CPU runs, widest first.
     pub fn available() -> Vec<Isa> {
         let best = Isa::detect();
-        [Isa::Avx512, Isa::Avx2, Isa::Baseline]
+        [Isa::Avx512x2, Isa::Avx512, Isa::Avx2, Isa::Baseline]
             .into_iter()
-            .filter(|i| i.lanes() <= best.lanes())
+            .filter(|i| i.level() <= best.level())
             .collect()
+    }
+
+    /// The instruction-set level a variant needs (a CPU runs every variant up to its own).
+    fn level(self) -> u8 {
+        match self {
+            Isa::Avx512x2 | Isa::Avx512 => 3,
+            Isa::Avx2 => 2,
+            Isa::Baseline => 1,
+        }
+    }
+
+    /// The copy to run for an update mode: under `every-stage` the controller's four
+    /// evaluations a step are long exp/ln chains, and two interleaved AVX-512 vectors keep
+    /// more of them in flight (`quadtune-gpu bench --backends cpu-avx512,cpu-avx512x2`).
+    pub fn for_update(self, update: ControlUpdate) -> Isa {
+        match (self, update) {
+            (Isa::Avx512, ControlUpdate::EveryStage) => Isa::Avx512x2,
+            (isa, _) => isa,
+        }
     }
 
     pub fn lanes(self) -> usize {
         match self {
+            Isa::Avx512x2 => 32,
             Isa::Avx512 => 16,
             Isa::Avx2 => 8,
             Isa::Baseline => 4,
@@ -62,6 +86,7 @@ impl Isa {
 
     pub fn name(self) -> &'static str {
         match self {
+            Isa::Avx512x2 => "avx512x2",
             Isa::Avx512 => "avx512",
             Isa::Avx2 => "avx2",
             Isa::Baseline => "baseline",
@@ -79,6 +104,9 @@ impl Isa {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: `detect` found these features on this CPU before this value existed.
             Isa::Avx512 => unsafe { block_avx512(physics, genomes, instance) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Isa::Avx512x2 => unsafe { block_avx512x2(physics, genomes, instance) },
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             Isa::Avx2 => unsafe { block_avx2(physics, genomes, instance) },
@@ -112,6 +140,16 @@ unsafe fn block_avx512(
 }
 
 #[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx512f,avx512vl,avx512dq,avx2,fma")]
+unsafe fn block_avx512x2(
+    physics: &Physics,
+    genomes: &[&Genome],
+    instance: &Instance,
+) -> Vec<RunCosts> {
+    block::<crate::num::simd::Two<crate::num::F32x16>>(physics, genomes, instance)
+}
+
+#[cfg(target_arch = "x86_64")]
 #[target_feature(enable = "avx2,fma")]
 unsafe fn block_avx2(physics: &Physics, genomes: &[&Genome], instance: &Instance) -> Vec<RunCosts> {
     block::<crate::num::F32x8>(physics, genomes, instance)
@@ -121,15 +159,22 @@ unsafe fn block_avx2(physics: &Physics, genomes: &[&Genome], instance: &Instance
 pub struct LanesEvaluator {
     pool: rayon::ThreadPool,
     isa: Isa,
+    /// Switch to the interleaved copy under `every-stage` ([`Isa::for_update`]).
+    by_update: bool,
 }
 
 impl LanesEvaluator {
     /// `threads = 0` uses every core; the instruction set is the widest this CPU has.
+    /// Under `every-stage` it runs the interleaved copy where there is one
+    /// ([`Isa::for_update`]).
     pub fn new(threads: usize) -> Result<Self, EvalError> {
-        Self::with_isa(threads, Isa::detect())
+        let mut e = Self::with_isa(threads, Isa::detect())?;
+        e.by_update = true;
+        Ok(e)
     }
 
-    /// A chosen instruction set (an error if this CPU lacks it).
+    /// Exactly the chosen instruction set, in both update modes (an error if this CPU lacks
+    /// it).
     pub fn with_isa(threads: usize, isa: Isa) -> Result<Self, EvalError> {
         if !Isa::available().contains(&isa) {
             return Err(EvalError::Invalid(format!(
@@ -145,6 +190,7 @@ impl LanesEvaluator {
         Ok(LanesEvaluator {
             pool: super::cpu::thread_pool(threads)?,
             isa,
+            by_update: false,
         })
     }
 
@@ -155,12 +201,27 @@ impl LanesEvaluator {
     pub fn isa(&self) -> Isa {
         self.isa
     }
+
+    /// The copy that runs under an update mode.
+    pub fn isa_for(&self, update: ControlUpdate) -> Isa {
+        if self.by_update {
+            self.isa.for_update(update)
+        } else {
+            self.isa
+        }
+    }
 }
 
 impl Evaluator for LanesEvaluator {
     fn name(&self) -> String {
+        let every = self.isa_for(ControlUpdate::EveryStage);
+        let interleaved = if every != self.isa {
+            format!("; {} x {} under every-stage", every.name(), every.lanes())
+        } else {
+            String::new()
+        };
         format!(
-            "cpu lanes (f32, {} x {} lanes, {} threads)",
+            "cpu lanes (f32, {} x {} lanes{interleaved}, {} threads)",
             self.isa.name(),
             self.isa.lanes(),
             self.threads()
@@ -175,8 +236,8 @@ impl Evaluator for LanesEvaluator {
     ) -> Result<Vec<RunCosts>, EvalError> {
         check_inputs(physics, genomes, instances)?;
         check_f32_steps(physics, instances, "lanes")?;
-        let width = self.isa.lanes();
-        let isa = self.isa;
+        let isa = self.isa_for(physics.reading.control_update);
+        let width = isa.lanes();
         let n = instances.len();
         // Work items: (instance, first genome of the block).
         let blocks: Vec<(usize, usize)> = (0..n)

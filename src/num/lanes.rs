@@ -218,7 +218,7 @@ impl<const N: usize> Real for Lanes<N> {
 /// The [`Real`] implementation of an explicit SIMD type, through its [`Simd`] operations.
 #[cfg(target_arch = "x86_64")]
 macro_rules! simd_real {
-    ($t:ident, $m:ident, $n:expr, $floor:expr, $all:expr, $any:expr, $mlane:expr, $mand:expr, $mor:expr, $mnot:expr, $msplat:expr) => {
+    ($t:ty, $m:ty, $n:expr, $floor:expr, $all:expr, $any:expr, $mlane:expr, $mand:expr, $mor:expr, $mnot:expr, $msplat:expr) => {
         impl Add for $t {
             type Output = Self;
             #[inline(always)]
@@ -382,7 +382,7 @@ macro_rules! simd_real {
 
 #[cfg(target_arch = "x86_64")]
 mod x86_real {
-    use super::super::simd::{F32x16, F32x4, F32x8, Simd, M16, M4, M8};
+    use super::super::simd::{F32x16, F32x4, F32x8, Simd, Two, TwoMask, M16, M4, M8};
     use super::super::{special, Mask, Real};
     use std::arch::x86_64::*;
     use std::ops::{Add, AddAssign, BitAnd, BitOr, BitXor, Div, Mul, Neg, Not, Sub};
@@ -430,6 +430,23 @@ mod x86_real {
         |a: M16, b: M16| M16(a.0 | b.0),
         |a: M16| M16(!a.0),
         |v: bool| M16(if v { 0xffff } else { 0 })
+    );
+    simd_real!(
+        Two<F32x16>,
+        TwoMask<M16>,
+        32,
+        |x: Two<F32x16>| Two(x.0.floor(), x.1.floor()),
+        |m: TwoMask<M16>| m.0.all() && m.1.all(),
+        |m: TwoMask<M16>| m.0.any() || m.1.any(),
+        |m: TwoMask<M16>, i: usize| if i < 16 {
+            m.0.lane(i)
+        } else {
+            m.1.lane(i - 16)
+        },
+        |a: TwoMask<M16>, b: TwoMask<M16>| TwoMask(a.0 & b.0, a.1 & b.1),
+        |a: TwoMask<M16>, b: TwoMask<M16>| TwoMask(a.0 | b.0, a.1 | b.1),
+        |a: TwoMask<M16>| TwoMask(!a.0, !a.1),
+        |v: bool| TwoMask(M16::splat(v), M16::splat(v))
     );
     // Silence "unused" for the items the macro brings in scope but a type does not need.
     #[allow(unused_imports)]

@@ -171,6 +171,122 @@ impl Simd for f32 {
     }
 }
 
+/// Two vectors stepped as one wider lane type: each operation runs on both halves, so the two
+/// independent dependency chains interleave in the out-of-order core (the controller's
+/// exp -> ln -> exp chains are latency-bound on one vector).
+#[derive(Clone, Copy, Debug)]
+#[repr(C)]
+pub struct Two<S>(pub S, pub S);
+
+/// The masks of [`Two`]: one per half.
+#[derive(Clone, Copy, Debug, PartialEq, Eq)]
+pub struct TwoMask<M>(pub M, pub M);
+
+impl<S: Simd> Simd for Two<S> {
+    type I = Two<S::I>;
+    type M = TwoMask<S::M>;
+    #[inline(always)]
+    fn splat(v: f32) -> Self {
+        Two(S::splat(v), S::splat(v))
+    }
+    #[inline(always)]
+    fn add(self, o: Self) -> Self {
+        Two(self.0.add(o.0), self.1.add(o.1))
+    }
+    #[inline(always)]
+    fn sub(self, o: Self) -> Self {
+        Two(self.0.sub(o.0), self.1.sub(o.1))
+    }
+    #[inline(always)]
+    fn mul(self, o: Self) -> Self {
+        Two(self.0.mul(o.0), self.1.mul(o.1))
+    }
+    #[inline(always)]
+    fn div(self, o: Self) -> Self {
+        Two(self.0.div(o.0), self.1.div(o.1))
+    }
+    #[inline(always)]
+    fn neg(self) -> Self {
+        Two(self.0.neg(), self.1.neg())
+    }
+    #[inline(always)]
+    fn abs(self) -> Self {
+        Two(self.0.abs(), self.1.abs())
+    }
+    #[inline(always)]
+    fn min(self, o: Self) -> Self {
+        Two(self.0.min(o.0), self.1.min(o.1))
+    }
+    #[inline(always)]
+    fn max(self, o: Self) -> Self {
+        Two(self.0.max(o.0), self.1.max(o.1))
+    }
+    #[inline(always)]
+    fn lt(self, o: Self) -> Self::M {
+        TwoMask(self.0.lt(o.0), self.1.lt(o.1))
+    }
+    #[inline(always)]
+    fn le(self, o: Self) -> Self::M {
+        TwoMask(self.0.le(o.0), self.1.le(o.1))
+    }
+    #[inline(always)]
+    fn eq(self, o: Self) -> Self::M {
+        TwoMask(self.0.eq(o.0), self.1.eq(o.1))
+    }
+    #[inline(always)]
+    fn select(m: Self::M, a: Self, b: Self) -> Self {
+        Two(S::select(m.0, a.0, b.0), S::select(m.1, a.1, b.1))
+    }
+    #[inline(always)]
+    fn bits(self) -> Self::I {
+        Two(self.0.bits(), self.1.bits())
+    }
+    #[inline(always)]
+    fn from_bits(i: Self::I) -> Self {
+        Two(S::from_bits(i.0), S::from_bits(i.1))
+    }
+    #[inline(always)]
+    fn isplat(v: i32) -> Self::I {
+        Two(S::isplat(v), S::isplat(v))
+    }
+    #[inline(always)]
+    fn iadd(a: Self::I, b: Self::I) -> Self::I {
+        Two(S::iadd(a.0, b.0), S::iadd(a.1, b.1))
+    }
+    #[inline(always)]
+    fn isub(a: Self::I, b: Self::I) -> Self::I {
+        Two(S::isub(a.0, b.0), S::isub(a.1, b.1))
+    }
+    #[inline(always)]
+    fn iand(a: Self::I, b: Self::I) -> Self::I {
+        Two(S::iand(a.0, b.0), S::iand(a.1, b.1))
+    }
+    #[inline(always)]
+    fn ior(a: Self::I, b: Self::I) -> Self::I {
+        Two(S::ior(a.0, b.0), S::ior(a.1, b.1))
+    }
+    #[inline(always)]
+    fn ishl23(a: Self::I) -> Self::I {
+        Two(S::ishl23(a.0), S::ishl23(a.1))
+    }
+    #[inline(always)]
+    fn isrl23(a: Self::I) -> Self::I {
+        Two(S::isrl23(a.0), S::isrl23(a.1))
+    }
+    #[inline(always)]
+    fn isra1(a: Self::I) -> Self::I {
+        Two(S::isra1(a.0), S::isra1(a.1))
+    }
+    #[inline(always)]
+    fn itof(a: Self::I) -> Self {
+        Two(S::itof(a.0), S::itof(a.1))
+    }
+    #[inline(always)]
+    fn inonzero(a: Self::I) -> Self::M {
+        TwoMask(S::inonzero(a.0), S::inonzero(a.1))
+    }
+}
+
 #[cfg(target_arch = "x86_64")]
 pub use x86::{F32x16, F32x4, F32x8, M16, M4, M8};
 

@@ -233,7 +233,7 @@ pub struct RunState<T: Real> {
 }
 
 /// Most lanes a [`RunState`] carries.
-pub const MAX_LANES: usize = 16;
+pub const MAX_LANES: usize = 32;
 
 /// What the controllers produce at one sample.
 #[derive(Debug, Clone, Copy)]
