@@ -16,7 +16,7 @@
 //! (median of 5 seeds): active sphere 1,420, ellipsoid 4,050, Rosenbrock 5,100; positive-only
 //! ellipsoid 5,840; active sphere at n = 72: 8,752 (3 seeds).
 
-use quadtune::optim::cmaes::{default_population, Cmaes};
+use quadtune::optim::cmaes::{default_population, Cmaes, CmaesState, MAX_STD};
 use quadtune::optim::{
     Bounds, Executor, Fitness, Optimizer, Problem, Termination, TerminationReason,
 };
@@ -247,4 +247,67 @@ fn default_population_and_restarts_double_it() {
         .init(&Bounds::new(vec![0.0; 72], vec![1.0; 72]).unwrap())
         .unwrap();
     assert_eq!(st.lambda, 4096);
+}
+
+/// pycma's `maxstd`: after every update no coordinate's standard deviation sigma sqrt(C_ii) is
+/// above 1/3 of its bound range, even on a slope whose optimum lies outside the box, where the
+/// evolution path stays long and sigma keeps growing (a large population, as on a GPU).
+#[test]
+fn standard_deviations_stay_within_a_third_of_the_box() {
+    fn slope(x: &[f64]) -> f64 {
+        -x.iter().sum::<f64>()
+    }
+    let n = 10;
+    let p = Func {
+        bounds: Bounds::new(vec![0.0; n], vec![1.0; n]).unwrap(),
+        f: slope,
+    };
+    struct StdSpy<'a> {
+        widest: &'a mut f64,
+        largest_sigma: &'a mut f64,
+        seen: &'a mut usize,
+    }
+    impl quadtune::optim::Observer<CmaesState> for StdSpy<'_> {
+        fn observe(
+            &mut self,
+            s: &quadtune::optim::State<CmaesState>,
+            _: quadtune::optim::Event,
+        ) -> anyhow::Result<()> {
+            let o = &s.opt;
+            for i in 0..o.n {
+                *self.widest = self.widest.max(o.sigma * o.cov[i * o.n + i].sqrt());
+            }
+            *self.largest_sigma = self.largest_sigma.max(o.sigma);
+            *self.seen += 1;
+            Ok(())
+        }
+    }
+    let (mut widest, mut largest_sigma, mut seen) = (0.0f64, 0.0f64, 0usize);
+    let cm = Cmaes {
+        population: 256,
+        max_restarts: 0,
+        ..Cmaes::default()
+    };
+    Executor::new(p, cm, 3)
+        .termination(Termination {
+            max_generations: 40,
+            ..Default::default()
+        })
+        .add_observer(StdSpy {
+            widest: &mut widest,
+            largest_sigma: &mut largest_sigma,
+            seen: &mut seen,
+        })
+        .run()
+        .unwrap();
+    eprintln!("widest std {widest}, largest sigma {largest_sigma}, {seen} states");
+    assert!(seen >= 30, "{seen} states observed");
+    assert!(
+        largest_sigma > MAX_STD,
+        "sigma never passed the cap ({largest_sigma}): the test does not exercise it"
+    );
+    assert!(
+        widest <= MAX_STD * (1.0 + 1e-12),
+        "a standard deviation reached {widest} > {MAX_STD}"
+    );
 }

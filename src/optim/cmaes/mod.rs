@@ -6,7 +6,9 @@
 //! boundary handler, `BoundTransform` (a periodic shift/mirror followed by a piecewise
 //! linear-quadratic map, `BoxConstraintsLinQuadTransformation` in pycma's
 //! transformations.py), so every evaluated point lies inside the bounds while the updates
-//! use the untransformed samples, as pycma does. Full covariance with rank-one and rank-mu
+//! use the untransformed samples, as pycma does; each coordinate's standard deviation is
+//! capped at 1/3 of its range after every update ([`MAX_STD`], pycma's `maxstd_boundrange`).
+//! Full covariance with rank-one and rank-mu
 //! updates, cumulative step-size adaptation, an eigendecomposition (nalgebra's
 //! `SymmetricEigen`) every `1 / ((c1 + cmu) n 10)` generations. pycma's stop criteria end a
 //! restart ([`StopReason`]); the next restart doubles the population and draws its mean
@@ -218,6 +220,36 @@ impl Params {
             chi_n,
         }
     }
+}
+
+/// The largest standard deviation of a coordinate, in the unit box: pycma's
+/// `maxstd_boundrange` = 1/3 of the bound range. Wider, the boundary transform folds most
+/// samples back into the box and the search degrades into uniform sampling (a population of
+/// 4096 grew sigma to 0.93 without it).
+pub const MAX_STD: f64 = 1.0 / 3.0;
+
+/// Caps each coordinate's standard deviation sigma sqrt(C_ii) at [`MAX_STD`], as pycma's
+/// `_stds_into_limits` does after each update: coordinate i of the distribution is scaled by
+/// f = MAX_STD / std_i (C's row and column i by f, so C_ii by f^2) and so is its evolution
+/// path p_c. pycma keeps the factors in a separate `sigma_vec`; folding them into C gives the
+/// same sampling distribution. Returns whether any coordinate was capped (C then needs a new
+/// eigendecomposition).
+fn cap_stds(st: &mut CmaesState) -> bool {
+    let n = st.n;
+    let mut capped = false;
+    for i in 0..n {
+        let std = st.sigma * st.cov[i * n + i].sqrt();
+        if std > MAX_STD {
+            let f = MAX_STD / std;
+            for j in 0..n {
+                st.cov[i * n + j] *= f;
+                st.cov[j * n + i] *= f;
+            }
+            st.pc[i] *= f;
+            capped = true;
+        }
+    }
+    capped
 }
 
 /// The default population 4 + floor(3 ln n).
@@ -515,6 +547,7 @@ impl Optimizer for Cmaes {
         st.sigma *= ((p.cs / p.damps) * (ps_norm / p.chi_n - 1.0))
             .min(1.0)
             .exp();
+        let capped = cap_stds(st);
         st.generation += 1;
         st.evaluations += fitness.len() as u64;
         let sorted: Vec<f64> = order.iter().map(|&k| fitness[k].value).collect();
@@ -524,7 +557,7 @@ impl Optimizer for Cmaes {
         st.median_history.push(median(&sorted));
         let every = (1.0 / ((p.c1 + p.cmu) * n as f64 * 10.0)).max(1.0) as u64;
         let mut reason = None;
-        if st.generation - st.eigen_generation >= every {
+        if capped || st.generation - st.eigen_generation >= every {
             if !self.decompose(st) {
                 reason = Some(StopReason::Numerical);
             }
