@@ -17,7 +17,8 @@ use rayon::prelude::*;
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum Isa {
     /// AVX-512 F/VL/DQ, two vectors interleaved: 32 lanes. Chosen for `every-stage` on an
-    /// AVX-512 CPU (a median 1.1x the single vector there over alternating runs; no gain under `zoh`).
+    /// AVX-512 CPU (a median 1.1x the single vector there over alternating runs; no gain
+    /// under `zoh`).
     Avx512x2,
     /// AVX-512 F/VL/DQ: 16 lanes.
     Avx512,
