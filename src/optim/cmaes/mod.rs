@@ -252,6 +252,15 @@ fn cap_stds(st: &mut CmaesState) -> bool {
     capped
 }
 
+/// D^{-1} B^T y: a step in the coordinates where the distribution is the unit normal
+/// (`b` the eigenvectors as columns, row-major; `d` the square roots of the eigenvalues).
+fn whiten(b: &[f64], d: &[f64], y: &[f64]) -> Vec<f64> {
+    let n = y.len();
+    (0..n)
+        .map(|j| (0..n).map(|i| b[i * n + j] * y[i]).sum::<f64>() / d[j])
+        .collect()
+}
+
 /// The default population 4 + floor(3 ln n).
 pub fn default_population(n: usize) -> usize {
     4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize
@@ -477,10 +486,10 @@ impl Optimizer for Cmaes {
         let asked = std::mem::take(&mut st.asked);
         let old = st.mean.clone();
         // Recombination: the new mean and the weighted steps y_i = (x_i - m) / sigma.
-        let ys: Vec<Vec<f64>> = order[..p.mu]
-            .iter()
-            .map(|&k| (0..n).map(|i| (asked[k][i] - old[i]) / st.sigma).collect())
-            .collect();
+        let sigma = st.sigma;
+        let step =
+            |k: usize| -> Vec<f64> { (0..n).map(|i| (asked[k][i] - old[i]) / sigma).collect() };
+        let ys: Vec<Vec<f64>> = order[..p.mu].iter().map(|&k| step(k)).collect();
         let yw: Vec<f64> = (0..n)
             .map(|i| p.weights.iter().zip(&ys).map(|(w, y)| w * y[i]).sum())
             .collect();
@@ -489,9 +498,7 @@ impl Optimizer for Cmaes {
         }
         // C^{-1/2} y_w = B D^{-1} B^T y_w.
         let b = &st.eig_vectors;
-        let bt_y: Vec<f64> = (0..n)
-            .map(|j| (0..n).map(|i| b[i * n + j] * yw[i]).sum::<f64>() / st.eig_sqrt[j])
-            .collect();
+        let bt_y = whiten(b, &st.eig_sqrt, &yw);
         let cinv_y: Vec<f64> = (0..n)
             .map(|i| (0..n).map(|j| b[i * n + j] * bt_y[j]).sum())
             .collect();
@@ -516,13 +523,8 @@ impl Optimizer for Cmaes {
             .zip(&p.negative_weights)
             .filter(|(_, &w)| w < 0.0)
             .map(|(&k, &w)| {
-                let y: Vec<f64> = (0..n).map(|i| (asked[k][i] - old[i]) / st.sigma).collect();
-                let z2: f64 = (0..n)
-                    .map(|j| {
-                        let v = (0..n).map(|i| b[i * n + j] * y[i]).sum::<f64>() / st.eig_sqrt[j];
-                        v * v
-                    })
-                    .sum();
+                let y = step(k);
+                let z2: f64 = whiten(b, &st.eig_sqrt, &y).iter().map(|v| v * v).sum();
                 (w * n as f64 / z2.max(f64::MIN_POSITIVE), y)
             })
             .collect();
