@@ -25,6 +25,14 @@ const CIRCLE_START: f32 = 5.0;
 const OUT_MAGIC: u32 = 0x51D0C0DEu;
 const GENOME_LEN: u32 = 72u;
 
+// The paths a pipeline is built with (gpu/kernel.rs `Variant`). llvmpipe, and GPUs within a
+// diverging warp, run both sides of a branch under lane masks: a path that no instance of the
+// dispatch takes still costs its arithmetic unless it is compiled out (on lavapipe the
+// every-stage, disturbance, noise and control-period code made a nominal zoh step 4.6x slower).
+override EVERY_STAGE: bool = false; // the controller at every RK4 stage (Params.update = 1)
+override DISTURBED: bool = false;   // some instance has a gust, turbulence, noise or rotor limits
+override PERIODIC: bool = false;    // some instance updates its controller every stride > 1 steps
+
 const F_GUST: u32 = 1u;
 const F_TURBULENCE: u32 = 2u;
 const F_NOISE: u32 = 4u;
@@ -50,7 +58,7 @@ struct Params {
     mixing: u32,         // 0: exact inverse, 1: eq. 15 as printed
     outer_thrust: u32,   // 0: live (floored), 1: hover
     derivative: u32,     // 0: measured rate, 1: error difference
-    update: u32,         // 0: zoh, 1: every RK4 stage
+    update: u32,         // 0: zoh, 1: every RK4 stage (the pipeline's EVERY_STAGE)
     n_genomes: u32,      // genomes in this chunk (gid.x)
     n_instances: u32,    // scenario instances (gid.y)
     samples_per_dispatch: u32,
@@ -165,14 +173,16 @@ struct Output {
 }
 
 @group(0) @binding(0) var<uniform> P: Params;
-@group(0) @binding(1) var<storage, read> genomes: array<f32>;
+@group(0) @binding(1) var<storage, read> genomes: array<vec4<f32>>; // GENOME_LEN / 4 per genome
 @group(0) @binding(2) var<storage, read> instances: array<InstanceEntry>;
 @group(0) @binding(3) var<storage, read_write> states: array<State>;
 @group(0) @binding(4) var<storage, read_write> outputs: array<Output>;
 
 // The invocation's genome offset, instance index and scenario code.
-var<private> gbase: u32;
-var<private> ie: u32;
+// This invocation's genome and instance, copied once: llvmpipe turns every storage read
+// inside the loop into a bounds-checked per-lane gather (1.7x and 1.2x of its zoh time).
+var<private> gk: array<vec4<f32>, 18>;
+var<private> inst: InstanceEntry;
 var<private> scode: u32;
 // The flown plant's constants, and the body force of the current step (wind + gust +
 // turbulence).
@@ -246,12 +256,15 @@ fn nlpid_term(k1: f32, k2: f32, mu: f32, alpha: f32, beta: f32) -> f32 {
     return nonlinear_gain(k1, k2, mu, beta) * signed_power(beta, alpha);
 }
 
-// Eq. 6 for loop l, parameters in genome order (k11 k12 k21 k22 k31 k32 mu1 mu2 mu3 a1 a2 a3).
+// Eq. 6 for loop l, parameters in genome order (k11 k12 k21 k22 | k31 k32 mu1 mu2 |
+// mu3 a1 a2 a3: three vec4s per loop).
 fn nlpid(l: u32, e: f32, ed: f32, ei: f32) -> f32 {
-    let b = gbase + l * 12u;
-    return nlpid_term(genomes[b], genomes[b + 1u], genomes[b + 6u], genomes[b + 9u], e)
-        + nlpid_term(genomes[b + 2u], genomes[b + 3u], genomes[b + 7u], genomes[b + 10u], ed)
-        + nlpid_term(genomes[b + 4u], genomes[b + 5u], genomes[b + 8u], genomes[b + 11u], ei);
+    let g0 = gk[3u * l];
+    let g1 = gk[3u * l + 1u];
+    let g2 = gk[3u * l + 2u];
+    return nlpid_term(g0.x, g0.y, g1.z, g2.y, e)
+        + nlpid_term(g0.z, g0.w, g1.w, g2.z, ed)
+        + nlpid_term(g1.x, g1.y, g2.x, g2.w, ei);
 }
 
 fn nlpid3(l0: u32, e: vec3<f32>, ed: vec3<f32>, ei: vec3<f32>) -> vec3<f32> {
@@ -374,10 +387,10 @@ struct Act {
     torque: vec3<f32>,
 }
 fn actuate(thrust: f32, torque: vec3<f32>) -> Act {
-    if (!pl_rotors) {
+    if (!DISTURBED || !pl_rotors) {
         return Act(thrust, torque);
     }
-    let e = &instances[ie];
+    let e = &inst;
     let h = 0.5;
     let f = thrust * (*e).rotor_inv_b;
     let tx = torque.x * (*e).rotor_inv_bl;
@@ -481,7 +494,7 @@ var<private> off_b: vec3<f32>;
 // instances/disturbance.rs Disturbance::step for step k at time t: the body force held over
 // the step (pl_force) and the noise on the measured states; advances the turbulence.
 fn disturbance(k: u32, t: f32) {
-    let e = &instances[ie];
+    let e = &inst;
     let flags = (*e).flags;
     pl_force = pl_wind;
     let key = vec2<u32>((*e).key0, (*e).key1);
@@ -509,7 +522,7 @@ fn disturbance(k: u32, t: f32) {
         pl_force = pl_wind + force;
     }
     noisy = (flags & F_NOISE) != 0u;
-    if (noisy) {
+    if (DISTURBED && noisy) {
         let a = normals4(vec4<u32>(k, 0u, 0u, 0u), key);
         let b = normals4(vec4<u32>(k, 1u, 0u, 0u), key);
         let c = normals4(vec4<u32>(k, 2u, 0u, 0u), key);
@@ -540,7 +553,7 @@ fn step_at(t: f32, t0: f32) -> f32 {
 
 fn reference(t: f32) -> Reference {
     if (scode == 0u) {
-        return Reference(instances[ie].step_size, vec4<f32>(0.0));
+        return Reference(inst.step_size, vec4<f32>(0.0));
     }
     if (scode == 3u) {
         return Reference(
@@ -611,7 +624,7 @@ fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
     var ed = rate;
     // The controller's own period h = stride dt (h = dt without a control period).
     if (!first) {
-        let k = kahan3(sum, carry, instances[ie].ctrl_half_dt * (prev + e));
+        let k = kahan3(sum, carry, inst.ctrl_half_dt * (prev + e));
         sum = k.s;
         carry = k.c;
     }
@@ -619,7 +632,7 @@ fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
         if (first) {
             ed = vec3<f32>(0.0);
         } else {
-            ed = (e - prev) * instances[ie].ctrl_inv_dt;
+            ed = (e - prev) * inst.ctrl_inv_dt;
         }
     }
     if (h == 1u) {
@@ -760,7 +773,7 @@ struct Aug {
 fn aug_of(t: f32, s: Plant, k: Kin, cs: Sample) -> Aug {
     var ea = cs.err_a;
     var eb = cs.err_b;
-    if (noisy) {
+    if (DISTURBED && noisy) {
         ea = ea + off_a;
         eb = eb + off_b;
     }
@@ -779,7 +792,7 @@ fn aug_of(t: f32, s: Plant, k: Kin, cs: Sample) -> Aug {
 }
 fn aug_derivative(t: f32, s: Plant, ia: vec3<f32>, ib: vec3<f32>) -> Aug {
     let k = kin_of(s.eul, s.vel, s.rate);
-    if (noisy) {
+    if (DISTURBED && noisy) {
         let m = measured(s);
         let km = kin_of(m.eul, m.vel, m.rate);
         return aug_of(t, s, k, control(t, m, km, false, false, ia, ib));
@@ -856,9 +869,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     }
     // Pairs are stored instance-major too.
     let i = j * P.n_genomes + gi;
-    gbase = gi * GENOME_LEN;
-    ie = j;
-    let sc = instances[j];
+    let gb = gi * (GENOME_LEN / 4u);
+    gk = array<vec4<f32>, 18>(
+        genomes[gb], genomes[gb + 1u], genomes[gb + 2u], genomes[gb + 3u], genomes[gb + 4u],
+        genomes[gb + 5u], genomes[gb + 6u], genomes[gb + 7u], genomes[gb + 8u],
+        genomes[gb + 9u], genomes[gb + 10u], genomes[gb + 11u], genomes[gb + 12u],
+        genomes[gb + 13u], genomes[gb + 14u], genomes[gb + 15u], genomes[gb + 16u],
+        genomes[gb + 17u],
+    );
+    inst = instances[j];
+    let sc = inst;
     scode = sc.code;
     let steps = sc.steps;
     let stride = sc.stride;
@@ -921,13 +941,13 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // One kinematics per state: the sample's controller and the first RK4 stage share it.
         let k0 = kin_of(x.eul, x.vel, x.rate);
         // This step's force and noise (nothing changes without flags: the nominal run).
-        if (sc.flags != 0u) {
+        if (DISTURBED && sc.flags != 0u) {
             disturbance(k, t);
         }
         // What the controllers measure.
         var xm = x;
         var km = k0;
-        if (noisy) {
+        if (DISTURBED && noisy) {
             xm = measured(x);
             km = kin_of(xm.eul, xm.vel, xm.rate);
         }
@@ -935,11 +955,11 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // every_stage_step, which writes inc_* (every-stage adds nothing at the last sample).
         var u_a: vec3<f32>;
         var u_b: vec3<f32>;
-        if (P.update == 0u) {
+        if (!EVERY_STAGE) {
             var cs: Sample;
             var te_a: vec3<f32>;
             var te_b: vec3<f32>;
-            if (stride == 1u || k % stride == 0u) {
+            if (!PERIODIC || stride == 1u || k % stride == 0u) {
                 cs = control(t, xm, km, true, first, vec3<f32>(0.0), vec3<f32>(0.0));
                 if (stride > 1u) {
                     held_a = cs.u_a;
@@ -948,7 +968,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 }
                 te_a = cs.err_a;
                 te_b = cs.err_b;
-                if (noisy) {
+                if (DISTURBED && noisy) {
                     te_a = te_a + off_a;
                     te_b = te_b + off_b;
                 }
@@ -982,7 +1002,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             u_a = cs.u_a;
             u_b = cs.u_b;
         }
-        if (P.update == 0u || !last) {
+        if (!EVERY_STAGE || !last) {
             let ka = kahan3(itae_a, itae_ca, inc_ta);
             itae_a = ka.s;
             itae_ca = ka.c;

@@ -260,11 +260,19 @@ fn parity_perturbed_instances() {
 
 /// The disturbance paths with nothing to add give the nominal run's numbers bit for bit: a
 /// zero-amplitude gust and zero-sigma turbulence (the force path runs and adds zeros), rotor
-/// limits too wide to bind, a control period of one dt and explicit unit step sizes. Also a
+/// limits too wide to bind, a control period of one dt and explicit unit step sizes, all in
+/// the program with every path compiled in; the lean nominal program against it. Also a
 /// chunked evaluation of a mixed set equals the unchunked one (the grid is instance-major).
 #[test]
 fn nominal_arithmetic_is_kept() {
-    let Some(mut g) = gpu("nominal_arithmetic_is_kept", GpuOptions::default()) else {
+    // One program for every set below (the disturbance and control-period paths compiled in
+    // whatever the set takes), so that the bits compare; the lean nominal program is checked
+    // against it at the end of each mode.
+    let all_paths = GpuOptions {
+        all_paths: true,
+        ..Default::default()
+    };
+    let Some(mut g) = gpu("nominal_arithmetic_is_kept", all_paths) else {
         return;
     };
     let mut rng = ChaCha8Rng::seed_from_u64(seed());
@@ -330,6 +338,35 @@ fn nominal_arithmetic_is_kept() {
             .iter()
             .filter(|r| !r.diverged)
             .all(|r| r.oscillation.iter().all(|v| v.is_finite())));
+        g.set_options(GpuOptions::default()).unwrap();
+        let lean = g
+            .evaluate(&ph, &pop, &nominal)
+            .expect("nominal, lean program");
+        g.set_options(all_paths).unwrap();
+        // The lean program computes the same values in a different compiled order: under zoh
+        // the same bits here, under every-stage within 5e-9 relative (f32 rounding; the
+        // parity tolerances against f64 are 1e-4 and looser).
+        for (i, (l, f)) in lean.iter().zip(&a).enumerate() {
+            if update == ControlUpdate::Zoh {
+                assert_eq!(l, f, "zoh, run {i}: the lean program changed the bits");
+            }
+            let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-30);
+            assert_eq!(l.diverged, f.diverged, "{update:?}, run {i}");
+            assert!(
+                rel(l.opi, f.opi) <= 1e-7,
+                "{update:?}, run {i}: {l:?} vs {f:?}"
+            );
+            for k in 0..l.itae.len() {
+                assert!(
+                    rel(l.itae[k], f.itae[k]) <= 1e-6,
+                    "{update:?}, run {i}, ITAE {k}"
+                );
+                assert!(
+                    rel(l.usqr[k], f.usqr[k]) <= 1e-6,
+                    "{update:?}, run {i}, USQR {k}"
+                );
+            }
+        }
     }
     // Chunked = unchunked on a mixed set (instances with different horizons and flags).
     let ph = physics(1.0, 2e-3);

@@ -4,7 +4,7 @@
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
 use crate::gpu::kernel::{
-    loop_iterations_per_dispatch, EvaluateKernel, DEFAULT_SAMPLES_PER_DISPATCH,
+    loop_iterations_per_dispatch, EvaluateKernel, Variant, DEFAULT_SAMPLES_PER_DISPATCH,
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
 };
 use crate::gpu::layout::{
@@ -39,6 +39,10 @@ pub struct GpuOptions {
     /// `Some(0)` leaves the outputs poisoned). Never set this in production.
     #[doc(hidden)]
     pub debug_max_dispatches: Option<u32>,
+    /// Compile the disturbance and control-period paths in whatever the instances take (tests:
+    /// one program for sets that would get different [`Variant`]s, so their bits compare).
+    #[doc(hidden)]
+    pub all_paths: bool,
 }
 
 impl Default for GpuOptions {
@@ -48,6 +52,7 @@ impl Default for GpuOptions {
             max_genomes_per_chunk: 0,
             unchecked_split: false,
             debug_max_dispatches: None,
+            all_paths: false,
         }
     }
 }
@@ -477,7 +482,17 @@ impl GpuEvaluator {
         self.ensure_buffers(per_chunk, ns, cap);
         let mut params = params_for(physics, spd);
         params.n_instances = ns as u32;
+        let variant = Variant {
+            every_stage: params.update == 1,
+            disturbed: self.options.all_paths || entries.iter().any(|e| e.flags != 0),
+            periodic: self.options.all_paths || entries.iter().any(|e| e.stride > 1),
+        };
         let ctx = self.ctx.clone();
+        let pipeline = self
+            .kernel
+            .pipeline(&ctx, variant)
+            .map_err(EvalError::Gpu)?
+            .clone();
         let b = self.buffers.as_ref().expect("buffers built");
         let (device, queue) = (&ctx.device, &ctx.queue);
         queue.write_buffer(&b.instances, 0, bytemuck::cast_slice(&entries));
@@ -512,7 +527,7 @@ impl GpuEvaluator {
                     label: Some("evaluate"),
                     timestamp_writes: None,
                 });
-                pass.set_pipeline(&self.kernel.pipeline);
+                pass.set_pipeline(&pipeline);
                 pass.set_bind_group(0, &b.bind_group, &[]);
                 pass.dispatch_workgroups(groups, ns as u32, 1);
             }

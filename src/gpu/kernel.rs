@@ -1,5 +1,6 @@
-//! The evaluation kernel: `shaders/evaluate.wgsl`'s pipeline and bind-group layout, compiled
-//! once per context inside an error scope (a WGSL error is an `Err`, not a panic).
+//! The evaluation kernel: `shaders/evaluate.wgsl`'s module and bind-group layout, compiled
+//! once per context inside an error scope (a WGSL error is an `Err`, not a panic), and one
+//! pipeline per [`Variant`], built when a dispatch first needs it.
 
 use super::context::GpuContext;
 use super::layout::{InstanceEntry, Output, Params, State};
@@ -26,11 +27,43 @@ pub const MAX_SAMPLES_PER_DISPATCH: u32 = 32_000;
 const _: () =
     assert!(loop_iterations_per_dispatch(MAX_SAMPLES_PER_DISPATCH) < LAVAPIPE_LOOP_LIMIT / 2);
 
+/// The paths a pipeline is compiled with (the shader's `override` constants). Both sides of a
+/// branch cost their arithmetic wherever lanes run under masks (llvmpipe always; a GPU in a
+/// diverging warp), so each dispatch runs the variant with only the paths its instances take.
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Default)]
+pub struct Variant {
+    /// The controller at every RK4 stage (`control_update = "every-stage"`), else zoh.
+    pub every_stage: bool,
+    /// Some instance has a gust, turbulence, sensor noise or rotor limits.
+    pub disturbed: bool,
+    /// Some instance updates its controller every `stride > 1` steps.
+    pub periodic: bool,
+}
+
+impl Variant {
+    const COUNT: usize = 8;
+
+    fn index(self) -> usize {
+        self.every_stage as usize | (self.disturbed as usize) << 1 | (self.periodic as usize) << 2
+    }
+
+    fn constants(self) -> [(&'static str, f64); 3] {
+        let f = |b: bool| if b { 1.0 } else { 0.0 };
+        [
+            ("EVERY_STAGE", f(self.every_stage)),
+            ("DISTURBED", f(self.disturbed)),
+            ("PERIODIC", f(self.periodic)),
+        ]
+    }
+}
+
 /// The compiled kernel.
 #[derive(Debug)]
 pub struct EvaluateKernel {
-    pub pipeline: wgpu::ComputePipeline,
+    module: wgpu::ShaderModule,
+    pipeline_layout: wgpu::PipelineLayout,
     pub layout: wgpu::BindGroupLayout,
+    pipelines: [Option<wgpu::ComputePipeline>; Variant::COUNT],
 }
 
 fn storage(binding: u32, read_only: bool, min: u64) -> wgpu::BindGroupLayoutEntry {
@@ -73,7 +106,7 @@ impl EvaluateKernel {
                     },
                     count: None,
                 },
-                storage(1, true, 4),
+                storage(1, true, 16),
                 storage(2, true, size_of::<InstanceEntry>() as u64),
                 storage(3, false, size_of::<State>() as u64),
                 storage(4, false, size_of::<Output>() as u64),
@@ -84,18 +117,50 @@ impl EvaluateKernel {
             bind_group_layouts: &[Some(&layout)],
             immediate_size: 0,
         });
-        let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-            label: Some("evaluate"),
-            layout: Some(&pipeline_layout),
-            module: &module,
-            entry_point: Some("main"),
-            compilation_options: Default::default(),
-            cache: None,
-        });
         if let Some(e) = pollster::block_on(scope.pop()) {
             return Err(format!("shaders/evaluate.wgsl does not compile: {e}"));
         }
+        let mut kernel = EvaluateKernel {
+            module,
+            pipeline_layout,
+            layout,
+            pipelines: Default::default(),
+        };
+        // The nominal zoh pipeline now, so that a shader the driver rejects fails here.
+        kernel.pipeline(ctx, Variant::default())?;
         ctx.check_health()?;
-        Ok(EvaluateKernel { pipeline, layout })
+        Ok(kernel)
+    }
+
+    /// The pipeline of `variant`, compiled on first use.
+    pub fn pipeline(
+        &mut self,
+        ctx: &GpuContext,
+        variant: Variant,
+    ) -> Result<&wgpu::ComputePipeline, String> {
+        let slot = &mut self.pipelines[variant.index()];
+        if slot.is_none() {
+            let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
+            let pipeline = ctx
+                .device
+                .create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
+                    label: Some("evaluate"),
+                    layout: Some(&self.pipeline_layout),
+                    module: &self.module,
+                    entry_point: Some("main"),
+                    compilation_options: wgpu::PipelineCompilationOptions {
+                        constants: &variant.constants(),
+                        ..Default::default()
+                    },
+                    cache: None,
+                });
+            if let Some(e) = pollster::block_on(scope.pop()) {
+                return Err(format!(
+                    "shaders/evaluate.wgsl does not compile for {variant:?}: {e}"
+                ));
+            }
+            *slot = Some(pipeline);
+        }
+        Ok(slot.as_ref().expect("compiled above"))
     }
 }
