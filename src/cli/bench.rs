@@ -37,7 +37,7 @@ pub struct BenchArgs {
     )]
     pub sizes: Vec<usize>,
     /// Backends: reference (f64), cpu (f32 lanes, the widest instruction set; interleaved
-    /// under every-stage on AVX-512), cpu-avx512x2, cpu-avx512, cpu-avx2, cpu-baseline (one
+    /// under every-stage on AVX-512), cpu-avx512x2, cpu-avx512, cpu-avx2x2, cpu-avx2, cpu-baseline (one
     /// lane copy each, in both modes), gpu (any adapter, lavapipe included).
     /// Default: reference, cpu and, when an adapter exists, gpu.
     #[arg(long, value_delimiter = ',')]
@@ -202,6 +202,10 @@ fn evaluators(
                 n.clone(),
                 Box::new(LanesEvaluator::with_isa(threads, Isa::Avx512x2)?),
             )),
+            "cpu-avx2x2" => out.push((
+                n.clone(),
+                Box::new(LanesEvaluator::with_isa(threads, Isa::Avx2x2)?),
+            )),
             "cpu-avx2" => out.push((
                 n.clone(),
                 Box::new(LanesEvaluator::with_isa(threads, Isa::Avx2)?),
@@ -221,7 +225,7 @@ fn evaluators(
             },
             other => anyhow::bail!(
                 "--backends: '{other}' is not a backend (allowed: reference, cpu, \
-                 cpu-avx512x2, cpu-avx512, cpu-avx2, cpu-baseline, gpu)"
+                 cpu-avx512x2, cpu-avx512, cpu-avx2x2, cpu-avx2, cpu-baseline, gpu)"
             ),
         }
     }
@@ -252,8 +256,8 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         cpu: cpu_model(),
         logical_cpus: std::thread::available_parallelism().map_or(0, |n| n.get()),
         cpu_features: cpu_features(),
-        lanes_isa: isa.name(),
-        lanes: isa.lanes(),
+        lanes_isa: isa.for_update(ControlUpdate::Zoh).name(),
+        lanes: isa.for_update(ControlUpdate::Zoh).lanes(),
         every_stage_isa: isa.for_update(ControlUpdate::EveryStage).name(),
         every_stage_lanes: isa.for_update(ControlUpdate::EveryStage).lanes(),
         adapter,

@@ -22,6 +22,8 @@ pub enum Isa {
     Avx512x2,
     /// AVX-512 F/VL/DQ: 16 lanes.
     Avx512,
+    /// AVX2, two vectors interleaved: 16 lanes.
+    Avx2x2,
     /// AVX2 (+ FMA, which the kernel does not use: every path rounds alike): 8 lanes.
     Avx2,
     /// The architecture's baseline: 4 lanes.
@@ -51,27 +53,36 @@ impl Isa {
     /// Every instruction set this CPU runs, widest first.
     pub fn available() -> Vec<Isa> {
         let best = Isa::detect();
-        [Isa::Avx512x2, Isa::Avx512, Isa::Avx2, Isa::Baseline]
-            .into_iter()
-            .filter(|i| i.level() <= best.level())
-            .collect()
+        [
+            Isa::Avx512x2,
+            Isa::Avx512,
+            Isa::Avx2x2,
+            Isa::Avx2,
+            Isa::Baseline,
+        ]
+        .into_iter()
+        .filter(|i| i.level() <= best.level())
+        .collect()
     }
 
     /// The instruction-set level a variant needs (a CPU runs every variant up to its own).
     fn level(self) -> u8 {
         match self {
             Isa::Avx512x2 | Isa::Avx512 => 3,
-            Isa::Avx2 => 2,
+            Isa::Avx2x2 | Isa::Avx2 => 2,
             Isa::Baseline => 1,
         }
     }
 
-    /// The copy to run for an update mode: under `every-stage` the controller's four
-    /// evaluations a step are long exp/ln chains, and two interleaved AVX-512 vectors keep
-    /// more of them in flight (`quadtune-gpu bench --backends cpu-avx512,cpu-avx512x2`).
+    /// The copy to run for an update mode: the controller's exp/ln chains are long, and two
+    /// interleaved vectors keep more of them in flight. On AVX-512 that paid under
+    /// `every-stage` only (a median 1.1x; nothing under `zoh`); on AVX2 in both modes (an AMD
+    /// EPYC: 1.08x `zoh`, 1.23x `every-stage`). `quadtune-gpu bench --backends
+    /// cpu-avx512,cpu-avx512x2,cpu-avx2,cpu-avx2x2` measures it.
     pub fn for_update(self, update: ControlUpdate) -> Isa {
         match (self, update) {
             (Isa::Avx512, ControlUpdate::EveryStage) => Isa::Avx512x2,
+            (Isa::Avx2, _) => Isa::Avx2x2,
             (isa, _) => isa,
         }
     }
@@ -80,6 +91,7 @@ impl Isa {
         match self {
             Isa::Avx512x2 => 32,
             Isa::Avx512 => 16,
+            Isa::Avx2x2 => 16,
             Isa::Avx2 => 8,
             Isa::Baseline => 4,
         }
@@ -89,6 +101,7 @@ impl Isa {
         match self {
             Isa::Avx512x2 => "avx512x2",
             Isa::Avx512 => "avx512",
+            Isa::Avx2x2 => "avx2x2",
             Isa::Avx2 => "avx2",
             Isa::Baseline => "baseline",
         }
@@ -111,6 +124,9 @@ impl Isa {
             #[cfg(target_arch = "x86_64")]
             // SAFETY: as above.
             Isa::Avx2 => unsafe { block_avx2(physics, genomes, instance) },
+            #[cfg(target_arch = "x86_64")]
+            // SAFETY: as above.
+            Isa::Avx2x2 => unsafe { block_avx2x2(physics, genomes, instance) },
             #[cfg(target_arch = "x86_64")]
             Isa::Baseline => block::<crate::num::F32x4>(physics, genomes, instance),
             #[cfg(not(target_arch = "x86_64"))]
@@ -156,18 +172,27 @@ unsafe fn block_avx2(physics: &Physics, genomes: &[&Genome], instance: &Instance
     block::<crate::num::F32x8>(physics, genomes, instance)
 }
 
+#[cfg(target_arch = "x86_64")]
+#[target_feature(enable = "avx2,fma")]
+unsafe fn block_avx2x2(
+    physics: &Physics,
+    genomes: &[&Genome],
+    instance: &Instance,
+) -> Vec<RunCosts> {
+    block::<crate::num::simd::Two<crate::num::F32x8>>(physics, genomes, instance)
+}
+
 /// The lane-parallel f32 evaluator on a pool of `threads` threads.
 pub struct LanesEvaluator {
     pool: rayon::ThreadPool,
     isa: Isa,
-    /// Switch to the interleaved copy under `every-stage` ([`Isa::for_update`]).
+    /// Switch to the interleaved copy by update mode ([`Isa::for_update`]).
     by_update: bool,
 }
 
 impl LanesEvaluator {
     /// `threads = 0` uses every core; the instruction set is the widest this CPU has.
-    /// Under `every-stage` it runs the interleaved copy where there is one
-    /// ([`Isa::for_update`]).
+    /// It runs the interleaved copy where that was measured faster ([`Isa::for_update`]).
     pub fn new(threads: usize) -> Result<Self, EvalError> {
         let mut e = Self::with_isa(threads, Isa::detect())?;
         e.by_update = true;
@@ -215,16 +240,17 @@ impl LanesEvaluator {
 
 impl Evaluator for LanesEvaluator {
     fn name(&self) -> String {
+        let zoh = self.isa_for(ControlUpdate::Zoh);
         let every = self.isa_for(ControlUpdate::EveryStage);
-        let interleaved = if every != self.isa {
+        let interleaved = if every != zoh {
             format!("; {} x {} under every-stage", every.name(), every.lanes())
         } else {
             String::new()
         };
         format!(
             "cpu lanes (f32, {} x {} lanes{interleaved}, {} threads)",
-            self.isa.name(),
-            self.isa.lanes(),
+            zoh.name(),
+            zoh.lanes(),
             self.threads()
         )
     }

@@ -448,6 +448,19 @@ mod x86_real {
         |a: TwoMask<M16>| TwoMask(!a.0, !a.1),
         |v: bool| TwoMask(M16::splat(v), M16::splat(v))
     );
+    simd_real!(
+        Two<F32x8>,
+        TwoMask<M8>,
+        16,
+        |x: Two<F32x8>| Two(x.0.floor(), x.1.floor()),
+        |m: TwoMask<M8>| m.0.all() && m.1.all(),
+        |m: TwoMask<M8>| m.0.any() || m.1.any(),
+        |m: TwoMask<M8>, i: usize| if i < 8 { m.0.lane(i) } else { m.1.lane(i - 8) },
+        |a: TwoMask<M8>, b: TwoMask<M8>| TwoMask(a.0 & b.0, a.1 & b.1),
+        |a: TwoMask<M8>, b: TwoMask<M8>| TwoMask(a.0 | b.0, a.1 | b.1),
+        |a: TwoMask<M8>| TwoMask(!a.0, !a.1),
+        |v: bool| TwoMask(M8::splat(v), M8::splat(v))
+    );
     // Silence "unused" for the items the macro brings in scope but a type does not need.
     #[allow(unused_imports)]
     use Simd as _;
