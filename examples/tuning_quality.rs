@@ -11,6 +11,8 @@
 //!   population 4096, IPOP restarts) and `ga-4096` (GA, population 4096), the GPU user's
 //!   comparison (issue target 2). `NAME@B1,B2` is not supported: budgets are shared.
 //! - `QT_TQ_THREADS`: evaluator threads (0 = every core, the default).
+//! - `QT_TQ_BACKEND`: `cpu` (the lane evaluator, the default), `gpu` (any adapter, lavapipe
+//!   included) or `reference`.
 //! - `QT_TQ_OBJECTIVE`: `paper` (eq. 19 alone, the default: the optimisers are compared on
 //!   the OPI, as the pycma peer is) or `flyable` (the tuner's default objective).
 //! - `QT_TQ_JSON`: also write every run's readings to this file.
@@ -146,6 +148,12 @@ fn main() -> anyhow::Result<()> {
         s.parse()
             .map_err(|_| anyhow::anyhow!("QT_TQ_THREADS: {s:?} must be a non-negative integer"))
     })?;
+    let backend = match std::env::var("QT_TQ_BACKEND").as_deref() {
+        Err(_) | Ok("cpu") => Backend::Cpu,
+        Ok("gpu") => Backend::Gpu,
+        Ok("reference") => Backend::Reference,
+        Ok(b) => anyhow::bail!("QT_TQ_BACKEND: {b:?} must be cpu, gpu or reference"),
+    };
     let objective = match std::env::var("QT_TQ_OBJECTIVE").as_deref() {
         Err(_) | Ok("paper") => Objective::Paper,
         Ok("flyable") => Objective::Flyable,
@@ -166,7 +174,7 @@ fn main() -> anyhow::Result<()> {
             t.generations = NO_GENERATION_LIMIT;
             t.time_budget_s = 0.0;
             t.checkpoint_every = 0;
-            t.backend = Backend::Cpu;
+            t.backend = backend;
             t.cpu_threads = threads;
             if let Some(p) = set.population {
                 match set.kind {
@@ -179,8 +187,7 @@ fn main() -> anyhow::Result<()> {
                 std::process::id(),
                 set.name
             ));
-            let evaluator =
-                make_evaluator(Backend::Cpu, threads).map_err(|e| anyhow::anyhow!("{e}"))?;
+            let evaluator = make_evaluator(backend, threads).map_err(|e| anyhow::anyhow!("{e}"))?;
             let t0 = Instant::now();
             let out = quadtune::tune::run_with(&cfg, &dir, None, None, Vec::new(), evaluator);
             let wall_s = t0.elapsed().as_secs_f64();

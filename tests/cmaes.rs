@@ -251,7 +251,7 @@ fn default_population_and_restarts_double_it() {
 
 /// pycma's `maxstd`: after every update no coordinate's standard deviation sigma sqrt(C_ii) is
 /// above 1/3 of its bound range, even on a slope whose optimum lies outside the box, where the
-/// evolution path stays long and sigma keeps growing (a large population, as on a GPU).
+/// evolution path stays long and CSA keeps raising sigma (a large population, as on a GPU).
 #[test]
 fn standard_deviations_stay_within_a_third_of_the_box() {
     fn slope(x: &[f64]) -> f64 {
@@ -302,9 +302,12 @@ fn standard_deviations_stay_within_a_third_of_the_box() {
         .unwrap();
     eprintln!("widest std {widest}, largest sigma {largest_sigma}, {seen} states");
     assert!(seen >= 30, "{seen} states observed");
+    // The slope pulls every coordinate outward and CSA keeps raising sigma: the cap must
+    // bind (the widest standard deviation sits on it) and never be passed.
     assert!(
-        largest_sigma > MAX_STD,
-        "sigma never passed the cap ({largest_sigma}): the test does not exercise it"
+        widest >= MAX_STD * (1.0 - 1e-9),
+        "the cap never bound (widest std {widest}, largest sigma {largest_sigma}): the test \
+         does not exercise it"
     );
     assert!(
         widest <= MAX_STD * (1.0 + 1e-12),

@@ -7,7 +7,8 @@
 //! linear-quadratic map, `BoxConstraintsLinQuadTransformation` in pycma's
 //! transformations.py), so every evaluated point lies inside the bounds while the updates
 //! use the untransformed samples, as pycma does; each coordinate's standard deviation is
-//! capped at 1/3 of its range after every update ([`MAX_STD`], pycma's `maxstd_boundrange`).
+//! capped at 1/3 of its range after every update ([`MAX_STD`], pycma's `maxstd_boundrange`,
+//! here by capping sigma).
 //! Full covariance with rank-one and rank-mu
 //! updates, cumulative step-size adaptation, an eigendecomposition (nalgebra's
 //! `SymmetricEigen`) every `1 / ((c1 + cmu) n 10)` generations. pycma's stop criteria end a
@@ -228,28 +229,19 @@ impl Params {
 /// 4096 grew sigma to 0.93 without it).
 pub const MAX_STD: f64 = 1.0 / 3.0;
 
-/// Caps each coordinate's standard deviation sigma sqrt(C_ii) at [`MAX_STD`], as pycma's
-/// `_stds_into_limits` does after each update: coordinate i of the distribution is scaled by
-/// f = MAX_STD / std_i (C's row and column i by f, so C_ii by f^2) and so is its evolution
-/// path p_c. pycma keeps the factors in a separate `sigma_vec`; folding them into C gives the
-/// same sampling distribution. Returns whether any coordinate was capped (C then needs a new
-/// eigendecomposition).
-fn cap_stds(st: &mut CmaesState) -> bool {
+/// Caps each coordinate's standard deviation sigma sqrt(C_ii) at [`MAX_STD`] by capping
+/// sigma: sigma <= MAX_STD / max_i sqrt(C_ii), after each update. pycma scales the capped
+/// coordinates alone (its `sigma_vec`); folded into C that way here (session 4), a population
+/// of 4096 kept its evolution path long, cumulative step-size adaptation kept raising sigma
+/// (3.6 by generation 40) and the cap kept shrinking C under it, generation after generation.
+/// Capping sigma keeps the shape C has learnt and stops the growth where the box ends:
+/// best OPI 0.47 against 0.57 after 163,840 evaluations (seed 1, default case).
+fn cap_sigma(st: &mut CmaesState) {
     let n = st.n;
-    let mut capped = false;
-    for i in 0..n {
-        let std = st.sigma * st.cov[i * n + i].sqrt();
-        if std > MAX_STD {
-            let f = MAX_STD / std;
-            for j in 0..n {
-                st.cov[i * n + j] *= f;
-                st.cov[j * n + i] *= f;
-            }
-            st.pc[i] *= f;
-            capped = true;
-        }
+    let widest = (0..n).map(|i| st.cov[i * n + i].sqrt()).fold(0.0, f64::max);
+    if st.sigma * widest > MAX_STD {
+        st.sigma = MAX_STD / widest;
     }
-    capped
 }
 
 /// D^{-1} B^T y: a step in the coordinates where the distribution is the unit normal
@@ -549,7 +541,7 @@ impl Optimizer for Cmaes {
         st.sigma *= ((p.cs / p.damps) * (ps_norm / p.chi_n - 1.0))
             .min(1.0)
             .exp();
-        let capped = cap_stds(st);
+        cap_sigma(st);
         st.generation += 1;
         st.evaluations += fitness.len() as u64;
         let sorted: Vec<f64> = order.iter().map(|&k| fitness[k].value).collect();
@@ -559,7 +551,7 @@ impl Optimizer for Cmaes {
         st.median_history.push(median(&sorted));
         let every = (1.0 / ((p.c1 + p.cmu) * n as f64 * 10.0)).max(1.0) as u64;
         let mut reason = None;
-        if capped || st.generation - st.eigen_generation >= every {
+        if st.generation - st.eigen_generation >= every {
             if !self.decompose(st) {
                 reason = Some(StopReason::Numerical);
             }
