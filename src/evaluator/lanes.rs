@@ -77,7 +77,7 @@ impl Isa {
     /// The copy to run for an update mode: the controller's exp/ln chains are long, and two
     /// interleaved vectors keep more of them in flight. On AVX-512 that paid under
     /// `every-stage` only (a median 1.1x; nothing under `zoh`); on AVX2 in both modes (an AMD
-    /// EPYC: 1.08x `zoh`, 1.23x `every-stage`). `quadtune-gpu bench --backends
+    /// EPYC: 1.11x `zoh`, 1.18x `every-stage`). `quadtune-gpu bench --backends
     /// cpu-avx512,cpu-avx512x2,cpu-avx2,cpu-avx2x2` measures it.
     pub fn for_update(self, update: ControlUpdate) -> Isa {
         match (self, update) {
