@@ -32,6 +32,8 @@ const GENOME_LEN: u32 = 72u;
 override EVERY_STAGE: bool = false; // the controller at every RK4 stage (Params.update = 1)
 override DISTURBED: bool = false;   // some instance has a gust, turbulence, noise or rotor limits
 override PERIODIC: bool = false;    // some instance updates its controller every stride > 1 steps
+override CURVED: bool = false;      // some instance flies the circle or the helix
+override SQUARE: bool = false;      // some instance flies the square
 
 const F_GUST: u32 = 1u;
 const F_TURBULENCE: u32 = 2u;
@@ -555,11 +557,14 @@ fn reference(t: f32) -> Reference {
     if (scode == 0u) {
         return Reference(inst.step_size, vec4<f32>(0.0));
     }
-    if (scode == 3u) {
+    if (SQUARE && scode == 3u) {
         return Reference(
             vec4<f32>(step_at(t, 10.0) - step_at(t, 50.0), step_at(t, 30.0) - step_at(t, 70.0), 1.0, 1.0),
             vec4<f32>(0.0),
         );
+    }
+    if (!CURVED) {
+        return Reference(inst.step_size, vec4<f32>(0.0)); // not reached: no curve in the set
     }
     // Circle (1) and helix (2).
     var x = 0.0;

@@ -39,8 +39,9 @@ pub struct GpuOptions {
     /// `Some(0)` leaves the outputs poisoned). Never set this in production.
     #[doc(hidden)]
     pub debug_max_dispatches: Option<u32>,
-    /// Compile the disturbance and control-period paths in whatever the instances take (tests:
-    /// one program for sets that would get different [`Variant`]s, so their bits compare).
+    /// Compile every path in (disturbances, control period, each reference kind) whatever the
+    /// instances take (tests: one program for sets that would get different [`Variant`]s, so
+    /// their bits compare).
     #[doc(hidden)]
     pub all_paths: bool,
 }
@@ -486,6 +487,8 @@ impl GpuEvaluator {
             every_stage: params.update == 1,
             disturbed: self.options.all_paths || entries.iter().any(|e| e.flags != 0),
             periodic: self.options.all_paths || entries.iter().any(|e| e.stride > 1),
+            curved: self.options.all_paths || entries.iter().any(|e| e.code == 1 || e.code == 2),
+            square: self.options.all_paths || entries.iter().any(|e| e.code == 3),
         };
         let ctx = self.ctx.clone();
         let pipeline = self

@@ -38,21 +38,31 @@ pub struct Variant {
     pub disturbed: bool,
     /// Some instance updates its controller every `stride > 1` steps.
     pub periodic: bool,
+    /// Some instance flies the circle or the helix.
+    pub curved: bool,
+    /// Some instance flies the square.
+    pub square: bool,
 }
 
 impl Variant {
-    const COUNT: usize = 8;
+    const COUNT: usize = 32;
 
     fn index(self) -> usize {
-        self.every_stage as usize | (self.disturbed as usize) << 1 | (self.periodic as usize) << 2
+        self.every_stage as usize
+            | (self.disturbed as usize) << 1
+            | (self.periodic as usize) << 2
+            | (self.curved as usize) << 3
+            | (self.square as usize) << 4
     }
 
-    fn constants(self) -> [(&'static str, f64); 3] {
+    fn constants(self) -> [(&'static str, f64); 5] {
         let f = |b: bool| if b { 1.0 } else { 0.0 };
         [
             ("EVERY_STAGE", f(self.every_stage)),
             ("DISTURBED", f(self.disturbed)),
             ("PERIODIC", f(self.periodic)),
+            ("CURVED", f(self.curved)),
+            ("SQUARE", f(self.square)),
         ]
     }
 }
