@@ -135,7 +135,8 @@ impl GpuEvaluator {
         Self::new(Arc::new(ctx), options)
     }
 
-    /// On an existing context (compiles the kernel once).
+    /// On an existing context (compiles the shader module and the nominal pipeline once; the
+    /// other variants when a batch first needs them).
     pub fn new(ctx: Arc<GpuContext>, options: GpuOptions) -> Result<Self, EvalError> {
         let kernel = EvaluateKernel::new(&ctx).map_err(EvalError::Gpu)?;
         let mut ev = GpuEvaluator {
