@@ -29,7 +29,7 @@ const GENOME_LEN: u32 = 72u;
 // diverging warp, run both sides of a branch under lane masks: a path that no instance of the
 // dispatch takes still costs its arithmetic unless it is compiled out (on lavapipe the
 // every-stage, disturbance, noise and control-period code made a nominal zoh step 4.6x slower).
-override EVERY_STAGE: bool = false; // the controller at every RK4 stage (Params.update = 1)
+override EVERY_STAGE: bool = false; // the controller at every RK4 stage, else zoh
 override DISTURBED: bool = false;   // some instance has a gust, turbulence, noise or rotor limits
 override PERIODIC: bool = false;    // some instance updates its controller every stride > 1 steps
 override CURVED: bool = false;      // some instance flies the circle or the helix
@@ -60,13 +60,13 @@ struct Params {
     mixing: u32,         // 0: exact inverse, 1: eq. 15 as printed
     outer_thrust: u32,   // 0: live (floored), 1: hover
     derivative: u32,     // 0: measured rate, 1: error difference
-    update: u32,         // 0: zoh, 1: every RK4 stage (the pipeline's EVERY_STAGE)
     n_genomes: u32,      // genomes in this chunk (gid.x)
     n_instances: u32,    // scenario instances (gid.y)
     samples_per_dispatch: u32,
     one: f32,            // 1.0, opaque to the compiler: keeps Kahan compensation alive
     rates: u32,          // 0: kinematic output rates, 1: body-frame states u..r
     _pad0: u32,
+    _pad1: u32,
 }
 
 // One scenario instance: its plant (sim.rs RunSetup::for_lanes, in f32), reference,
@@ -180,12 +180,10 @@ struct Output {
 @group(0) @binding(3) var<storage, read_write> states: array<State>;
 @group(0) @binding(4) var<storage, read_write> outputs: array<Output>;
 
-// The invocation's genome offset, instance index and scenario code.
 // This invocation's genome and instance, copied once: llvmpipe turns every storage read
 // inside the loop into a bounds-checked per-lane gather (1.7x and 1.2x of its zoh time).
 var<private> gk: array<vec4<f32>, 18>;
 var<private> inst: InstanceEntry;
-var<private> scode: u32;
 // The flown plant's constants, and the body force of the current step (wind + gust +
 // turbulence).
 var<private> pl_gyro: vec3<f32>;
@@ -554,10 +552,10 @@ fn step_at(t: f32, t0: f32) -> f32 {
 }
 
 fn reference(t: f32) -> Reference {
-    if (scode == 0u) {
+    if (inst.code == 0u) {
         return Reference(inst.step_size, vec4<f32>(0.0));
     }
-    if (SQUARE && scode == 3u) {
+    if (SQUARE && inst.code == 3u) {
         return Reference(
             vec4<f32>(step_at(t, 10.0) - step_at(t, 50.0), step_at(t, 30.0) - step_at(t, 70.0), 1.0, 1.0),
             vec4<f32>(0.0),
@@ -584,7 +582,7 @@ fn reference(t: f32) -> Reference {
     }
     var z = 1.0;
     var dz = 0.0;
-    if (scode == 2u) {
+    if (inst.code == 2u) {
         z = 0.2 * t;
         dz = 0.2;
     }
@@ -883,26 +881,24 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         genomes[gb + 17u],
     );
     inst = instances[j];
-    let sc = inst;
-    scode = sc.code;
-    let steps = sc.steps;
-    let stride = sc.stride;
-    pl_gyro = sc.gyro.xyz;
-    pl_inv_i = sc.inv_i.xyz;
-    pl_wind = sc.wind_force.xyz;
-    pl_torque = sc.wind_torque.xyz;
-    pl_inv_mass = sc.inv_mass;
+    let steps = inst.steps;
+    let stride = inst.stride;
+    pl_gyro = inst.gyro.xyz;
+    pl_inv_i = inst.inv_i.xyz;
+    pl_wind = inst.wind_force.xyz;
+    pl_torque = inst.wind_torque.xyz;
+    pl_inv_mass = inst.inv_mass;
     pl_force = pl_wind;
-    pl_rotors = (sc.flags & F_ROTORS) != 0u;
+    pl_rotors = (inst.flags & F_ROTORS) != 0u;
     noisy = false;
 
     var st = states[i];
     if (st.initialized == 0u) {
         // The host clears the buffer: every other field starts at zero.
-        st.pos = vec4<f32>(sc.init_pos.xyz, 0.0);
-        st.eul = vec4<f32>(sc.init_eul.xyz, 0.0);
-        st.vel = vec4<f32>(sc.init_vel.xyz, 0.0);
-        st.rate = vec4<f32>(sc.init_rate.xyz, 0.0);
+        st.pos = vec4<f32>(inst.init_pos.xyz, 0.0);
+        st.eul = vec4<f32>(inst.init_eul.xyz, 0.0);
+        st.vel = vec4<f32>(inst.init_vel.xyz, 0.0);
+        st.rate = vec4<f32>(inst.init_rate.xyz, 0.0);
         st.initialized = 1u;
     }
     x = Plant(st.pos.xyz, st.eul.xyz, st.vel.xyz, st.rate.xyz);
@@ -946,7 +942,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // One kinematics per state: the sample's controller and the first RK4 stage share it.
         let k0 = kin_of(x.eul, x.vel, x.rate);
         // This step's force and noise (nothing changes without flags: the nominal run).
-        if (DISTURBED && sc.flags != 0u) {
+        if (DISTURBED && inst.flags != 0u) {
             disturbance(k, t);
         }
         // What the controllers measure.
@@ -1022,7 +1018,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             usqr_cb = qb.c;
         }
         // sim.rs accumulate_oscillation: squared control differences inside the window.
-        if (k >= sc.osc_from) {
+        if (k >= inst.osc_from) {
             let da = u_a - up_a;
             let db = u_b - up_b;
             osc_a = osc_a + da * da;

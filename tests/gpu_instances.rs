@@ -265,9 +265,9 @@ fn parity_perturbed_instances() {
 /// chunked evaluation of a mixed set equals the unchunked one (the grid is instance-major).
 #[test]
 fn nominal_arithmetic_is_kept() {
-    // One program for every set below (the disturbance and control-period paths compiled in
-    // whatever the set takes), so that the bits compare; the lean nominal program is checked
-    // against it at the end of each mode.
+    // One program for every set below (every path compiled in, whatever the set takes), so
+    // that the bits compare; the lean nominal program is checked against it at the end of
+    // each mode.
     let all_paths = GpuOptions {
         all_paths: true,
         ..Default::default()

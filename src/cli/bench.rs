@@ -37,8 +37,9 @@ pub struct BenchArgs {
     )]
     pub sizes: Vec<usize>,
     /// Backends: reference (f64), cpu (f32 lanes, the widest instruction set; interleaved
-    /// under every-stage on AVX-512), cpu-avx512x2, cpu-avx512, cpu-avx2x2, cpu-avx2, cpu-baseline (one
-    /// lane copy each, in both modes), gpu (any adapter, lavapipe included).
+    /// under every-stage on AVX-512 and in both modes on AVX2), cpu-avx512x2, cpu-avx512,
+    /// cpu-avx2x2, cpu-avx2, cpu-baseline (one lane copy each, in both modes), gpu (any
+    /// adapter, lavapipe included).
     /// Default: reference, cpu and, when an adapter exists, gpu.
     #[arg(long, value_delimiter = ',')]
     pub backends: Vec<String>,

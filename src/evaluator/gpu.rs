@@ -331,10 +331,6 @@ pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
             Derivative::MeasuredRate => 0,
             Derivative::ErrorDifference => 1,
         },
-        update: match su.update {
-            ControlUpdate::Zoh => 0,
-            ControlUpdate::EveryStage => 1,
-        },
         n_genomes: 0,
         n_instances: 0,
         samples_per_dispatch,
@@ -344,6 +340,7 @@ pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
             RateSource::BodyStates => 1,
         },
         _pad0: 0,
+        _pad1: 0,
     }
 }
 
@@ -484,12 +481,11 @@ impl GpuEvaluator {
         self.ensure_buffers(per_chunk, ns, cap);
         let mut params = params_for(physics, spd);
         params.n_instances = ns as u32;
-        let variant = Variant {
-            every_stage: params.update == 1,
-            disturbed: self.options.all_paths || entries.iter().any(|e| e.flags != 0),
-            periodic: self.options.all_paths || entries.iter().any(|e| e.stride > 1),
-            curved: self.options.all_paths || entries.iter().any(|e| e.code == 1 || e.code == 2),
-            square: self.options.all_paths || entries.iter().any(|e| e.code == 3),
+        let every_stage = physics.reading.control_update == ControlUpdate::EveryStage;
+        let variant = if self.options.all_paths {
+            Variant::all_paths(every_stage)
+        } else {
+            Variant::for_instances(every_stage, &entries)
         };
         let ctx = self.ctx.clone();
         let pipeline = self

@@ -4,6 +4,7 @@
 
 use super::context::GpuContext;
 use super::layout::{InstanceEntry, Output, Params, State};
+use crate::model::scenario::Scenario;
 use std::num::NonZeroU64;
 
 /// The shader source (compiled into the binary).
@@ -46,6 +47,29 @@ pub struct Variant {
 
 impl Variant {
     const COUNT: usize = 32;
+
+    /// The paths a dispatch of these instance rows takes.
+    pub fn for_instances(every_stage: bool, entries: &[InstanceEntry]) -> Variant {
+        let flies = |s: Scenario| entries.iter().any(|e| e.code == s.code());
+        Variant {
+            every_stage,
+            disturbed: entries.iter().any(|e| e.flags != 0),
+            periodic: entries.iter().any(|e| e.stride > 1),
+            curved: flies(Scenario::Circle) || flies(Scenario::Helix),
+            square: flies(Scenario::Square),
+        }
+    }
+
+    /// Every path compiled in (tests compare sets that would get different variants).
+    pub fn all_paths(every_stage: bool) -> Variant {
+        Variant {
+            every_stage,
+            disturbed: true,
+            periodic: true,
+            curved: true,
+            square: true,
+        }
+    }
 
     fn index(self) -> usize {
         self.every_stage as usize

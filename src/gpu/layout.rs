@@ -38,7 +38,6 @@ pub struct Params {
     pub mixing: u32,
     pub outer_thrust: u32,
     pub derivative: u32,
-    pub update: u32,
     /// Genomes in this chunk (the grid's x).
     pub n_genomes: u32,
     /// Scenario instances (the grid's y).
@@ -49,6 +48,7 @@ pub struct Params {
     /// 0: kinematic output rates, 1: body-frame states (reading.rates).
     pub rates: u32,
     pub _pad0: u32,
+    pub _pad1: u32,
 }
 
 /// Bits of [`InstanceEntry::flags`]: which disturbance paths an instance runs.
@@ -209,8 +209,8 @@ pub fn host_layout() -> Vec<StructLayout> {
             size_of::<Params>(),
             members!(Params; gravity, dt, half_dt, sixth_dt, inv_dt, mass, hover_thrust,
                 min_thrust, altitude_sign, max_position, max_velocity, max_tilt, max_rate,
-                feedforward, mixing, outer_thrust, derivative, update, n_genomes, n_instances,
-                samples_per_dispatch, one, rates, _pad0),
+                feedforward, mixing, outer_thrust, derivative, n_genomes, n_instances,
+                samples_per_dispatch, one, rates, _pad0, _pad1),
         ),
         (
             "InstanceEntry",
@@ -245,8 +245,8 @@ const _: () = {
     assert!(offset_of!(Params, gravity) == 0);
     assert!(offset_of!(Params, max_rate) == 48);
     assert!(offset_of!(Params, feedforward) == 52);
-    assert!(offset_of!(Params, samples_per_dispatch) == 80);
-    assert!(offset_of!(Params, rates) == 88);
+    assert!(offset_of!(Params, samples_per_dispatch) == 76);
+    assert!(offset_of!(Params, rates) == 84);
 
     assert!(size_of::<InstanceEntry>() == 23 * 16);
     assert!(offset_of!(InstanceEntry, noise_rate) == 17 * 16);

@@ -234,8 +234,8 @@ pub const MAX_STD: f64 = 1.0 / 3.0;
 /// coordinates alone (its `sigma_vec`); folded into C that way here (session 4), a population
 /// of 4096 kept its evolution path long, cumulative step-size adaptation kept raising sigma
 /// (3.6 by generation 40) and the cap kept shrinking C under it, generation after generation.
-/// Capping sigma keeps the shape C has learnt and stops the growth where the box ends:
-/// best OPI 0.47 against 0.57 after 163,840 evaluations (seed 1, default case).
+/// Capping sigma keeps the shape C has learnt and stops the growth where the box ends: median
+/// best OPI 0.46 against 0.55 after 163,840 evaluations (seeds 1-3, default case; README).
 fn cap_sigma(st: &mut CmaesState) {
     let n = st.n;
     let widest = (0..n).map(|i| st.cov[i * n + i].sqrt()).fold(0.0, f64::max);
