@@ -177,10 +177,7 @@ fn main() -> anyhow::Result<()> {
             t.backend = backend;
             t.cpu_threads = threads;
             if let Some(p) = set.population {
-                match set.kind {
-                    OptimizerKind::Cmaes => t.cmaes_population = p,
-                    _ => t.population = p,
-                }
+                t.set_optimizer_population(p);
             }
             let dir = std::env::temp_dir().join(format!(
                 "quadtune-tq-{}-{}-{seed}",

@@ -69,9 +69,73 @@ fn the_default_command_is_tune() {
 }
 
 #[test]
+fn population_sets_the_chosen_optimizers_own() {
+    let dump = |args: &[&str]| {
+        let o = run(&[args, &["--dump-config"]].concat());
+        assert!(
+            o.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&o.stderr)
+        );
+        quadtune::config::Config::from_toml_str(&String::from_utf8(o.stdout).unwrap(), "d")
+            .unwrap()
+            .tune
+    };
+    let d = dump(&[]);
+    assert_eq!(
+        (d.population, d.nsga2_population, d.cmaes_population),
+        (256, 64, 0)
+    );
+    let n = dump(&["--optimizer", "nsga2", "--population", "24"]);
+    assert_eq!(
+        (n.population, n.nsga2_population, n.cmaes_population),
+        (256, 24, 0)
+    );
+    let c = dump(&["--optimizer", "cmaes", "--population", "4096"]);
+    assert_eq!(
+        (c.population, c.nsga2_population, c.cmaes_population),
+        (256, 64, 4096)
+    );
+    let g = dump(&["--population", "512"]);
+    assert_eq!(
+        (g.population, g.nsga2_population, g.cmaes_population),
+        (512, 64, 0)
+    );
+    // The same value twice is accepted; two different ones are refused.
+    let c = dump(&[
+        "--optimizer",
+        "cmaes",
+        "--population",
+        "40",
+        "--cmaes-population",
+        "40",
+    ]);
+    assert_eq!(c.cmaes_population, 40);
+    let o = run(&[
+        "--optimizer",
+        "cmaes",
+        "--population",
+        "40",
+        "--cmaes-population",
+        "50",
+        "--dump-config",
+    ]);
+    assert!(!o.status.success());
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("--cmaes-population 50") && e.contains("give one"),
+        "{e}"
+    );
+}
+
+#[test]
 fn bad_flags_name_the_field() {
     for (args, want) in [
         (&["--population", "1"][..], "tune.population = 1"),
+        (
+            &["--optimizer", "nsga2", "--population", "1"][..],
+            "tune.nsga2_population = 1",
+        ),
         (&["--population", "0"][..], "tune.population = 0"),
         (&["--loops", "x,w"][..], "unknown loop 'w'"),
         (
@@ -221,7 +285,8 @@ fn tunes_on_the_gpu_backend_when_an_adapter_exists() {
 #[test]
 fn cmaes_with_an_evaluation_budget_runs_end_to_end() {
     let d = tmp("cmaes");
-    let mut args = TINY.to_vec();
+    // TINY without its `-p 8`, which would set CMA-ES's population too.
+    let mut args = TINY[..TINY.len() - 2].to_vec();
     args.extend([
         "--optimizer",
         "cmaes",

@@ -33,6 +33,23 @@ fn sorting_and_crowding_by_hand() {
     assert!((d[1] - 2.0).abs() < 1e-12, "{d:?}");
 }
 
+#[test]
+fn constrained_domination_ranks_the_violation_first() {
+    let feasible = f2(5.0, 5.0);
+    let slightly = f2(1.0, 1.0).with_violation(0.1);
+    let badly = f2(0.5, 0.5).with_violation(0.3);
+    // Better objectives do not help an infeasible individual.
+    assert!(dominates(&feasible, &slightly) && dominates(&feasible, &badly));
+    assert!(dominates(&slightly, &badly) && !dominates(&badly, &slightly));
+    // Equal violations compare by the objectives.
+    let also = f2(1.5, 1.5).with_violation(0.1);
+    assert!(dominates(&slightly, &also));
+    assert_eq!(
+        non_dominated_sort(&[badly, also, slightly, feasible, f2(6.0, 4.0)]),
+        vec![3, 2, 1, 0, 0]
+    );
+}
+
 /// ZDT1 (Zitzler, Deb & Thiele 2000): f1 = x1, f2 = g (1 - sqrt(x1 / g)),
 /// g = 1 + 9 mean(x2..xn); the front is g = 1.
 struct Zdt1(Bounds);
@@ -112,7 +129,7 @@ fn tuner_front_is_non_dominated_and_members_load() {
             "tune.optimizer=\"nsga2\"".to_string(),
             // Eq. 19's halves and their sum, as the paper scores them.
             "tune.objective=\"paper\"".to_string(),
-            "tune.population=24".to_string(),
+            "tune.nsga2_population=24".to_string(),
             "tune.generations=3".to_string(),
             "tune.time_budget_s=0".to_string(),
         ])

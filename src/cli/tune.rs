@@ -41,7 +41,8 @@ pub struct TuneArgs {
     /// (tune.cmaes_population).
     #[arg(long)]
     pub cmaes_population: Option<usize>,
-    /// Individuals per generation (tune.population).
+    /// Individuals per generation of the chosen optimiser (tune.population for the GA,
+    /// tune.nsga2_population for NSGA-II, tune.cmaes_population for CMA-ES's first restart).
     #[arg(long, short = 'p')]
     pub population: Option<usize>,
     /// Generations after the initial population (tune.generations).
@@ -127,7 +128,6 @@ impl TuneArgs {
             optimizer,
             max_evaluations,
             cmaes_population,
-            population,
             generations,
             seed,
             stall_generations,
@@ -146,6 +146,15 @@ impl TuneArgs {
             require_hurwitz,
             include_config_gains
         );
+        if let Some(p) = self.population {
+            if let (OptimizerKind::Cmaes, Some(c)) = (t.optimizer, self.cmaes_population) {
+                anyhow::ensure!(
+                    c == p,
+                    "--population {p} and --cmaes-population {c} both set                      tune.cmaes_population; give one"
+                );
+            }
+            t.set_optimizer_population(p);
+        }
         if self.max_evaluations.is_some_and(|m| m > 0) && self.generations.is_none() {
             t.generations = NO_GENERATION_LIMIT;
         }
@@ -367,7 +376,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
             .map_or("paper's".to_string(), |h| format!("{h} s")),
         match t.optimizer {
             OptimizerKind::Ga => format!("GA population {}", t.population),
-            OptimizerKind::Nsga2 => format!("NSGA-II population {}", t.population),
+            OptimizerKind::Nsga2 => format!("NSGA-II population {}", t.nsga2_population),
             OptimizerKind::Cmaes => format!(
                 "CMA-ES population {} (IPOP, {} restarts)",
                 if t.cmaes_population == 0 {

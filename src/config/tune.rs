@@ -46,8 +46,8 @@ pub enum OptimizerKind {
     Ga,
     /// CMA-ES with IPOP restarts on the unit box (`cmaes_*`).
     Cmaes,
-    /// NSGA-II on eq. 19's two halves J1 (ITAE) and J2 (USQR), population `population`,
-    /// the GA's crossover and mutation.
+    /// NSGA-II on eq. 19's two halves J1 (ITAE) and J2 (USQR), population
+    /// `nsga2_population`, the GA's crossover and mutation.
     Nsga2,
 }
 
@@ -143,7 +143,8 @@ pub struct TuneConfig {
     pub cvar_alpha: f64,
     /// The optimiser: "ga" (default) | "cmaes" | "nsga2".
     pub optimizer: OptimizerKind,
-    /// Individuals per generation (GA).
+    /// Individuals per generation (GA). `--population` sets the chosen optimiser's own
+    /// population (this one, `nsga2_population` or `cmaes_population`).
     pub population: usize,
     /// Generations bred after the initial population (a stop criterion).
     pub generations: u64,
@@ -182,6 +183,9 @@ pub struct TuneConfig {
     /// CMA-ES population of the first restart (0: 4 + floor(3 ln genes)); IPOP doubles it
     /// at each restart.
     pub cmaes_population: usize,
+    /// NSGA-II individuals per generation. Smaller than the GA's: on this two-objective
+    /// problem more generations pay better than a wider front (docs/dev-notes/optimisers.md).
+    pub nsga2_population: usize,
     /// CMA-ES initial step size as a fraction of each gene's bound width.
     pub cmaes_sigma0: f64,
     /// CMA-ES restarts after the first run (0: none).
@@ -239,6 +243,7 @@ impl Default for TuneConfig {
             mutation_sigma: 0.1,
             mutation_eta: 20.0,
             cmaes_population: 0,
+            nsga2_population: 64,
             cmaes_sigma0: 0.25,
             cmaes_restarts: 9,
             cmaes_active: true,
@@ -319,6 +324,25 @@ fn range_err(field: &str, value: impl std::fmt::Display, range: &str) -> String 
 }
 
 impl TuneConfig {
+    /// The chosen optimiser's population key and its value as configured (CMA-ES: 0 for
+    /// its default).
+    pub fn population_field(&self) -> (&'static str, usize) {
+        match self.optimizer {
+            OptimizerKind::Ga => ("tune.population", self.population),
+            OptimizerKind::Nsga2 => ("tune.nsga2_population", self.nsga2_population),
+            OptimizerKind::Cmaes => ("tune.cmaes_population", self.cmaes_population),
+        }
+    }
+
+    /// Sets the chosen optimiser's population (what `--population` does).
+    pub fn set_optimizer_population(&mut self, population: usize) {
+        match self.optimizer {
+            OptimizerKind::Ga => self.population = population,
+            OptimizerKind::Nsga2 => self.nsga2_population = population,
+            OptimizerKind::Cmaes => self.cmaes_population = population,
+        }
+    }
+
     /// Checks every field; the error names the field and its allowed range.
     pub fn validate(&self) -> Result<(), String> {
         let w = self.oscillation_weight;
@@ -385,6 +409,13 @@ impl TuneConfig {
             if !(v.is_finite() && v >= 0.0) {
                 return Err(range_err(f, v, "[0, inf), finite"));
             }
+        }
+        if self.nsga2_population < 2 {
+            return Err(range_err(
+                "nsga2_population",
+                self.nsga2_population,
+                "[2, inf)",
+            ));
         }
         if self.cmaes_population == 1 {
             return Err(range_err(

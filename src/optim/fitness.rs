@@ -14,6 +14,12 @@ pub struct Fitness {
     /// one objective.
     #[serde(default)]
     pub objectives: Option<[f64; 2]>,
+    /// How far the individual is outside a constraint (0: inside), which NSGA-II ranks
+    /// before its objectives (Deb et al. 2002, constrained domination); for the tuner the
+    /// flyable objective's oscillation penalty. Single-objective optimisers read `value`,
+    /// which already holds it.
+    #[serde(default)]
+    pub violation: f64,
 }
 
 impl Fitness {
@@ -23,6 +29,7 @@ impl Fitness {
             value,
             diverged: diverged || !value.is_finite(),
             objectives: None,
+            violation: 0.0,
         }
     }
 
@@ -32,6 +39,11 @@ impl Fitness {
             objectives: Some(objectives),
             ..Fitness::new(value, diverged)
         }
+    }
+
+    /// The same score with a constraint violation (see [`Fitness::violation`]).
+    pub fn with_violation(self, violation: f64) -> Self {
+        Fitness { violation, ..self }
     }
 
     /// The same score with `diverged` set for a non-finite value.

@@ -20,7 +20,7 @@
 pub mod problem;
 pub mod rundir;
 
-use crate::config::tune::{Objective, OptimizerKind};
+use crate::config::tune::Objective;
 use crate::config::Config;
 use crate::evaluator::{make_evaluator, Evaluator, Genome};
 use crate::model::controller::Gains;
@@ -97,17 +97,8 @@ pub fn check_memory(cfg: &Config, available: Option<u64>) -> anyhow::Result<()> 
     };
     let t = &cfg.tune;
     let genes = t.genes().len();
-    let (field, individuals) = match t.optimizer {
-        OptimizerKind::Ga | OptimizerKind::Nsga2 => ("tune.population", t.population as u64),
-        OptimizerKind::Cmaes => (
-            "tune.cmaes_population",
-            if t.cmaes_population == 0 {
-                crate::optim::cmaes::default_population(genes) as u64
-            } else {
-                t.cmaes_population as u64
-            },
-        ),
-    };
+    let (field, _) = t.population_field();
+    let individuals = problem::optimizer_population(t) as u64;
     // Every instance of the set, and the flyable objective's still-air probe if one is added.
     let mut instances = cfg.instances();
     if t.objective == Objective::Flyable {
@@ -166,10 +157,7 @@ pub fn host_time_per_generation(
     generations: u64,
 ) -> anyhow::Result<std::time::Duration> {
     let mut c = cfg.clone();
-    match c.tune.optimizer {
-        OptimizerKind::Cmaes => c.tune.cmaes_population = population,
-        _ => c.tune.population = population,
-    }
+    c.tune.set_optimizer_population(population);
     c.tune.generations = generations;
     c.tune.time_budget_s = 0.0;
     c.tune.max_evaluations = 0;

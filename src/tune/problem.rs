@@ -244,7 +244,8 @@ impl Problem for QuadProblem {
             let diverged = all.iter().any(|c| c.diverged);
             let runs = &all[..self.set_len];
             let opi: Vec<f64> = runs.iter().map(|c| c.opi).collect();
-            let v = t.aggregate.of(&opi, t.cvar_alpha) + self.penalty(all);
+            let penalty = self.penalty(all);
+            let v = t.aggregate.of(&opi, t.cvar_alpha) + penalty;
             // J1 and J2, aggregated over the instances like the score; a diverged run has
             // the penalty in both.
             let halves: Vec<[f64; 2]> = runs
@@ -262,7 +263,9 @@ impl Problem for QuadProblem {
                 t.aggregate.of(&v, t.cvar_alpha)
             });
             out[i] = if v.is_finite() {
-                Fitness::with_objectives(v, diverged, j)
+                // NSGA-II keeps the oscillation penalty out of J1 and J2 and ranks by it first:
+                // a front of chattering controllers is no use to anyone.
+                Fitness::with_objectives(v, diverged, j).with_violation(penalty)
             } else {
                 Fitness::new(self.reject, true)
             };
@@ -283,11 +286,12 @@ pub fn optimizer(cfg: &Config, map: &GenomeMap) -> AnyOptimizer {
     }
 }
 
-/// The NSGA-II the configuration describes: the GA's population, crossover and mutation.
+/// The NSGA-II the configuration describes: its own population, the GA's crossover and
+/// mutation.
 pub fn nsga2(cfg: &Config, map: &GenomeMap) -> Nsga2 {
     let g = ga(cfg, map);
     Nsga2 {
-        population: g.population,
+        population: cfg.tune.nsga2_population,
         crossover: g.crossover,
         crossover_rate: g.crossover_rate,
         mutation: g.mutation,
@@ -305,6 +309,17 @@ pub fn objectives(w: &crate::sim::cost::CostWeights, itae: &[f64; 6], usqr: &[f6
         j[1] += a.axis_weight * a.usqr_weight * usqr[i] / a.usqr_norm;
     }
     j
+}
+
+/// The chosen optimiser's individuals per generation (CMA-ES: its first restart's, with 0
+/// resolved to 4 + floor(3 ln genes)).
+pub fn optimizer_population(t: &TuneConfig) -> usize {
+    match t.population_field() {
+        (_, 0) if t.optimizer == OptimizerKind::Cmaes => {
+            crate::optim::cmaes::default_population(t.genes().len())
+        }
+        (_, p) => p,
+    }
 }
 
 /// The CMA-ES the configuration describes.

@@ -41,7 +41,7 @@ pub fn write_atomic_bytes(path: &Path, bytes: &[u8]) -> anyhow::Result<()> {
 }
 
 /// The first bytes of a checkpoint: the format and its version.
-pub const CHECKPOINT_MAGIC: &[u8; 8] = b"QTCKPT02";
+pub const CHECKPOINT_MAGIC: &[u8; 8] = b"QTCKPT03";
 
 /// A run state as checkpoint bytes: the magic, then the [`Snapshot`] in postcard (f64s as
 /// 8 little-endian bytes, integers as varints).

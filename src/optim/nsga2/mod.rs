@@ -5,6 +5,9 @@
 //!
 //! Objectives come from [`Fitness::objectives`]; a diverged individual is dominated by every
 //! one that did not diverge, and diverged ones rank among themselves by their value.
+//! Constraints are Deb's constrained domination on [`Fitness::violation`]: of two
+//! individuals with different violations the smaller one dominates (so every feasible one
+//! dominates every infeasible one), and only equal violations compare by the objectives.
 
 use super::bounds::Bounds;
 use super::fitness::Fitness;
@@ -53,12 +56,14 @@ impl Nsga2State {
     }
 }
 
-/// Whether `a` Pareto-dominates `b` (both minimised).
+/// Whether `a` dominates `b` (both minimised): Pareto dominance under Deb's constrained
+/// domination.
 pub fn dominates(a: &Fitness, b: &Fitness) -> bool {
     match (a.diverged, b.diverged) {
         (false, true) => true,
         (true, false) => false,
         (true, true) => a.value < b.value,
+        (false, false) if a.violation != b.violation => a.violation < b.violation,
         (false, false) => {
             let (x, y) = (objectives(a), objectives(b));
             x[0] <= y[0] && x[1] <= y[1] && (x[0] < y[0] || x[1] < y[1])
