@@ -30,7 +30,7 @@ const GENOME_LEN: u32 = 72u;
 // dispatch takes still costs its arithmetic unless it is compiled out (on lavapipe the
 // every-stage, disturbance, noise and control-period code made a nominal zoh step 4.6x slower).
 override EVERY_STAGE: bool = false; // the controller at every RK4 stage, else zoh
-override DISTURBED: bool = false;   // some instance has a gust, turbulence, noise or rotor limits
+override DISTURBED: bool = false;   // some instance has a gust, turbulence, noise, rotor limits or a motor lag
 override PERIODIC: bool = false;    // some instance updates its controller every stride > 1 steps
 override CURVED: bool = false;      // some instance flies the circle or the helix
 override SQUARE: bool = false;      // some instance flies the square
@@ -39,6 +39,7 @@ const F_GUST: u32 = 1u;
 const F_TURBULENCE: u32 = 2u;
 const F_NOISE: u32 = 4u;
 const F_ROTORS: u32 = 8u;
+const F_MOTOR_LAG: u32 = 16u;
 const TURBULENCE_BLOCK: u32 = 3u;
 
 // What every instance shares (the controller's nominal m, the reading, dt, the bounds).
@@ -104,13 +105,17 @@ struct InstanceEntry {
     rotor_inv_bl: f32,
     rotor_inv_d: f32,
     rotor_max_sq: f32,
+    motor_decay: f32,       // model.rs MotorLag: exp(-dt / tau) and (1 - decay) tau / dt
+    motor_mean: f32,
     code: u32,              // 0 step, 1 circle, 2 helix, 3 square
     steps: u32,             // N: samples k = 0..=N, N plant steps
     stride: u32,            // the controller updates every stride samples
     osc_from: u32,          // the first sample of the oscillation window
-    flags: u32,             // F_GUST | F_TURBULENCE | F_NOISE | F_ROTORS
+    flags: u32,             // F_GUST | F_TURBULENCE | F_NOISE | F_ROTORS | F_MOTOR_LAG
     key0: u32,              // Philox key of the instance seed
     key1: u32,
+    _pad0: u32,
+    _pad1: u32,
 }
 
 struct State {
@@ -151,6 +156,7 @@ struct State {
     osc_b: vec4<f32>,
     dry_y1: vec4<f32>,
     dry_y2: vec4<f32>,
+    motor: vec4<f32>,  // the rotors' squared speeds under a motor lag
     sample: u32,       // samples taken so far
     diverged: u32,
     initialized: u32,  // 0 after the host clears the buffer: the first dispatch initialises
@@ -193,6 +199,7 @@ var<private> pl_torque: vec3<f32>;
 var<private> pl_inv_mass: f32;
 var<private> pl_force: vec3<f32>;
 var<private> pl_rotors: bool;
+var<private> pl_lag: bool;
 
 // ---------------------------------------------------------------- numerics ------------
 
@@ -386,10 +393,7 @@ struct Act {
     thrust: f32,
     torque: vec3<f32>,
 }
-fn actuate(thrust: f32, torque: vec3<f32>) -> Act {
-    if (!DISTURBED || !pl_rotors) {
-        return Act(thrust, torque);
-    }
+fn squared_speeds(thrust: f32, torque: vec3<f32>) -> vec4<f32> {
     let e = &inst;
     let h = 0.5;
     let f = thrust * (*e).rotor_inv_b;
@@ -398,17 +402,41 @@ fn actuate(thrust: f32, torque: vec3<f32>) -> Act {
     let tz = torque.z * (*e).rotor_inv_d;
     let s13 = h * (f - tz);
     let s24 = h * (f + tz);
-    let o = vec4<f32>(h * (s13 - tx), h * (s24 - ty), h * (s13 + tx), h * (s24 + ty));
-    let mx = vec4<f32>((*e).rotor_max_sq);
+    return vec4<f32>(h * (s13 - tx), h * (s24 - ty), h * (s13 + tx), h * (s24 + ty));
+}
+fn from_squared(c: vec4<f32>) -> Act {
+    let bl = inst.rotor_bl;
+    return Act(
+        inst.rotor_b * (c.x + c.y + c.z + c.w),
+        vec3<f32>(bl * (c.z - c.x), bl * (c.w - c.y), inst.rotor_d * (c.y + c.w - c.x - c.z)),
+    );
+}
+fn actuate(thrust: f32, torque: vec3<f32>) -> Act {
+    if (!DISTURBED || !pl_rotors) {
+        return Act(thrust, torque);
+    }
+    let o = squared_speeds(thrust, torque);
+    let mx = vec4<f32>(inst.rotor_max_sq);
     if (!(any(o < vec4<f32>(0.0)) || any(mx < o))) {
         return Act(thrust, torque);
     }
-    let c = min(max(o, vec4<f32>(0.0)), mx);
-    let bl = (*e).rotor_bl;
-    return Act(
-        (*e).rotor_b * (c.x + c.y + c.z + c.w),
-        vec3<f32>(bl * (c.z - c.x), bl * (c.w - c.y), (*e).rotor_d * (c.y + c.w - c.x - c.z)),
-    );
+    return from_squared(min(max(o, vec4<f32>(0.0)), mx));
+}
+
+// sim.rs held_actuation (model.rs MotorLag::step): under a motor lag the rotors' squared
+// speeds move toward the clamped command held over the step, and they deliver their exact
+// mean over it. They start at the first command.
+var<private> motor: vec4<f32>;
+var<private> lag_act: Act;  // every-stage: the lagged actuation held over the step's stages
+fn lagged_actuation(thrust: f32, torque: vec3<f32>, first: bool) -> Act {
+    let mx = vec4<f32>(inst.rotor_max_sq);
+    let aim = min(max(squared_speeds(thrust, torque), vec4<f32>(0.0)), mx);
+    if (first) {
+        motor = aim;
+    }
+    let gap = motor - aim;
+    motor = aim + gap * inst.motor_decay;
+    return from_squared(aim + gap * inst.motor_mean);
 }
 
 // ---------------------------------------------------------------- random draws --------
@@ -780,7 +808,12 @@ fn aug_of(t: f32, s: Plant, k: Kin, cs: Sample) -> Aug {
         ea = ea + off_a;
         eb = eb + off_b;
     }
-    let a = actuate(cs.u_a.z, cs.u_b);
+    var a: Act;
+    if (DISTURBED && pl_lag) {
+        a = lag_act;
+    } else {
+        a = actuate(cs.u_a.z, cs.u_b);
+    }
     return Aug(
         derivative_k(s, k, a.thrust, a.torque),
         cs.err_a,
@@ -890,6 +923,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     pl_inv_mass = inst.inv_mass;
     pl_force = pl_wind;
     pl_rotors = (inst.flags & F_ROTORS) != 0u;
+    pl_lag = (inst.flags & F_MOTOR_LAG) != 0u;
     noisy = false;
 
     var st = states[i];
@@ -914,6 +948,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     held_sp = st.held_sp.xy;
     dry_y1 = st.dry_y1.xyz;
     dry_y2 = st.dry_y2.xyz;
+    motor = st.motor;
     var itae_a = st.itae_a.xyz;
     var itae_b = st.itae_b.xyz;
     var itae_ca = st.itae_ca.xyz;
@@ -990,7 +1025,12 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             inc_qa = w * cs.u_a * cs.u_a;
             inc_qb = w * cs.u_b * cs.u_b;
             if (!last) {
-                let a = actuate(cs.u_a.z, cs.u_b);
+                var a: Act;
+                if (DISTURBED && pl_lag) {
+                    a = lagged_actuation(cs.u_a.z, cs.u_b, first);
+                } else {
+                    a = actuate(cs.u_a.z, cs.u_b);
+                }
                 zoh_step(k0, a.thrust, a.torque);
             }
             u_a = cs.u_a;
@@ -998,6 +1038,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         } else {
             let cs = control(t, xm, km, false, false, ei_a, ei_b);
             if (!last) {
+                if (DISTURBED && pl_lag) {
+                    lag_act = lagged_actuation(cs.u_a.z, cs.u_b, first);
+                }
                 every_stage_step(t, k0, cs);
             }
             u_a = cs.u_a;
@@ -1067,6 +1110,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     st.osc_b = vec4<f32>(osc_b, 0.0);
     st.dry_y1 = vec4<f32>(dry_y1, 0.0);
     st.dry_y2 = vec4<f32>(dry_y2, 0.0);
+    st.motor = motor;
     st.sample = sample;
     st.diverged = diverged;
     st.dispatches = st.dispatches + 1u;

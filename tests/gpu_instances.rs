@@ -1,6 +1,6 @@
 //! The GPU evaluator on scenario instances (issue 10): the shader's Philox4x32-10 against
 //! num/philox.rs, perturbed instances (vehicle factors, wind, gust, Dryden turbulence, sensor
-//! noise, control period, rotor limits) against the f64 reference, the oscillation measure
+//! noise, control period, rotor limits, motor lag) against the f64 reference, the oscillation measure
 //! against the reference and the lane evaluator, and the nominal arithmetic kept exact when
 //! the disturbance paths run with nothing to add.
 //!
@@ -227,7 +227,8 @@ fn check_instances(
 }
 
 /// Perturbed instances under zoh (vehicle factors, wind, gust, turbulence, noise, a 4-dt
-/// controller period on every other instance), rotor limits off and on; then every-stage
+/// controller period on every other instance), rotor limits off, on, and on with a 30 ms
+/// motor lag; then every-stage
 /// (no control period: it needs zoh). 4 s at dt = 2 ms over 3 dispatches.
 #[test]
 fn parity_perturbed_instances() {
@@ -250,12 +251,23 @@ fn parity_perturbed_instances() {
     assert_eq!(g.stats().dispatches_per_chunk, 3);
     ph.rotors.enabled = true;
     check_instances(&mut g, "zoh, rotor limits", &ph, &pop, &zoh);
+    ph.rotors.time_constant = 0.03;
+    check_instances(&mut g, "zoh, rotor limits and motor lag", &ph, &pop, &zoh);
+    ph.rotors.time_constant = 0.0;
     ph.rotors.enabled = false;
     ph.reading.control_update = ControlUpdate::EveryStage;
     let es = random_instances(&mut rng, 10, ph.sim.dt, None);
     check_instances(&mut g, "every-stage", &ph, &pop, &es);
     ph.rotors.enabled = true;
     check_instances(&mut g, "every-stage, rotor limits", &ph, &pop, &es);
+    ph.rotors.time_constant = 0.03;
+    check_instances(
+        &mut g,
+        "every-stage, rotor limits and motor lag",
+        &ph,
+        &pop,
+        &es,
+    );
 }
 
 /// The disturbance paths with nothing to add give the nominal run's numbers bit for bit: a

@@ -8,8 +8,8 @@ use crate::gpu::kernel::{
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
 };
 use crate::gpu::layout::{
-    InstanceEntry, Output, Params, State, F_GUST, F_NOISE, F_ROTORS, F_TURBULENCE, GENOME_FLOATS,
-    OUT_MAGIC, WORKGROUP_SIZE,
+    InstanceEntry, Output, Params, State, F_GUST, F_MOTOR_LAG, F_NOISE, F_ROTORS, F_TURBULENCE,
+    GENOME_FLOATS, OUT_MAGIC, WORKGROUP_SIZE,
 };
 use crate::gpu::{AdapterPolicy, GpuContext};
 use crate::instances::Instance;
@@ -408,6 +408,11 @@ pub fn instance_entry(physics: &Physics, inst: &Instance) -> InstanceEntry {
         e.rotor_inv_d = r.inv_d;
         e.rotor_max_sq = r.max_sq;
     }
+    if let Some(l) = &su.motor_lag {
+        flags |= F_MOTOR_LAG;
+        e.motor_decay = l.decay;
+        e.motor_mean = l.mean_factor;
+    }
     let key = key_of(inst.seed);
     debug_assert_eq!(key, d.key);
     (e.key0, e.key1) = (key[0], key[1]);
@@ -430,13 +435,6 @@ impl Evaluator for GpuEvaluator {
         instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError> {
         check_inputs(physics, genomes, instances)?;
-        if physics.rotors.enabled && physics.rotors.time_constant > 0.0 {
-            return Err(EvalError::Invalid(format!(
-                "rotors.time_constant = {}: the GPU evaluator does not model the motor lag; \
-                 use --backend cpu or --backend reference",
-                physics.rotors.time_constant
-            )));
-        }
         let result = self.evaluate_on_device(physics, genomes, instances);
         if self.readback_open {
             // The run failed while reading back: the staging buffer may still be mapped, and

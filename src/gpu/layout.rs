@@ -56,6 +56,7 @@ pub const F_GUST: u32 = 1;
 pub const F_TURBULENCE: u32 = 2;
 pub const F_NOISE: u32 = 4;
 pub const F_ROTORS: u32 = 8;
+pub const F_MOTOR_LAG: u32 = 16;
 
 /// One row of the instance table: the flown plant, reference, initial state, disturbances
 /// and controller period of a scenario instance (see the shader's comments).
@@ -93,6 +94,8 @@ pub struct InstanceEntry {
     pub rotor_inv_bl: f32,
     pub rotor_inv_d: f32,
     pub rotor_max_sq: f32,
+    pub motor_decay: f32,
+    pub motor_mean: f32,
     pub code: u32,
     pub steps: u32,
     pub stride: u32,
@@ -100,6 +103,8 @@ pub struct InstanceEntry {
     pub flags: u32,
     pub key0: u32,
     pub key1: u32,
+    pub _pad0: u32,
+    pub _pad1: u32,
 }
 
 /// The per-instance state kept in a storage buffer between dispatches.
@@ -137,6 +142,7 @@ pub struct State {
     pub osc_b: [f32; 4],
     pub dry_y1: [f32; 4],
     pub dry_y2: [f32; 4],
+    pub motor: [f32; 4],
     pub sample: u32,
     pub diverged: u32,
     pub initialized: u32,
@@ -219,8 +225,9 @@ pub fn host_layout() -> Vec<StructLayout> {
                 init_vel, init_rate, step_size, gust_dir, dryden_lag, dryden_drive, dryden_w1,
                 dryden_w2, noise_pos, noise_eul, noise_vel, noise_rate, inv_mass,
                 gust_amplitude, gust_start, gust_length, ctrl_half_dt, ctrl_inv_dt, rotor_b,
-                rotor_bl, rotor_d, rotor_inv_b, rotor_inv_bl, rotor_inv_d, rotor_max_sq, code,
-                steps, stride, osc_from, flags, key0, key1),
+                rotor_bl, rotor_d, rotor_inv_b, rotor_inv_bl, rotor_inv_d, rotor_max_sq,
+                motor_decay, motor_mean, code, steps, stride, osc_from, flags, key0, key1, _pad0,
+                _pad1),
         ),
         (
             "State",
@@ -228,7 +235,7 @@ pub fn host_layout() -> Vec<StructLayout> {
             members!(State; pos, eul, vel, rate, pos_c, eul_c, vel_c, rate_c, ei_a, ei_b,
                 ei_ca, ei_cb, ep_a, ep_b, itae_a, itae_b, itae_ca, itae_cb, usqr_a, usqr_b,
                 usqr_ca, usqr_cb, held_a, held_b, held_sp, up_a, up_b, osc_a, osc_b, dry_y1,
-                dry_y2, sample, diverged, initialized, dispatches),
+                dry_y2, motor, sample, diverged, initialized, dispatches),
         ),
         (
             "Output",
@@ -248,17 +255,18 @@ const _: () = {
     assert!(offset_of!(Params, samples_per_dispatch) == 76);
     assert!(offset_of!(Params, rates) == 84);
 
-    assert!(size_of::<InstanceEntry>() == 23 * 16);
+    assert!(size_of::<InstanceEntry>() == 24 * 16);
     assert!(offset_of!(InstanceEntry, noise_rate) == 17 * 16);
     assert!(offset_of!(InstanceEntry, inv_mass) == 18 * 16);
-    assert!(offset_of!(InstanceEntry, code) == 18 * 16 + 52);
-    assert!(offset_of!(InstanceEntry, key1) == 18 * 16 + 76);
+    assert!(offset_of!(InstanceEntry, code) == 18 * 16 + 60);
+    assert!(offset_of!(InstanceEntry, key1) == 18 * 16 + 84);
 
-    assert!(size_of::<State>() == 31 * 16 + 16);
+    assert!(size_of::<State>() == 32 * 16 + 16);
     assert!(offset_of!(State, usqr_cb) == 21 * 16);
     assert!(offset_of!(State, dry_y2) == 30 * 16);
-    assert!(offset_of!(State, sample) == 31 * 16);
-    assert!(offset_of!(State, dispatches) == 31 * 16 + 12);
+    assert!(offset_of!(State, motor) == 31 * 16);
+    assert!(offset_of!(State, sample) == 32 * 16);
+    assert!(offset_of!(State, dispatches) == 32 * 16 + 12);
 
     assert!(size_of::<Output>() == 10 * 16 + 16);
     assert!(offset_of!(Output, usqr_cb) == 7 * 16);
