@@ -175,6 +175,8 @@ fn main() -> anyhow::Result<()> {
             t.time_budget_s = 0.0;
             t.checkpoint_every = 0;
             t.backend = backend;
+            // Every optimiser from a blank start, as the pycma peer: CMA-ES takes no seed.
+            t.include_config_gains = false;
             t.cpu_threads = threads;
             if let Some(p) = set.population {
                 t.set_optimizer_population(p);

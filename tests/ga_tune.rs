@@ -74,11 +74,12 @@ fn same_seed_gives_the_same_history_and_gains() {
 /// --generations 4 --population 24 --horizon 3 --dt 0.002` at commit 91b226a.
 #[test]
 fn ga_history_is_pinned_to_the_pre_interface_code() {
-    // The code pinned had eq. 19 alone as its objective.
+    // The code pinned had eq. 19 alone as its objective and a random initial population.
     let c = cfg(&[
         "tune.population=24",
         "tune.generations=4",
         "tune.objective=paper",
+        "tune.include_config_gains=false",
     ]);
     let d = tmp("pinned");
     let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
@@ -567,4 +568,38 @@ fn host_time_per_generation_is_measured() {
         eprintln!("{opt}: host time per generation at 256: {t:?}");
         assert!(t > std::time::Duration::ZERO && t < std::time::Duration::from_secs(5));
     }
+}
+
+/// By default the config's gains (the paper's NLPID) are one of the initial individuals, so
+/// that a default tuning never ends worse than them; turned off, generation 0 is random and
+/// scores worse than they do.
+#[test]
+fn the_default_search_starts_from_the_config_gains() {
+    let base = cfg(&[
+        "tune.population=8",
+        "tune.generations=1",
+        "tune.objective=paper",
+    ]);
+    assert!(base.tune.include_config_gains);
+    let paper = quadtune::sim::run::<f64>(
+        &base.physics(),
+        &base.gains.genome(),
+        quadtune::model::scenario::Scenario::Step,
+    )
+    .opi;
+    let d = tmp("seeded");
+    let r = tune::run_with(&base, &d, None, None, vec![], cpu()).unwrap();
+    // The paper's gains lie inside the built-in bounds: the seed is them, unclamped.
+    assert_eq!(r.state.history[0].best, paper);
+    assert!(r.state.best_fitness.value <= paper);
+    let mut blank = base.clone();
+    blank.tune.include_config_gains = false;
+    let e = tmp("blank");
+    let r = tune::run_with(&blank, &e, None, None, vec![], cpu()).unwrap();
+    assert!(
+        r.state.history[0].best > paper,
+        "{} vs {paper}",
+        r.state.history[0].best
+    );
+    let _ = (std::fs::remove_dir_all(d), std::fs::remove_dir_all(e));
 }

@@ -99,11 +99,12 @@ pub struct TuneArgs {
     /// Penalise individuals whose tuned loops fail Theorem 1 (tune.require_hurwitz).
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     pub require_hurwitz: Option<bool>,
-    /// Start from the config's [gains] as one individual (tune.include_config_gains).
+    /// Start from the config's [gains] as one individual (tune.include_config_gains, on by
+    /// default; `--include-config-gains false` starts from random individuals only).
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     pub include_config_gains: Option<bool>,
     /// Replace the config's [gains] by a gains file (e.g. RUN/best-gains.toml): they hold the
-    /// untuned loops and, with --include-config-gains, start the search.
+    /// untuned loops and (tune.include_config_gains) start the search.
     #[arg(long, value_name = "FILE")]
     pub gains: Option<PathBuf>,
     /// Run directory (default: runs/tune-YYYYMMDD-HHMMSS, UTC).

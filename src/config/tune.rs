@@ -197,7 +197,11 @@ pub struct TuneConfig {
     /// `loop = { param = [lo, hi] }` for one loop, e.g. `k11 = [0.0, 3.0]`,
     /// `z = { k31 = [0.0, 40.0] }` (`--set tune.bounds.z.k31=[0,40]`).
     pub bounds: BTreeMap<String, BoundSpec>,
-    /// Put the configuration's `[gains]` (clamped to the bounds) into the initial population.
+    /// Put the configuration's `[gains]` (clamped to the bounds) into the initial population
+    /// (GA and NSGA-II). On by default: a known, settled controller (the paper's, unless the
+    /// config or `--gains` says otherwise) is what a flyable search needs to start from, and
+    /// elitism keeps the result no worse than it. The paper's method starts from random
+    /// individuals (`configs/paper-*.toml` turn it off).
     pub include_config_gains: bool,
     /// Give individuals whose tuned loops fail Theorem 1 (Routh-Hurwitz on the linearised
     /// loops, src/analysis/hurwitz.rs) the divergence penalty without simulating them.
@@ -248,7 +252,7 @@ impl Default for TuneConfig {
             cmaes_restarts: 9,
             cmaes_active: true,
             bounds: BTreeMap::new(),
-            include_config_gains: false,
+            include_config_gains: true,
             require_hurwitz: false,
             checkpoint_every: 5,
             population_file_every: 0,
