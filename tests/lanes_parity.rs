@@ -234,3 +234,19 @@ fn parity_perturbed_instances() {
         );
     }
 }
+
+/// The copy for a batch: narrower only where the wider copy's blocks would leave threads
+/// idle or lanes empty; the widest where the work is the same.
+#[test]
+fn small_batches_run_on_a_narrower_copy() {
+    // CMA-ES's default population on 2 threads: two 8-lane blocks, not one 16-lane one.
+    assert_eq!(Isa::Avx2x2.for_batch(16, 1, 2), Isa::Avx2);
+    assert_eq!(Isa::Avx2x2.for_batch(17, 1, 2), Isa::Avx2x2);
+    assert_eq!(Isa::Avx2x2.for_batch(4096, 1, 2), Isa::Avx2x2);
+    assert_eq!(Isa::Avx2x2.for_batch(16, 2, 2), Isa::Avx2x2);
+    assert_eq!(Isa::Avx2x2.for_batch(4, 1, 2), Isa::Avx2);
+    assert_eq!(Isa::Avx512x2.for_batch(4096, 64, 2), Isa::Avx512x2);
+    assert_eq!(Isa::Avx512x2.for_batch(16, 1, 2), Isa::Avx512);
+    assert_eq!(Isa::Avx512.for_batch(16, 1, 2), Isa::Avx512);
+    assert_eq!(Isa::Baseline.for_batch(1, 1, 8), Isa::Baseline);
+}

@@ -87,6 +87,47 @@ impl Isa {
         }
     }
 
+    /// The next narrower copy (None below the baseline).
+    fn narrower(self) -> Option<Isa> {
+        match self {
+            Isa::Avx512x2 => Some(Isa::Avx512),
+            Isa::Avx512 => Some(Isa::Avx2x2),
+            Isa::Avx2x2 => Some(Isa::Avx2),
+            Isa::Avx2 => Some(Isa::Baseline),
+            Isa::Baseline => None,
+        }
+    }
+
+    /// Vectors per lane block: the interleaved copies run two.
+    fn vectors(self) -> usize {
+        match self {
+            Isa::Avx512x2 | Isa::Avx2x2 => 2,
+            Isa::Avx512 | Isa::Avx2 | Isa::Baseline => 1,
+        }
+    }
+
+    /// The copy for a batch of `genomes` x `instances` on `threads` threads: of this one and
+    /// the narrower ones, the one with the least vector work per thread (rounds of blocks
+    /// times vectors per block), the widest on a tie. A batch too small for this copy's
+    /// blocks to reach every thread (CMA-ES's default population of 16 is one 16-lane block:
+    /// one of two cores would sit out) runs narrower. Every lane rounds alike on every copy,
+    /// so the choice never changes a result.
+    pub fn for_batch(self, genomes: usize, instances: usize, threads: usize) -> Isa {
+        let work = |isa: Isa| {
+            let blocks = genomes.div_ceil(isa.lanes()) * instances;
+            blocks.div_ceil(threads.max(1)) * isa.vectors()
+        };
+        let mut best = self;
+        let mut isa = self;
+        while let Some(n) = isa.narrower() {
+            isa = n;
+            if work(isa) < work(best) {
+                best = isa;
+            }
+        }
+        best
+    }
+
     pub fn lanes(self) -> usize {
         match self {
             Isa::Avx512x2 => 32,
@@ -192,7 +233,8 @@ pub struct LanesEvaluator {
 
 impl LanesEvaluator {
     /// `threads = 0` uses every core; the instruction set is the widest this CPU has.
-    /// It runs the interleaved copy where that was measured faster ([`Isa::for_update`]).
+    /// It runs the interleaved copy where that was measured faster ([`Isa::for_update`]), and
+    /// a narrower one for a batch too small to fill the threads ([`Isa::for_batch`]).
     pub fn new(threads: usize) -> Result<Self, EvalError> {
         let mut e = Self::with_isa(threads, Isa::detect())?;
         e.by_update = true;
@@ -247,8 +289,13 @@ impl Evaluator for LanesEvaluator {
         } else {
             String::new()
         };
+        let small = if self.by_update {
+            "; narrower for batches too small to fill the threads"
+        } else {
+            ""
+        };
         format!(
-            "cpu lanes (f32, {} x {} lanes{interleaved}, {} threads)",
+            "cpu lanes (f32, {} x {} lanes{interleaved}{small}, {} threads)",
             zoh.name(),
             zoh.lanes(),
             self.threads()
@@ -263,7 +310,10 @@ impl Evaluator for LanesEvaluator {
     ) -> Result<Vec<RunCosts>, EvalError> {
         check_inputs(physics, genomes, instances)?;
         check_f32_steps(physics, instances, "lanes")?;
-        let isa = self.isa_for(physics.reading.control_update);
+        let mut isa = self.isa_for(physics.reading.control_update);
+        if self.by_update {
+            isa = isa.for_batch(genomes.len(), instances.len(), self.threads());
+        }
         let width = isa.lanes();
         let n = instances.len();
         // Work items: (instance, first genome of the block).
