@@ -106,8 +106,10 @@ fn describe_found(
         format!("wgpu found {}: {}", found.len(), list.join("; "))
     };
     if *policy == AdapterPolicy::HardwareOnly && found.iter().any(|a| a.software) {
-        s += " (software adapters are skipped here: they run on the same CPU cores at about \
-              the CPU evaluator's speed, in f32 instead of the f64 reference)";
+        s += " (software adapters are skipped here: they share the CPU's cores, and their f32 \
+              rounds unlike the CPU lanes', whose results are the same on every CPU; without \
+              AVX-512, --backend gpu on lavapipe can be faster: 1.4-1.7x the lanes on an AMD \
+              EPYC with AVX2)";
     }
     if let Some(f) = filter {
         s += &format!(" ({ADAPTER_ENV}={f:?} filters them by name)");
