@@ -2,7 +2,9 @@
 //! limits that bound the GPU evaluator.
 
 use clap::Args;
-use quadtune::evaluator::{Backend, CpuEvaluator, Evaluator, LanesEvaluator};
+use quadtune::evaluator::{
+    auto_prefers_software_adapter, Backend, CpuEvaluator, Evaluator, LanesEvaluator,
+};
 use quadtune::gpu::kernel::{
     loop_iterations_per_dispatch, DEFAULT_SAMPLES_PER_DISPATCH, LAVAPIPE_LOOP_LIMIT,
     MAX_SAMPLES_PER_DISPATCH,
@@ -39,15 +41,23 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
         Backend::Auto => AdapterPolicy::HardwareOnly,
         Backend::Gpu => AdapterPolicy::Any,
     };
+    // auto: a hardware adapter, else a software one on a CPU without AVX-512
+    // (make_evaluator), else the lanes.
     let ctx = match GpuContext::new(policy) {
         Ok(c) => c,
-        Err(e) => {
-            if args.backend == Backend::Auto {
-                println!("backend (auto): {} -- {e}", cpu.name());
-                return Ok(());
+        Err(e) if args.backend == Backend::Auto => {
+            let software = auto_prefers_software_adapter()
+                .then(|| GpuContext::new(AdapterPolicy::Any).ok())
+                .flatten();
+            match software {
+                Some(c) => c,
+                None => {
+                    println!("backend (auto): {} -- {e}", cpu.name());
+                    return Ok(());
+                }
             }
-            anyhow::bail!("backend gpu: {e}");
         }
+        Err(e) => anyhow::bail!("backend gpu: {e}"),
     };
     let l = &ctx.limits;
     println!(

@@ -118,8 +118,8 @@ pub fn check_f32_steps(
 )]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
-    /// A hardware GPU adapter when one exists, else the fast CPU path (said once on stderr,
-    /// with the reason).
+    /// A hardware GPU adapter when one exists, else the faster CPU-side path: lavapipe on a
+    /// CPU without AVX-512, the f32 lanes otherwise (said once on stderr, with the reason).
     #[default]
     Auto,
     /// The wgpu/WGSL evaluator; an error if no adapter exists.
@@ -130,12 +130,22 @@ pub enum Backend {
     Reference,
 }
 
+/// Whether `auto`, with no hardware GPU, takes a software adapter (lavapipe) before the CPU
+/// lanes. On a CPU without AVX-512 llvmpipe's JIT code (fused multiply-adds, which the lanes
+/// leave out so that every copy rounds alike) ran 1.4-1.7x the lanes: an AMD EPYC with AVX2,
+/// session 6, 723 against 527 evaluations/s under zoh and 316 against 186 under every-stage.
+/// On the AVX-512 Xeon the lanes were far ahead of session 4's shader (not remeasured since the
+/// shader's variants), so AVX-512 keeps the lanes.
+pub fn auto_prefers_software_adapter() -> bool {
+    Isa::detect() != Isa::Avx512
+}
+
 /// Builds the evaluator for a backend. `cpu_threads = 0` means every core.
 ///
-/// `Auto` takes a hardware GPU adapter when one exists; otherwise (none at all, or only a
-/// software one such as lavapipe, which the lane evaluator outruns on the same cores) it uses
-/// the lane-parallel CPU evaluator and says which and why, once, on stderr. `Gpu` uses any adapter, software included, and is an error listing
-/// what was found when there is none.
+/// `Auto` takes a hardware GPU adapter when one exists; otherwise a software one (lavapipe)
+/// where [`auto_prefers_software_adapter`], else the lane-parallel CPU evaluator, and says
+/// which and why, once, on stderr. `Gpu` uses any adapter, software included, and is an error
+/// listing what was found when there is none.
 pub fn make_evaluator(
     backend: Backend,
     cpu_threads: usize,
@@ -150,9 +160,25 @@ pub fn make_evaluator(
                 // Bad options are the caller's error, not a reason to fall back.
                 Err(e @ EvalError::Invalid(_)) => Err(e),
                 Err(e) => {
-                    let cpu = LanesEvaluator::new(cpu_threads)?;
                     // Said once per process, however many evaluators a command builds.
                     static NOTE: std::sync::Once = std::sync::Once::new();
+                    if auto_prefers_software_adapter() {
+                        if let Ok(g) =
+                            GpuEvaluator::with_policy(AdapterPolicy::Any, GpuOptions::from_env()?)
+                        {
+                            NOTE.call_once(|| {
+                                eprintln!(
+                                    "note: --backend auto is using the software adapter ({}): \
+                                     no hardware GPU is usable, and on a CPU without AVX-512 \
+                                     lavapipe measured 1.4-1.7x the CPU lanes; --backend cpu \
+                                     runs the lanes (the same results on every CPU)",
+                                    g.name()
+                                )
+                            });
+                            return Ok(Box::new(g));
+                        }
+                    }
+                    let cpu = LanesEvaluator::new(cpu_threads)?;
                     NOTE.call_once(|| {
                         eprintln!(
                             "note: --backend auto is using the CPU evaluator ({}) because no \

@@ -68,9 +68,8 @@ pub fn is_software(info: &wgpu::AdapterInfo) -> bool {
 /// Which adapters may be chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AdapterPolicy {
-    /// Hardware GPUs only (what `--backend auto` wants: a software adapter runs on the same
-    /// CPU cores as the CPU evaluator, at about the same speed (measured on lavapipe: 1.2x),
-    /// in f32 instead of the f64 reference).
+    /// Hardware GPUs only (what `--backend auto` tries first; a software adapter runs on the
+    /// CPU's own cores, see `evaluator::auto_prefers_software_adapter`).
     HardwareOnly,
     /// Any adapter, software ones included (`--backend gpu`, the CI's lavapipe).
     Any,
@@ -107,9 +106,7 @@ fn describe_found(
     };
     if *policy == AdapterPolicy::HardwareOnly && found.iter().any(|a| a.software) {
         s += " (software adapters are skipped here: they share the CPU's cores, and their f32 \
-              rounds unlike the CPU lanes', whose results are the same on every CPU; without \
-              AVX-512, --backend gpu on lavapipe can be faster: 1.4-1.7x the lanes on an AMD \
-              EPYC with AVX2)";
+              rounds unlike the CPU lanes', whose results are the same on every CPU)";
     }
     if let Some(f) = filter {
         s += &format!(" ({ADAPTER_ENV}={f:?} filters them by name)");
