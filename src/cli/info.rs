@@ -2,9 +2,7 @@
 //! limits that bound the GPU evaluator.
 
 use clap::Args;
-use quadtune::evaluator::{
-    auto_prefers_software_adapter, Backend, CpuEvaluator, Evaluator, LanesEvaluator,
-};
+use quadtune::evaluator::{auto_context, Backend, CpuEvaluator, Evaluator, LanesEvaluator};
 use quadtune::gpu::kernel::{
     loop_iterations_per_dispatch, DEFAULT_SAMPLES_PER_DISPATCH, LAVAPIPE_LOOP_LIMIT,
     MAX_SAMPLES_PER_DISPATCH,
@@ -29,7 +27,7 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
         println!("  {a}");
     }
     let cpu = LanesEvaluator::new(0)?;
-    let policy = match args.backend {
+    let context = match args.backend {
         Backend::Cpu => {
             println!("backend (cpu): {}", cpu.name());
             return Ok(());
@@ -38,24 +36,14 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
             println!("backend (reference): {}", CpuEvaluator::new(0)?.name());
             return Ok(());
         }
-        Backend::Auto => AdapterPolicy::HardwareOnly,
-        Backend::Gpu => AdapterPolicy::Any,
+        Backend::Auto => auto_context(),
+        Backend::Gpu => GpuContext::new(AdapterPolicy::Any),
     };
-    // auto: a hardware adapter, else a software one on a CPU without AVX-512
-    // (make_evaluator), else the lanes.
-    let ctx = match GpuContext::new(policy) {
+    let ctx = match context {
         Ok(c) => c,
         Err(e) if args.backend == Backend::Auto => {
-            let software = auto_prefers_software_adapter()
-                .then(|| GpuContext::new(AdapterPolicy::Any).ok())
-                .flatten();
-            match software {
-                Some(c) => c,
-                None => {
-                    println!("backend (auto): {} -- {e}", cpu.name());
-                    return Ok(());
-                }
-            }
+            println!("backend (auto): {} -- {e}", cpu.name());
+            return Ok(());
         }
         Err(e) => anyhow::bail!("backend gpu: {e}"),
     };

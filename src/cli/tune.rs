@@ -13,7 +13,7 @@ use quadtune::evaluator::{make_evaluator, Backend};
 use quadtune::model::scenario::Scenario;
 use quadtune::optim::{AnyState, Event, Observer};
 use quadtune::tune;
-use quadtune::tune::problem::State;
+use quadtune::tune::problem::{optimizer_population, State};
 use quadtune::tune::rundir::files;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
@@ -151,7 +151,8 @@ impl TuneArgs {
             if let (OptimizerKind::Cmaes, Some(c)) = (t.optimizer, self.cmaes_population) {
                 anyhow::ensure!(
                     c == p,
-                    "--population {p} and --cmaes-population {c} both set                      tune.cmaes_population; give one"
+                    "--population {p} and --cmaes-population {c} both set tune.cmaes_population; \
+                     give one"
                 );
             }
             t.set_optimizer_population(p);
@@ -376,15 +377,11 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
             .horizon
             .map_or("paper's".to_string(), |h| format!("{h} s")),
         match t.optimizer {
-            OptimizerKind::Ga => format!("GA population {}", t.population),
-            OptimizerKind::Nsga2 => format!("NSGA-II population {}", t.nsga2_population),
+            OptimizerKind::Ga => format!("GA population {}", optimizer_population(t)),
+            OptimizerKind::Nsga2 => format!("NSGA-II population {}", optimizer_population(t)),
             OptimizerKind::Cmaes => format!(
                 "CMA-ES population {} (IPOP, {} restarts)",
-                if t.cmaes_population == 0 {
-                    quadtune::optim::cmaes::default_population(t.genes().len())
-                } else {
-                    t.cmaes_population
-                },
+                optimizer_population(t),
                 t.cmaes_restarts
             ),
         },

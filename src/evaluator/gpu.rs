@@ -179,6 +179,11 @@ impl GpuEvaluator {
     }
 
     /// What the last evaluation did.
+    /// Whether the adapter is a software one (lavapipe): it runs on the CPU's cores.
+    pub fn is_software(&self) -> bool {
+        self.ctx.summary.software
+    }
+
     pub fn stats(&self) -> GpuRunStats {
         self.stats
     }

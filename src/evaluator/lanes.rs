@@ -50,19 +50,22 @@ impl Isa {
         Isa::Baseline
     }
 
+    /// Every copy, widest first.
+    const WIDEST_FIRST: [Isa; 5] = [
+        Isa::Avx512x2,
+        Isa::Avx512,
+        Isa::Avx2x2,
+        Isa::Avx2,
+        Isa::Baseline,
+    ];
+
     /// Every instruction set this CPU runs, widest first.
     pub fn available() -> Vec<Isa> {
         let best = Isa::detect();
-        [
-            Isa::Avx512x2,
-            Isa::Avx512,
-            Isa::Avx2x2,
-            Isa::Avx2,
-            Isa::Baseline,
-        ]
-        .into_iter()
-        .filter(|i| i.level() <= best.level())
-        .collect()
+        Isa::WIDEST_FIRST
+            .into_iter()
+            .filter(|i| i.level() <= best.level())
+            .collect()
     }
 
     /// The instruction-set level a variant needs (a CPU runs every variant up to its own).
@@ -87,17 +90,6 @@ impl Isa {
         }
     }
 
-    /// The next narrower copy (None below the baseline).
-    fn narrower(self) -> Option<Isa> {
-        match self {
-            Isa::Avx512x2 => Some(Isa::Avx512),
-            Isa::Avx512 => Some(Isa::Avx2x2),
-            Isa::Avx2x2 => Some(Isa::Avx2),
-            Isa::Avx2 => Some(Isa::Baseline),
-            Isa::Baseline => None,
-        }
-    }
-
     /// Vectors per lane block: the interleaved copies run two.
     fn vectors(self) -> usize {
         match self {
@@ -117,15 +109,12 @@ impl Isa {
             let blocks = genomes.div_ceil(isa.lanes()) * instances;
             blocks.div_ceil(threads.max(1)) * isa.vectors()
         };
-        let mut best = self;
-        let mut isa = self;
-        while let Some(n) = isa.narrower() {
-            isa = n;
-            if work(isa) < work(best) {
-                best = isa;
-            }
-        }
-        best
+        // min_by_key keeps the first of equal keys: the widest.
+        Isa::WIDEST_FIRST
+            .into_iter()
+            .skip_while(|&i| i != self)
+            .min_by_key(|&i| work(i))
+            .unwrap_or(self)
     }
 
     pub fn lanes(self) -> usize {

@@ -140,12 +140,24 @@ pub fn auto_prefers_software_adapter() -> bool {
     Isa::detect() != Isa::Avx512
 }
 
+/// The adapter `auto` runs on: a hardware one; else a software one where
+/// [`auto_prefers_software_adapter`]; else the hardware-only error (why the lanes run).
+pub fn auto_context() -> Result<crate::gpu::GpuContext, crate::gpu::ContextError> {
+    use crate::gpu::{AdapterPolicy, GpuContext};
+    GpuContext::new(AdapterPolicy::HardwareOnly).or_else(|hardware| {
+        if auto_prefers_software_adapter() {
+            GpuContext::new(AdapterPolicy::Any).map_err(|_| hardware)
+        } else {
+            Err(hardware)
+        }
+    })
+}
+
 /// Builds the evaluator for a backend. `cpu_threads = 0` means every core.
 ///
-/// `Auto` takes a hardware GPU adapter when one exists; otherwise a software one (lavapipe)
-/// where [`auto_prefers_software_adapter`], else the lane-parallel CPU evaluator, and says
-/// which and why, once, on stderr. `Gpu` uses any adapter, software included, and is an error
-/// listing what was found when there is none.
+/// `Auto` runs on [`auto_context`]'s adapter, else the lane-parallel CPU evaluator; when it is
+/// not on a hardware GPU it says which and why, once, on stderr. `Gpu` uses any adapter,
+/// software included, and is an error listing what was found when there is none.
 pub fn make_evaluator(
     backend: Backend,
     cpu_threads: usize,
@@ -155,35 +167,36 @@ pub fn make_evaluator(
         Backend::Reference => Ok(Box::new(CpuEvaluator::new(cpu_threads)?)),
         Backend::Cpu => Ok(Box::new(LanesEvaluator::new(cpu_threads)?)),
         Backend::Auto => {
-            match GpuEvaluator::with_policy(AdapterPolicy::HardwareOnly, GpuOptions::from_env()?) {
-                Ok(g) => Ok(Box::new(g)),
+            let options = GpuOptions::from_env()?;
+            let gpu = auto_context()
+                .map_err(|e| EvalError::Gpu(e.to_string()))
+                .and_then(|ctx| GpuEvaluator::new(std::sync::Arc::new(ctx), options));
+            // Said once per process, however many evaluators a command builds.
+            static NOTE: std::sync::Once = std::sync::Once::new();
+            match gpu {
+                Ok(g) => {
+                    if g.is_software() {
+                        NOTE.call_once(|| {
+                            eprintln!(
+                                "note: --backend auto is using the software adapter ({}): no \
+                                 hardware GPU is usable, and on a CPU without AVX-512 lavapipe \
+                                 measured 1.4-1.7x the CPU lanes; --backend cpu runs the lanes \
+                                 (the same results on every CPU)",
+                                g.name()
+                            )
+                        });
+                    }
+                    Ok(Box::new(g))
+                }
                 // Bad options are the caller's error, not a reason to fall back.
                 Err(e @ EvalError::Invalid(_)) => Err(e),
                 Err(e) => {
-                    // Said once per process, however many evaluators a command builds.
-                    static NOTE: std::sync::Once = std::sync::Once::new();
-                    if auto_prefers_software_adapter() {
-                        if let Ok(g) =
-                            GpuEvaluator::with_policy(AdapterPolicy::Any, GpuOptions::from_env()?)
-                        {
-                            NOTE.call_once(|| {
-                                eprintln!(
-                                    "note: --backend auto is using the software adapter ({}): \
-                                     no hardware GPU is usable, and on a CPU without AVX-512 \
-                                     lavapipe measured 1.4-1.7x the CPU lanes; --backend cpu \
-                                     runs the lanes (the same results on every CPU)",
-                                    g.name()
-                                )
-                            });
-                            return Ok(Box::new(g));
-                        }
-                    }
                     let cpu = LanesEvaluator::new(cpu_threads)?;
                     NOTE.call_once(|| {
                         eprintln!(
                             "note: --backend auto is using the CPU evaluator ({}) because no \
-                         hardware GPU is usable: {e}; --backend gpu uses a software adapter \
-                         if there is one",
+                             hardware GPU is usable: {e}; --backend gpu uses a software \
+                             adapter if there is one",
                             cpu.name()
                         )
                     });

@@ -314,10 +314,8 @@ pub fn objectives(w: &crate::sim::cost::CostWeights, itae: &[f64; 6], usqr: &[f6
 /// The chosen optimiser's individuals per generation (CMA-ES: its first restart's, with 0
 /// resolved to 4 + floor(3 ln genes)).
 pub fn optimizer_population(t: &TuneConfig) -> usize {
-    match t.population_field() {
-        (_, 0) if t.optimizer == OptimizerKind::Cmaes => {
-            crate::optim::cmaes::default_population(t.genes().len())
-        }
+    match (t.optimizer, t.population_field().1) {
+        (OptimizerKind::Cmaes, 0) => crate::optim::cmaes::default_population(t.genes().len()),
         (_, p) => p,
     }
 }
