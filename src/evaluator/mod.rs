@@ -132,8 +132,9 @@ pub enum Backend {
 
 /// Whether `auto`, with no hardware GPU, takes a software adapter (lavapipe) before the CPU
 /// lanes. On a CPU without AVX-512 llvmpipe's JIT code (fused multiply-adds, which the lanes
-/// leave out so that every copy rounds alike) ran 1.4-1.7x the lanes: an AMD EPYC with AVX2,
-/// session 6, 723 against 527 evaluations/s under zoh and 316 against 186 under every-stage.
+/// leave out so that every copy rounds alike) ran 1.2-1.7x the lanes: an AMD EPYC with AVX2,
+/// session 6, two sittings, 723 and 811 against 527 and 672 evaluations/s under zoh, 316 and
+/// 319 against 186 and 212 under every-stage.
 /// On the AVX-512 Xeon the lanes were far ahead of session 4's shader (not remeasured since the
 /// shader's variants), so AVX-512 keeps the lanes.
 pub fn auto_prefers_software_adapter() -> bool {
@@ -180,7 +181,7 @@ pub fn make_evaluator(
                             eprintln!(
                                 "note: --backend auto is using the software adapter ({}): no \
                                  hardware GPU is usable, and on a CPU without AVX-512 lavapipe \
-                                 measured 1.4-1.7x the CPU lanes; --backend cpu runs the lanes \
+                                 measured 1.2-1.7x the CPU lanes; --backend cpu runs the lanes \
                                  (the same results on every CPU)",
                                 g.name()
                             )
