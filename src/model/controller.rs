@@ -221,7 +221,7 @@ pub fn nonlinear_gain<T: Real>(k1: T, k2: T, mu: T, beta: T) -> T {
         return k1;
     }
     let arg = (mu * beta * beta).min(T::c(EXP_ARG_MAX));
-    T::select(linear, k1, k1 + k2 / (T::one() + arg.exp()))
+    T::select(linear, k1, k1 + k2 / (T::one() + arg.exp_nonneg()))
 }
 
 /// |beta|^alpha sign(beta), taking the power only of |beta| (pow of a negative base is

@@ -180,6 +180,10 @@ impl<const N: usize> Real for Lanes<N> {
         Lanes(map(self.0, special::ln::<f32>))
     }
     #[inline(always)]
+    fn exp_nonneg(self) -> Self {
+        Lanes(map(self.0, special::exp_nonneg::<f32>))
+    }
+    #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         let mut s = [0.0; N];
         let mut c = [0.0; N];
@@ -355,6 +359,10 @@ macro_rules! simd_real {
             #[inline(always)]
             fn sin_cos(self) -> (Self, Self) {
                 special::sin_cos(self)
+            }
+            #[inline(always)]
+            fn exp_nonneg(self) -> Self {
+                special::exp_nonneg(self)
             }
             #[inline(always)]
             fn lt(self, o: Self) -> $m {

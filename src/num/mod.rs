@@ -91,6 +91,12 @@ pub trait Real:
     fn ln(self) -> Self;
     /// (sin, cos). The model only passes wrapped angles in [-pi, pi].
     fn sin_cos(self) -> (Self, Self);
+    /// e^self for self in [0, 88] (the NLPID gain's clamped argument); unspecified
+    /// elsewhere. The f32 types skip [`Real::exp`]'s range handling (the same bits there).
+    #[inline(always)]
+    fn exp_nonneg(self) -> Self {
+        self.exp()
+    }
     /// self^alpha for self > 0: exp(alpha ln self), the form that vectorises.
     #[inline(always)]
     fn powf_pos(self, alpha: Self) -> Self {
@@ -231,6 +237,10 @@ impl Real for f32 {
     #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         special::sin_cos(self)
+    }
+    #[inline(always)]
+    fn exp_nonneg(self) -> Self {
+        special::exp_nonneg(self)
     }
     // The SIMD min/max semantics (`a < b ? a : b`), as every lane type has them.
     #[inline(always)]

@@ -25,6 +25,10 @@ pub trait Simd: Copy {
     fn add(self, o: Self) -> Self;
     fn sub(self, o: Self) -> Self;
     fn mul(self, o: Self) -> Self;
+    /// self * a + b with one rounding (fused), on every implementation: hardware FMA on
+    /// the AVX2 and AVX-512 types, `f32::mul_add` (correctly rounded: the same bits) on the
+    /// scalar and SSE2 ones.
+    fn mul_add(self, a: Self, b: Self) -> Self;
     fn div(self, o: Self) -> Self;
     fn neg(self) -> Self;
     fn abs(self) -> Self;
@@ -72,6 +76,10 @@ impl Simd for f32 {
     #[inline(always)]
     fn mul(self, o: Self) -> Self {
         self * o
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        f32::mul_add(self, a, b)
     }
     #[inline(always)]
     fn div(self, o: Self) -> Self {
@@ -200,6 +208,10 @@ impl<S: Simd> Simd for Two<S> {
     #[inline(always)]
     fn mul(self, o: Self) -> Self {
         Two(self.0.mul(o.0), self.1.mul(o.1))
+    }
+    #[inline(always)]
+    fn mul_add(self, a: Self, b: Self) -> Self {
+        Two(self.0.mul_add(a.0, b.0), self.1.mul_add(a.1, b.1))
     }
     #[inline(always)]
     fn div(self, o: Self) -> Self {
@@ -343,6 +355,21 @@ mod x86 {
         fn mul(self, o: Self) -> Self {
             F32x4(unsafe { _mm_mul_ps(self.0, o.0) })
         }
+        /// SSE2 has no FMA: lane by lane through `f32::mul_add` (the same bits as the
+        /// hardware's fused operation; slow, but this copy runs only where AVX2 is missing).
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            // SAFETY: __m128 and [f32; 4] have the same size; every bit pattern is valid.
+            let (x, a, b): ([f32; 4], [f32; 4], [f32; 4]) = unsafe {
+                (
+                    std::mem::transmute(self.0),
+                    std::mem::transmute(a.0),
+                    std::mem::transmute(b.0),
+                )
+            };
+            let r: [f32; 4] = std::array::from_fn(|i| x[i].mul_add(a[i], b[i]));
+            F32x4(unsafe { std::mem::transmute::<[f32; 4], __m128>(r) })
+        }
         #[inline(always)]
         fn div(self, o: Self) -> Self {
             F32x4(unsafe { _mm_div_ps(self.0, o.0) })
@@ -450,6 +477,11 @@ mod x86 {
         #[inline(always)]
         fn mul(self, o: Self) -> Self {
             F32x8(unsafe { _mm256_mul_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            // AVX2 copies require FMA as well (`Isa::detect`).
+            F32x8(unsafe { _mm256_fmadd_ps(self.0, a.0, b.0) })
         }
         #[inline(always)]
         fn div(self, o: Self) -> Self {
@@ -561,6 +593,10 @@ mod x86 {
         #[inline(always)]
         fn mul(self, o: Self) -> Self {
             F32x16(unsafe { _mm512_mul_ps(self.0, o.0) })
+        }
+        #[inline(always)]
+        fn mul_add(self, a: Self, b: Self) -> Self {
+            F32x16(unsafe { _mm512_fmadd_ps(self.0, a.0, b.0) })
         }
         #[inline(always)]
         fn div(self, o: Self) -> Self {

@@ -1,11 +1,13 @@
 //! Branch-free f32 exp, ln and sin/cos (Cephes polynomials, as SLEEF's u10 family and
 //! avx_mathfun use), written once over [`Simd`]: the scalar f32 twin and every SIMD lane type
 //! run the same operations, so a lane of the lane-parallel evaluator is bit-identical to the
-//! scalar f32 run of the same genome. (The standard library's f32 functions are scalar calls
+//! scalar f32 run of the same genome. The polynomials are evaluated with fused multiply-adds
+//! ([`Simd::mul_add`], one rounding on every implementation). (The standard library's f32 functions are scalar calls
 //! that no compiler spreads over SIMD lanes.)
 //!
 //! Accuracy (measured against f64, tested in `tests/special.rs`):
 //! - [`exp`]: relative error <= 2 ulp on [-87, 88]; 0 below -104, inf above 88.73, NaN for NaN.
+//!   [`exp_nonneg`] is the same function on [0, 88] without the range handling.
 //! - [`ln`]: absolute error <= 1.2e-7 where |ln x| < 1, <= 2 ulp elsewhere, over all positive
 //!   normal and subnormal f32; ln(0) = -inf, ln(inf) = inf, NaN for x < 0 or NaN.
 //! - [`sin_cos`]: absolute error <= 1.2e-7 on [-pi, pi] (the wrapped angles the model uses);
@@ -36,10 +38,11 @@ fn pow2i<S: Simd>(n: S::I) -> S {
     S::from_bits(S::ishl23(S::iadd(n, S::isplat(127))))
 }
 
-/// a * x + b, written out (no fused multiply-add, so that every implementation rounds alike).
+/// a * x + b, fused ([`Simd::mul_add`]: one rounding on every implementation, so that
+/// every one rounds alike).
 #[inline(always)]
 fn mad<S: Simd>(a: S, x: S, b: f32) -> S {
-    a.mul(x).add(S::splat(b))
+    a.mul_add(x, S::splat(b))
 }
 
 /// e^x.
@@ -47,20 +50,38 @@ fn mad<S: Simd>(a: S, x: S, b: f32) -> S {
 pub fn exp<S: Simd>(x: S) -> S {
     // Below -104 the result is 0 (f32's smallest subnormal is e^-103.3); above 88.73, inf.
     let xc = x.min(S::splat(88.8)).max(S::splat(-104.0));
-    let (n, ni) = round_small(xc.mul(S::splat(LOG2E)));
-    let r = xc.sub(n.mul(S::splat(LN2_HI))).sub(n.mul(S::splat(LN2_LO)));
+    let (y, ni) = exp_reduced(xc);
+    // 2^n as two factors so that n in [-150, 128] never leaves the exponent field's range.
+    let n1 = S::isra1(ni);
+    let v = y.mul(pow2i(n1)).mul(pow2i(S::isub(ni, n1)));
+    // NaN in, NaN out (the clamp turned it into a number).
+    S::select(x.eq(x), v, x)
+}
+
+/// [`exp`] for x in [0, 88], bit for bit, with no clamp, no NaN handling and one power-of-two
+/// factor (2^n with n <= 127 is a normal f32, and scaling by it is exact). The NLPID gain's
+/// argument, mu beta^2 clamped to [0, 80], never leaves that range. Outside it the result
+/// is unspecified.
+#[inline(always)]
+pub fn exp_nonneg<S: Simd>(x: S) -> S {
+    let (y, ni) = exp_reduced(x);
+    y.mul(pow2i(ni))
+}
+
+/// (y, n) with e^x = y 2^n for |x| < 2^21 (Cody-Waite reduction by ln 2, then Cephes'
+/// degree-5 polynomial on r in [-ln2/2, ln2/2]).
+#[inline(always)]
+fn exp_reduced<S: Simd>(x: S) -> (S, S::I) {
+    let (n, ni) = round_small(x.mul(S::splat(LOG2E)));
+    let r = n.mul_add(S::splat(-LN2_HI), x);
+    let r = n.mul_add(S::splat(-LN2_LO), r);
     let r2 = r.mul(r);
     let mut p = mad(S::splat(1.987_569_1e-4), r, 1.398_199_9e-3);
     p = mad(p, r, 8.333_452e-3);
     p = mad(p, r, 4.166_579_6e-2);
     p = mad(p, r, 1.666_666_5e-1);
     p = mad(p, r, 0.5); // Cephes: 5.0000001201e-1, the same f32
-    let y = p.mul(r2).add(r).add(S::splat(1.0));
-    // 2^n as two factors so that n in [-150, 128] never leaves the exponent field's range.
-    let n1 = S::isra1(ni);
-    let v = y.mul(pow2i(n1)).mul(pow2i(S::isub(ni, n1)));
-    // NaN in, NaN out (the clamp turned it into a number).
-    S::select(x.eq(x), v, x)
+    (p.mul_add(r2, r).add(S::splat(1.0)), ni)
 }
 
 /// Natural logarithm.
@@ -94,11 +115,9 @@ pub fn ln<S: Simd>(x: S) -> S {
     let ef = S::itof(e)
         .sub(S::select(small, one, zero))
         .sub(S::select(tiny, S::splat(25.0), zero));
-    let y = p
-        .add(ef.mul(S::splat(LN2_LO)))
-        .sub(S::splat(0.5).mul(z))
-        .add(m)
-        .add(ef.mul(S::splat(LN2_HI)));
+    let y = ef.mul_add(S::splat(LN2_LO), p);
+    let y = z.mul_add(S::splat(-0.5), y).add(m);
+    let y = ef.mul_add(S::splat(LN2_HI), y);
     let inf = S::splat(f32::INFINITY);
     let r = S::select(zero.lt(x), y, S::splat(f32::NAN));
     let r = S::select(x.eq(zero), inf.neg(), r);
@@ -118,17 +137,18 @@ const PIO2_3: f32 = 7.549_789_954_891_882_16e-8;
 pub fn sin_cos<S: Simd>(x: S) -> (S, S) {
     // Quadrant q = round(x / (pi/2)) in {-2, ..., 2}; r = x - q pi/2 in [-pi/4, pi/4].
     let (q, qi) = round_small(x.mul(S::splat(std::f32::consts::FRAC_2_PI)));
-    let r = x
-        .sub(q.mul(S::splat(PIO2_1)))
-        .sub(q.mul(S::splat(PIO2_2)))
-        .sub(q.mul(S::splat(PIO2_3)));
+    let r = q.mul_add(S::splat(-PIO2_1), x);
+    let r = q.mul_add(S::splat(-PIO2_2), r);
+    let r = q.mul_add(S::splat(-PIO2_3), r);
     let z = r.mul(r);
     let mut s = mad(S::splat(-1.951_529_6e-4), z, 8.332_161e-3);
     s = mad(s, z, -1.666_665_5e-1);
-    let s = s.mul(z).mul(r).add(r);
+    let s = s.mul(z).mul_add(r, r);
     let mut c = mad(S::splat(2.443_315_7e-5), z, -1.388_731_6e-3);
     c = mad(c, z, 4.166_664_6e-2);
-    let c = c.mul(z).mul(z).sub(S::splat(0.5).mul(z)).add(S::splat(1.0));
+    let c = c
+        .mul(z)
+        .mul_add(z, z.mul_add(S::splat(-0.5), S::splat(1.0)));
     // sin(r + q pi/2): q = 1 -> cos r, 2 -> -sin r, -1 -> -cos r; cos likewise shifted.
     let swap = S::inonzero(S::iand(qi, S::isplat(1)));
     let sin_neg = S::inonzero(S::iand(qi, S::isplat(2)));
