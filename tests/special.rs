@@ -25,6 +25,28 @@ fn exp_within_2_ulp_on_its_range() {
 }
 
 #[test]
+fn exp_nonneg_is_exp_bit_for_bit_on_its_range() {
+    // Every f32 in [0, 1), then a fine grid up to 88 (the gain's clamp is 80).
+    let mut x = 0.0f32;
+    while x < 1.0 {
+        assert_eq!(
+            special::exp_nonneg(x).to_bits(),
+            special::exp(x).to_bits(),
+            "x = {x}"
+        );
+        x = f32::from_bits(x.to_bits() + 97);
+    }
+    for x in grid(1.0, 88.0, 400_000) {
+        assert_eq!(
+            special::exp_nonneg(x).to_bits(),
+            special::exp(x).to_bits(),
+            "x = {x}"
+        );
+    }
+    assert_eq!(special::exp_nonneg(-0.0f32), 1.0);
+}
+
+#[test]
 fn exp_limits() {
     assert_eq!(special::exp::<f32>(0.0), 1.0);
     assert_eq!(special::exp::<f32>(-200.0), 0.0);

@@ -8,7 +8,7 @@ pub mod integrator;
 pub mod paper;
 pub mod scenario;
 
-use crate::num::{wrap_angle, Mask, Real};
+use crate::num::{each, wrap_angle, Mask, Real};
 use serde::{Deserialize, Serialize};
 
 /// Number of states in eq. 3.
@@ -384,8 +384,8 @@ impl<T: Real> RotorStage<T> {
     /// The squared speeds clamped to [0, omega_max^2].
     #[inline(always)]
     pub fn clamped_squared(&self, a: &Actuation<T>) -> [T; 4] {
-        self.squared_speeds(a)
-            .map(|s| s.max(T::zero()).min(self.max_sq))
+        let o = self.squared_speeds(a);
+        each!(4, |i| o[i].max(T::zero()).min(self.max_sq))
     }
 
     /// Eq. 2: the actuation of four squared speeds.
@@ -414,10 +414,10 @@ impl<T: Real> RotorStage<T> {
         if !out.any() {
             return *a;
         }
-        let limited = self.from_squared(&o.map(|s| s.max(zero).min(self.max_sq)));
+        let limited = self.from_squared(&each!(4, |i| o[i].max(zero).min(self.max_sq)));
         Actuation {
             thrust: T::select(out, limited.thrust, a.thrust),
-            torque: std::array::from_fn(|i| T::select(out, limited.torque[i], a.torque[i])),
+            torque: each!(3, |i| T::select(out, limited.torque[i], a.torque[i])),
         }
     }
 }
@@ -444,10 +444,8 @@ impl<T: Real> MotorLag<T> {
     /// One step: the mean squared speeds over it; advances `state`.
     #[inline(always)]
     pub fn step(&self, state: &mut [T; 4], target: &[T; 4]) -> [T; 4] {
-        std::array::from_fn(|i| {
-            let gap = state[i] - target[i];
-            state[i] = target[i] + gap * self.decay;
-            target[i] + gap * self.mean_factor
-        })
+        let gap = each!(4, |i| state[i] - target[i]);
+        *state = each!(4, |i| target[i] + gap[i] * self.decay);
+        each!(4, |i| target[i] + gap[i] * self.mean_factor)
     }
 }

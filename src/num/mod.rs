@@ -7,6 +7,23 @@
 //! (a `bool` for scalars, one flag per lane for the lane types) and branches become [`Real::select`],
 //! so one source serves every CPU path.
 
+/// `[expr(0), ..., expr(N - 1)]` (N >= 1) as a loop the compiler unrolls, for code that runs
+/// inside the lane evaluator's instruction-set copies. Not `array::from_fn` or `array::map`:
+/// their closures are functions of their own that the compiler may leave out of line, and
+/// then they are compiled without the copy's target features (every vector operation inside
+/// becomes a call).
+macro_rules! each {
+    ($n:expr, |$i:ident| $e:expr) => {{
+        let $i = 0;
+        let mut out = [$e; $n];
+        for $i in 1..$n {
+            out[$i] = $e;
+        }
+        out
+    }};
+}
+pub(crate) use each;
+
 mod lanes;
 pub mod philox;
 pub mod simd;

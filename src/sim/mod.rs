@@ -28,7 +28,7 @@ use crate::model::integrator::{
 };
 use crate::model::scenario::{Reference, Scenario};
 use crate::model::{self, idx, Actuation, Kinematics, MotorLag, Plant, RotorStage, N_STATES};
-use crate::num::{Mask, Real};
+use crate::num::{each, Mask, Real};
 use crate::sim::cost::divergence_penalty;
 use crate::sim::physics::{
     ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
@@ -490,12 +490,14 @@ impl<T: Real> RunState<T> {
                 .filter(|_| su.disturbance.noise.is_some())
                 .map(|d| d.noise);
             // What the controllers measure: the state plus the sensor noise.
-            let measured = noise.map(|n| {
-                let xm: [T; N_STATES] = std::array::from_fn(|i| self.x[i] + T::c(n[i]));
-                (xm, Kinematics::of(&xm))
-            });
-            let (xm, kin_m) = measured.unwrap_or((self.x, kin));
-            let offsets = noise.map(|n| su.noise_in_errors(&n));
+            // `match`, not `Option::map`: a closure may be compiled out of the SIMD copies.
+            let (xm, kin_m, offsets) = match &noise {
+                Some(n) => {
+                    let xm: [T; N_STATES] = each!(N_STATES, |i| self.x[i] + T::c(n[i]));
+                    (xm, Kinematics::of(&xm), Some(su.noise_in_errors(n)))
+                }
+                None => (self.x, kin, None),
+            };
             let sample = match su.update {
                 ControlUpdate::Zoh => {
                     let updates = su.stride == 1 || k.is_multiple_of(su.stride);
@@ -520,9 +522,10 @@ impl<T: Real> RunState<T> {
                     }
                     observe(t, &self.x, &sample);
                     if !last {
-                        let a = self
-                            .held_actuation(su, &sample.actuation(), k == 0)
-                            .unwrap_or_else(|| su.actuate(&sample.actuation()));
+                        let a = match self.held_actuation(su, &sample.actuation(), k == 0) {
+                            Some(a) => a,
+                            None => su.actuate(&sample.actuation()),
+                        };
                         let dx = rk4_increment_from(
                             model::derivative_with(&plant, &self.x, &kin, &a),
                             &mut HeldActuation(&plant, a),
@@ -727,7 +730,7 @@ struct StepInputs<T> {
 #[inline(always)]
 fn true_errors<T: Real>(measured: &[T; 6], offsets: &Option<[T; 6]>) -> [T; 6] {
     match offsets {
-        Some(o) => std::array::from_fn(|l| measured[l] + o[l]),
+        Some(o) => each!(6, |l| measured[l] + o[l]),
         None => *measured,
     }
 }
@@ -771,7 +774,10 @@ fn stage_slope<T: Real>(
     kin: &Kinematics<T>,
     cs: &ControlSample<T>,
 ) -> [T; AUG] {
-    let a = step.motor.unwrap_or_else(|| su.actuate(&cs.actuation()));
+    let a = match step.motor {
+        Some(a) => a,
+        None => su.actuate(&cs.actuation()),
+    };
     let dx = model::derivative_with(&step.plant, xs, kin, &a);
     let e = true_errors(&cs.error, &step.offsets);
     let mut out = [T::zero(); AUG];
@@ -836,7 +842,7 @@ impl<T: Real> Rhs<T, AUG> for ClosedLoop<'_, T> {
         let cs = match &self.step.noise {
             None => control_with(self.su, ts, &xs, &kin, &self.carry, &mut inputs),
             Some(n) => {
-                let xm: [T; N_STATES] = std::array::from_fn(|i| xs[i] + T::c(n[i]));
+                let xm: [T; N_STATES] = each!(N_STATES, |i| xs[i] + T::c(n[i]));
                 let km = Kinematics::of(&xm);
                 control_with(self.su, ts, &xm, &km, &self.carry, &mut inputs)
             }
