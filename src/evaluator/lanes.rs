@@ -24,7 +24,7 @@ pub enum Isa {
     Avx512,
     /// AVX2, two vectors interleaved: 16 lanes.
     Avx2x2,
-    /// AVX2 (+ FMA, which the kernel does not use: every path rounds alike): 8 lanes.
+    /// AVX2 + FMA (the special functions' fused multiply-adds): 8 lanes.
     Avx2,
     /// The architecture's baseline: 4 lanes.
     Baseline,

@@ -360,14 +360,17 @@ mod x86 {
         #[inline(always)]
         fn mul_add(self, a: Self, b: Self) -> Self {
             // SAFETY: __m128 and [f32; 4] have the same size; every bit pattern is valid.
-            let (x, a, b): ([f32; 4], [f32; 4], [f32; 4]) = unsafe {
+            let (x, a, b) = unsafe {
                 (
-                    std::mem::transmute(self.0),
-                    std::mem::transmute(a.0),
-                    std::mem::transmute(b.0),
+                    std::mem::transmute::<__m128, [f32; 4]>(self.0),
+                    std::mem::transmute::<__m128, [f32; 4]>(a.0),
+                    std::mem::transmute::<__m128, [f32; 4]>(b.0),
                 )
             };
-            let r: [f32; 4] = std::array::from_fn(|i| x[i].mul_add(a[i], b[i]));
+            let mut r = x;
+            for i in 0..4 {
+                r[i] = x[i].mul_add(a[i], b[i]);
+            }
             F32x4(unsafe { std::mem::transmute::<[f32; 4], __m128>(r) })
         }
         #[inline(always)]
