@@ -2,8 +2,8 @@
 //! avx_mathfun use), written once over [`Simd`]: the scalar f32 twin and every SIMD lane type
 //! run the same operations, so a lane of the lane-parallel evaluator is bit-identical to the
 //! scalar f32 run of the same genome. The polynomials are evaluated with fused multiply-adds
-//! ([`Simd::mul_add`], one rounding on every implementation). (The standard library's f32 functions are scalar calls
-//! that no compiler spreads over SIMD lanes.)
+//! ([`Simd::mul_add`], one rounding on every implementation). (The standard library's f32
+//! functions are scalar calls that no compiler spreads over SIMD lanes.)
 //!
 //! Accuracy (measured against f64, tested in `tests/special.rs`):
 //! - [`exp`]: relative error <= 2 ulp on [-87, 88]; 0 below -104, inf above 88.73, NaN for NaN.
