@@ -26,7 +26,8 @@ fn exp_within_2_ulp_on_its_range() {
 
 #[test]
 fn exp_nonneg_is_exp_bit_for_bit_on_its_range() {
-    // Every f32 in [0, 1), then a fine grid up to 88 (the gain's clamp is 80).
+    // Every 97th f32 in [0, 1) (subnormals included), then a fine grid up to 88 (the gain's
+    // clamp is 80).
     let mut x = 0.0f32;
     while x < 1.0 {
         assert_eq!(

@@ -1,6 +1,6 @@
 //! Classic fixed-step fourth-order Runge-Kutta.
 
-use crate::num::{Mask, Real};
+use crate::num::{set_where, Real};
 
 /// The right-hand side f(t, x) of an ODE. A trait (with a blanket impl for closures) so that
 /// the simulator's own right-hand sides are inlined methods: a closure is compiled apart from
@@ -130,14 +130,7 @@ impl<T: Real> KahanSum<T> {
     pub fn add_where(&mut self, m: T::Mask, v: T) {
         let mut next = *self;
         next.add(v);
-        // The common case (every lane running) stores plainly: the compiler turns a select
-        // stored back in place into a masked store, which is microcoded and slow on AMD
-        // cores (most of the lanes' cost loop on a Zen EPYC).
-        if m.all() {
-            *self = next;
-        } else {
-            self.sum = T::select(m, next.sum, self.sum);
-            self.carry = T::select(m, next.carry, self.carry);
-        }
+        set_where(m, &mut self.sum, next.sum);
+        set_where(m, &mut self.carry, next.carry);
     }
 }

@@ -270,6 +270,15 @@ impl Real for f32 {
     }
 }
 
+/// `*dst = v` in the lanes of `m`, the others unchanged. Where every lane is set it stores
+/// plainly: a select stored back in place compiles to a masked store (`vmaskmovps`), which
+/// is microcoded and slow on AMD cores (the hottest instructions of the lanes' cost sums on
+/// a Zen EPYC).
+#[inline(always)]
+pub fn set_where<T: Real>(m: T::Mask, dst: &mut T, v: T) {
+    *dst = if m.all() { v } else { T::select(m, v, *dst) };
+}
+
 /// Wraps an angle into [-pi, pi) before it reaches sin/cos, so f32 trigonometry keeps its
 /// precision. (The state itself is not wrapped: yaw errors are taken on the unwrapped angle.)
 #[inline(always)]

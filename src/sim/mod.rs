@@ -28,7 +28,7 @@ use crate::model::integrator::{
 };
 use crate::model::scenario::{Reference, Scenario};
 use crate::model::{self, idx, Actuation, Kinematics, MotorLag, Plant, RotorStage, N_STATES};
-use crate::num::{each, Mask, Real};
+use crate::num::{each, set_where, Mask, Real};
 use crate::sim::cost::divergence_penalty;
 use crate::sim::physics::{
     ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
@@ -638,11 +638,7 @@ impl<T: Real> RunState<T> {
             for (l, &ul) in u.iter().enumerate() {
                 let d = ul - self.u_prev[l];
                 let sum = self.osc[l] + d * d;
-                self.osc[l] = if active.all() {
-                    sum
-                } else {
-                    T::select(active, sum, self.osc[l])
-                };
+                set_where(active, &mut self.osc[l], sum);
             }
         }
         self.u_prev = *u;

@@ -1,0 +1,63 @@
+/* The CPU's peak for AVX2 arithmetic, per core: independent vaddps alone, vaddps and vmulps
+ * mixed, vfmadd alone, and the add latency (one dependent chain). docs/performance.md
+ * ("Ceilings") puts the lanes' measured throughput against these figures.
+ *
+ *     gcc -O2 -mavx2 -mfma benches/peers/cpu_peak.c -o /tmp/cpu_peak && /tmp/cpu_peak
+ *
+ * The values stay normal (no subnormal slow path): adds of 1e-7, multiplies by 1. */
+#include <immintrin.h>
+#include <stdio.h>
+#include <time.h>
+
+static double now(void) {
+    struct timespec t;
+    clock_gettime(CLOCK_MONOTONIC, &t);
+    return t.tv_sec + t.tv_nsec * 1e-9;
+}
+
+int main(void) {
+    const long n = 100000000;
+    const __m256 one = _mm256_set1_ps(1.0f), c = _mm256_set1_ps(1e-7f);
+    __m256 a[8], b[8];
+    float sink = 0;
+    double t0, t1;
+
+    for (int i = 0; i < 8; i++) a[i] = b[i] = _mm256_set1_ps(1.0f + i * 1e-3f);
+    t0 = now();
+    for (long k = 0; k < n; k++) {
+#pragma GCC unroll 8
+        for (int i = 0; i < 8; i++) a[i] = _mm256_add_ps(a[i], c);
+    }
+    t1 = now();
+    for (int i = 0; i < 8; i++) sink += a[i][0];
+    printf("vaddps alone:          %.2f G/s\n", n * 8 / (t1 - t0) / 1e9);
+
+    t0 = now();
+    for (long k = 0; k < n; k++) {
+#pragma GCC unroll 8
+        for (int i = 0; i < 8; i++) {
+            a[i] = _mm256_add_ps(a[i], c);
+            b[i] = _mm256_mul_ps(b[i], one);
+        }
+    }
+    t1 = now();
+    for (int i = 0; i < 8; i++) sink += a[i][0] + b[i][0];
+    printf("vaddps + vmulps mixed: %.2f G/s\n", n * 16 / (t1 - t0) / 1e9);
+
+    t0 = now();
+    for (long k = 0; k < n; k++) {
+#pragma GCC unroll 8
+        for (int i = 0; i < 8; i++) a[i] = _mm256_fmadd_ps(a[i], one, c);
+    }
+    t1 = now();
+    for (int i = 0; i < 8; i++) sink += a[i][0];
+    printf("vfmadd alone:          %.2f G/s\n", n * 8 / (t1 - t0) / 1e9);
+
+    __m256 x = a[0];
+    t0 = now();
+    for (long k = 0; k < n; k++) x = _mm256_add_ps(x, c);
+    t1 = now();
+    printf("vaddps latency:        %.3f ns\n", (t1 - t0) / n * 1e9);
+    printf("(checksum %g)\n", sink + x[0]);
+    return 0;
+}
