@@ -123,16 +123,67 @@ fn sin_cos_exact_points_and_symmetry() {
 }
 
 #[test]
-fn powers_through_exp_ln_match_powf() {
-    // |beta|^alpha as exp(alpha ln |beta|) over the gains' and errors' ranges.
-    let mut worst = 0.0f64;
+fn powers_match_powf_over_the_models_ranges() {
+    // |beta|^alpha over the gains' and errors' ranges, as `pow_pos` (what the lanes run) and as
+    // the composition exp(alpha ln |beta|).
+    let (mut worst_pow, mut worst_composed) = (0.0f64, 0.0f64);
     for b in grid(1e-6, 1e3, 20_000) {
-        for a in [0.3f32, 0.7, 1.3, 2.0] {
-            let got = special::exp::<f32>(a * special::ln::<f32>(b)) as f64;
+        for a in [0.3f32, 0.5, 0.7, 1.0, 1.3, 1.5, 2.0] {
             let exact = (b as f64).powf(a as f64);
-            worst = worst.max((got / exact - 1.0).abs());
+            let got = special::pow_pos::<f32>(b, a) as f64;
+            worst_pow = worst_pow.max((got / exact - 1.0).abs());
+            let got = special::exp::<f32>(a * special::ln::<f32>(b)) as f64;
+            worst_composed = worst_composed.max((got / exact - 1.0).abs());
         }
     }
     // ln's absolute error times alpha ln b (<= 2 * 13.8) on top of exp's 2 ulp.
-    assert!(worst < 2e-6, "pow: worst relative error {worst}");
+    assert!(worst_pow < 2e-6, "pow_pos: worst relative error {worst_pow}");
+    assert!(
+        worst_composed < 2e-6,
+        "exp(a ln b): worst relative error {worst_composed}"
+    );
+}
+
+#[test]
+fn pow_pos_over_every_binade() {
+    // Every binade, subnormal bases included: within 2 ulp of the rounded exponent y = a ln x
+    // (|y| <= 88 here, 2 ulp of which is 1.5e-5 relative in the result) and exp's 2 ulp, as long
+    // as the result is a normal f32; 0 or a subnormal below that.
+    let mut worst = 0.0f64;
+    for e in -149..128 {
+        for i in 0..200 {
+            let x = (2f64.powi(e) * (1.0 + i as f64 / 200.0)) as f32;
+            if x == 0.0 || !x.is_finite() {
+                continue;
+            }
+            for a in [0.5f32, 0.9, 1.0, 1.1, 1.5] {
+                let y = a as f64 * (x as f64).ln();
+                let exact = y.exp();
+                let got = special::pow_pos::<f32>(x, a) as f64;
+                if exact < f32::MIN_POSITIVE as f64 {
+                    // Just below the normals a result may still round up to the smallest.
+                    let limit = f32::MIN_POSITIVE as f64 * (1.0 + 2e-5);
+                    assert!(got <= limit, "x = {x}, a = {a}: {got}");
+                } else if exact < 2f64.powi(127) {
+                    let allowed = 2.5e-7 + 2.0 * f32::EPSILON as f64 * y.abs();
+                    let rel = (got / exact - 1.0).abs();
+                    worst = worst.max(rel / allowed);
+                    assert!(rel <= allowed, "x = {x}, a = {a}: relative error {rel}");
+                }
+            }
+        }
+    }
+    println!("pow_pos: worst error {worst} of the allowed");
+    assert!(worst > 0.0, "no normal results were compared");
+}
+
+#[test]
+fn pow_pos_special_values() {
+    assert_eq!(special::pow_pos::<f32>(1.0, 0.7), 1.0);
+    assert_eq!(special::pow_pos::<f32>(4.0, 0.5), 2.0);
+    assert_eq!(special::pow_pos::<f32>(f32::INFINITY, 0.7), f32::INFINITY);
+    assert!(special::pow_pos::<f32>(f32::NAN, 0.7).is_nan());
+    // Overflow gives inf, underflow 0.
+    assert_eq!(special::pow_pos::<f32>(1e30, 2.0), f32::INFINITY);
+    assert_eq!(special::pow_pos::<f32>(1e-30, 2.0), 0.0);
 }

@@ -184,6 +184,10 @@ impl<const N: usize> Real for Lanes<N> {
         Lanes(map(self.0, special::exp_nonneg::<f32>))
     }
     #[inline(always)]
+    fn powf_pos(self, alpha: Self) -> Self {
+        Lanes(zip(self.0, alpha.0, special::pow_pos::<f32>))
+    }
+    #[inline(always)]
     fn sin_cos(self) -> (Self, Self) {
         let mut s = [0.0; N];
         let mut c = [0.0; N];
@@ -363,6 +367,10 @@ macro_rules! simd_real {
             #[inline(always)]
             fn exp_nonneg(self) -> Self {
                 special::exp_nonneg(self)
+            }
+            #[inline(always)]
+            fn powf_pos(self, alpha: Self) -> Self {
+                special::pow_pos(self, alpha)
             }
             #[inline(always)]
             fn lt(self, o: Self) -> $m {

@@ -259,6 +259,10 @@ impl Real for f32 {
     fn exp_nonneg(self) -> Self {
         special::exp_nonneg(self)
     }
+    #[inline(always)]
+    fn powf_pos(self, alpha: Self) -> Self {
+        special::pow_pos(self, alpha)
+    }
     // The SIMD min/max semantics (`a < b ? a : b`), as every lane type has them.
     #[inline(always)]
     fn min(self, other: Self) -> Self {

@@ -1,5 +1,5 @@
-//! Branch-free f32 exp, ln and sin/cos (Cephes polynomials, as SLEEF's u10 family and
-//! avx_mathfun use), written once over [`Simd`]: the scalar f32 twin and every SIMD lane type
+//! Branch-free f32 exp, ln, powers and sin/cos (Cephes' exp and sin/cos polynomials, as SLEEF's
+//! u10 family and avx_mathfun use them, and FreeBSD / musl's logf), written once over [`Simd`]: the scalar f32 twin and every SIMD lane type
 //! run the same operations, so a lane of the lane-parallel evaluator is bit-identical to the
 //! scalar f32 run of the same genome. The polynomials are evaluated with fused multiply-adds
 //! ([`Simd::mul_add`], one rounding on every implementation). (The standard library's f32
@@ -10,6 +10,9 @@
 //!   [`exp_nonneg`] is the same function on [0, 88] without the range handling.
 //! - [`ln`]: absolute error <= 1.2e-7 where |ln x| < 1, <= 2 ulp elsewhere, over all positive
 //!   normal and subnormal f32; ln(0) = -inf, ln(inf) = inf, NaN for x < 0 or NaN.
+//! - [`pow_pos`]: x^a = exp(a ln x) within 2e-6 relative for x in [1e-6, 1e3], a in
+//!   [0.3, 2] (the errors' and the NLPID exponents' ranges), with [`ln`]'s and [`exp`]'s
+//!   accuracy elsewhere, for results in [2^-126, 2^127].
 //! - [`sin_cos`]: absolute error <= 1.2e-7 on [-pi, pi] (the wrapped angles the model uses);
 //!   larger arguments lose accuracy (callers wrap first).
 
@@ -87,41 +90,65 @@ fn exp_reduced<S: Simd>(x: S) -> (S, S::I) {
 /// Natural logarithm.
 #[inline(always)]
 pub fn ln<S: Simd>(x: S) -> S {
-    let one = S::splat(1.0);
-    // Subnormals (and the invalid inputs, fixed at the end): scale by 2^25 first.
-    let tiny = x.lt(S::splat(f32::MIN_POSITIVE));
-    let xs = S::select(tiny, x.mul(S::splat(33_554_432.0)), x);
-    let bits = xs.bits();
-    let e = S::isub(S::iand(S::isrl23(bits), S::isplat(0xff)), S::isplat(126));
-    // Mantissa in [0.5, 1), then into [sqrt(1/2), sqrt(2)) - 1: keeps the polynomial's
-    // argument small.
-    let m0 = S::from_bits(S::ior(
-        S::iand(bits, S::isplat(0x007f_ffff)),
-        S::isplat(0x3f00_0000),
-    ));
-    let small = m0.lt(S::splat(std::f32::consts::FRAC_1_SQRT_2));
-    let m = S::select(small, m0.add(m0).sub(one), m0.sub(one));
-    let z = m.mul(m);
-    let mut p = mad(S::splat(7.037_683_6e-2), m, -1.151_461e-1);
-    p = mad(p, m, 1.167_699_9e-1);
-    p = mad(p, m, -1.242_014_1e-1);
-    p = mad(p, m, 1.424_932_3e-1);
-    p = mad(p, m, -1.666_805_8e-1);
-    p = mad(p, m, 2.000_071_5e-1);
-    p = mad(p, m, -2.499_999_4e-1);
-    p = mad(p, m, 3.333_333e-1);
-    let p = p.mul(m).mul(z);
     let zero = S::splat(0.0);
-    let ef = S::itof(e)
-        .sub(S::select(small, one, zero))
-        .sub(S::select(tiny, S::splat(25.0), zero));
-    let y = ef.mul_add(S::splat(LN2_LO), p);
-    let y = z.mul_add(S::splat(-0.5), y).add(m);
-    let y = ef.mul_add(S::splat(LN2_HI), y);
     let inf = S::splat(f32::INFINITY);
-    let r = S::select(zero.lt(x), y, S::splat(f32::NAN));
+    let r = S::select(zero.lt(x), ln_finite_pos(x), S::splat(f32::NAN));
     let r = S::select(x.eq(zero), inf.neg(), r);
     S::select(x.eq(inf), inf, r)
+}
+
+// FreeBSD / musl logf: ln 2 split so that k * LOGF_LN2_HI is exact for |k| < 2^8, and R's
+// coefficients, |(ln(1 + s) - ln(1 - s)) / s - R(s^2)| < 2^-34.24 for |s| < 0.1716.
+const LOGF_LN2_HI: f32 = f32::from_bits(0x3f31_7180);
+const LOGF_LN2_LO: f32 = f32::from_bits(0x3717_f7d1);
+const LG1: f32 = f32::from_bits(0x3f2a_aaaa);
+const LG2: f32 = f32::from_bits(0x3ecc_ce13);
+const LG3: f32 = f32::from_bits(0x3e91_e9ee);
+const LG4: f32 = f32::from_bits(0x3e78_9e26);
+/// The bits of sqrt(1/2): the reduced mantissa 1 + f lies in [sqrt(1/2), sqrt(2)).
+const SQRT_HALF_BITS: i32 = 0x3f35_04f3;
+
+/// ln x for positive finite x, normal or subnormal (other inputs give unspecified finite
+/// values): FreeBSD / musl's logf. x = 2^k (1 + f) with 1 + f in [sqrt(1/2), sqrt(2)) by
+/// integer operations alone; s = f / (2 + f); ln(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)).
+/// One division (correctly rounded everywhere, so every implementation rounds alike) buys a
+/// degree-4 polynomial in place of Cephes' degree 9.
+#[inline(always)]
+fn ln_finite_pos<S: Simd>(x: S) -> S {
+    // Subnormals: scale by 2^25 first.
+    let tiny = x.lt(S::splat(f32::MIN_POSITIVE));
+    let xs = S::select(tiny, x.mul(S::splat(33_554_432.0)), x);
+    // Moving the mantissa's [sqrt(1/2), 1) part up a binade is one integer add.
+    let ix = S::iadd(xs.bits(), S::isplat(0x3f80_0000 - SQRT_HALF_BITS));
+    let k = S::isub(S::isrl23(ix), S::isplat(0x7f));
+    let m = S::from_bits(S::iadd(
+        S::iand(ix, S::isplat(0x007f_ffff)),
+        S::isplat(SQRT_HALF_BITS),
+    ));
+    let f = m.sub(S::splat(1.0));
+    let s = f.div(f.add(S::splat(2.0)));
+    let z = s.mul(s);
+    let w = z.mul(z);
+    let r = w
+        .mul(mad(S::splat(LG4), w, LG2))
+        .add(z.mul(mad(S::splat(LG3), w, LG1)));
+    let hfsq = f.mul(f).mul(S::splat(0.5));
+    let dk = S::itof(k).sub(S::select(tiny, S::splat(25.0), S::splat(0.0)));
+    let y = s.mul_add(hfsq.add(r), dk.mul(S::splat(LOGF_LN2_LO)));
+    dk.mul_add(S::splat(LOGF_LN2_HI), y.sub(hfsq).add(f))
+}
+
+/// x^a for x > 0: exp(a ln x) without [`ln`]'s special values and with one power-of-two
+/// factor in the exp. Infinite and NaN x come back unchanged; a result above 2^127.5 is
+/// inf and one below about 2^-126.5 is 0 (within 2^-126 of the true value); 0 and negative
+/// x are unspecified (the callers select 0^a = 0 themselves).
+#[inline(always)]
+pub fn pow_pos<S: Simd>(x: S, a: S) -> S {
+    // Past -88 the power of two would leave the exponent field; past 88.8 it is inf anyway.
+    let y = a.mul(ln_finite_pos(x)).max(S::splat(-88.0)).min(S::splat(88.8));
+    let (p, n) = exp_reduced(y);
+    let v = p.mul(pow2i(n));
+    S::select(x.lt(S::splat(f32::INFINITY)), v, x)
 }
 
 // pi/2 in three parts for the Cody-Waite reduction (Cephes' DP1-DP3; each product with
