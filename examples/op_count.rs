@@ -4,8 +4,8 @@
 //!
 //!     cargo run --release --example op_count
 //!
-//! Counts one genome (one lane). "Special" = exp, ln, sin_cos (one call each); the NLPID
-//! terms take exp(mu b^2) and |b|^alpha = exp(alpha ln|b|) unless k2 = 0 or alpha = 1.
+//! Counts one genome (one lane). "Special" = exp, ln, pow, sin_cos (one call each); the NLPID
+//! terms take exp(mu b^2) unless k2 = 0 and |b|^alpha (`powf_pos`) unless alpha = 1.
 
 // The operators count (a `+=` on a counter) and then compute.
 #![allow(clippy::suspicious_arithmetic_impl)]
@@ -25,6 +25,7 @@ struct Counts {
     other: u64, // abs, neg, min, max, floor, compare, select
     exp: u64,
     ln: u64,
+    pow: u64,
     sin_cos: u64,
 }
 
@@ -100,6 +101,10 @@ impl Real for N {
         tick(|c| c.ln += 1);
         N(self.0.ln())
     }
+    fn powf_pos(self, alpha: Self) -> Self {
+        tick(|c| c.pow += 1);
+        N(self.0.powf(alpha.0))
+    }
     fn sin_cos(self) -> (Self, Self) {
         tick(|c| c.sin_cos += 1);
         let (s, c) = self.0.sin_cos();
@@ -133,8 +138,10 @@ impl Real for N {
 
 fn main() {
     let genome = quadtune::model::paper::nlpid_gains().genome();
-    println!("| mode | add/sub | mul | div | other | exp | ln | sin_cos | flops (add+mul+div) |");
-    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|");
+    println!(
+        "| mode | add/sub | mul | div | other | exp | ln | pow | sin_cos | flops (add+mul+div) |"
+    );
+    println!("|---|---:|---:|---:|---:|---:|---:|---:|---:|---:|");
     for update in [ControlUpdate::Zoh, ControlUpdate::EveryStage] {
         let mut p = Physics::default();
         p.reading.control_update = update;
@@ -148,13 +155,14 @@ fn main() {
         let c = C.with(|c| *c.borrow());
         let per = |v: u64| v as f64 / 10.0;
         println!(
-            "| {update:?} | {} | {} | {} | {} | {} | {} | {} | {} |",
+            "| {update:?} | {} | {} | {} | {} | {} | {} | {} | {} | {} |",
             per(c.add),
             per(c.mul),
             per(c.div),
             per(c.other),
             per(c.exp),
             per(c.ln),
+            per(c.pow),
             per(c.sin_cos),
             per(c.add + c.mul + c.div)
         );

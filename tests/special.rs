@@ -84,6 +84,7 @@ fn ln_within_bounds_over_every_binade() {
             }
         }
     }
+    println!("ln: worst absolute error {worst_abs:e} (|ln x| < 1), {worst_ulp} ulp elsewhere");
     assert!(
         worst_abs <= 1.2e-7,
         "ln: worst absolute error {worst_abs} for |ln x| < 1"
@@ -136,8 +137,12 @@ fn powers_match_powf_over_the_models_ranges() {
             worst_composed = worst_composed.max((got / exact - 1.0).abs());
         }
     }
+    println!("pow_pos: worst relative error {worst_pow:e}; exp(a ln b): {worst_composed:e}");
     // ln's absolute error times alpha ln b (<= 2 * 13.8) on top of exp's 2 ulp.
-    assert!(worst_pow < 2e-6, "pow_pos: worst relative error {worst_pow}");
+    assert!(
+        worst_pow < 2e-6,
+        "pow_pos: worst relative error {worst_pow}"
+    );
     assert!(
         worst_composed < 2e-6,
         "exp(a ln b): worst relative error {worst_composed}"

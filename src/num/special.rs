@@ -97,14 +97,14 @@ pub fn ln<S: Simd>(x: S) -> S {
     S::select(x.eq(inf), inf, r)
 }
 
-// FreeBSD / musl logf: ln 2 split so that k * LOGF_LN2_HI is exact for |k| < 2^8, and R's
-// coefficients, |(ln(1 + s) - ln(1 - s)) / s - R(s^2)| < 2^-34.24 for |s| < 0.1716.
+// FreeBSD / musl logf's ln 2 split (k * LOGF_LN2_HI is exact for |k| < 2^8), and its R refitted
+// with three terms: |s (R(s^2) - R_true)| < 2.2e-10 for |s| < 0.1716 (`scripts/fit_ln_poly.py`;
+// musl's four terms reach 2^-34 there, beyond what f32 keeps).
 const LOGF_LN2_HI: f32 = f32::from_bits(0x3f31_7180);
 const LOGF_LN2_LO: f32 = f32::from_bits(0x3717_f7d1);
-const LG1: f32 = f32::from_bits(0x3f2a_aaaa);
-const LG2: f32 = f32::from_bits(0x3ecc_ce13);
-const LG3: f32 = f32::from_bits(0x3e91_e9ee);
-const LG4: f32 = f32::from_bits(0x3e78_9e26);
+const LG1: f32 = f32::from_bits(0x3f2a_aac4);
+const LG2: f32 = f32::from_bits(0x3ecc_aa30);
+const LG3: f32 = f32::from_bits(0x3e99_6727);
 /// The bits of sqrt(1/2): the reduced mantissa 1 + f lies in [sqrt(1/2), sqrt(2)).
 const SQRT_HALF_BITS: i32 = 0x3f35_04f3;
 
@@ -112,7 +112,7 @@ const SQRT_HALF_BITS: i32 = 0x3f35_04f3;
 /// values): FreeBSD / musl's logf. x = 2^k (1 + f) with 1 + f in [sqrt(1/2), sqrt(2)) by
 /// integer operations alone; s = f / (2 + f); ln(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)).
 /// One division (correctly rounded everywhere, so every implementation rounds alike) buys a
-/// degree-4 polynomial in place of Cephes' degree 9.
+/// degree-3 polynomial in s^2 in place of Cephes' degree 9 in f.
 #[inline(always)]
 fn ln_finite_pos<S: Simd>(x: S) -> S {
     // Subnormals: scale by 2^25 first.
@@ -128,10 +128,7 @@ fn ln_finite_pos<S: Simd>(x: S) -> S {
     let f = m.sub(S::splat(1.0));
     let s = f.div(f.add(S::splat(2.0)));
     let z = s.mul(s);
-    let w = z.mul(z);
-    let r = w
-        .mul(mad(S::splat(LG4), w, LG2))
-        .add(z.mul(mad(S::splat(LG3), w, LG1)));
+    let r = mad(mad(S::splat(LG3), z, LG2), z, LG1).mul(z);
     let hfsq = f.mul(f).mul(S::splat(0.5));
     let dk = S::itof(k).sub(S::select(tiny, S::splat(25.0), S::splat(0.0)));
     let y = s.mul_add(hfsq.add(r), dk.mul(S::splat(LOGF_LN2_LO)));
@@ -145,7 +142,10 @@ fn ln_finite_pos<S: Simd>(x: S) -> S {
 #[inline(always)]
 pub fn pow_pos<S: Simd>(x: S, a: S) -> S {
     // Past -88 the power of two would leave the exponent field; past 88.8 it is inf anyway.
-    let y = a.mul(ln_finite_pos(x)).max(S::splat(-88.0)).min(S::splat(88.8));
+    let y = a
+        .mul(ln_finite_pos(x))
+        .max(S::splat(-88.0))
+        .min(S::splat(88.8));
     let (p, n) = exp_reduced(y);
     let v = p.mul(pow2i(n));
     S::select(x.lt(S::splat(f32::INFINITY)), v, x)
