@@ -25,25 +25,21 @@ fn exp_within_2_ulp_on_its_range() {
 }
 
 #[test]
-fn exp_nonneg_is_exp_bit_for_bit_on_its_range() {
+fn exp_nonneg_within_2_ulp_on_its_range() {
     // Every 97th f32 in [0, 1) (subnormals included), then a fine grid up to 88 (the gain's
     // clamp is 80).
+    let mut worst = 0.0f64;
     let mut x = 0.0f32;
     while x < 1.0 {
-        assert_eq!(
-            special::exp_nonneg(x).to_bits(),
-            special::exp(x).to_bits(),
-            "x = {x}"
-        );
+        worst = worst.max(ulp_error(special::exp_nonneg(x), (x as f64).exp()));
         x = f32::from_bits(x.to_bits() + 97);
     }
     for x in grid(1.0, 88.0, 400_000) {
-        assert_eq!(
-            special::exp_nonneg(x).to_bits(),
-            special::exp(x).to_bits(),
-            "x = {x}"
-        );
+        worst = worst.max(ulp_error(special::exp_nonneg(x), (x as f64).exp()));
     }
+    println!("exp_nonneg: worst error {worst} ulp");
+    assert!(worst <= 2.0, "exp_nonneg: worst error {worst} ulp");
+    assert_eq!(special::exp_nonneg(0.0f32), 1.0);
     assert_eq!(special::exp_nonneg(-0.0f32), 1.0);
 }
 
@@ -109,6 +105,7 @@ fn sin_cos_within_1_2e7_on_the_wrapped_range() {
         let (es, ec) = (x as f64).sin_cos();
         worst = worst.max((s as f64 - es).abs()).max((c as f64 - ec).abs());
     }
+    println!("sin_cos: worst absolute error {worst:e}");
     assert!(worst <= 1.2e-7, "sin_cos: worst absolute error {worst}");
 }
 

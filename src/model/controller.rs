@@ -215,13 +215,14 @@ pub type LoopParams<T> = [T; 12];
 /// with the exp argument clamped to [`EXP_ARG_MAX`].
 #[inline(always)]
 pub fn nonlinear_gain<T: Real>(k1: T, k2: T, mu: T, beta: T) -> T {
-    // k2 = 0 (every LPID gain) gives k1 exactly; the exp is skipped when every lane has it.
-    let linear = k2.eq(T::zero());
-    if linear.all() {
+    // k2 = 0 (every LPID gain) gives k1 exactly: the exp is skipped when every lane has it,
+    // and otherwise such a lane adds 0 / (1 + e^arg) = 0 (the clamp keeps e^arg finite, NaN
+    // included: min(NaN, 80) is 80 on every number type).
+    if k2.eq(T::zero()).all() {
         return k1;
     }
     let arg = (mu * beta * beta).min(T::c(EXP_ARG_MAX));
-    T::select(linear, k1, k1 + k2 / (T::one() + arg.exp_nonneg()))
+    k1 + k2 / (T::one() + arg.exp_nonneg())
 }
 
 /// |beta|^alpha sign(beta), taking the power only of |beta| (pow of a negative base is
@@ -235,7 +236,13 @@ pub fn signed_power<T: Real>(beta: T, alpha: T) -> T {
     } else {
         // 0^alpha = 0 (alpha > 0); ln 0 = -inf would give exp(-inf) = 0 too, but not for NaN.
         let p = T::select(a.eq(T::zero()), T::zero(), a.powf_pos(alpha));
-        T::select(unit, a, p)
+        // exp(ln a) is not a to the last bit: alpha = 1 lanes take a itself. (A tuned
+        // population rarely holds an exact 1 beside other values: no select then.)
+        if unit.any() {
+            T::select(unit, a, p)
+        } else {
+            p
+        }
     };
     T::select(beta.lt(T::zero()), -mag, mag)
 }

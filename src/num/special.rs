@@ -7,7 +7,7 @@
 //!
 //! Accuracy (measured against f64, tested in `tests/special.rs`):
 //! - [`exp`]: relative error <= 2 ulp on [-87, 88]; 0 below -104, inf above 88.73, NaN for NaN.
-//!   [`exp_nonneg`] is the same function on [0, 88] without the range handling.
+//!   [`exp_nonneg`]: <= 2 ulp on [0, 88], a shorter polynomial without the range handling.
 //! - [`ln`]: absolute error <= 1.2e-7 where |ln x| < 1, <= 2 ulp elsewhere, over all positive
 //!   normal and subnormal f32; ln(0) = -inf, ln(inf) = inf, NaN for x < 0 or NaN.
 //! - [`pow_pos`]: x^a = exp(a ln x) within 2e-6 relative for x in [1e-6, 1e3], a in
@@ -61,14 +61,25 @@ pub fn exp<S: Simd>(x: S) -> S {
     S::select(x.eq(x), v, x)
 }
 
-/// [`exp`] for x in [0, 88], bit for bit, with no clamp, no NaN handling and one power-of-two
-/// factor (2^n with n <= 127 is a normal f32, and scaling by it is exact). The NLPID gain's
-/// argument, mu beta^2 clamped to [0, 80], never leaves that range. Outside it the result
-/// is unspecified.
+/// e^x for x in [0, 88], within 2 ulp, with no clamp, no NaN handling, one power-of-two
+/// factor (2^n with n <= 127 is a normal f32, and scaling by it is exact) and a degree-5
+/// minimax polynomial in place of [`exp`]'s degree 7 (`scripts/fit_exp_poly.py`). The NLPID
+/// gain's argument, mu beta^2 clamped to [0, 80], never leaves that range; outside it the
+/// result is unspecified.
 #[inline(always)]
 pub fn exp_nonneg<S: Simd>(x: S) -> S {
-    let (y, ni) = exp_reduced(x);
-    y.mul(pow2i(ni))
+    let (n, ni) = round_small(x.mul(S::splat(LOG2E)));
+    let r = n.mul_add(S::splat(-LN2_HI), x);
+    let r = n.mul_add(S::splat(-LN2_LO), r);
+    let mut p = mad(
+        S::splat(f32::from_bits(0x3c07_d3e0)),
+        r,
+        f32::from_bits(0x3d2b_9d66),
+    );
+    p = mad(p, r, f32::from_bits(0x3e2a_ad37));
+    p = mad(p, r, f32::from_bits(0x3eff_fee2));
+    p = mad(p, r, f32::from_bits(0x3f7f_fffb));
+    mad(p, r, 1.0).mul(pow2i(ni))
 }
 
 /// (y, n) with e^x = y 2^n for |x| < 2^21 (Cody-Waite reduction by ln 2, then Cephes'
@@ -151,22 +162,20 @@ pub fn pow_pos<S: Simd>(x: S, a: S) -> S {
     S::select(x.lt(S::splat(f32::INFINITY)), v, x)
 }
 
-// pi/2 in three parts for the Cody-Waite reduction (Cephes' DP1-DP3; each product with
-// |q| <= 2 exact).
-const PIO2_1: f32 = 1.570_312_5;
-#[allow(clippy::excessive_precision)]
-const PIO2_2: f32 = 4.837_512_969_970_703_125e-4;
-#[allow(clippy::excessive_precision)]
-const PIO2_3: f32 = 7.549_789_954_891_882_16e-8;
+// pi/2 in two parts for the reduction: PIO2_HI = f32(pi/2), |q| <= 2. With the fused
+// multiply-add, x - q PIO2_HI is exact (q PIO2_HI is an f32 within a factor 2 of x: Sterbenz;
+// at most one rounding at a quadrant's edge), so the second part leaves only its own
+// rounding; the third part of Cephes' unfused reduction (1.8e-15 here) is below f32.
+const PIO2_HI: f32 = f32::from_bits(0x3fc9_0fdb);
+const PIO2_LO: f32 = f32::from_bits(0xb33b_bd2e);
 
 /// (sin x, cos x) for x in [-pi, pi] (wrapped angles).
 #[inline(always)]
 pub fn sin_cos<S: Simd>(x: S) -> (S, S) {
     // Quadrant q = round(x / (pi/2)) in {-2, ..., 2}; r = x - q pi/2 in [-pi/4, pi/4].
     let (q, qi) = round_small(x.mul(S::splat(std::f32::consts::FRAC_2_PI)));
-    let r = q.mul_add(S::splat(-PIO2_1), x);
-    let r = q.mul_add(S::splat(-PIO2_2), r);
-    let r = q.mul_add(S::splat(-PIO2_3), r);
+    let r = q.mul_add(S::splat(-PIO2_HI), x);
+    let r = q.mul_add(S::splat(-PIO2_LO), r);
     let z = r.mul(r);
     let mut s = mad(S::splat(-1.951_529_6e-4), z, 8.332_161e-3);
     s = mad(s, z, -1.666_665_5e-1);
