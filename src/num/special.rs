@@ -63,23 +63,36 @@ pub fn exp<S: Simd>(x: S) -> S {
 
 /// e^x for x in [0, 88], within 2 ulp, with no clamp, no NaN handling, one power-of-two
 /// factor (2^n with n <= 127 is a normal f32, and scaling by it is exact) and a degree-5
-/// minimax polynomial in place of [`exp`]'s degree 7 (`scripts/fit_exp_poly.py`). The NLPID
+/// minimax polynomial ([`EXP5`]) in place of [`exp`]'s degree 7. The NLPID
 /// gain's argument, mu beta^2 clamped to [0, 80], never leaves that range; outside it the
 /// result is unspecified.
 #[inline(always)]
 pub fn exp_nonneg<S: Simd>(x: S) -> S {
+    let (p, n) = exp_reduced_short(x);
+    p.mul(pow2i(n))
+}
+
+/// e^r = 1 + c1 r + ... + c5 r^5 for |r| <= ln(2)/2: a relative minimax fit
+/// (`scripts/fit_exp_poly.py`: 9.3e-8 before rounding), highest power first.
+const EXP5: [f32; 5] = [
+    f32::from_bits(0x3c07_d3e0),
+    f32::from_bits(0x3d2b_9d66),
+    f32::from_bits(0x3e2a_ad37),
+    f32::from_bits(0x3eff_fee2),
+    f32::from_bits(0x3f7f_fffb),
+];
+
+/// [`exp_reduced`] with the degree-5 [`EXP5`] in place of Cephes' degree 7.
+#[inline(always)]
+fn exp_reduced_short<S: Simd>(x: S) -> (S, S::I) {
     let (n, ni) = round_small(x.mul(S::splat(LOG2E)));
     let r = n.mul_add(S::splat(-LN2_HI), x);
     let r = n.mul_add(S::splat(-LN2_LO), r);
-    let mut p = mad(
-        S::splat(f32::from_bits(0x3c07_d3e0)),
-        r,
-        f32::from_bits(0x3d2b_9d66),
-    );
-    p = mad(p, r, f32::from_bits(0x3e2a_ad37));
-    p = mad(p, r, f32::from_bits(0x3eff_fee2));
-    p = mad(p, r, f32::from_bits(0x3f7f_fffb));
-    mad(p, r, 1.0).mul(pow2i(ni))
+    let mut p = mad(S::splat(EXP5[0]), r, EXP5[1]);
+    p = mad(p, r, EXP5[2]);
+    p = mad(p, r, EXP5[3]);
+    p = mad(p, r, EXP5[4]);
+    (mad(p, r, 1.0), ni)
 }
 
 /// (y, n) with e^x = y 2^n for |x| < 2^21 (Cody-Waite reduction by ln 2, then Cephes'
@@ -157,7 +170,7 @@ pub fn pow_pos<S: Simd>(x: S, a: S) -> S {
         .mul(ln_finite_pos(x))
         .max(S::splat(-88.0))
         .min(S::splat(88.8));
-    let (p, n) = exp_reduced(y);
+    let (p, n) = exp_reduced_short(y);
     let v = p.mul(pow2i(n));
     S::select(x.lt(S::splat(f32::INFINITY)), v, x)
 }
