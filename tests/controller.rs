@@ -245,3 +245,41 @@ fn paper_gains_validate_and_bad_gains_are_named() {
         .unwrap_err();
     assert!(err.contains("gains.x.ki"), "{err}");
 }
+
+#[test]
+fn lanes_mixing_linear_and_unit_cases_keep_each_lane_exact() {
+    // Within one lane block some genomes have k2 = 0 or alpha = 1 and others not: those lanes
+    // must still give k1 and |beta| sign(beta) exactly, and every other lane its scalar f32
+    // value (the lanes skip selects that such lanes do not need).
+    use quadtune::num::Lanes;
+    let k1 = Lanes([2.0f32, 2.0, 0.5, 7.0]);
+    let k2 = Lanes([0.0f32, 1.5, 0.0, 3.0]);
+    let mu = Lanes([0.3f32, 0.3, 1.2, 0.05]);
+    let beta = Lanes([-0.7f32, -0.7, 3.0, 1e-3]);
+    let alpha = Lanes([1.0f32, 0.8, 1.0, 1.3]);
+    let gain = nonlinear_gain(k1, k2, mu, beta).0;
+    let power = signed_power(beta, alpha).0;
+    for i in 0..4 {
+        let scalar_gain = nonlinear_gain(k1.0[i], k2.0[i], mu.0[i], beta.0[i]);
+        let scalar_power = signed_power(beta.0[i], alpha.0[i]);
+        assert_eq!(gain[i].to_bits(), scalar_gain.to_bits(), "gain, lane {i}");
+        assert_eq!(
+            power[i].to_bits(),
+            scalar_power.to_bits(),
+            "power, lane {i}"
+        );
+        if k2.0[i] == 0.0 {
+            assert_eq!(gain[i], k1.0[i], "k2 = 0 gives k1, lane {i}");
+        }
+        if alpha.0[i] == 1.0 {
+            assert_eq!(power[i], beta.0[i], "alpha = 1 gives beta, lane {i}");
+        }
+    }
+    // No lane with alpha = 1: the unselected power still equals each lane's scalar value.
+    let alpha = Lanes([0.6f32, 0.8, 1.4, 1.3]);
+    let power = signed_power(beta, alpha).0;
+    for i in 0..4 {
+        let scalar = signed_power(beta.0[i], alpha.0[i]);
+        assert_eq!(power[i].to_bits(), scalar.to_bits(), "power, lane {i}");
+    }
+}

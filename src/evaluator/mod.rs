@@ -132,10 +132,11 @@ pub enum Backend {
 
 /// Whether `auto`, with no hardware GPU, takes a software adapter (lavapipe) before the CPU
 /// lanes. On a CPU without AVX-512 llvmpipe's JIT code (its own cheaper, lower-precision
-/// exp2 / log2) ran 1.15-1.8x the lanes: an AMD EPYC with AVX2, session 6, two sittings, 723
-/// and 811 against 527 and 672 evaluations/s under zoh, 316 and 319 against 186 and 212 under
-/// every-stage; session 7 (the lanes with fused multiply-adds), 1008 against 877 and 528
-/// against 292.
+/// exp2 / log2) ran 1.15-1.8x the lanes on an AMD EPYC with AVX2 in sessions 6 and 7 (session
+/// 7: 1008 against 877 evaluations/s under zoh, 528 against 292 under every-stage). Since
+/// session 8's shorter special functions the two are level under zoh (944 against 992 in
+/// `bench`; 12-generation default runs alternated: 43, 47, 42 s against 43, 44, 55 s) and
+/// lavapipe leads under every-stage (420 against 331), so it stays the choice there.
 /// On the AVX-512 Xeon the lanes were far ahead of session 4's shader (not remeasured since the
 /// shader's variants), so AVX-512 keeps the lanes.
 pub fn auto_prefers_software_adapter() -> bool {
@@ -182,7 +183,8 @@ pub fn make_evaluator(
                             eprintln!(
                                 "note: --backend auto is using the software adapter ({}): no \
                                  hardware GPU is usable, and on a CPU without AVX-512 lavapipe \
-                                 measured 1.15-1.8x the CPU lanes; --backend cpu runs the lanes \
+                                 measured level with the CPU lanes under zoh and faster under \
+                                 every-stage; --backend cpu runs the lanes \
                                  (the same results on every CPU)",
                                 g.name()
                             )
