@@ -278,8 +278,8 @@ fn lanes_mixing_linear_and_unit_cases_keep_each_lane_exact() {
     // No lane with alpha = 1: the unselected power still equals each lane's scalar value.
     let alpha = Lanes([0.6f32, 0.8, 1.4, 1.3]);
     let power = signed_power(beta, alpha).0;
-    for i in 0..4 {
+    for (i, p) in power.iter().enumerate() {
         let scalar = signed_power(beta.0[i], alpha.0[i]);
-        assert_eq!(power[i].to_bits(), scalar.to_bits(), "power, lane {i}");
+        assert_eq!(p.to_bits(), scalar.to_bits(), "power, lane {i}");
     }
 }
