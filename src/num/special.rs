@@ -1,7 +1,8 @@
-//! Branch-free f32 exp, ln, powers and sin/cos (Cephes' exp and sin/cos polynomials, as SLEEF's
-//! u10 family and avx_mathfun use them, and FreeBSD / musl's logf), written once over [`Simd`]: the scalar f32 twin and every SIMD lane type
-//! run the same operations, so a lane of the lane-parallel evaluator is bit-identical to the
-//! scalar f32 run of the same genome. The polynomials are evaluated with fused multiply-adds
+//! Branch-free f32 exp, ln, powers and sin/cos (Cephes' exp and sin/cos polynomials, as
+//! SLEEF's u10 family and avx_mathfun use them, FreeBSD / musl's logf, and two refitted
+//! shorter polynomials), written once over [`Simd`]: the scalar f32 twin and every SIMD lane
+//! type run the same operations, so a lane of the lane-parallel evaluator is bit-identical to
+//! the scalar f32 run of the same genome. The polynomials are evaluated with fused multiply-adds
 //! ([`Simd::mul_add`], one rounding on every implementation). (The standard library's f32
 //! functions are scalar calls that no compiler spreads over SIMD lanes.)
 //!
@@ -73,7 +74,7 @@ pub fn exp_nonneg<S: Simd>(x: S) -> S {
 }
 
 /// e^r = 1 + c1 r + ... + c5 r^5 for |r| <= ln(2)/2: a relative minimax fit
-/// (`scripts/fit_exp_poly.py`: 9.3e-8 before rounding), highest power first.
+/// (`scripts/fit_special_poly.py`: 9.3e-8 before rounding), highest power first.
 const EXP5: [f32; 5] = [
     f32::from_bits(0x3c07_d3e0),
     f32::from_bits(0x3d2b_9d66),
@@ -122,8 +123,8 @@ pub fn ln<S: Simd>(x: S) -> S {
 }
 
 // FreeBSD / musl logf's ln 2 split (k * LOGF_LN2_HI is exact for |k| < 2^8), and its R refitted
-// with three terms: |s (R(s^2) - R_true)| < 2.2e-10 for |s| < 0.1716 (`scripts/fit_ln_poly.py`;
-// musl's four terms reach 2^-34 there, beyond what f32 keeps).
+// with three terms: |s (R(s^2) - R_true)| < 2.2e-10 for |s| < 0.1716
+// (`scripts/fit_special_poly.py`; musl's four terms reach 2^-34 there, beyond what f32 keeps).
 const LOGF_LN2_HI: f32 = f32::from_bits(0x3f31_7180);
 const LOGF_LN2_LO: f32 = f32::from_bits(0x3717_f7d1);
 const LG1: f32 = f32::from_bits(0x3f2a_aac4);
