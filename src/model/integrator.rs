@@ -55,23 +55,35 @@ pub fn rk4_increment_from<T: Real, const N: usize>(
     let half = T::c(0.5) * dt;
     // Stages 2-4 in a loop, not written out: the right-hand side (the whole closed loop, for
     // the controller at every stage) is then inlined once instead of three times.
-    let mut k = [k1; 4];
+    // Only the last slope and k2 + k3 are kept (not all four slopes: arrays of lane vectors
+    // are kilobytes, and every copy is a memmove); the sums are the same operations in the
+    // same order as sixth * (k1 + 2 (k2 + k3) + k4).
+    let mut last = k1;
+    let mut k23 = k1;
     for (s, (ts, h)) in [(t + half, half), (t + half, half), (t + dt, dt)]
         .into_iter()
         .enumerate()
     {
         let mut xs = *x;
         for i in 0..N {
-            xs[i] += h * k[s][i];
+            xs[i] += h * last[i];
         }
-        k[s + 1] = f.slope(ts, &xs);
+        last = f.slope(ts, &xs);
+        match s {
+            0 => k23 = last,
+            1 => {
+                for i in 0..N {
+                    k23[i] = k23[i] + last[i];
+                }
+            }
+            _ => {}
+        }
     }
-    let [k1, k2, k3, k4] = k;
     let sixth = dt / T::c(6.0);
     // Loops, not `array::from_fn`: its closure is compiled apart from the SIMD copies.
     let mut out = k1;
     for i in 0..N {
-        out[i] = sixth * (k1[i] + T::c(2.0) * (k2[i] + k3[i]) + k4[i]);
+        out[i] = sixth * (k1[i] + T::c(2.0) * k23[i] + last[i]);
     }
     out
 }
