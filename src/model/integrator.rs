@@ -73,7 +73,7 @@ pub fn rk4_increment_from<T: Real, const N: usize>(
             0 => k23 = last,
             1 => {
                 for i in 0..N {
-                    k23[i] = k23[i] + last[i];
+                    k23[i] += last[i];
                 }
             }
             _ => {}
