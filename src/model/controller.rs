@@ -234,7 +234,7 @@ pub fn signed_power<T: Real>(beta: T, alpha: T) -> T {
     let mag = if unit.all() {
         a
     } else {
-        // 0^alpha = 0 (alpha > 0); ln 0 = -inf would give exp(-inf) = 0 too, but not for NaN.
+        // 0^alpha = 0 (alpha > 0), selected here: `powf_pos` leaves 0 unspecified.
         let p = T::select(a.eq(T::zero()), T::zero(), a.powf_pos(alpha));
         // exp(ln a) is not a to the last bit: alpha = 1 lanes take a itself. (A tuned
         // population rarely holds an exact 1 beside other values: no select then.)

@@ -2,9 +2,9 @@
 //! SLEEF's u10 family and avx_mathfun use them, FreeBSD / musl's logf, and two refitted
 //! shorter polynomials), written once over [`Simd`]: the scalar f32 twin and every SIMD lane
 //! type run the same operations, so a lane of the lane-parallel evaluator is bit-identical to
-//! the scalar f32 run of the same genome. The polynomials are evaluated with fused multiply-adds
-//! ([`Simd::mul_add`], one rounding on every implementation). (The standard library's f32
-//! functions are scalar calls that no compiler spreads over SIMD lanes.)
+//! the scalar f32 run of the same genome. The polynomials are evaluated with fused
+//! multiply-adds ([`Simd::mul_add`], one rounding on every implementation). (The standard
+//! library's f32 functions are scalar calls that no compiler spreads over SIMD lanes.)
 //!
 //! Accuracy (measured against f64, tested in `tests/special.rs`):
 //! - [`exp`]: relative error <= 2 ulp on [-87, 88]; 0 below -104, inf above 88.73, NaN for NaN.
@@ -12,8 +12,8 @@
 //! - [`ln`]: absolute error <= 1.2e-7 where |ln x| < 1, <= 2 ulp elsewhere, over all positive
 //!   normal and subnormal f32; ln(0) = -inf, ln(inf) = inf, NaN for x < 0 or NaN.
 //! - [`pow_pos`]: x^a = exp(a ln x) within 2e-6 relative for x in [1e-6, 1e3], a in
-//!   [0.3, 2] (the errors' and the NLPID exponents' ranges), with [`ln`]'s and [`exp`]'s
-//!   accuracy elsewhere, for results in [2^-126, 2^127].
+//!   [0.3, 2] (the errors' and the NLPID exponents' ranges); for any positive x, within
+//!   2.5e-7 + 2 eps |a ln x| relative while the result is a normal f32 (below 2^127).
 //! - [`sin_cos`]: absolute error <= 1.2e-7 on [-pi, pi] (the wrapped angles the model uses);
 //!   larger arguments lose accuracy (callers wrap first).
 
@@ -64,9 +64,9 @@ pub fn exp<S: Simd>(x: S) -> S {
 
 /// e^x for x in [0, 88], within 2 ulp, with no clamp, no NaN handling, one power-of-two
 /// factor (2^n with n <= 127 is a normal f32, and scaling by it is exact) and a degree-5
-/// minimax polynomial ([`EXP5`]) in place of [`exp`]'s degree 7. The NLPID
-/// gain's argument, mu beta^2 clamped to [0, 80], never leaves that range; outside it the
-/// result is unspecified.
+/// minimax polynomial ([`EXP5`]) in place of [`exp`]'s degree 7. The NLPID gain's argument,
+/// mu beta^2 clamped to [0, 80], never leaves that range; outside it the result is
+/// unspecified.
 #[inline(always)]
 pub fn exp_nonneg<S: Simd>(x: S) -> S {
     let (p, n) = exp_reduced_short(x);
