@@ -68,13 +68,8 @@ fn auto_falls_back_once_with_a_reason() {
         .count();
     if adapters.iter().all(|a| a.software) {
         assert_eq!(notes, 1, "one fallback note expected:\n{stderr}");
-        // A software adapter where one exists and the CPU has no AVX-512, else the lanes.
-        let software = !adapters.is_empty() && quadtune::evaluator::auto_prefers_software_adapter();
-        let want = if software {
-            "is using the software adapter"
-        } else {
-            "CPU evaluator"
-        };
+        // Without a hardware GPU `auto` runs the lanes, software adapters or not.
+        let want = "is using the CPU evaluator";
         assert!(stderr.contains(want), "{want:?} expected:\n{stderr}");
     } else {
         assert_eq!(notes, 0, "a hardware adapter exists, yet:\n{stderr}");

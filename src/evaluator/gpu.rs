@@ -178,11 +178,6 @@ impl GpuEvaluator {
         &self.ctx
     }
 
-    /// Whether the adapter is a software one (lavapipe): it runs on the CPU's cores.
-    pub fn is_software(&self) -> bool {
-        self.ctx.summary.software
-    }
-
     /// What the last evaluation did.
     pub fn stats(&self) -> GpuRunStats {
         self.stats

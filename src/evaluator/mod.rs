@@ -130,36 +130,22 @@ pub enum Backend {
     Reference,
 }
 
-/// Whether `auto`, with no hardware GPU, takes a software adapter (lavapipe) before the CPU
-/// lanes. On a CPU without AVX-512 llvmpipe's JIT code (its own cheaper, lower-precision
-/// exp2 / log2) ran 1.15-1.8x the lanes on an AMD EPYC with AVX2 in sessions 6 and 7 (session
-/// 7: 1008 against 877 evaluations/s under zoh, 528 against 292 under every-stage). Since
-/// session 8's shorter special functions the two are level under zoh (944 against 992 in
-/// `bench`; 12-generation default runs alternated: 43, 47, 42 s against 43, 44, 55 s) and
-/// lavapipe leads under every-stage (420 against 331), so it stays the choice there.
-/// On the AVX-512 Xeon the lanes were far ahead of session 4's shader (not remeasured since the
-/// shader's variants), so AVX-512 keeps the lanes.
-pub fn auto_prefers_software_adapter() -> bool {
-    Isa::detect() != Isa::Avx512
-}
-
-/// The adapter `auto` runs on: a hardware one; else a software one where
-/// [`auto_prefers_software_adapter`]; else the hardware-only error (why the lanes run).
+/// The adapter `auto` runs on: a hardware GPU only; without one, `auto` runs the CPU lanes.
+/// A software adapter (lavapipe) runs on the same cores: on the AVX-512 Xeon session 4's
+/// shader was far slower than the lanes; on an AVX2 EPYC it led them by 1.15-1.8x in sessions
+/// 6-7 (`auto` took it there then), and since session 8's leaner lanes they lead it under zoh,
+/// the default (`bench` 1.03-1.13x; 12-generation default runs alternated three times: 39.6,
+/// 40.6, 40.0 s against 41.6, 41.4, 42.3 s), while it leads under every-stage (1.19x). The
+/// lanes also give the same result on every CPU, which lavapipe (its own exp2 / log2, its
+/// Mesa and LLVM version) does not. `--backend gpu` takes lavapipe.
 pub fn auto_context() -> Result<crate::gpu::GpuContext, crate::gpu::ContextError> {
-    use crate::gpu::{AdapterPolicy, GpuContext};
-    GpuContext::new(AdapterPolicy::HardwareOnly).or_else(|hardware| {
-        if auto_prefers_software_adapter() {
-            GpuContext::new(AdapterPolicy::Any).map_err(|_| hardware)
-        } else {
-            Err(hardware)
-        }
-    })
+    crate::gpu::GpuContext::new(crate::gpu::AdapterPolicy::HardwareOnly)
 }
 
 /// Builds the evaluator for a backend. `cpu_threads = 0` means every core.
 ///
-/// `Auto` runs on [`auto_context`]'s adapter, else the lane-parallel CPU evaluator; when it is
-/// not on a hardware GPU it says which and why, once, on stderr. `Gpu` uses any adapter,
+/// `Auto` runs on [`auto_context`]'s hardware adapter, else the lane-parallel CPU evaluator,
+/// which it says once on stderr, with the reason. `Gpu` uses any adapter,
 /// software included, and is an error listing what was found when there is none.
 pub fn make_evaluator(
     backend: Backend,
@@ -177,21 +163,7 @@ pub fn make_evaluator(
             // Said once per process, however many evaluators a command builds.
             static NOTE: std::sync::Once = std::sync::Once::new();
             match gpu {
-                Ok(g) => {
-                    if g.is_software() {
-                        NOTE.call_once(|| {
-                            eprintln!(
-                                "note: --backend auto is using the software adapter ({}): no \
-                                 hardware GPU is usable, and on a CPU without AVX-512 lavapipe \
-                                 measured level with the CPU lanes under zoh and faster under \
-                                 every-stage; --backend cpu runs the lanes \
-                                 (the same results on every CPU)",
-                                g.name()
-                            )
-                        });
-                    }
-                    Ok(Box::new(g))
-                }
+                Ok(g) => Ok(Box::new(g)),
                 // Bad options are the caller's error, not a reason to fall back.
                 Err(e @ EvalError::Invalid(_)) => Err(e),
                 Err(e) => {

@@ -68,8 +68,8 @@ pub fn is_software(info: &wgpu::AdapterInfo) -> bool {
 /// Which adapters may be chosen.
 #[derive(Debug, Clone, Copy, PartialEq, Eq)]
 pub enum AdapterPolicy {
-    /// Hardware GPUs only (what `--backend auto` tries first; a software adapter runs on the
-    /// CPU's own cores, see `evaluator::auto_prefers_software_adapter`).
+    /// Hardware GPUs only (what `--backend auto` takes; a software adapter runs on the CPU's
+    /// own cores, see `evaluator::auto_context`).
     HardwareOnly,
     /// Any adapter, software ones included (`--backend gpu`, the CI's lavapipe).
     Any,
