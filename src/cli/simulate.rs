@@ -39,8 +39,8 @@ pub struct SimulateArgs {
     pub csv: Option<PathBuf>,
     /// Evaluator for the costs (ITAE, USQR, OPI): reference (f64, the default: one run takes
     /// milliseconds), cpu (f32 SIMD lanes), gpu (any adapter, lavapipe included) or auto (a
-    /// hardware GPU, else lavapipe without AVX-512, else the f32 lanes). Trace-based figures
-    /// (rise, settling, overshoot, peaks, --csv) always come from the CPU f64 trace.
+    /// hardware GPU, else the f32 lanes). Trace-based figures (rise, settling, overshoot,
+    /// peaks, --csv) always come from the CPU f64 trace.
     #[arg(long, value_enum, default_value_t = quadtune::evaluator::Backend::Reference)]
     pub backend: quadtune::evaluator::Backend,
 }

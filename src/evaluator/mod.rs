@@ -118,8 +118,8 @@ pub fn check_f32_steps(
 )]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
-    /// A hardware GPU adapter when one exists, else the faster CPU-side path: lavapipe on a
-    /// CPU without AVX-512, the f32 lanes otherwise (said once on stderr, with the reason).
+    /// A hardware GPU adapter when one exists, else the f32 CPU lanes (said once on stderr,
+    /// with the reason).
     #[default]
     Auto,
     /// The wgpu/WGSL evaluator; an error if no adapter exists.

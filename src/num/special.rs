@@ -69,6 +69,13 @@ pub fn exp<S: Simd>(x: S) -> S {
 /// unspecified.
 #[inline(always)]
 pub fn exp_nonneg<S: Simd>(x: S) -> S {
+    exp_one_scale(x)
+}
+
+/// e^x for x in [-88, 88.8] from [`EXP5`] and one power-of-two factor (n in [-127, 128]:
+/// 2^-127 is built as 0, 2^128 as inf), shared by [`exp_nonneg`] and [`pow_pos`].
+#[inline(always)]
+fn exp_one_scale<S: Simd>(x: S) -> S {
     let (p, n) = exp_reduced_short(x);
     p.mul(pow2i(n))
 }
@@ -86,9 +93,7 @@ const EXP5: [f32; 5] = [
 /// [`exp_reduced`] with the degree-5 [`EXP5`] in place of Cephes' degree 7.
 #[inline(always)]
 fn exp_reduced_short<S: Simd>(x: S) -> (S, S::I) {
-    let (n, ni) = round_small(x.mul(S::splat(LOG2E)));
-    let r = n.mul_add(S::splat(-LN2_HI), x);
-    let r = n.mul_add(S::splat(-LN2_LO), r);
+    let (r, ni) = reduce_by_ln2(x);
     let mut p = mad(S::splat(EXP5[0]), r, EXP5[1]);
     p = mad(p, r, EXP5[2]);
     p = mad(p, r, EXP5[3]);
@@ -96,13 +101,20 @@ fn exp_reduced_short<S: Simd>(x: S) -> (S, S::I) {
     (mad(p, r, 1.0), ni)
 }
 
+/// (r, n) with x = n ln 2 + r, r in [-ln2/2, ln2/2], for |x| < 2^21 (Cody-Waite: n LN2_HI is
+/// exact, so r keeps its low bits).
+#[inline(always)]
+fn reduce_by_ln2<S: Simd>(x: S) -> (S, S::I) {
+    let (n, ni) = round_small(x.mul(S::splat(LOG2E)));
+    let r = n.mul_add(S::splat(-LN2_HI), x);
+    (n.mul_add(S::splat(-LN2_LO), r), ni)
+}
+
 /// (y, n) with e^x = y 2^n for |x| < 2^21 (Cody-Waite reduction by ln 2, then Cephes'
 /// degree-5 polynomial on r in [-ln2/2, ln2/2]).
 #[inline(always)]
 fn exp_reduced<S: Simd>(x: S) -> (S, S::I) {
-    let (n, ni) = round_small(x.mul(S::splat(LOG2E)));
-    let r = n.mul_add(S::splat(-LN2_HI), x);
-    let r = n.mul_add(S::splat(-LN2_LO), r);
+    let (r, ni) = reduce_by_ln2(x);
     let r2 = r.mul(r);
     let mut p = mad(S::splat(1.987_569_1e-4), r, 1.398_199_9e-3);
     p = mad(p, r, 8.333_452e-3);
@@ -171,9 +183,7 @@ pub fn pow_pos<S: Simd>(x: S, a: S) -> S {
         .mul(ln_finite_pos(x))
         .max(S::splat(-88.0))
         .min(S::splat(88.8));
-    let (p, n) = exp_reduced_short(y);
-    let v = p.mul(pow2i(n));
-    S::select(x.lt(S::splat(f32::INFINITY)), v, x)
+    S::select(x.lt(S::splat(f32::INFINITY)), exp_one_scale(y), x)
 }
 
 // pi/2 in two parts for the reduction: PIO2_HI = f32(pi/2), |q| <= 2. With the fused
