@@ -5,8 +5,10 @@ bits and the worst error of the f32 coefficients.
 - The ln core: musl's logf writes ln(1 + f) = 2s + s R(s^2), s = f / (2 + f),
   |s| < (sqrt 2 - 1)/(sqrt 2 + 1), R_true(z) = 2 (atanh(s)/s - 1), with a four-term R.
   Three terms, c1 z + c2 z^2 + c3 z^3 (LG1-LG3), leave max |s (R - R_true)| = 2.1e-10.
-- EXP5: e^r = 1 + c1 r + ... + c5 r^5 on the Cody-Waite-reduced |r| <= ln(2)/2, relative
-  error 9.3e-8 (Horner in f32 adds about one rounding).
+- LOG2P: log2(1 + f) = s P(s^2) with P = c0 + c1 z + c2 z^2 + c3 z^3 (the power's base-2
+  logarithm), max |s P - log2(1 + f)| = 5.3e-9.
+- EXP2_6: 2^r = 1 + c1 r + ... + c6 r^6 on |r| <= 1/2 (r = y - round(y)), relative error
+  1.6e-8 (evaluated in f32 by Estrin's scheme: within 1.2 ulp; degree 5 reaches 2.4 ulp).
 
     python3 scripts/fit_special_poly.py
 """
@@ -39,8 +41,11 @@ z = s * s
 c, err = lawson(np.stack([z**k * s for k in (1, 2, 3)], 1), 2 * (np.arctanh(s) / s - 1) * s, 200)
 show("ln core R (LG1-LG3)", c, err, "max |s (R - R_true)|")
 
-h = np.log(2) / 2 * 1.0005
+c, err = lawson(np.stack([z**k * s for k in (0, 1, 2, 3)], 1), 2 * np.arctanh(s) / np.log(2), 200)
+show("LOG2P", c, err, "max |s P - log2(1 + f)|")
+
+h = 0.5 * 1.0005
 r = np.linspace(-h, h, 20001)
-e = np.exp(r)
-c, err = lawson(np.stack([r**k for k in range(1, 6)], 1) / e[:, None], (e - 1) / e)
-show("EXP5 (listed here lowest power first)", c, err, "max relative error")
+e = np.exp2(r)
+c, err = lawson(np.stack([r**k for k in range(1, 7)], 1) / e[:, None], (e - 1) / e)
+show("EXP2_6 (lowest power first)", c, err, "max relative error")

@@ -208,21 +208,34 @@ impl Gains {
     }
 }
 
-/// One loop's parameters in the working precision, in genome order.
+/// One loop's parameters in the working precision, in genome order, except that the three mu
+/// (indices [`MU`]) hold mu / [`Real::LN_BASE`] (mu itself in f64, mu log2(e) in f32), scaled
+/// before rounding to the working precision.
 pub type LoopParams<T> = [T; 12];
+
+/// Where a loop's three mu sit in [`NLPID_PARAMS`].
+pub const MU: std::ops::Range<usize> = 6..9;
 
 /// The nonlinear gain of eq. 6: k(beta) = k1 + k2 / (1 + exp(mu beta^2)),
 /// with the exp argument clamped to [`EXP_ARG_MAX`].
 #[inline(always)]
 pub fn nonlinear_gain<T: Real>(k1: T, k2: T, mu: T, beta: T) -> T {
+    nonlinear_gain_scaled(k1, k2, mu * T::c(1.0 / T::LN_BASE), beta)
+}
+
+/// [`nonlinear_gain`] given mu / [`Real::LN_BASE`] (as [`LoopParams`] hold it): exp(mu beta^2)
+/// is then [`Real::exp_base`] of (mu / LN_BASE) beta^2 (2^(mu log2(e) beta^2) on the f32
+/// types, which needs neither the multiplication by log2(e) nor a reduction by ln 2 inside).
+#[inline(always)]
+pub fn nonlinear_gain_scaled<T: Real>(k1: T, k2: T, mu_scaled: T, beta: T) -> T {
     // k2 = 0 (every LPID gain) gives k1 exactly: the exp is skipped when every lane has it,
     // and otherwise such a lane adds 0 / (1 + e^arg) = 0 (the clamp keeps e^arg finite, NaN
-    // included: min(NaN, 80) is 80 on every number type).
+    // included: min(NaN, max) is max on every number type).
     if k2.eq(T::zero()).all() {
         return k1;
     }
-    let arg = (mu * beta * beta).min(T::c(EXP_ARG_MAX));
-    k1 + k2 / (T::one() + arg.exp_nonneg())
+    let arg = (mu_scaled * beta * beta).min(T::c(EXP_ARG_MAX / T::LN_BASE));
+    k1 + k2 / (T::one() + arg.exp_base())
 }
 
 /// |beta|^alpha sign(beta), taking the power only of |beta| (pow of a negative base is
@@ -250,15 +263,32 @@ pub fn signed_power<T: Real>(beta: T, alpha: T) -> T {
 /// f_i(beta) of eq. 6.
 #[inline(always)]
 pub fn nlpid_term<T: Real>(k1: T, k2: T, mu: T, alpha: T, beta: T) -> T {
-    nonlinear_gain(k1, k2, mu, beta) * signed_power(beta, alpha)
+    nlpid_term_scaled(k1, k2, mu * T::c(1.0 / T::LN_BASE), alpha, beta)
+}
+
+/// [`nlpid_term`] given mu / [`Real::LN_BASE`].
+#[inline(always)]
+fn nlpid_term_scaled<T: Real>(k1: T, k2: T, mu_scaled: T, alpha: T, beta: T) -> T {
+    nonlinear_gain_scaled(k1, k2, mu_scaled, beta) * signed_power(beta, alpha)
 }
 
 /// U = f1(e) + f2(e') + f3(int e) of eq. 6, parameters in genome order.
 #[inline(always)]
-pub fn nlpid<T: Real>(p: &LoopParams<T>, e: T, e_dot: T, e_int: T) -> T {
-    nlpid_term(p[0], p[1], p[6], p[9], e)
-        + nlpid_term(p[2], p[3], p[7], p[10], e_dot)
-        + nlpid_term(p[4], p[5], p[8], p[11], e_int)
+pub fn nlpid<T: Real>(p: &[T; 12], e: T, e_dot: T, e_int: T) -> T {
+    let mut scaled = *p;
+    for mu in &mut scaled[MU] {
+        *mu = *mu * T::c(1.0 / T::LN_BASE);
+    }
+    nlpid_scaled(&scaled, e, e_dot, e_int)
+}
+
+/// [`nlpid`] on [`LoopParams`] (the mu given as mu / [`Real::LN_BASE`]): what the simulator
+/// runs.
+#[inline(always)]
+pub fn nlpid_scaled<T: Real>(p: &LoopParams<T>, e: T, e_dot: T, e_int: T) -> T {
+    nlpid_term_scaled(p[0], p[1], p[6], p[9], e)
+        + nlpid_term_scaled(p[2], p[3], p[7], p[10], e_dot)
+        + nlpid_term_scaled(p[4], p[5], p[8], p[11], e_int)
 }
 
 /// Eq. 5: the linear PID law.

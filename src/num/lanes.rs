@@ -179,9 +179,10 @@ impl<const N: usize> Real for Lanes<N> {
     fn ln(self) -> Self {
         Lanes(map(self.0, special::ln::<f32>))
     }
+    const LN_BASE: f64 = std::f64::consts::LN_2;
     #[inline(always)]
-    fn exp_nonneg(self) -> Self {
-        Lanes(map(self.0, special::exp_nonneg::<f32>))
+    fn exp_base(self) -> Self {
+        Lanes(map(self.0, special::exp2_nonneg::<f32>))
     }
     #[inline(always)]
     fn powf_pos(self, alpha: Self) -> Self {
@@ -364,9 +365,10 @@ macro_rules! simd_real {
             fn sin_cos(self) -> (Self, Self) {
                 special::sin_cos(self)
             }
+            const LN_BASE: f64 = std::f64::consts::LN_2;
             #[inline(always)]
-            fn exp_nonneg(self) -> Self {
-                special::exp_nonneg(self)
+            fn exp_base(self) -> Self {
+                special::exp2_nonneg(self)
             }
             #[inline(always)]
             fn powf_pos(self, alpha: Self) -> Self {

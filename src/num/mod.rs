@@ -108,10 +108,14 @@ pub trait Real:
     fn ln(self) -> Self;
     /// (sin, cos). The model only passes wrapped angles in [-pi, pi].
     fn sin_cos(self) -> (Self, Self);
-    /// e^self for self in [0, 88] (the NLPID gain's clamped argument); unspecified
-    /// elsewhere. The f32 types skip [`Real::exp`]'s range handling (the same bits there).
+    /// ln of the base of [`Real::exp_base`]: 1 (base e) unless a type overrides it.
+    const LN_BASE: f64 = 1.0;
+    /// b^self, b = e^LN_BASE, for self in [0, 88 / LN_BASE] (the NLPID gain's clamped argument:
+    /// e^(mu beta^2) is b^((mu / LN_BASE) beta^2)); unspecified elsewhere. The reference
+    /// keeps base e (eq. 6 as written); the f32 types take base 2, which needs no reduction
+    /// by ln 2, and skip the range handling.
     #[inline(always)]
-    fn exp_nonneg(self) -> Self {
+    fn exp_base(self) -> Self {
         self.exp()
     }
     /// self^alpha for self > 0: exp(alpha ln self), the form that vectorises.
@@ -255,9 +259,10 @@ impl Real for f32 {
     fn sin_cos(self) -> (Self, Self) {
         special::sin_cos(self)
     }
+    const LN_BASE: f64 = std::f64::consts::LN_2;
     #[inline(always)]
-    fn exp_nonneg(self) -> Self {
-        special::exp_nonneg(self)
+    fn exp_base(self) -> Self {
+        special::exp2_nonneg(self)
     }
     #[inline(always)]
     fn powf_pos(self, alpha: Self) -> Self {

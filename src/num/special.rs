@@ -1,6 +1,6 @@
-//! Branch-free f32 exp, ln, powers and sin/cos (Cephes' exp and sin/cos polynomials, as
-//! SLEEF's u10 family and avx_mathfun use them, FreeBSD / musl's logf, and two refitted
-//! shorter polynomials), written once over [`Simd`]: the scalar f32 twin and every SIMD lane
+//! Branch-free f32 exp, exp2, ln, powers and sin/cos (Cephes' exp and sin/cos polynomials, as
+//! SLEEF's u10 family and avx_mathfun use them, FreeBSD / musl's logf, and three refitted
+//! polynomials for base 2 and the ln core), written once over [`Simd`]: the scalar f32 twin and every SIMD lane
 //! type run the same operations, so a lane of the lane-parallel evaluator is bit-identical to
 //! the scalar f32 run of the same genome. The polynomials are evaluated with fused
 //! multiply-adds ([`Simd::mul_add`], one rounding on every implementation). (The standard
@@ -8,10 +8,10 @@
 //!
 //! Accuracy (measured against f64, tested in `tests/special.rs`):
 //! - [`exp`]: relative error <= 2 ulp on [-87, 88]; 0 below -104, inf above 88.73, NaN for NaN.
-//!   [`exp_nonneg`]: <= 2 ulp on [0, 88], a shorter polynomial without the range handling.
+//! - [`exp2_nonneg`]: 2^x within 2 ulp on [0, 127] (measured 1.18), without range handling.
 //! - [`ln`]: absolute error <= 1.2e-7 where |ln x| < 1, <= 2 ulp elsewhere, over all positive
 //!   normal and subnormal f32; ln(0) = -inf, ln(inf) = inf, NaN for x < 0 or NaN.
-//! - [`pow_pos`]: x^a = exp(a ln x) within 2e-6 relative for x in [1e-6, 1e3], a in
+//! - [`pow_pos`]: x^a = 2^(a log2 x) within 2e-6 relative for x in [1e-6, 1e3], a in
 //!   [0.3, 2] (the errors' and the NLPID exponents' ranges); for any positive x, within
 //!   2.5e-7 + 2 eps |a ln x| relative while the result is a normal f32 (below 2^127).
 //! - [`sin_cos`]: absolute error <= 1.2e-7 on [-pi, pi] (the wrapped angles the model uses);
@@ -62,44 +62,43 @@ pub fn exp<S: Simd>(x: S) -> S {
     S::select(x.eq(x), v, x)
 }
 
-/// e^x for x in [0, 88], within 2 ulp, with no clamp, no NaN handling, one power-of-two
-/// factor (2^n with n <= 127 is a normal f32, and scaling by it is exact) and a degree-5
-/// minimax polynomial ([`EXP5`]) in place of [`exp`]'s degree 7. The NLPID gain's argument,
-/// mu beta^2 clamped to [0, 80], never leaves that range; outside it the result is
-/// unspecified.
+/// 2^y for y in [0, 127], within 2 ulp: [`exp2_core`] with no clamp and no NaN handling.
+/// The NLPID gain's argument, mu log2(e) beta^2 clamped to [0, 80 log2(e)], never leaves that
+/// range; outside it the result is unspecified.
 #[inline(always)]
-pub fn exp_nonneg<S: Simd>(x: S) -> S {
-    exp_one_scale(x)
+pub fn exp2_nonneg<S: Simd>(y: S) -> S {
+    exp2_core(y)
 }
 
-/// e^x for x in [-88, 88.8] from [`EXP5`] and one power-of-two factor (n in [-127, 128]:
-/// 2^-127 is built as 0, 2^128 as inf), shared by [`exp_nonneg`] and [`pow_pos`].
+/// 2^y for y in [-127, 128] from [`EXP2_6`] and one power-of-two factor (2^-127 is built as
+/// 0, 2^128 as inf), shared by [`exp2_nonneg`] and [`pow_pos`]. Base 2 needs no Cody-Waite
+/// reduction (y - round(y) is exact), and Estrin's scheme shortens the polynomial's chain of
+/// dependent operations from six to four (the closed loop's special functions are
+/// latency-bound).
 #[inline(always)]
-fn exp_one_scale<S: Simd>(x: S) -> S {
-    let (p, n) = exp_reduced_short(x);
-    p.mul(pow2i(n))
+fn exp2_core<S: Simd>(y: S) -> S {
+    let (n, ni) = round_small(y);
+    let r = y.sub(n);
+    let r2 = r.mul(r);
+    let c = EXP2_6;
+    // (1 + c1 r) + r^2 ((c2 + c3 r) + r^2 (c4 + c5 r + c6 r^2))
+    let lo = mad(S::splat(c[0]), r, 1.0);
+    let mid = mad(S::splat(c[2]), r, c[1]);
+    let hi = S::splat(c[5]).mul_add(r2, mad(S::splat(c[4]), r, c[3]));
+    hi.mul_add(r2, mid).mul_add(r2, lo).mul(pow2i(ni))
 }
 
-/// e^r = 1 + c1 r + ... + c5 r^5 for |r| <= ln(2)/2: a relative minimax fit
-/// (`scripts/fit_special_poly.py`: 9.3e-8 before rounding), highest power first.
-const EXP5: [f32; 5] = [
-    f32::from_bits(0x3c07_d3e0),
-    f32::from_bits(0x3d2b_9d66),
-    f32::from_bits(0x3e2a_ad37),
-    f32::from_bits(0x3eff_fee2),
-    f32::from_bits(0x3f7f_fffb),
+/// 2^r = 1 + c1 r + ... + c6 r^6 for |r| <= 1/2: a relative minimax fit
+/// (`scripts/fit_special_poly.py`: 1.6e-8 before rounding; within 1.2 ulp as evaluated in f32
+/// by [`exp2_core`]; degree 5 reaches 2.4 ulp there), lowest power first.
+const EXP2_6: [f32; 6] = [
+    f32::from_bits(0x3f31_7218),
+    f32::from_bits(0x3e75_fdee),
+    f32::from_bits(0x3d63_5774),
+    f32::from_bits(0x3c1d_96a7),
+    f32::from_bits(0x3aaf_9f61),
+    f32::from_bits(0x3920_fdb2),
 ];
-
-/// [`exp_reduced`] with the degree-5 [`EXP5`] in place of Cephes' degree 7.
-#[inline(always)]
-fn exp_reduced_short<S: Simd>(x: S) -> (S, S::I) {
-    let (r, ni) = reduce_by_ln2(x);
-    let mut p = mad(S::splat(EXP5[0]), r, EXP5[1]);
-    p = mad(p, r, EXP5[2]);
-    p = mad(p, r, EXP5[3]);
-    p = mad(p, r, EXP5[4]);
-    (mad(p, r, 1.0), ni)
-}
 
 /// (r, n) with x = n ln 2 + r, r in [-ln2/2, ln2/2], for |x| < 2^21 (Cody-Waite: n LN2_HI is
 /// exact, so r keeps its low bits).
@@ -145,13 +144,10 @@ const LG3: f32 = f32::from_bits(0x3e99_6727);
 /// The bits of sqrt(1/2): the reduced mantissa 1 + f lies in [sqrt(1/2), sqrt(2)).
 const SQRT_HALF_BITS: i32 = 0x3f35_04f3;
 
-/// ln x for positive finite x, normal or subnormal (other inputs give unspecified finite
-/// values): FreeBSD / musl's logf. x = 2^k (1 + f) with 1 + f in [sqrt(1/2), sqrt(2)) by
-/// integer operations alone; s = f / (2 + f); ln(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)).
-/// One division (correctly rounded everywhere, so every implementation rounds alike) buys a
-/// degree-3 polynomial in s^2 in place of Cephes' degree 9 in f.
+/// (f, k) with x = 2^k (1 + f), 1 + f in [sqrt(1/2), sqrt(2)), for positive finite x, normal or
+/// subnormal (other inputs give unspecified finite values), by integer operations alone.
 #[inline(always)]
-fn ln_finite_pos<S: Simd>(x: S) -> S {
+fn split_mantissa<S: Simd>(x: S) -> (S, S) {
     // Subnormals: scale by 2^25 first.
     let tiny = x.lt(S::splat(f32::MIN_POSITIVE));
     let xs = S::select(tiny, x.mul(S::splat(33_554_432.0)), x);
@@ -162,28 +158,62 @@ fn ln_finite_pos<S: Simd>(x: S) -> S {
         S::iand(ix, S::isplat(0x007f_ffff)),
         S::isplat(SQRT_HALF_BITS),
     ));
-    let f = m.sub(S::splat(1.0));
+    let dk = S::itof(k).sub(S::select(tiny, S::splat(25.0), S::splat(0.0)));
+    (m.sub(S::splat(1.0)), dk)
+}
+
+/// ln x for positive finite x, normal or subnormal (other inputs give unspecified finite
+/// values): FreeBSD / musl's logf. x = 2^k (1 + f) ([`split_mantissa`]); s = f / (2 + f);
+/// ln(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)).
+/// One division (correctly rounded everywhere, so every implementation rounds alike) buys a
+/// degree-3 polynomial in s^2 in place of Cephes' degree 9 in f.
+#[inline(always)]
+fn ln_finite_pos<S: Simd>(x: S) -> S {
+    let (f, dk) = split_mantissa(x);
     let s = f.div(f.add(S::splat(2.0)));
     let z = s.mul(s);
     let r = mad(mad(S::splat(LG3), z, LG2), z, LG1).mul(z);
     let hfsq = f.mul(f).mul(S::splat(0.5));
-    let dk = S::itof(k).sub(S::select(tiny, S::splat(25.0), S::splat(0.0)));
     let y = s.mul_add(hfsq.add(r), dk.mul(S::splat(LOGF_LN2_LO)));
     dk.mul_add(S::splat(LOGF_LN2_HI), y.sub(hfsq).add(f))
 }
 
-/// x^a for x > 0: exp(a ln x) without [`ln`]'s special values and with one power-of-two
-/// factor in the exp. Infinite and NaN x come back unchanged; a result above 2^127.5 is
-/// inf and one below about 2^-126.5 is 0 (within 2^-126 of the true value); 0 and negative
-/// x are unspecified (the callers select 0^a = 0 themselves).
+/// log2(1 + f) = s P(s^2), s = f / (2 + f), |s| < 0.1716: a minimax fit of 2 atanh(s) / ln 2
+/// (`scripts/fit_special_poly.py`: |s P - log2(1 + f)| < 5.3e-9), lowest power first.
+const LOG2P: [f32; 4] = [
+    f32::from_bits(0x4038_aa3b),
+    f32::from_bits(0x3f76_3893),
+    f32::from_bits(0x3f13_9b08),
+    f32::from_bits(0x3ede_5753),
+];
+
+/// log2 x for positive finite x, normal or subnormal (other inputs give unspecified finite
+/// values), for [`pow_pos`]: k + s P(s^2), P by Estrin's scheme. Absolute error about 5e-8
+/// in the fraction, then one rounding of the sum: no f - f^2/2 split (which [`ln`] needs near
+/// x = 1 for its relative accuracy), since a power only needs the logarithm to an absolute
+/// accuracy.
+#[inline(always)]
+fn log2_finite_pos<S: Simd>(x: S) -> S {
+    let (f, dk) = split_mantissa(x);
+    let s = f.div(f.add(S::splat(2.0)));
+    let z = s.mul(s);
+    let lo = mad(S::splat(LOG2P[1]), z, LOG2P[0]);
+    let hi = mad(S::splat(LOG2P[3]), z, LOG2P[2]);
+    s.mul_add(hi.mul_add(z.mul(z), lo), dk)
+}
+
+/// x^a for x > 0: 2^(a log2 x) without [`ln`]'s special values. Infinite and NaN x come back
+/// unchanged; a result above 2^127.5 is inf and one below about 2^-126.5 is 0 (within 2^-126
+/// of the true value); 0 and negative x are unspecified (the callers select 0^a = 0
+/// themselves).
 #[inline(always)]
 pub fn pow_pos<S: Simd>(x: S, a: S) -> S {
-    // Past -88 the power of two would leave the exponent field; past 88.8 it is inf anyway.
+    // Past -127 the power of two would leave the exponent field; past 128 it is inf anyway.
     let y = a
-        .mul(ln_finite_pos(x))
-        .max(S::splat(-88.0))
-        .min(S::splat(88.8));
-    S::select(x.lt(S::splat(f32::INFINITY)), exp_one_scale(y), x)
+        .mul(log2_finite_pos(x))
+        .max(S::splat(-127.0))
+        .min(S::splat(128.0));
+    S::select(x.lt(S::splat(f32::INFINITY)), exp2_core(y), x)
 }
 
 // pi/2 in two parts for the reduction: PIO2_HI = f32(pi/2), |q| <= 2. With the fused

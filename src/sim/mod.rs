@@ -22,7 +22,7 @@ pub mod physics;
 
 use crate::instances::disturbance::{Disturbance, FilterState, StepDisturbance};
 use crate::instances::Instance;
-use crate::model::controller::{nlpid, LoopParams, GENOME_LEN};
+use crate::model::controller::{nlpid_scaled, LoopParams, GENOME_LEN, MU};
 use crate::model::integrator::{
     compensated_add, rk4_increment_from, trapezoid_weight, KahanSum, Rhs,
 };
@@ -102,8 +102,17 @@ impl<T: Real> RunSetup<T> {
     ) -> Self {
         let scenario = instance.scenario;
         assert!(!genomes.is_empty() && genomes.len() <= T::LANES);
-        let gene =
-            |l: usize, p: usize| T::from_lanes(|i| genomes[i.min(genomes.len() - 1)][l * 12 + p]);
+        // The mu as mu / LN_BASE ([`LoopParams`]), scaled in f64.
+        let scale = |p: usize| {
+            if MU.contains(&p) {
+                1.0 / T::LN_BASE
+            } else {
+                1.0
+            }
+        };
+        let gene = |l: usize, p: usize| {
+            T::from_lanes(|i| genomes[i.min(genomes.len() - 1)][l * 12 + p] * scale(p))
+        };
         let r = &physics.reading;
         let v = &physics.vehicle;
         let d = &physics.divergence;
@@ -357,7 +366,7 @@ pub fn control_with<T: Real>(
         ($l:expr, $e:expr, $rate:expr $(,)?) => {{
             let e = $e;
             let (ed, ei) = inputs.inputs($l, e, $rate);
-            (e, nlpid(&su.params[$l], e, ed, ei))
+            (e, nlpid_scaled(&su.params[$l], e, ed, ei))
         }};
     }
     // Outer loop (eq. 14.0, 14.1): virtual accelerations.
