@@ -257,7 +257,7 @@ pub fn signed_power<T: Real>(beta: T, alpha: T) -> T {
             p
         }
     };
-    T::select(beta.lt(T::zero()), -mag, mag)
+    mag.copysign(beta)
 }
 
 /// f_i(beta) of eq. 6.

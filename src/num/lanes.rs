@@ -160,6 +160,10 @@ impl<const N: usize> Real for Lanes<N> {
         Lanes(map(self.0, f32::abs))
     }
     #[inline(always)]
+    fn copysign(self, sign: Self) -> Self {
+        Lanes(zip(self.0, sign.0, f32::copysign))
+    }
+    #[inline(always)]
     fn floor(self) -> Self {
         Lanes(map(self.0, f32::floor))
     }
@@ -340,6 +344,10 @@ macro_rules! simd_real {
             #[inline(always)]
             fn abs(self) -> Self {
                 Simd::abs(self)
+            }
+            #[inline(always)]
+            fn copysign(self, sign: Self) -> Self {
+                special::copysign(self, sign)
             }
             #[inline(always)]
             fn floor(self) -> Self {

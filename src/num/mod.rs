@@ -99,6 +99,8 @@ pub trait Real:
     fn from_lanes(f: impl FnMut(usize) -> f64) -> Self;
 
     fn abs(self) -> Self;
+    /// |self| with the sign bit of `sign` (-0 counts as negative): bit operations, no compare.
+    fn copysign(self, sign: Self) -> Self;
     fn floor(self) -> Self;
     /// The smaller value; `other` where `self` is NaN (as `f32::min`).
     fn min(self, other: Self) -> Self;
@@ -182,6 +184,10 @@ macro_rules! scalar_common {
         #[inline(always)]
         fn abs(self) -> Self {
             <$t>::abs(self)
+        }
+        #[inline(always)]
+        fn copysign(self, sign: Self) -> Self {
+            <$t>::copysign(self, sign)
         }
         #[inline(always)]
         fn floor(self) -> Self {

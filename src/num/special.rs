@@ -36,6 +36,16 @@ fn round_small<S: Simd>(x: S) -> (S, S::I) {
     (t.sub(r), S::isub(t.bits(), r.bits()))
 }
 
+/// |x| with the sign bit of s: f32::copysign on every lane type.
+#[inline(always)]
+pub fn copysign<S: Simd>(x: S, s: S) -> S {
+    let sign = S::isplat(i32::MIN);
+    S::from_bits(S::ior(
+        S::iand(x.bits(), S::isplat(i32::MAX)),
+        S::iand(s.bits(), sign),
+    ))
+}
+
 /// 2^n for integral n in [-126, 127] (exponent-field construction).
 #[inline(always)]
 fn pow2i<S: Simd>(n: S::I) -> S {
@@ -144,10 +154,12 @@ const LG3: f32 = f32::from_bits(0x3e99_6727);
 /// The bits of sqrt(1/2): the reduced mantissa 1 + f lies in [sqrt(1/2), sqrt(2)).
 const SQRT_HALF_BITS: i32 = 0x3f35_04f3;
 
-/// (f, k) with x = 2^k (1 + f), 1 + f in [sqrt(1/2), sqrt(2)), for positive finite x, normal or
-/// subnormal (other inputs give unspecified finite values), by integer operations alone.
+/// (f, 2 + f, k) with x = 2^k (1 + f), 1 + f in [sqrt(1/2), sqrt(2)), for positive finite x,
+/// normal or subnormal (other inputs give unspecified finite values), by integer operations
+/// alone. 2 + f is formed as m + 1 beside f = m - 1 (exact), not after it: the same value, one
+/// dependent operation fewer.
 #[inline(always)]
-fn split_mantissa<S: Simd>(x: S) -> (S, S) {
+fn split_mantissa<S: Simd>(x: S) -> (S, S, S) {
     // Subnormals: scale by 2^25 first.
     let tiny = x.lt(S::splat(f32::MIN_POSITIVE));
     let xs = S::select(tiny, x.mul(S::splat(33_554_432.0)), x);
@@ -159,7 +171,7 @@ fn split_mantissa<S: Simd>(x: S) -> (S, S) {
         S::isplat(SQRT_HALF_BITS),
     ));
     let dk = S::itof(k).sub(S::select(tiny, S::splat(25.0), S::splat(0.0)));
-    (m.sub(S::splat(1.0)), dk)
+    (m.sub(S::splat(1.0)), m.add(S::splat(1.0)), dk)
 }
 
 /// ln x for positive finite x, normal or subnormal (other inputs give unspecified finite
@@ -169,8 +181,8 @@ fn split_mantissa<S: Simd>(x: S) -> (S, S) {
 /// degree-3 polynomial in s^2 in place of Cephes' degree 9 in f.
 #[inline(always)]
 fn ln_finite_pos<S: Simd>(x: S) -> S {
-    let (f, dk) = split_mantissa(x);
-    let s = f.div(f.add(S::splat(2.0)));
+    let (f, f2, dk) = split_mantissa(x);
+    let s = f.div(f2);
     let z = s.mul(s);
     let r = mad(mad(S::splat(LG3), z, LG2), z, LG1).mul(z);
     let hfsq = f.mul(f).mul(S::splat(0.5));
@@ -194,8 +206,8 @@ const LOG2P: [f32; 4] = [
 /// accuracy.
 #[inline(always)]
 fn log2_finite_pos<S: Simd>(x: S) -> S {
-    let (f, dk) = split_mantissa(x);
-    let s = f.div(f.add(S::splat(2.0)));
+    let (f, f2, dk) = split_mantissa(x);
+    let s = f.div(f2);
     let z = s.mul(s);
     let lo = mad(S::splat(LOG2P[1]), z, LOG2P[0]);
     let hi = mad(S::splat(LOG2P[3]), z, LOG2P[2]);
