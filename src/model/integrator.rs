@@ -6,13 +6,15 @@ use crate::num::{set_where, Real};
 /// the simulator's own right-hand sides are inlined methods: a closure is compiled apart from
 /// the instruction-set copies that inline the integrator, and would not be vectorised.
 pub trait Rhs<T, const N: usize> {
-    fn slope(&mut self, t: T, x: &[T; N]) -> [T; N];
+    /// Writes f(t, x) into `out`: in place, since arrays of lane vectors are kilobytes and a
+    /// returned array is one more copy.
+    fn slope(&mut self, t: T, x: &[T; N], out: &mut [T; N]);
 }
 
 impl<T, const N: usize, F: FnMut(T, &[T; N]) -> [T; N]> Rhs<T, N> for F {
     #[inline(always)]
-    fn slope(&mut self, t: T, x: &[T; N]) -> [T; N] {
-        self(t, x)
+    fn slope(&mut self, t: T, x: &[T; N], out: &mut [T; N]) {
+        *out = self(t, x);
     }
 }
 
@@ -38,52 +40,59 @@ pub fn rk4_increment<T: Real, const N: usize>(
     x: &[T; N],
     dt: T,
 ) -> [T; N] {
-    let k1 = f.slope(t, x);
-    rk4_increment_from(k1, f, t, x, dt)
+    let mut k1 = [T::zero(); N];
+    f.slope(t, x, &mut k1);
+    rk4_increment_from(&k1, f, t, x, dt, &mut [[T::zero(); N]; 3])
 }
 
 /// [`rk4_increment`] with the first stage's slope `k1 = f(t, x)` already known (the
-/// simulator computes it together with the controller's sample).
+/// simulator computes it together with the controller's sample). `bufs` are its three stage
+/// buffers (any contents: each is written before it is read), which a caller may keep from
+/// step to step.
 #[inline(always)]
 pub fn rk4_increment_from<T: Real, const N: usize>(
-    k1: [T; N],
+    k1: &[T; N],
     f: &mut impl Rhs<T, N>,
     t: T,
     x: &[T; N],
     dt: T,
+    bufs: &mut [[T; N]; 3],
 ) -> [T; N] {
     let half = T::c(0.5) * dt;
     // Stages 2-4 in a loop, not written out: the right-hand side (the whole closed loop, for
     // the controller at every stage) is then inlined once instead of three times.
-    // Only the last slope and k2 + k3 are kept (not all four slopes: arrays of lane vectors
-    // are kilobytes, and every copy is a memmove); the sums are the same operations in the
-    // same order as sixth * (k1 + 2 (k2 + k3) + k4).
-    let mut last = k1;
-    let mut k23 = k1;
-    for (s, (ts, h)) in [(t + half, half), (t + half, half), (t + dt, dt)]
-        .into_iter()
-        .enumerate()
-    {
-        let mut xs = *x;
-        for i in 0..N {
-            xs[i] += h * last[i];
-        }
-        last = f.slope(ts, &xs);
+    // Three buffers, written in place (arrays of lane vectors are kilobytes, and every copy is
+    // a memmove): the stage state, k2 (then k2 + k3) and k3 (then k4). The sums are the same
+    // operations in the same order as sixth * (k1 + 2 (k2 + k3) + k4).
+    let [xs, k23, k] = bufs;
+    for s in 0..3 {
+        let h = if s == 2 { dt } else { half };
         match s {
-            0 => k23 = last,
-            1 => {
+            0 => {
                 for i in 0..N {
-                    k23[i] += last[i];
+                    xs[i] = x[i] + h * k1[i];
                 }
             }
-            _ => {}
+            1 => {
+                for i in 0..N {
+                    xs[i] = x[i] + h * k23[i];
+                }
+            }
+            _ => {
+                for i in 0..N {
+                    xs[i] = x[i] + h * k[i];
+                    k23[i] += k[i];
+                }
+            }
         }
+        let out = if s == 0 { &mut *k23 } else { &mut *k };
+        f.slope(t + h, xs, out);
     }
     let sixth = dt / T::c(6.0);
     // Loops, not `array::from_fn`: its closure is compiled apart from the SIMD copies.
-    let mut out = k1;
+    let mut out = [T::zero(); N];
     for i in 0..N {
-        out[i] = sixth * (k1[i] + T::c(2.0) * k23[i] + last[i]);
+        out[i] = sixth * (k1[i] + T::c(2.0) * k23[i] + k[i]);
     }
     out
 }

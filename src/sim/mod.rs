@@ -207,7 +207,8 @@ impl<T: Real> RunSetup<T> {
     }
 }
 
-/// Everything that evolves during one run. The GPU keeps the same fields between dispatches.
+/// Everything that evolves during one run. The GPU keeps the same fields between dispatches
+/// (all but the CPU's RK4 stage buffers).
 #[derive(Debug, Clone, Copy)]
 pub struct RunState<T: Real> {
     pub x: [T; N_STATES],
@@ -239,6 +240,9 @@ pub struct RunState<T: Real> {
     pub osc: [T; 6],
     /// The rotors' squared speeds under a motor lag (set to the first command at t = 0).
     pub motor: [T; 4],
+    /// Every-stage RK4 buffers (k1, then the three of [`rk4_increment_from`]), kept from step
+    /// to step so that no step zeroes kilobytes of them.
+    stages: [[T; AUG]; 4],
 }
 
 /// Most lanes a [`RunState`] carries.
@@ -440,6 +444,7 @@ impl<T: Real> RunState<T> {
             u_prev: [T::zero(); 6],
             osc: [T::zero(); 6],
             motor: [T::zero(); 4],
+            stages: [[T::zero(); AUG]; 4],
         }
     }
 
@@ -536,11 +541,12 @@ impl<T: Real> RunState<T> {
                             None => su.actuate(&sample.actuation()),
                         };
                         let dx = rk4_increment_from(
-                            model::derivative_with(&plant, &self.x, &kin, &a),
+                            &model::derivative_with(&plant, &self.x, &kin, &a),
                             &mut HeldActuation(&plant, a),
                             t,
                             &self.x,
                             su.dt,
+                            &mut [[T::zero(); N_STATES]; 3],
                         );
                         for (i, d) in dx.into_iter().enumerate() {
                             compensated_add(&mut self.x[i], &mut self.x_carry[i], d);
@@ -671,14 +677,15 @@ impl<T: Real> RunState<T> {
         aug[..N_STATES].copy_from_slice(&self.x);
         aug[N_STATES..N_STATES + 6].copy_from_slice(&self.e_int);
         // The cost states start at 0 each step: only their increments are needed.
-        let k1 = stage_slope(su, step, t, &self.x, kin, first);
+        let [k1, bufs @ ..] = &mut self.stages;
+        stage_slope(su, step, t, &self.x, kin, first, k1);
         let mut rhs = ClosedLoop {
             su,
             step,
             carry: self.x_carry,
             last_error: [T::zero(); 6],
         };
-        let d = rk4_increment_from(k1, &mut rhs, t, &aug, su.dt);
+        let d = rk4_increment_from(k1, &mut rhs, t, &aug, su.dt, bufs);
         for (i, &di) in d[..N_STATES].iter().enumerate() {
             compensated_add(&mut self.x[i], &mut self.x_carry[i], di);
         }
@@ -768,8 +775,8 @@ fn held_sample<T: Real>(
     }
 }
 
-/// The augmented slope at a stage whose controller output `cs` is known (`kin`: the true
-/// state's kinematics, for the plant).
+/// The augmented slope, into `out`, at a stage whose controller output `cs` is known (`kin`:
+/// the true state's kinematics, for the plant).
 #[inline(always)]
 fn stage_slope<T: Real>(
     su: &RunSetup<T>,
@@ -778,21 +785,20 @@ fn stage_slope<T: Real>(
     xs: &[T; N_STATES],
     kin: &Kinematics<T>,
     cs: &ControlSample<T>,
-) -> [T; AUG] {
+    out: &mut [T; AUG],
+) {
     let a = match step.motor {
         Some(a) => a,
         None => su.actuate(&cs.actuation()),
     };
     let dx = model::derivative_with(&step.plant, xs, kin, &a);
     let e = true_errors(&cs.error, &step.offsets);
-    let mut out = [T::zero(); AUG];
     out[..N_STATES].copy_from_slice(&dx);
     for l in 0..6 {
         out[N_STATES + l] = cs.error[l];
         out[N_STATES + 6 + l] = ts * e[l].abs();
         out[N_STATES + 12 + l] = cs.control[l] * cs.control[l];
     }
-    out
 }
 
 /// The plant under an actuation held over the step (ZOH).
@@ -800,8 +806,8 @@ struct HeldActuation<'a, T>(&'a Plant<T>, Actuation<T>);
 
 impl<T: Real> Rhs<T, N_STATES> for HeldActuation<'_, T> {
     #[inline(always)]
-    fn slope(&mut self, _: T, s: &[T; N_STATES]) -> [T; N_STATES] {
-        model::derivative(self.0, s, &self.1)
+    fn slope(&mut self, _: T, s: &[T; N_STATES], out: &mut [T; N_STATES]) {
+        *out = model::derivative(self.0, s, &self.1);
     }
 }
 
@@ -839,13 +845,13 @@ struct ClosedLoop<'a, T> {
 
 impl<T: Real> Rhs<T, AUG> for ClosedLoop<'_, T> {
     #[inline(always)]
-    fn slope(&mut self, ts: T, s: &[T; AUG]) -> [T; AUG] {
-        let xs: [T; N_STATES] = s[..N_STATES].try_into().unwrap();
+    fn slope(&mut self, ts: T, s: &[T; AUG], out: &mut [T; AUG]) {
+        let xs: &[T; N_STATES] = s[..N_STATES].try_into().unwrap();
         let ints: [T; 6] = s[N_STATES..N_STATES + 6].try_into().unwrap();
-        let kin = Kinematics::of(&xs);
+        let kin = Kinematics::of(xs);
         let mut inputs = StageInputs(ints);
         let cs = match &self.step.noise {
-            None => control_with(self.su, ts, &xs, &kin, &self.carry, &mut inputs),
+            None => control_with(self.su, ts, xs, &kin, &self.carry, &mut inputs),
             Some(n) => {
                 let xm: [T; N_STATES] = each!(N_STATES, |i| xs[i] + T::c(n[i]));
                 let km = Kinematics::of(&xm);
@@ -853,7 +859,7 @@ impl<T: Real> Rhs<T, AUG> for ClosedLoop<'_, T> {
             }
         };
         self.last_error = true_errors(&cs.error, &self.step.offsets);
-        stage_slope(self.su, self.step, ts, &xs, &kin, &cs)
+        stage_slope(self.su, self.step, ts, xs, &kin, &cs, out);
     }
 }
 
