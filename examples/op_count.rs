@@ -5,7 +5,8 @@
 //!     cargo run --release --example op_count
 //!
 //! Counts one genome (one lane). "Special" = exp, ln, pow, sin_cos (one call each); the NLPID
-//! terms take exp(mu b^2) unless k2 = 0 and |b|^alpha (`powf_pos`) unless alpha = 1.
+//! terms take exp(mu b^2) (`exp_base`: base e here, base 2 on the f32 types) unless k2 = 0 and
+//! |b|^alpha (`powf_pos`) unless alpha = 1.
 
 // The operators count (a `+=` on a counter) and then compute.
 #![allow(clippy::suspicious_arithmetic_impl)]
@@ -80,6 +81,10 @@ impl Real for N {
     fn abs(self) -> Self {
         tick(|c| c.other += 1);
         N(self.0.abs())
+    }
+    fn copysign(self, sign: Self) -> Self {
+        tick(|c| c.other += 1);
+        N(self.0.copysign(sign.0))
     }
     fn floor(self) -> Self {
         tick(|c| c.other += 1);
