@@ -25,23 +25,23 @@ fn exp_within_2_ulp_on_its_range() {
 }
 
 #[test]
-fn exp2_nonneg_within_2_ulp_on_its_range() {
+fn exp2_within_2_ulp_on_the_gains_range() {
     // Every 97th f32 in [0, 1) (subnormals included), then a fine grid up to 127 (the gain's
     // clamp is 80 log2(e) = 115.4).
     let mut worst = 0.0f64;
     let mut x = 0.0f32;
     while x < 1.0 {
-        worst = worst.max(ulp_error(special::exp2_nonneg(x), (x as f64).exp2()));
+        worst = worst.max(ulp_error(special::exp2(x), (x as f64).exp2()));
         x = f32::from_bits(x.to_bits() + 97);
     }
     for x in grid(1.0, 127.0, 400_000) {
-        worst = worst.max(ulp_error(special::exp2_nonneg(x), (x as f64).exp2()));
+        worst = worst.max(ulp_error(special::exp2(x), (x as f64).exp2()));
     }
-    println!("exp2_nonneg: worst error {worst} ulp");
-    assert!(worst <= 2.0, "exp2_nonneg: worst error {worst} ulp");
+    println!("exp2: worst error {worst} ulp");
+    assert!(worst <= 2.0, "exp2: worst error {worst} ulp");
     // Integral powers are exact: r = 0 leaves the polynomial's 1.
     for n in [0.0f32, -0.0, 1.0, 10.0, 127.0] {
-        assert_eq!(special::exp2_nonneg(n), (n as f64).exp2() as f32, "2^{n}");
+        assert_eq!(special::exp2(n), (n as f64).exp2() as f32, "2^{n}");
     }
 }
 

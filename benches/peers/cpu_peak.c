@@ -1,5 +1,5 @@
 /* The CPU's peak for AVX2 arithmetic, per core: independent vaddps alone, vaddps and vmulps
- * mixed, vfmadd alone, and the add latency (one dependent chain). docs/performance.md
+ * mixed, vfmadd alone, independent vdivps, and the add latency (one dependent chain). docs/performance.md
  * ("Ceilings") puts the lanes' measured throughput against these figures.
  *
  *     gcc -O2 -mavx2 -mfma benches/peers/cpu_peak.c -o /tmp/cpu_peak && /tmp/cpu_peak
@@ -52,6 +52,18 @@ int main(void) {
     t1 = now();
     for (int i = 0; i < 8; i++) sink += a[i][0];
     printf("vfmadd alone:          %.2f G/s\n", n * 8 / (t1 - t0) / 1e9);
+
+    const __m256 d = _mm256_set1_ps(1.0000001f);
+    for (int i = 0; i < 8; i++) b[i] = _mm256_set1_ps(1.0f + i * 1e-3f);
+    const long nd = n / 10;
+    t0 = now();
+    for (long k = 0; k < nd; k++) {
+#pragma GCC unroll 8
+        for (int i = 0; i < 8; i++) b[i] = _mm256_div_ps(b[i], d);
+    }
+    t1 = now();
+    for (int i = 0; i < 8; i++) sink += b[i][0];
+    printf("vdivps (independent):  %.3f ns each\n", (t1 - t0) / (nd * 8) * 1e9);
 
     __m256 x = a[0];
     t0 = now();

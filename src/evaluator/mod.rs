@@ -131,13 +131,10 @@ pub enum Backend {
 }
 
 /// The adapter `auto` runs on: a hardware GPU only; without one, `auto` runs the CPU lanes.
-/// A software adapter (lavapipe) runs on the same cores: on the AVX-512 Xeon session 4's
-/// shader was far slower than the lanes; on an AVX2 EPYC it led them by 1.15-1.8x in sessions
-/// 6-7 (`auto` took it there then), and since session 8's leaner lanes they lead it under zoh,
-/// the default (`bench` 1.03-1.13x; 12-generation default runs alternated three times: 39.6,
-/// 40.6, 40.0 s against 41.6, 41.4, 42.3 s), while it leads under every-stage (1.19x). The
-/// lanes also give the same result on every CPU, which lavapipe (its own exp2 / log2, its
-/// Mesa and LLVM version) does not. `--backend gpu` takes lavapipe.
+/// A software adapter (lavapipe) runs on the same cores, and since session 8 the lanes are at
+/// least as fast under zoh, the default (README, "Throughput"); they also give the same result
+/// on every CPU, which lavapipe (its own exp2 / log2, its Mesa and LLVM version) does not.
+/// `--backend gpu` takes lavapipe.
 pub fn auto_context() -> Result<crate::gpu::GpuContext, crate::gpu::ContextError> {
     crate::gpu::GpuContext::new(crate::gpu::AdapterPolicy::HardwareOnly)
 }

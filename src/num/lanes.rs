@@ -186,7 +186,7 @@ impl<const N: usize> Real for Lanes<N> {
     const LN_BASE: f64 = std::f64::consts::LN_2;
     #[inline(always)]
     fn exp_base(self) -> Self {
-        Lanes(map(self.0, special::exp2_nonneg::<f32>))
+        Lanes(map(self.0, special::exp2::<f32>))
     }
     #[inline(always)]
     fn powf_pos(self, alpha: Self) -> Self {
@@ -376,7 +376,7 @@ macro_rules! simd_real {
             const LN_BASE: f64 = std::f64::consts::LN_2;
             #[inline(always)]
             fn exp_base(self) -> Self {
-                special::exp2_nonneg(self)
+                special::exp2(self)
             }
             #[inline(always)]
             fn powf_pos(self, alpha: Self) -> Self {

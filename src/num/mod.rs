@@ -268,7 +268,7 @@ impl Real for f32 {
     const LN_BASE: f64 = std::f64::consts::LN_2;
     #[inline(always)]
     fn exp_base(self) -> Self {
-        special::exp2_nonneg(self)
+        special::exp2(self)
     }
     #[inline(always)]
     fn powf_pos(self, alpha: Self) -> Self {

@@ -2,13 +2,14 @@
 //! SLEEF's u10 family and avx_mathfun use them, FreeBSD / musl's logf, and three refitted
 //! polynomials for base 2 and the ln core), written once over [`Simd`]: the scalar f32 twin
 //! and every SIMD lane type run the same operations, so a lane of the lane-parallel evaluator
-//! is bit-identical to the scalar f32 run of the same genome. The polynomials are evaluated with fused
-//! multiply-adds ([`Simd::mul_add`], one rounding on every implementation). (The standard
-//! library's f32 functions are scalar calls that no compiler spreads over SIMD lanes.)
+//! is bit-identical to the scalar f32 run of the same genome. The polynomials are evaluated
+//! with fused multiply-adds ([`Simd::mul_add`], one rounding on every implementation). (The
+//! standard library's f32 functions are scalar calls that no compiler spreads over SIMD
+//! lanes.)
 //!
 //! Accuracy (measured against f64, tested in `tests/special.rs`):
 //! - [`exp`]: relative error <= 2 ulp on [-87, 88]; 0 below -104, inf above 88.73, NaN for NaN.
-//! - [`exp2_nonneg`]: 2^x within 2 ulp on [0, 127] (measured 1.18), without range handling.
+//! - [`exp2`]: 2^x within 2 ulp on [0, 127] (measured 1.18), no range handling.
 //! - [`ln`]: absolute error <= 1.2e-7 where |ln x| < 1, <= 2 ulp elsewhere, over all positive
 //!   normal and subnormal f32; ln(0) = -inf, ln(inf) = inf, NaN for x < 0 or NaN.
 //! - [`pow_pos`]: x^a = 2^(a log2 x) within 2e-6 relative for x in [1e-6, 1e3], a in
@@ -72,21 +73,15 @@ pub fn exp<S: Simd>(x: S) -> S {
     S::select(x.eq(x), v, x)
 }
 
-/// 2^y for y in [0, 127], within 2 ulp: [`exp2_core`] with no clamp and no NaN handling.
-/// The NLPID gain's argument, mu log2(e) beta^2 clamped to [0, 80 log2(e)], never leaves that
-/// range; outside it the result is unspecified.
-#[inline(always)]
-pub fn exp2_nonneg<S: Simd>(y: S) -> S {
-    exp2_core(y)
-}
-
 /// 2^y for y in [-127, 128] from [`EXP2_6`] and one power-of-two factor (2^-127 is built as
-/// 0, 2^128 as inf), shared by [`exp2_nonneg`] and [`pow_pos`]. Base 2 needs no Cody-Waite
-/// reduction (y - round(y) is exact), and Estrin's scheme shortens the polynomial's chain of
-/// dependent operations from six to four for one operation more (in the log2 core, Horner's
-/// scheme measured 3 % slower).
+/// 0, 2^128 as inf), within 2 ulp on [0, 127]; no clamp and no NaN handling, so outside that
+/// range the result is unspecified. The NLPID gain's argument, mu log2(e) beta^2 clamped to
+/// [0, 80 log2(e)], and [`pow_pos`]'s clamped exponent stay inside it. Base 2 needs no
+/// Cody-Waite reduction (y - round(y) is exact), and Estrin's scheme shortens the polynomial's
+/// chain of dependent operations from six to four for one operation more (in the log2 core,
+/// Horner's scheme measured 3 % slower).
 #[inline(always)]
-fn exp2_core<S: Simd>(y: S) -> S {
+pub fn exp2<S: Simd>(y: S) -> S {
     let (n, ni) = round_small(y);
     let r = y.sub(n);
     let r2 = r.mul(r);
@@ -100,7 +95,7 @@ fn exp2_core<S: Simd>(y: S) -> S {
 
 /// 2^r = 1 + c1 r + ... + c6 r^6 for |r| <= 1/2: a relative minimax fit
 /// (`scripts/fit_special_poly.py`: 1.6e-8 before rounding; within 1.2 ulp as evaluated in f32
-/// by [`exp2_core`]; degree 5 reaches 2.4 ulp there), lowest power first.
+/// by [`exp2`]; degree 5 reaches 2.4 ulp there), lowest power first.
 const EXP2_6: [f32; 6] = [
     f32::from_bits(0x3f31_7218),
     f32::from_bits(0x3e75_fdee),
@@ -110,20 +105,13 @@ const EXP2_6: [f32; 6] = [
     f32::from_bits(0x3920_fdb2),
 ];
 
-/// (r, n) with x = n ln 2 + r, r in [-ln2/2, ln2/2], for |x| < 2^21 (Cody-Waite: n LN2_HI is
-/// exact, so r keeps its low bits).
-#[inline(always)]
-fn reduce_by_ln2<S: Simd>(x: S) -> (S, S::I) {
-    let (n, ni) = round_small(x.mul(S::splat(LOG2E)));
-    let r = n.mul_add(S::splat(-LN2_HI), x);
-    (n.mul_add(S::splat(-LN2_LO), r), ni)
-}
-
-/// (y, n) with e^x = y 2^n for |x| < 2^21 (Cody-Waite reduction by ln 2, then Cephes'
-/// degree-5 polynomial on r in [-ln2/2, ln2/2]).
+/// (y, n) with e^x = y 2^n for |x| < 2^21 (Cody-Waite reduction by ln 2: n LN2_HI is exact,
+/// so r keeps its low bits; then Cephes' degree-5 polynomial on r in [-ln2/2, ln2/2]).
 #[inline(always)]
 fn exp_reduced<S: Simd>(x: S) -> (S, S::I) {
-    let (r, ni) = reduce_by_ln2(x);
+    let (n, ni) = round_small(x.mul(S::splat(LOG2E)));
+    let r = n.mul_add(S::splat(-LN2_HI), x);
+    let r = n.mul_add(S::splat(-LN2_LO), r);
     let r2 = r.mul(r);
     let mut p = mad(S::splat(1.987_569_1e-4), r, 1.398_199_9e-3);
     p = mad(p, r, 8.333_452e-3);
@@ -154,10 +142,12 @@ const LG3: f32 = f32::from_bits(0x3e99_6727);
 /// The bits of sqrt(1/2): the reduced mantissa 1 + f lies in [sqrt(1/2), sqrt(2)).
 const SQRT_HALF_BITS: i32 = 0x3f35_04f3;
 
-/// (f, 2 + f, k) with x = 2^k (1 + f), 1 + f in [sqrt(1/2), sqrt(2)), for positive finite x,
-/// normal or subnormal (other inputs give unspecified finite values), by integer operations
-/// alone. 2 + f is formed as m + 1 beside f = m - 1 (exact), not after it: the same value, one
-/// dependent operation fewer.
+/// (f, s, k) with x = 2^k (1 + f), 1 + f in [sqrt(1/2), sqrt(2)), and s = f / (2 + f), for
+/// positive finite x, normal or subnormal (other inputs give unspecified finite values): the
+/// reduction by integer operations alone, then the one division (correctly rounded
+/// everywhere, so every implementation rounds alike) that the ln and log2 cores share. 2 + f
+/// is formed as m + 1 beside f = m - 1 (exact), not after it: the same value, one dependent
+/// operation fewer.
 #[inline(always)]
 fn split_mantissa<S: Simd>(x: S) -> (S, S, S) {
     // Subnormals: scale by 2^25 first.
@@ -171,18 +161,17 @@ fn split_mantissa<S: Simd>(x: S) -> (S, S, S) {
         S::isplat(SQRT_HALF_BITS),
     ));
     let dk = S::itof(k).sub(S::select(tiny, S::splat(25.0), S::splat(0.0)));
-    (m.sub(S::splat(1.0)), m.add(S::splat(1.0)), dk)
+    let f = m.sub(S::splat(1.0));
+    (f, f.div(m.add(S::splat(1.0))), dk)
 }
 
 /// ln x for positive finite x, normal or subnormal (other inputs give unspecified finite
-/// values): FreeBSD / musl's logf. x = 2^k (1 + f) ([`split_mantissa`]); s = f / (2 + f);
-/// ln(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)).
-/// One division (correctly rounded everywhere, so every implementation rounds alike) buys a
-/// degree-3 polynomial in s^2 in place of Cephes' degree 9 in f.
+/// values): FreeBSD / musl's logf. x = 2^k (1 + f), s = f / (2 + f) ([`split_mantissa`]);
+/// ln(1 + f) = f - f^2/2 + s (f^2/2 + R(s^2)). The division buys a degree-3 polynomial in s^2
+/// in place of Cephes' degree 9 in f.
 #[inline(always)]
 fn ln_finite_pos<S: Simd>(x: S) -> S {
-    let (f, f2, dk) = split_mantissa(x);
-    let s = f.div(f2);
+    let (f, s, dk) = split_mantissa(x);
     let z = s.mul(s);
     let r = mad(mad(S::splat(LG3), z, LG2), z, LG1).mul(z);
     let hfsq = f.mul(f).mul(S::splat(0.5));
@@ -206,8 +195,7 @@ const LOG2P: [f32; 4] = [
 /// accuracy.
 #[inline(always)]
 fn log2_finite_pos<S: Simd>(x: S) -> S {
-    let (f, f2, dk) = split_mantissa(x);
-    let s = f.div(f2);
+    let (_, s, dk) = split_mantissa(x);
     let z = s.mul(s);
     let lo = mad(S::splat(LOG2P[1]), z, LOG2P[0]);
     let hi = mad(S::splat(LOG2P[3]), z, LOG2P[2]);
@@ -225,7 +213,7 @@ pub fn pow_pos<S: Simd>(x: S, a: S) -> S {
         .mul(log2_finite_pos(x))
         .max(S::splat(-127.0))
         .min(S::splat(128.0));
-    S::select(x.lt(S::splat(f32::INFINITY)), exp2_core(y), x)
+    S::select(x.lt(S::splat(f32::INFINITY)), exp2(y), x)
 }
 
 // pi/2 in two parts for the reduction: PIO2_HI = f32(pi/2), |q| <= 2. With the fused
