@@ -1,6 +1,6 @@
 //! RK4's order, the Kahan sum, and the composite trapezoid the simulator's cost integrals use.
 
-use quadtune::model::integrator::{rk4_step, trapezoid_weight, KahanSum};
+use quadtune::model::integrator::{rk4_increment, rk4_step, trapezoid_weight, KahanSum, Rhs};
 use quadtune::num::Real;
 
 /// x' = x cos t, x(0) = 1: x(t) = exp(sin t). Depends on both t and x.
@@ -74,6 +74,46 @@ fn rk4_in_f32_converges_to_f32_precision() {
     let exact = 2.0_f64.sin().exp();
     let e32 = (solve::<f32>(1e-3, 2.0) as f64 - exact).abs();
     assert!(e32 < 2e-5, "f32 error {e32}");
+}
+
+/// x' = -x with the quadrature q' = t x^2 beside it, declared as one (`READS` = 1).
+struct DecayWithQuadrature;
+
+impl Rhs<f64, 2> for DecayWithQuadrature {
+    const READS: usize = 1;
+    fn slope(&mut self, t: f64, s: &[f64; 2], out: &mut [f64; 2]) {
+        assert!(s[0].is_finite(), "the plant state is read");
+        *out = [-s[0], t * s[0] * s[0]];
+    }
+}
+
+#[test]
+fn quadrature_states_get_increments_without_stage_values() {
+    // The quadrature's entry of the start state is not read: NaN there changes nothing, and
+    // both increments are bit for bit those of the plain closure, which forms every stage.
+    let dt = 0.05;
+    let mut x = [1.0, 0.0];
+    let mut q = 0.0;
+    for k in 0..40 {
+        let t = k as f64 * dt;
+        let full = rk4_increment(
+            &mut |t: f64, s: &[f64; 2]| [-s[0], t * s[0] * s[0]],
+            t,
+            &x,
+            dt,
+        );
+        let declared = rk4_increment(&mut DecayWithQuadrature, t, &[x[0], f64::NAN], dt);
+        assert_eq!(
+            full.map(f64::to_bits),
+            declared.map(f64::to_bits),
+            "step {k}"
+        );
+        x[0] += declared[0];
+        q += declared[1];
+    }
+    // int_0^2 t e^(-2t) dt = (1 - 5 e^-4) / 4.
+    let exact = (1.0 - 5.0 * (-4.0_f64).exp()) / 4.0;
+    assert!((q - exact).abs() < 1e-6, "q = {q}, exact {exact}");
 }
 
 #[test]

@@ -6,8 +6,12 @@ use crate::num::{set_where, Real};
 /// the simulator's own right-hand sides are inlined methods: a closure is compiled apart from
 /// the instruction-set copies that inline the integrator, and would not be vectorised.
 pub trait Rhs<T, const N: usize> {
+    /// How many leading states the slope reads. The others are quadratures (a cost integral:
+    /// its slope does not depend on it), so no RK4 stage value of them is formed, and their
+    /// entries of `x` are not read.
+    const READS: usize = N;
     /// Writes f(t, x) into `out`: in place, since arrays of lane vectors are kilobytes and a
-    /// returned array is one more copy.
+    /// returned array is one more copy. Only `x[..Self::READS]` may be read.
     fn slope(&mut self, t: T, x: &[T; N], out: &mut [T; N]);
 }
 
@@ -50,9 +54,9 @@ pub fn rk4_increment<T: Real, const N: usize>(
 /// buffers (any contents: each is written before it is read), which a caller may keep from
 /// step to step.
 #[inline(always)]
-pub fn rk4_increment_from<T: Real, const N: usize>(
+pub fn rk4_increment_from<T: Real, const N: usize, F: Rhs<T, N>>(
     k1: &[T; N],
-    f: &mut impl Rhs<T, N>,
+    f: &mut F,
     t: T,
     x: &[T; N],
     dt: T,
@@ -65,22 +69,25 @@ pub fn rk4_increment_from<T: Real, const N: usize>(
     // a memmove): the stage state, k2 (then k2 + k3) and k3 (then k4). The sums are the same
     // operations in the same order as sixth * (k1 + 2 (k2 + k3) + k4).
     let [xs, k23, k] = bufs;
+    let reads = F::READS.min(N);
     for s in 0..3 {
         let h = if s == 2 { dt } else { half };
         match s {
             0 => {
-                for i in 0..N {
+                for i in 0..reads {
                     xs[i] = x[i] + h * k1[i];
                 }
             }
             1 => {
-                for i in 0..N {
+                for i in 0..reads {
                     xs[i] = x[i] + h * k23[i];
                 }
             }
             _ => {
-                for i in 0..N {
+                for i in 0..reads {
                     xs[i] = x[i] + h * k[i];
+                }
+                for i in 0..N {
                     k23[i] += k[i];
                 }
             }

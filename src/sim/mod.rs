@@ -243,6 +243,9 @@ pub struct RunState<T: Real> {
     /// Every-stage RK4 buffers (k1, then the three of [`rk4_increment_from`]), kept from step
     /// to step so that no step zeroes kilobytes of them.
     stages: [[T; AUG]; 4],
+    /// The every-stage step's start state (the plant, then the error integrals; the cost
+    /// entries stay 0, unread), kept for the same reason.
+    stage_start: [T; AUG],
 }
 
 /// Most lanes a [`RunState`] carries.
@@ -445,6 +448,7 @@ impl<T: Real> RunState<T> {
             osc: [T::zero(); 6],
             motor: [T::zero(); 4],
             stages: [[T::zero(); AUG]; 4],
+            stage_start: [T::zero(); AUG],
         }
     }
 
@@ -673,10 +677,11 @@ impl<T: Real> RunState<T> {
         first: &ControlSample<T>,
         active: T::Mask,
     ) {
-        let mut aug = [T::zero(); AUG];
+        // The cost states are quadratures (`ClosedLoop::READS`): only their increments are
+        // formed, so the start state holds just the plant and the error integrals.
+        let aug = &mut self.stage_start;
         aug[..N_STATES].copy_from_slice(&self.x);
         aug[N_STATES..N_STATES + 6].copy_from_slice(&self.e_int);
-        // The cost states start at 0 each step: only their increments are needed.
         let [k1, bufs @ ..] = &mut self.stages;
         stage_slope(su, step, t, &self.x, kin, first, k1);
         let mut rhs = ClosedLoop {
@@ -685,7 +690,7 @@ impl<T: Real> RunState<T> {
             carry: self.x_carry,
             last_error: [T::zero(); 6],
         };
-        let d = rk4_increment_from(k1, &mut rhs, t, &aug, su.dt, bufs);
+        let d = rk4_increment_from(k1, &mut rhs, t, aug, su.dt, bufs);
         for (i, &di) in d[..N_STATES].iter().enumerate() {
             compensated_add(&mut self.x[i], &mut self.x_carry[i], di);
         }
@@ -844,6 +849,8 @@ struct ClosedLoop<'a, T> {
 }
 
 impl<T: Real> Rhs<T, AUG> for ClosedLoop<'_, T> {
+    /// The plant and the error integrals; the cost integrals are quadratures.
+    const READS: usize = N_STATES + 6;
     #[inline(always)]
     fn slope(&mut self, ts: T, s: &[T; AUG], out: &mut [T; AUG]) {
         let xs: &[T; N_STATES] = s[..N_STATES].try_into().unwrap();
