@@ -1,5 +1,6 @@
 /* The CPU's peak for AVX2 arithmetic, per core: independent vaddps alone, vaddps and vmulps
- * mixed, vfmadd alone, independent vdivps, and the add latency (one dependent chain). docs/performance.md
+ * mixed, vfmadd alone, independent vdivps, the add latency (one dependent chain), and the
+ * store rate for 256-bit and 128-bit vectors (register spills are stores). docs/performance.md
  * ("Ceilings") puts the lanes' measured throughput against these figures.
  *
  *     gcc -O2 -mavx2 -mfma benches/peers/cpu_peak.c -o /tmp/cpu_peak && /tmp/cpu_peak
@@ -64,6 +65,31 @@ int main(void) {
     t1 = now();
     for (int i = 0; i < 8; i++) sink += b[i][0];
     printf("vdivps (independent):  %.3f ns each\n", (t1 - t0) / (nd * 8) * 1e9);
+
+    /* Stores alone, to eight L1-resident slots, as inline assembly: in C the compiler would
+     * drop repeated stores, or (with a barrier) reload the stored registers each time. */
+    static float slots[64] __attribute__((aligned(64)));
+    t0 = now();
+    for (long k = 0; k < n; k++)
+        __asm__ volatile(
+            "vmovaps %%ymm0, 0(%0)\n\tvmovaps %%ymm1, 32(%0)\n\t"
+            "vmovaps %%ymm2, 64(%0)\n\tvmovaps %%ymm3, 96(%0)\n\t"
+            "vmovaps %%ymm4, 128(%0)\n\tvmovaps %%ymm5, 160(%0)\n\t"
+            "vmovaps %%ymm6, 192(%0)\n\tvmovaps %%ymm7, 224(%0)"
+            : : "r"(slots) : "memory");
+    t1 = now();
+    printf("vmovaps store, 256-bit: %.2f G/s\n", n * 8 / (t1 - t0) / 1e9);
+
+    t0 = now();
+    for (long k = 0; k < n; k++)
+        __asm__ volatile(
+            "vmovaps %%xmm0, 0(%0)\n\tvmovaps %%xmm1, 32(%0)\n\t"
+            "vmovaps %%xmm2, 64(%0)\n\tvmovaps %%xmm3, 96(%0)\n\t"
+            "vmovaps %%xmm4, 128(%0)\n\tvmovaps %%xmm5, 160(%0)\n\t"
+            "vmovaps %%xmm6, 192(%0)\n\tvmovaps %%xmm7, 224(%0)"
+            : : "r"(slots) : "memory");
+    t1 = now();
+    printf("vmovaps store, 128-bit: %.2f G/s\n", n * 8 / (t1 - t0) / 1e9);
 
     __m256 x = a[0];
     t0 = now();
