@@ -16,6 +16,25 @@ static double now(void) {
     return t.tv_sec + t.tv_nsec * 1e-9;
 }
 
+/* Eight stores of registers x0..x7 (x = ymm or xmm) as inline assembly: in C the compiler
+ * would drop repeated stores, or (with a barrier) reload the stored registers each time. */
+static float slots[64] __attribute__((aligned(64)));
+#define STORE8(x)                                                                        \
+    "vmovaps %%" #x "0, 0(%0)\n\tvmovaps %%" #x "1, 32(%0)\n\tvmovaps %%" #x "2, 64(%0)\n\t" \
+    "vmovaps %%" #x "3, 96(%0)\n\tvmovaps %%" #x "4, 128(%0)\n\tvmovaps %%" #x "5, 160(%0)\n\t" \
+    "vmovaps %%" #x "6, 192(%0)\n\tvmovaps %%" #x "7, 224(%0)"
+/* Stores per second over n rounds of eight. */
+#define STORE_RATE(x, n)                                                             \
+    ({                                                                               \
+        double t0_ = now();                                                          \
+        for (long k_ = 0; k_ < (n); k_++) __asm__ volatile(STORE8(x) : : "r"(slots) : "memory"); \
+        (n) * 8 / (now() - t0_);                                                     \
+    })
+
+static void print_store_rate(const char *what, double per_s) {
+    printf("%s: %.2f G/s\n", what, per_s / 1e9);
+}
+
 int main(void) {
     const long n = 100000000;
     const __m256 one = _mm256_set1_ps(1.0f), c = _mm256_set1_ps(1e-7f);
@@ -66,30 +85,9 @@ int main(void) {
     for (int i = 0; i < 8; i++) sink += b[i][0];
     printf("vdivps (independent):  %.3f ns each\n", (t1 - t0) / (nd * 8) * 1e9);
 
-    /* Stores alone, to eight L1-resident slots, as inline assembly: in C the compiler would
-     * drop repeated stores, or (with a barrier) reload the stored registers each time. */
-    static float slots[64] __attribute__((aligned(64)));
-    t0 = now();
-    for (long k = 0; k < n; k++)
-        __asm__ volatile(
-            "vmovaps %%ymm0, 0(%0)\n\tvmovaps %%ymm1, 32(%0)\n\t"
-            "vmovaps %%ymm2, 64(%0)\n\tvmovaps %%ymm3, 96(%0)\n\t"
-            "vmovaps %%ymm4, 128(%0)\n\tvmovaps %%ymm5, 160(%0)\n\t"
-            "vmovaps %%ymm6, 192(%0)\n\tvmovaps %%ymm7, 224(%0)"
-            : : "r"(slots) : "memory");
-    t1 = now();
-    printf("vmovaps store, 256-bit: %.2f G/s\n", n * 8 / (t1 - t0) / 1e9);
-
-    t0 = now();
-    for (long k = 0; k < n; k++)
-        __asm__ volatile(
-            "vmovaps %%xmm0, 0(%0)\n\tvmovaps %%xmm1, 32(%0)\n\t"
-            "vmovaps %%xmm2, 64(%0)\n\tvmovaps %%xmm3, 96(%0)\n\t"
-            "vmovaps %%xmm4, 128(%0)\n\tvmovaps %%xmm5, 160(%0)\n\t"
-            "vmovaps %%xmm6, 192(%0)\n\tvmovaps %%xmm7, 224(%0)"
-            : : "r"(slots) : "memory");
-    t1 = now();
-    printf("vmovaps store, 128-bit: %.2f G/s\n", n * 8 / (t1 - t0) / 1e9);
+    /* Stores alone, to eight L1-resident slots: 256-bit (ymm) and 128-bit (xmm) registers. */
+    print_store_rate("vmovaps store, 256-bit", STORE_RATE(ymm, n));
+    print_store_rate("vmovaps store, 128-bit", STORE_RATE(xmm, n));
 
     __m256 x = a[0];
     t0 = now();
