@@ -216,11 +216,18 @@ pub type LoopParams<T> = [T; 12];
 /// Where a loop's three mu sit in [`NLPID_PARAMS`].
 pub const MU: std::ops::Range<usize> = 6..9;
 
+/// The factor 1 / [`Real::LN_BASE`] that turns mu into the form [`LoopParams`] hold (1 in
+/// f64, log2(e) in f32).
+#[inline(always)]
+pub fn mu_scale<T: Real>() -> f64 {
+    1.0 / T::LN_BASE
+}
+
 /// The nonlinear gain of eq. 6: k(beta) = k1 + k2 / (1 + exp(mu beta^2)),
 /// with the exp argument clamped to [`EXP_ARG_MAX`].
 #[inline(always)]
 pub fn nonlinear_gain<T: Real>(k1: T, k2: T, mu: T, beta: T) -> T {
-    nonlinear_gain_scaled(k1, k2, mu * T::c(1.0 / T::LN_BASE), beta)
+    nonlinear_gain_scaled(k1, k2, mu * T::c(mu_scale::<T>()), beta)
 }
 
 /// [`nonlinear_gain`] given mu / [`Real::LN_BASE`] (as [`LoopParams`] hold it): exp(mu beta^2)
@@ -263,7 +270,7 @@ pub fn signed_power<T: Real>(beta: T, alpha: T) -> T {
 /// f_i(beta) of eq. 6.
 #[inline(always)]
 pub fn nlpid_term<T: Real>(k1: T, k2: T, mu: T, alpha: T, beta: T) -> T {
-    nlpid_term_scaled(k1, k2, mu * T::c(1.0 / T::LN_BASE), alpha, beta)
+    nonlinear_gain(k1, k2, mu, beta) * signed_power(beta, alpha)
 }
 
 /// [`nlpid_term`] given mu / [`Real::LN_BASE`].
@@ -275,11 +282,9 @@ fn nlpid_term_scaled<T: Real>(k1: T, k2: T, mu_scaled: T, alpha: T, beta: T) -> 
 /// U = f1(e) + f2(e') + f3(int e) of eq. 6, parameters in genome order.
 #[inline(always)]
 pub fn nlpid<T: Real>(p: &[T; 12], e: T, e_dot: T, e_int: T) -> T {
-    let mut scaled = *p;
-    for mu in &mut scaled[MU] {
-        *mu = *mu * T::c(1.0 / T::LN_BASE);
-    }
-    nlpid_scaled(&scaled, e, e_dot, e_int)
+    nlpid_term(p[0], p[1], p[6], p[9], e)
+        + nlpid_term(p[2], p[3], p[7], p[10], e_dot)
+        + nlpid_term(p[4], p[5], p[8], p[11], e_int)
 }
 
 /// [`nlpid`] on [`LoopParams`] (the mu given as mu / [`Real::LN_BASE`]): what the simulator

@@ -22,7 +22,7 @@ pub mod physics;
 
 use crate::instances::disturbance::{Disturbance, FilterState, StepDisturbance};
 use crate::instances::Instance;
-use crate::model::controller::{nlpid_scaled, LoopParams, GENOME_LEN, MU};
+use crate::model::controller::{mu_scale, nlpid_scaled, LoopParams, GENOME_LEN, MU};
 use crate::model::integrator::{
     compensated_add, rk4_increment_from, trapezoid_weight, KahanSum, Rhs,
 };
@@ -102,10 +102,10 @@ impl<T: Real> RunSetup<T> {
     ) -> Self {
         let scenario = instance.scenario;
         assert!(!genomes.is_empty() && genomes.len() <= T::LANES);
-        // The mu as mu / LN_BASE ([`LoopParams`]), scaled in f64.
+        // The mu as [`LoopParams`] hold them, scaled in f64 before rounding.
         let scale = |p: usize| {
             if MU.contains(&p) {
-                1.0 / T::LN_BASE
+                mu_scale::<T>()
             } else {
                 1.0
             }
