@@ -20,7 +20,7 @@ fn main() -> anyhow::Result<()> {
     for opt in ["ga", "cmaes"] {
         let cfg = base.with_overrides(&[format!("tune.optimizer=\"{opt}\"")])?;
         for &p in &pops {
-            let t = quadtune::tune::host_time_per_generation(&cfg, p, gens)?;
+            let t = quadtune::tuning::host_time_per_generation(&cfg, p, gens)?;
             println!("| {opt} | {p} | {:.1} |", t.as_secs_f64() * 1e3);
         }
     }

@@ -21,7 +21,7 @@
 //! evaluated (the OPI = J1 + J2 minimiser of a population is non-dominated); the run's
 //! final population is checked against it and a difference is reported.
 
-use quadtune::config::tune::{Objective, OptimizerKind, NO_GENERATION_LIMIT};
+use quadtune::config::tune_section::{Objective, OptimizerKind, NO_GENERATION_LIMIT};
 use quadtune::config::Config;
 use quadtune::evaluator::{make_evaluator, Backend};
 use quadtune::optim::GenerationStats;
@@ -188,7 +188,7 @@ fn main() -> anyhow::Result<()> {
             ));
             let evaluator = make_evaluator(backend, threads).map_err(|e| anyhow::anyhow!("{e}"))?;
             let t0 = Instant::now();
-            let out = quadtune::tune::run_with(&cfg, &dir, None, None, Vec::new(), evaluator);
+            let out = quadtune::tuning::run_with(&cfg, &dir, None, None, Vec::new(), evaluator);
             let wall_s = t0.elapsed().as_secs_f64();
             let _ = std::fs::remove_dir_all(&dir);
             let out = out?;

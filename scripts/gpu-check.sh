@@ -37,7 +37,7 @@ grep -h '"opi"' "$out"/simulate-*.json | tee "$out/simulate-opi.txt"
 
 step "GPU tests"
 for t in gpu_layout gpu_guards gpu_parity gpu_cli; do
-  timeout 900 cargo test --release --test "$t" -- --nocapture --test-threads 1 2>&1 \
+  timeout 900 cargo test --release --test it "$t::" -- --nocapture --test-threads 1 2>&1 \
     | grep -v XDG_RUNTIME_DIR | tee "$out/test-$t.txt"
   [ "${PIPESTATUS[0]}" -eq 0 ] || status=1
 done

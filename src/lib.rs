@@ -3,7 +3,7 @@
 //!
 //! Data path: [`config`] -> [`instances`] (the scenario set, references in
 //! [`model::scenario`]) -> [`evaluator`] (reference | lanes | gpu) -> [`sim`] costs
-//! ([`sim::cost`]) -> [`optim`] (GA, CMA-ES, NSGA-II) -> [`tune`] (run directory).
+//! ([`sim::cost`]) -> [`optim`] (GA, CMA-ES, NSGA-II) -> [`tuning`] (run directory).
 //!
 //! The layers, each importing only those above it (doc links aside):
 //! - [`num`]: scalar and lane traits, masks, Philox, special functions;
@@ -17,18 +17,13 @@
 //! - [`optim`]: the optimisers behind one interface, bounds, the executor;
 //! - [`analysis`]: single-run traces and metrics, the Hurwitz check;
 //! - [`report`]: markdown, plots, robustness and health reports;
-//! - [`config`]: the TOML schema, overrides and errors; `[tune]` in [`config::tune`];
-//! - [`tune`]: the quadrotor tuning problem ([`tune::problem`]) and its run directory
-//!   ([`tune::rundir`]).
+//! - [`config`]: the TOML schema, overrides and errors; `[tune]` in [`config::tune_section`];
+//! - [`tuning`]: the quadrotor tuning problem ([`tuning::problem`]) and its run directory
+//!   ([`tuning::rundir`]).
 
 pub mod analysis;
 pub mod config;
 pub mod evaluator;
-/// The former home of the GA: everything of [`optim`] and [`optim::ga`] under the old path.
-pub mod ga {
-    pub use crate::optim::ga::*;
-    pub use crate::optim::*;
-}
 pub mod gpu;
 pub mod instances;
 pub mod model;
@@ -36,4 +31,4 @@ pub mod num;
 pub mod optim;
 pub mod report;
 pub mod sim;
-pub mod tune;
+pub mod tuning;

@@ -11,7 +11,7 @@ use super::common::ConfigArgs;
 use anyhow::Context;
 use clap::Args;
 use quadtune::evaluator::{
-    CpuEvaluator, Evaluator, Genome, GpuEvaluator, GpuOptions, Isa, LanesEvaluator,
+    Evaluator, Genome, GpuEvaluator, GpuOptions, Isa, LanesEvaluator, ReferenceEvaluator,
 };
 use quadtune::gpu::{AdapterPolicy, GpuContext};
 use quadtune::instances::Instance;
@@ -82,7 +82,7 @@ fn host_rows(sizes: &[usize], rows: &[Row]) -> anyhow::Result<(u32, Vec<HostRow>
     for opt in ["ga", "cmaes"] {
         let cfg = base.with_overrides(&[format!("tune.optimizer=\"{opt}\"")])?;
         for &p in sizes.iter().filter(|&&p| p > 0) {
-            let host = quadtune::tune::host_time_per_generation(&cfg, p, 3)?.as_secs_f64();
+            let host = quadtune::tuning::host_time_per_generation(&cfg, p, 3)?.as_secs_f64();
             // The cpu row of the same population, zoh (the tuning case's mode).
             let rate = rows
                 .iter()
@@ -193,7 +193,10 @@ fn evaluators(
     let mut out: Vec<(String, Box<dyn Evaluator>)> = Vec::new();
     for n in names {
         match n.as_str() {
-            "reference" => out.push(("reference".into(), Box::new(CpuEvaluator::new(threads)?))),
+            "reference" => out.push((
+                "reference".into(),
+                Box::new(ReferenceEvaluator::new(threads)?),
+            )),
             "cpu" => out.push(("cpu".into(), Box::new(LanesEvaluator::new(threads)?))),
             "cpu-avx512" => out.push((
                 n.clone(),

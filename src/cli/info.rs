@@ -2,7 +2,7 @@
 //! limits that bound the GPU evaluator.
 
 use clap::Args;
-use quadtune::evaluator::{auto_context, Backend, CpuEvaluator, Evaluator, LanesEvaluator};
+use quadtune::evaluator::{auto_context, Backend, Evaluator, LanesEvaluator, ReferenceEvaluator};
 use quadtune::gpu::kernel::{
     loop_iterations_per_dispatch, DEFAULT_SAMPLES_PER_DISPATCH, LAVAPIPE_LOOP_LIMIT,
     MAX_SAMPLES_PER_DISPATCH,
@@ -33,7 +33,10 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
             return Ok(());
         }
         Backend::Reference => {
-            println!("backend (reference): {}", CpuEvaluator::new(0)?.name());
+            println!(
+                "backend (reference): {}",
+                ReferenceEvaluator::new(0)?.name()
+            );
             return Ok(());
         }
         Backend::Auto => auto_context(),

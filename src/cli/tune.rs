@@ -5,16 +5,16 @@ use super::common::ConfigArgs;
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
-use quadtune::config::tune::{
+use quadtune::config::tune_section::{
     CrossoverKind, MutationKind, OptimizerKind, TargetController, NO_GENERATION_LIMIT,
 };
 use quadtune::config::Config;
 use quadtune::evaluator::{make_evaluator, Backend};
 use quadtune::model::scenario::Scenario;
 use quadtune::optim::{AnyState, Event, Observer};
-use quadtune::tune;
-use quadtune::tune::problem::{optimizer_population, State};
-use quadtune::tune::rundir::files;
+use quadtune::tuning;
+use quadtune::tuning::problem::{optimizer_population, State};
+use quadtune::tuning::rundir::files;
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
@@ -185,11 +185,11 @@ impl TuneArgs {
                     ..self.config.clone()
                 };
                 let cfg = self.apply(ca.resolve(DEFAULT_CONFIG)?)?;
-                tune::rundir::check_resume_compatible(&saved, &cfg)?;
+                tuning::rundir::check_resume_compatible(&saved, &cfg)?;
                 let state = if self.dump_config {
                     None
                 } else {
-                    Some(tune::rundir::load_checkpoint(dir)?)
+                    Some(tuning::rundir::load_checkpoint(dir)?)
                 };
                 Ok((cfg, dir.clone(), state))
             }
@@ -347,7 +347,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
         );
     }
     // Before anything is allocated or printed.
-    tune::check_memory(&cfg, tune::available_memory())?;
+    tuning::check_memory(&cfg, tuning::available_memory())?;
     let stop = Arc::new(AtomicBool::new(false));
     {
         let stop = stop.clone();
@@ -364,7 +364,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
     let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)
         .map_err(|e| anyhow::anyhow!("{e}"))?;
     let t = &cfg.tune;
-    let scen = [quadtune::tune::problem::scored_on(&cfg)];
+    let scen = [quadtune::tuning::problem::scored_on(&cfg)];
     eprintln!(
         "tuning {} loops [{}] ({} genes) on {} (dt {} s, T {}), {}, {} generations, {} \
          evaluations, budget {}, seed {}, {} -> {}",
@@ -406,7 +406,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
     );
     let wall = std::time::Instant::now();
     let progress = Progress::new(t.generations, t.max_evaluations);
-    let out = tune::run_with(
+    let out = tuning::run_with(
         &cfg,
         &dir,
         state,
@@ -444,8 +444,11 @@ fn display(p: &Path) -> String {
 }
 
 /// "OPI x" (paper objective) or "score x (OPI y + oscillation penalty z)" (flyable).
-fn best_line(t: &quadtune::config::tune::TuneConfig, f: &quadtune::optim::Fitness) -> String {
-    use quadtune::config::tune::Objective;
+fn best_line(
+    t: &quadtune::config::tune_section::TuneConfig,
+    f: &quadtune::optim::Fitness,
+) -> String {
+    use quadtune::config::tune_section::Objective;
     use quadtune::instances::aggregate::Aggregate;
     match (t.objective, t.aggregate, f.objectives) {
         (Objective::Paper, ..) => format!("OPI {:.6}", f.value),

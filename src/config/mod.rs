@@ -3,7 +3,7 @@
 //! Every section rejects unknown fields; [`Config::validate`] names the field and the allowed
 //! range of anything out of range. `--set key=value` overrides go through [`Config::with_overrides`].
 
-pub mod tune;
+pub mod tune_section;
 
 use crate::instances::sample::ScenarioSet;
 use crate::instances::Instance;
@@ -62,7 +62,7 @@ pub struct Config {
     pub gains: Gains,
     /// Tuner settings (used by `tune`).
     #[serde(default)]
-    pub tune: tune::TuneConfig,
+    pub tune: tune_section::TuneConfig,
     /// A scenario set (explicit or sampled); absent: the nominal instances of
     /// `tune.scenarios`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -138,7 +138,7 @@ impl Config {
         if let Some(set) = &self.scenarios {
             // The set's instances carry their own scenarios: a tune.scenarios other than
             // its default would be silently ignored, so it is an error.
-            let default_scenarios = tune::TuneConfig::default().scenarios;
+            let default_scenarios = tune_section::TuneConfig::default().scenarios;
             if self.tune.scenarios != default_scenarios {
                 return Err(ConfigError::Invalid(format!(
                     "tune.scenarios = {:?} and [scenarios] are both given: the set's instances \

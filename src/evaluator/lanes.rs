@@ -245,7 +245,7 @@ impl LanesEvaluator {
             )));
         }
         Ok(LanesEvaluator {
-            pool: super::cpu::thread_pool(threads)?,
+            pool: super::reference::thread_pool(threads)?,
             isa,
             by_update: false,
         })

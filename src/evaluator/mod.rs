@@ -1,18 +1,18 @@
 //! Scoring a population: one trait, three implementations: the f64 reference (rayon, one run
 //! per task), the lane-parallel f32 CPU evaluator (SIMD lanes x rayon) and the WGSL/wgpu one.
 
-pub mod cpu;
 pub mod gpu;
 pub mod lanes;
+pub mod reference;
 
 use crate::instances::Instance;
 use crate::model::controller::GENOME_LEN;
 use crate::sim::physics::Physics;
 use crate::sim::RunCosts;
 
-pub use cpu::CpuEvaluator;
 pub use gpu::{GpuEvaluator, GpuOptions};
 pub use lanes::{Isa, LanesEvaluator};
+pub use reference::ReferenceEvaluator;
 
 /// A 72-gene NLPID genome (see [`crate::model::controller::Gains::genome`]).
 pub type Genome = [f64; GENOME_LEN];
@@ -150,7 +150,7 @@ pub fn make_evaluator(
 ) -> Result<Box<dyn Evaluator + Send>, EvalError> {
     use crate::gpu::AdapterPolicy;
     match backend {
-        Backend::Reference => Ok(Box::new(CpuEvaluator::new(cpu_threads)?)),
+        Backend::Reference => Ok(Box::new(ReferenceEvaluator::new(cpu_threads)?)),
         Backend::Cpu => Ok(Box::new(LanesEvaluator::new(cpu_threads)?)),
         Backend::Auto => {
             let options = GpuOptions::from_env()?;

@@ -26,12 +26,12 @@ pub(crate) use each;
 
 mod lanes;
 pub mod philox;
-pub mod simd;
+pub(crate) mod simd;
 pub mod special;
 
 pub use lanes::{LaneMask, Lanes};
 #[cfg(target_arch = "x86_64")]
-pub use simd::{F32x16, F32x4, F32x8};
+pub(crate) use simd::{F32x16, F32x4, F32x8};
 
 use std::fmt::Debug;
 use std::ops::{Add, AddAssign, BitAnd, BitOr, BitXor, Div, Mul, Neg, Not, Sub};

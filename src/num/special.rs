@@ -7,7 +7,7 @@
 //! standard library's f32 functions are scalar calls that no compiler spreads over SIMD
 //! lanes.)
 //!
-//! Accuracy (measured against f64, tested in `tests/special.rs`):
+//! Accuracy (measured against f64, tested in `tests/it/special.rs`):
 //! - [`exp`]: relative error <= 2 ulp on [-87, 88]; 0 below -104, inf above 88.73, NaN for NaN.
 //! - [`exp2`]: 2^x within 2 ulp on [0, 127] (measured 1.18), no range handling.
 //! - [`ln`]: absolute error <= 1.2e-7 where |ln x| < 1, <= 2 ulp elsewhere, over all positive

@@ -10,7 +10,7 @@ pub struct Fitness {
     pub value: f64,
     pub diverged: bool,
     /// The objectives a multi-objective optimiser (NSGA-II) ranks by, lower is better; for
-    /// the tuner J1 and J2 of eq. 19 (see `crate::tune::problem::objectives`). None for a problem with
+    /// the tuner J1 and J2 of eq. 19 (see `crate::tuning::problem::objectives`). None for a problem with
     /// one objective.
     #[serde(default)]
     pub objectives: Option<[f64; 2]>,

@@ -40,8 +40,6 @@ use serde::Serialize;
 
 /// The generator every draw of a run comes from.
 pub type OptRng = rand_chacha::ChaCha8Rng;
-/// The former name of [`OptRng`].
-pub type GaRng = OptRng;
 
 /// The run's generator for a seed.
 pub fn rng_from_seed(seed: u64) -> OptRng {

@@ -2,7 +2,7 @@
 //! divergence handling, chunked advance, f32 against f64, the outer-loop inverse and the
 //! quadrature of the cost integrals.
 
-use quadtune::evaluator::{CpuEvaluator, Evaluator};
+use quadtune::evaluator::{Evaluator, ReferenceEvaluator};
 use quadtune::instances::aggregate::Aggregate;
 use quadtune::instances::Instance;
 use quadtune::model::controller::{Gains, GENOME_LEN};
@@ -162,7 +162,7 @@ fn a_diverging_member_does_not_disturb_its_population() {
     let lpid = paper::lpid_gains().genome();
     let pop = vec![good, absurd_genome(), lpid, absurd_genome(), good];
     let scenarios = [Scenario::Step, Scenario::Square];
-    let mut ev = CpuEvaluator::new(2).unwrap();
+    let mut ev = ReferenceEvaluator::new(2).unwrap();
     let out = ev
         .evaluate(&physics, &pop, &Instance::nominal_set(&scenarios))
         .unwrap();

@@ -6,9 +6,7 @@
 //!
 //! Without an adapter these tests skip with a printed reason; with `CI` set they fail.
 
-mod parity;
-
-use parity::*;
+use crate::parity::*;
 use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions, LanesEvaluator};
 use quadtune::gpu::test_context;
 use quadtune::instances::{Gust, Instance, Turbulence};

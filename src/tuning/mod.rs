@@ -20,7 +20,7 @@
 pub mod problem;
 pub mod rundir;
 
-use crate::config::tune::Objective;
+use crate::config::tune_section::Objective;
 use crate::config::Config;
 use crate::evaluator::{make_evaluator, Evaluator, Genome};
 use crate::model::controller::Gains;

@@ -118,10 +118,11 @@ fn zdt1_front_is_non_dominated_spread_and_near_the_true_front() {
 #[test]
 fn tuner_front_is_non_dominated_and_members_load() {
     use quadtune::config::Config;
-    use quadtune::evaluator::CpuEvaluator;
-    use quadtune::tune;
-    use quadtune::tune::rundir::files;
-    let base = Config::from_toml_str(include_str!("../configs/default.toml"), "default").unwrap();
+    use quadtune::evaluator::ReferenceEvaluator;
+    use quadtune::tuning;
+    use quadtune::tuning::rundir::files;
+    let base =
+        Config::from_toml_str(include_str!("../../configs/default.toml"), "default").unwrap();
     let c = base
         .with_overrides(&[
             "sim.horizon=2.0".to_string(),
@@ -136,13 +137,13 @@ fn tuner_front_is_non_dominated_and_members_load() {
         .unwrap();
     let d = std::env::temp_dir().join(format!("qt-nsga2-{}", std::process::id()));
     let _ = std::fs::remove_dir_all(&d);
-    let r = tune::run_with(
+    let r = tuning::run_with(
         &c,
         &d,
         None,
         None,
         vec![],
-        Box::new(CpuEvaluator::new(0).unwrap()),
+        Box::new(ReferenceEvaluator::new(0).unwrap()),
     )
     .unwrap();
     let csv = std::fs::read_to_string(d.join(files::PARETO)).unwrap();
@@ -182,7 +183,7 @@ fn tuner_front_is_non_dominated_and_members_load() {
             cst.opi,
             row[3]
         );
-        let j = tune::problem::objectives(&c.physics().cost, &cst.itae, &cst.usqr);
+        let j = tuning::problem::objectives(&c.physics().cost, &cst.itae, &cst.usqr);
         assert_eq!([j[0], j[1]], [row[1], row[2]]);
     }
     assert!(d.join("pareto.png").exists() && d.join("pareto.svg").exists());

@@ -6,8 +6,8 @@ use quadtune::model::controller::Gains;
 use quadtune::model::paper;
 use quadtune::sim::physics::{AltitudeSign, OuterMixing};
 
-const NLPID: &str = include_str!("../configs/paper-nlpid.toml");
-const LPID: &str = include_str!("../configs/paper-lpid.toml");
+const NLPID: &str = include_str!("../../configs/paper-nlpid.toml");
+const LPID: &str = include_str!("../../configs/paper-lpid.toml");
 
 fn parse(text: &str) -> Result<Config, ConfigError> {
     Config::from_toml_str(text, "test.toml")

@@ -2,15 +2,15 @@
 //! resume, progress over generations, run files, configuration errors.
 
 use quadtune::config::Config;
-use quadtune::evaluator::{CpuEvaluator, Evaluator};
+use quadtune::evaluator::{Evaluator, ReferenceEvaluator};
 use quadtune::model::controller::{Gains, LOOPS};
 use quadtune::optim::{Problem, TerminationReason};
-use quadtune::tune;
-use quadtune::tune::problem::{GenomeMap, QuadProblem};
-use quadtune::tune::rundir::files;
+use quadtune::tuning;
+use quadtune::tuning::problem::{GenomeMap, QuadProblem};
+use quadtune::tuning::rundir::files;
 use std::path::PathBuf;
 
-const DEFAULT: &str = include_str!("../configs/default.toml");
+const DEFAULT: &str = include_str!("../../configs/default.toml");
 
 fn cfg(sets: &[&str]) -> Config {
     let base = Config::from_toml_str(DEFAULT, "configs/default.toml").unwrap();
@@ -31,7 +31,7 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn cpu() -> Box<dyn Evaluator + Send> {
-    Box::new(CpuEvaluator::new(0).unwrap())
+    Box::new(ReferenceEvaluator::new(0).unwrap())
 }
 
 /// history.csv without the timing columns (evals_per_s, elapsed_s).
@@ -51,8 +51,8 @@ fn read(dir: &std::path::Path, f: &str) -> String {
 fn same_seed_gives_the_same_history_and_gains() {
     let c = cfg(&["tune.population=24", "tune.generations=4"]);
     let (a, b) = (tmp("seed-a"), tmp("seed-b"));
-    let ra = tune::run_with(&c, &a, None, None, vec![], cpu()).unwrap();
-    let rb = tune::run_with(&c, &b, None, None, vec![], cpu()).unwrap();
+    let ra = tuning::run_with(&c, &a, None, None, vec![], cpu()).unwrap();
+    let rb = tuning::run_with(&c, &b, None, None, vec![], cpu()).unwrap();
     assert_eq!(ra.reason, TerminationReason::MaxGenerations);
     assert_eq!(history_without_timing(&a), history_without_timing(&b));
     assert_eq!(history_without_timing(&a).len(), 6); // header + generations 0..=4
@@ -62,7 +62,7 @@ fn same_seed_gives_the_same_history_and_gains() {
     // Another seed: another run.
     let c2 = cfg(&["tune.population=24", "tune.generations=4", "tune.seed=2"]);
     let d = tmp("seed-d");
-    tune::run_with(&c2, &d, None, None, vec![], cpu()).unwrap();
+    tuning::run_with(&c2, &d, None, None, vec![], cpu()).unwrap();
     assert_ne!(read(&a, files::POPULATION), read(&d, files::POPULATION));
     for p in [a, b, d] {
         let _ = std::fs::remove_dir_all(p);
@@ -82,7 +82,7 @@ fn ga_history_is_pinned_to_the_pre_interface_code() {
         "tune.include_config_gains=false",
     ]);
     let d = tmp("pinned");
-    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let r = tuning::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
     let best: Vec<f64> = r.state.history.iter().map(|h| h.best).collect();
     assert_eq!(
         best,
@@ -117,7 +117,7 @@ fn resume_equals_uninterrupted() {
         "tune.checkpoint_every=2",
     ]);
     let a = tmp("resume-a");
-    tune::run_with(&full, &a, None, None, vec![], cpu()).unwrap();
+    tuning::run_with(&full, &a, None, None, vec![], cpu()).unwrap();
 
     // The same run stopped at generation 3, then resumed (from the files) to 7.
     let part = cfg(&[
@@ -126,16 +126,16 @@ fn resume_equals_uninterrupted() {
         "tune.checkpoint_every=2",
     ]);
     let b = tmp("resume-b");
-    let r = tune::run_with(&part, &b, None, None, vec![], cpu()).unwrap();
+    let r = tuning::run_with(&part, &b, None, None, vec![], cpu()).unwrap();
     assert_eq!(r.state.generation, 3);
     let saved = Config::load(&b.join(files::CONFIG)).unwrap();
     assert_eq!(saved, part);
     let mut more = saved.clone();
     more.tune.generations = 7;
-    tune::rundir::check_resume_compatible(&saved, &more).unwrap();
-    let state = tune::rundir::load_checkpoint(&b).unwrap();
+    tuning::rundir::check_resume_compatible(&saved, &more).unwrap();
+    let state = tuning::rundir::load_checkpoint(&b).unwrap();
     assert_eq!(state.generation, 3);
-    let r = tune::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
+    let r = tuning::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
     assert_eq!(r.state.generation, 7);
 
     assert_eq!(history_without_timing(&a), history_without_timing(&b));
@@ -145,7 +145,7 @@ fn resume_equals_uninterrupted() {
     // Only the stop criteria and the evaluator may change on resume.
     let mut other = saved.clone();
     other.tune.mutation_rate = 0.5;
-    let e = tune::rundir::check_resume_compatible(&saved, &other).unwrap_err();
+    let e = tuning::rundir::check_resume_compatible(&saved, &other).unwrap_err();
     assert!(e.to_string().contains("tune.mutation_rate"), "{e}");
     for p in [a, b] {
         let _ = std::fs::remove_dir_all(p);
@@ -160,7 +160,7 @@ fn small_tuning_beats_its_initial_best() {
         "sim.horizon=5.0",
     ]);
     let d = tmp("small");
-    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let r = tuning::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
     let h = &r.state.history;
     assert_eq!(h.len(), 16);
     let (first, last) = (h[0].best, h[15].best);
@@ -245,7 +245,7 @@ fn held_loops_keep_the_config_gains_and_lpid_targets_write_lpid() {
     }
     assert_eq!(map.genes_of(&map.gains(&genes)), genes);
     let d = tmp("lpid");
-    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let r = tuning::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
     let back: Gains = toml::from_str(&read(&d, files::BEST_GAINS)).unwrap();
     assert_eq!(back, r.best_gains);
     assert!(matches!(back, Gains::Lpid(_)));
@@ -387,17 +387,17 @@ fn cmaes_resume_equals_uninterrupted() {
     };
     let full = cfg(&sets("tune.generations=9"));
     let a = tmp("cm-resume-a");
-    let ra = tune::run_with(&full, &a, None, None, vec![], cpu()).unwrap();
+    let ra = tuning::run_with(&full, &a, None, None, vec![], cpu()).unwrap();
     assert_eq!(ra.state.population().len(), 16); // 4 + floor(3 ln 72)
     let part = cfg(&sets("tune.generations=4"));
     let b = tmp("cm-resume-b");
-    tune::run_with(&part, &b, None, None, vec![], cpu()).unwrap();
+    tuning::run_with(&part, &b, None, None, vec![], cpu()).unwrap();
     let saved = Config::load(&b.join(files::CONFIG)).unwrap();
     let mut more = saved.clone();
     more.tune.generations = 9;
-    let state = tune::rundir::load_checkpoint(&b).unwrap();
+    let state = tuning::rundir::load_checkpoint(&b).unwrap();
     assert_eq!(state.generation, 4);
-    let rb = tune::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
+    let rb = tuning::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
     assert_eq!(history_without_timing(&a), history_without_timing(&b));
     assert_eq!(read(&a, files::BEST_GAINS), read(&b, files::BEST_GAINS));
     assert_eq!(read(&a, files::POPULATION), read(&b, files::POPULATION));
@@ -405,9 +405,9 @@ fn cmaes_resume_equals_uninterrupted() {
     // A GA checkpoint does not resume as CMA-ES.
     let g = cfg(&["tune.population=8", "tune.generations=1", "sim.horizon=1.0"]);
     let c = tmp("cm-resume-c");
-    tune::run_with(&g, &c, None, None, vec![], cpu()).unwrap();
-    let ga_state = tune::rundir::load_checkpoint(&c).unwrap();
-    let e = tune::run_with(&full, &c, Some(ga_state), None, vec![], cpu()).unwrap_err();
+    tuning::run_with(&g, &c, None, None, vec![], cpu()).unwrap();
+    let ga_state = tuning::rundir::load_checkpoint(&c).unwrap();
+    let e = tuning::run_with(&full, &c, Some(ga_state), None, vec![], cpu()).unwrap_err();
     assert!(e.to_string().contains("tune.optimizer"), "{e}");
     for p in [a, b, c] {
         let _ = std::fs::remove_dir_all(p);
@@ -424,7 +424,7 @@ fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
         "sim.horizon=1.0",
     ]);
     let d = tmp("maxev-ga");
-    let r = tune::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let r = tuning::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
     assert_eq!(r.reason, TerminationReason::MaxEvaluations);
     assert_eq!(r.state.generation, 2);
     assert!(r.state.evaluations <= 70 && r.state.evaluations + 22 > 70);
@@ -436,7 +436,7 @@ fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
         "sim.horizon=1.0",
     ]);
     let e = tmp("maxev-cm");
-    let r = tune::run_with(&c, &e, None, None, vec![], cpu()).unwrap();
+    let r = tuning::run_with(&c, &e, None, None, vec![], cpu()).unwrap();
     assert_eq!(r.reason, TerminationReason::MaxEvaluations);
     assert_eq!(r.state.evaluations, 96);
     let summary: serde_json::Value = serde_json::from_str(&read(&e, files::SUMMARY)).unwrap();
@@ -464,7 +464,7 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
     impl quadtune::optim::Observer<quadtune::optim::AnyState> for NoPopFile {
         fn observe(
             &mut self,
-            _: &tune::problem::State,
+            _: &tuning::problem::State,
             e: quadtune::optim::Event,
         ) -> anyhow::Result<()> {
             if e == quadtune::optim::Event::Generation {
@@ -476,19 +476,19 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
         }
     }
     let mut spy = NoPopFile(d.clone(), 0);
-    let r = tune::run_with(&c, &d, None, None, vec![Box::new(&mut spy)], cpu()).unwrap();
+    let r = tuning::run_with(&c, &d, None, None, vec![Box::new(&mut spy)], cpu()).unwrap();
     assert_eq!(spy.1, 4);
     assert!(d.join(files::POPULATION).exists());
     let bytes = std::fs::read(d.join(files::CHECKPOINT)).unwrap();
-    assert!(bytes.starts_with(tune::rundir::CHECKPOINT_MAGIC));
+    assert!(bytes.starts_with(tuning::rundir::CHECKPOINT_MAGIC));
     // Compact: about 8 bytes a gene (72 genes x 16 individuals) plus the history.
     assert!(bytes.len() < 16 * 72 * 8 + 4000, "{} bytes", bytes.len());
-    let back = tune::rundir::state_from_checkpoint_bytes(&bytes).unwrap();
+    let back = tuning::rundir::state_from_checkpoint_bytes(&bytes).unwrap();
     assert_eq!(back.opt, r.state.opt);
     assert_eq!(back.history, r.state.history);
-    let e = tune::rundir::state_from_checkpoint_bytes(b"population = []").unwrap_err();
+    let e = tuning::rundir::state_from_checkpoint_bytes(b"population = []").unwrap_err();
     assert!(e.contains("magic"), "{e}");
-    let e = tune::rundir::state_from_checkpoint_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
+    let e = tuning::rundir::state_from_checkpoint_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
     assert!(e.contains("corrupt"), "{e}");
     // Asked for, it comes every N generations.
     let c = cfg(&[
@@ -502,7 +502,7 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
     impl quadtune::optim::Observer<quadtune::optim::AnyState> for PopFile {
         fn observe(
             &mut self,
-            _: &tune::problem::State,
+            _: &tuning::problem::State,
             e: quadtune::optim::Event,
         ) -> anyhow::Result<()> {
             if e == quadtune::optim::Event::Generation {
@@ -511,7 +511,7 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
             Ok(())
         }
     }
-    tune::run_with(
+    tuning::run_with(
         &c,
         &d2,
         None,
@@ -534,23 +534,23 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
 #[test]
 fn a_population_that_cannot_fit_is_refused_with_the_estimate() {
     let c = cfg(&["tune.population=100000000"]);
-    let e = tune::check_memory(&c, Some(8_000_000_000))
+    let e = tuning::check_memory(&c, Some(8_000_000_000))
         .unwrap_err()
         .to_string();
     assert!(
         e.contains("tune.population = 100000000 does not fit"),
         "{e}"
     );
-    let per = tune::bytes_per_individual(72, 1);
+    let per = tuning::bytes_per_individual(72, 1);
     assert!((2_000..8_000).contains(&per), "{per}");
     assert!(e.contains(&format!("{per} bytes per individual")), "{e}");
     assert!(e.contains(&format!("about {}", 8_000_000_000 / per)), "{e}");
-    tune::check_memory(&cfg(&["tune.population=4096"]), Some(8_000_000_000)).unwrap();
+    tuning::check_memory(&cfg(&["tune.population=4096"]), Some(8_000_000_000)).unwrap();
     let c = cfg(&[
         "tune.optimizer=\"cmaes\"",
         "tune.cmaes_population=100000000",
     ]);
-    let e = tune::check_memory(&c, Some(8_000_000_000))
+    let e = tuning::check_memory(&c, Some(8_000_000_000))
         .unwrap_err()
         .to_string();
     assert!(e.contains("tune.cmaes_population"), "{e}");
@@ -564,7 +564,7 @@ fn host_time_per_generation_is_measured() {
             .clone()
             .with_overrides(&[format!("tune.optimizer=\"{opt}\"")])
             .unwrap();
-        let t = tune::host_time_per_generation(&c, 256, 3).unwrap();
+        let t = tuning::host_time_per_generation(&c, 256, 3).unwrap();
         eprintln!("{opt}: host time per generation at 256: {t:?}");
         assert!(t > std::time::Duration::ZERO && t < std::time::Duration::from_secs(5));
     }
@@ -588,14 +588,14 @@ fn the_default_search_starts_from_the_config_gains() {
     )
     .opi;
     let d = tmp("seeded");
-    let r = tune::run_with(&base, &d, None, None, vec![], cpu()).unwrap();
+    let r = tuning::run_with(&base, &d, None, None, vec![], cpu()).unwrap();
     // The paper's gains lie inside the built-in bounds: the seed is them, unclamped.
     assert_eq!(r.state.history[0].best, paper);
     assert!(r.state.best_fitness.value <= paper);
     let mut blank = base.clone();
     blank.tune.include_config_gains = false;
     let e = tmp("blank");
-    let r = tune::run_with(&blank, &e, None, None, vec![], cpu()).unwrap();
+    let r = tuning::run_with(&blank, &e, None, None, vec![], cpu()).unwrap();
     assert!(
         r.state.history[0].best > paper,
         "{} vs {paper}",

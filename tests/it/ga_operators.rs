@@ -1,12 +1,13 @@
 //! The GA's operators and driver on toy problems: bounds, selection pressure, elitism,
 //! ordering of diverged individuals, NaN-free statistics.
 
-use quadtune::ga::*;
+use quadtune::optim::ga::*;
+use quadtune::optim::*;
 use rand::Rng;
 
 /// Random bounds (some genes fixed, some at 0, some wide) and two parents inside them, some on
 /// the edges.
-fn random_case(rng: &mut GaRng) -> (Bounds, Vec<f64>, Vec<f64>) {
+fn random_case(rng: &mut OptRng) -> (Bounds, Vec<f64>, Vec<f64>) {
     let n = rng.random_range(1..40);
     let mut lo = Vec::new();
     let mut hi = Vec::new();
@@ -26,7 +27,7 @@ fn random_case(rng: &mut GaRng) -> (Bounds, Vec<f64>, Vec<f64>) {
         hi.push(a + w);
     }
     let b = Bounds::new(lo, hi).unwrap();
-    let pick = |rng: &mut GaRng, i: usize| -> f64 {
+    let pick = |rng: &mut OptRng, i: usize| -> f64 {
         match rng.random_range(0..5) {
             0 => b.lo(i),
             1 => b.hi(i),

@@ -297,7 +297,7 @@ fn robust_configs_differ_only_in_the_seed() {
     // The robust configs aggregate by CVaR; the rest of [tune] is the default one.
     assert_eq!(
         train.tune,
-        quadtune::config::tune::TuneConfig {
+        quadtune::config::tune_section::TuneConfig {
             aggregate: quadtune::instances::aggregate::Aggregate::Cvar,
             ..default.tune.clone()
         }

@@ -6,7 +6,7 @@
 #![allow(clippy::needless_range_loop, dead_code)]
 
 use quadtune::config::Config;
-use quadtune::evaluator::{CpuEvaluator, Genome};
+use quadtune::evaluator::{Genome, ReferenceEvaluator};
 use quadtune::model::controller::GENOME_LEN;
 use quadtune::model::scenario::Scenario;
 use quadtune::sim::cost::AXES;
@@ -299,8 +299,8 @@ pub fn f32_twin(ph: &Physics, pop: &[Genome], scenarios: &[Scenario]) -> Vec<Run
 }
 
 /// The f64 reference evaluator.
-pub fn cpu() -> CpuEvaluator {
-    CpuEvaluator::new(0).expect("cpu")
+pub fn cpu() -> ReferenceEvaluator {
+    ReferenceEvaluator::new(0).expect("cpu")
 }
 
 /// The paper's reading and every `Reading` option changed one at a time (plus a wind case).

@@ -23,14 +23,14 @@ pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, EvalError> {
 }
 
 /// Evaluates on the CPU in f64 (the reference), on a pool of `threads` threads.
-pub struct CpuEvaluator {
+pub struct ReferenceEvaluator {
     pool: rayon::ThreadPool,
 }
 
-impl CpuEvaluator {
+impl ReferenceEvaluator {
     /// `threads = 0` uses every core.
     pub fn new(threads: usize) -> Result<Self, EvalError> {
-        Ok(CpuEvaluator {
+        Ok(ReferenceEvaluator {
             pool: thread_pool(threads)?,
         })
     }
@@ -40,7 +40,7 @@ impl CpuEvaluator {
     }
 }
 
-impl Evaluator for CpuEvaluator {
+impl Evaluator for ReferenceEvaluator {
     fn name(&self) -> String {
         format!("cpu (f64, {} threads)", self.threads())
     }

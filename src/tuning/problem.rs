@@ -1,7 +1,7 @@
 //! The tuning problem: genes <-> gains ([`GenomeMap`]), the scored [`QuadProblem`], and the
 //! optimisers and stop criteria built from `[tune]`.
 
-use crate::config::tune::{
+use crate::config::tune_section::{
     CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind, TargetController, TuneConfig,
 };
 use crate::config::Config;

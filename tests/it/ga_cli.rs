@@ -237,7 +237,7 @@ fn ctrl_c_stops_after_the_generation_and_saves() {
     let g = summary["generation"].as_u64().unwrap();
     let hist = std::fs::read_to_string(d.join("history.csv")).unwrap();
     assert_eq!(hist.lines().count() as u64, g + 2);
-    let st = quadtune::tune::rundir::load_checkpoint(&d).unwrap();
+    let st = quadtune::tuning::rundir::load_checkpoint(&d).unwrap();
     assert_eq!(st.generation, g);
     let _ = std::fs::remove_dir_all(d);
 }

@@ -4,9 +4,7 @@
 //! The random tests use a fixed seed (printed); `GPU_PARITY_SEED=<n>` picks another one and
 //! `GPU_PARITY_SEED=fresh` a new one each run.
 
-mod parity;
-
-use parity::*;
+use crate::parity::*;
 use quadtune::evaluator::{Evaluator, Genome, Isa, LanesEvaluator};
 use quadtune::instances::Instance;
 use quadtune::model::scenario::{Scenario, ALL_SCENARIOS};

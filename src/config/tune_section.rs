@@ -98,7 +98,7 @@ pub enum BoundSpec {
 /// TOML holds).
 pub const NO_GENERATION_LIMIT: u64 = i64::MAX as u64;
 
-use crate::evaluator::cpu::MAX_CPU_THREADS;
+use crate::evaluator::reference::MAX_CPU_THREADS;
 
 /// What the tuner minimises per scenario instance.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]

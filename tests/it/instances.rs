@@ -330,7 +330,7 @@ fn bad_instances_name_the_field() {
 
 #[test]
 fn the_flyable_penalty_reads_still_air_noise_free_runs() {
-    use quadtune::tune::problem::oscillation_probes;
+    use quadtune::tuning::problem::oscillation_probes;
     let quiet = Instance::nominal(Scenario::Step);
     let noisy = Instance {
         noise: [0.01; 12],
@@ -424,7 +424,7 @@ fn a_slower_motor_moves_the_costs_further() {
 
 #[test]
 fn the_lanes_fly_the_motor_lag_as_the_reference_does() {
-    use quadtune::evaluator::CpuEvaluator;
+    use quadtune::evaluator::ReferenceEvaluator;
     let mut ph = short(5.0);
     ph.rotors.enabled = true;
     ph.rotors.time_constant = 0.03;
@@ -434,11 +434,11 @@ fn the_lanes_fly_the_motor_lag_as_the_reference_does() {
         .unwrap()
         .evaluate(&ph, &[g], &inst)
         .unwrap();
-    let r = CpuEvaluator::new(1)
+    let r = ReferenceEvaluator::new(1)
         .unwrap()
         .evaluate(&ph, &[g], &inst)
         .unwrap();
-    // The GPU parity tolerance on the OPI (tests/parity/mod.rs).
+    // The GPU parity tolerance on the OPI (tests/it/parity.rs).
     assert!(
         (l[0].opi / r[0].opi - 1.0).abs() < 1e-3,
         "{} vs {}",

@@ -8,9 +8,7 @@
 // Axis loops index several parallel [f64; 6] arrays at once.
 #![allow(clippy::needless_range_loop)]
 
-mod parity;
-
-use parity::*;
+use crate::parity::*;
 use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions};
 use quadtune::gpu::test_context;
 use quadtune::instances::Instance;

@@ -1,0 +1,29 @@
+//! The integration tests: one binary (linking wgpu once), one module per area.
+
+mod cli_simulate;
+mod closed_loop;
+mod cmaes;
+mod config;
+mod controller;
+mod cost;
+mod ga_cli;
+mod ga_operators;
+mod ga_tune;
+mod gpu_cli;
+mod gpu_guards;
+mod gpu_instances;
+mod gpu_layout;
+mod gpu_parity;
+mod headless_messages;
+mod hurwitz;
+mod instances;
+mod integrator;
+mod lanes_parity;
+mod model;
+mod nsga2;
+mod parity;
+mod report_cli;
+mod report_steady_state;
+mod robust_cli;
+mod scenario_sets;
+mod special;
