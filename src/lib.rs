@@ -22,6 +22,7 @@
 //!   ([`tuning::rundir`]).
 
 pub mod analysis;
+pub mod choice;
 pub mod config;
 pub mod evaluator;
 pub mod gpu;

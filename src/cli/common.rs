@@ -2,6 +2,7 @@
 
 use anyhow::Context;
 use clap::Args;
+use quadtune::choice::Choice;
 use quadtune::config::Config;
 use std::path::PathBuf;
 
@@ -42,4 +43,12 @@ impl ConfigArgs {
         sets.extend(self.set.iter().cloned());
         Ok(base.with_overrides(&sets)?)
     }
+}
+
+/// The clap parser of a [`Choice`]: its names as the possible values (listed in `--help` and
+/// in the error for a wrong one).
+pub fn choice<T: Choice + Clone>() -> impl clap::builder::TypedValueParser<Value = T> {
+    use clap::builder::TypedValueParser;
+    clap::builder::PossibleValuesParser::new(T::ALL.iter().map(|c| c.name()))
+        .map(|name| T::from_name(&name).expect("clap admits only the listed names"))
 }

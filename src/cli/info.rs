@@ -1,6 +1,7 @@
 //! `quadtune-gpu info`: the adapters wgpu sees, the backend `auto` would choose, and the
 //! limits that bound the GPU evaluator.
 
+use super::common;
 use clap::Args;
 use quadtune::evaluator::{auto_context, Backend, Evaluator, LanesEvaluator, ReferenceEvaluator};
 use quadtune::gpu::kernel::{
@@ -13,7 +14,7 @@ use quadtune::gpu::{list_adapters, AdapterPolicy, GpuContext};
 #[derive(Debug, Args)]
 pub struct InfoArgs {
     /// The backend whose choice to report (auto: what `--backend auto` picks).
-    #[arg(long, value_enum, default_value_t = Backend::Auto)]
+    #[arg(long, value_parser = common::choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
 }
 

@@ -1,6 +1,6 @@
 //! `quadtune-gpu simulate`: one controller, one scenario, its figures beside the paper's.
 
-use super::common::ConfigArgs;
+use super::common::{self, ConfigArgs};
 use anyhow::Context;
 use clap::Args;
 use quadtune::analysis::{analyse, Analysis};
@@ -28,7 +28,7 @@ pub struct SimulateArgs {
     #[arg(long)]
     pub gains: Option<PathBuf>,
     /// Scenario to run (sim.scenario).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = common::choice::<Scenario>())]
     pub scenario: Option<Scenario>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
@@ -41,7 +41,7 @@ pub struct SimulateArgs {
     /// milliseconds), cpu (f32 SIMD lanes), gpu (any adapter, lavapipe included) or auto (a
     /// hardware GPU, else the f32 lanes). Trace-based figures (rise, settling, overshoot,
     /// peaks, --csv) always come from the CPU f64 trace.
-    #[arg(long, value_enum, default_value_t = quadtune::evaluator::Backend::Reference)]
+    #[arg(long, value_parser = common::choice::<quadtune::evaluator::Backend>(), default_value_t = quadtune::evaluator::Backend::Reference)]
     pub backend: quadtune::evaluator::Backend,
 }
 

@@ -1,7 +1,7 @@
 //! `quadtune-gpu [tune]`: the GA end to end. Also the default command: `quadtune-gpu
 //! --population 4096` is `quadtune-gpu tune --population 4096`.
 
-use super::common::ConfigArgs;
+use super::common::{self, ConfigArgs};
 use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
@@ -30,7 +30,7 @@ pub struct TuneArgs {
     pub config: ConfigArgs,
     /// Optimiser (tune.optimizer): the paper's GA (default), CMA-ES with IPOP restarts, or
     /// NSGA-II on eq. 19's ITAE and USQR halves.
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = common::choice::<OptimizerKind>())]
     pub optimizer: Option<OptimizerKind>,
     /// Simulations for the whole run, 0 for none (tune.max_evaluations): the run stops before
     /// a generation whose batch could pass it. Given without --generations it replaces the
@@ -67,31 +67,31 @@ pub struct TuneArgs {
     #[arg(long)]
     pub tournament_size: Option<usize>,
     /// Crossover operator (tune.crossover).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = common::choice::<CrossoverKind>())]
     pub crossover: Option<CrossoverKind>,
     /// Probability of crossing a pair (tune.crossover_rate).
     #[arg(long, allow_negative_numbers = true)]
     pub crossover_rate: Option<f64>,
     /// Mutation operator (tune.mutation).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = common::choice::<MutationKind>())]
     pub mutation: Option<MutationKind>,
     /// Per-gene mutation probability (tune.mutation_rate).
     #[arg(long, allow_negative_numbers = true)]
     pub mutation_rate: Option<f64>,
     /// Controller to tune (tune.controller).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = common::choice::<TargetController>())]
     pub controller: Option<TargetController>,
     /// Loops to tune, e.g. x,y; the others keep the config's [gains] (tune.loops).
     #[arg(long, value_delimiter = ',')]
     pub loops: Option<Vec<String>>,
     /// Scenarios scored, e.g. step,circle (tune.scenarios).
-    #[arg(long, value_enum, value_delimiter = ',')]
+    #[arg(long, value_parser = common::choice::<Scenario>(), value_delimiter = ',')]
     pub scenarios: Option<Vec<Scenario>>,
     /// Checkpoint every N generations, 0 for only at the end (tune.checkpoint_every).
     #[arg(long)]
     pub checkpoint_every: Option<u64>,
     /// Evaluator (tune.backend).
-    #[arg(long, value_enum)]
+    #[arg(long, value_parser = common::choice::<Backend>())]
     pub backend: Option<Backend>,
     /// CPU evaluator threads, 0 for every core (tune.cpu_threads).
     #[arg(long)]

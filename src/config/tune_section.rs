@@ -5,6 +5,7 @@
 //! `configs/default.toml` uses a short horizon so that a default run takes minutes on a CPU)
 //! on the scenarios listed here; loops not listed in `loops` are held at `[gains]`.
 
+use crate::choice::choice;
 use crate::evaluator::Backend;
 use crate::model::controller::{LOOPS, LPID_PARAMS, NLPID_PARAMS};
 use crate::model::scenario::Scenario;
@@ -12,7 +13,7 @@ use serde::{Deserialize, Serialize};
 use std::collections::BTreeMap;
 
 /// Which controller the tuner searches.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum TargetController {
     /// 12 genes per loop (eq. 6, eq. 19's Gamma).
@@ -22,6 +23,8 @@ pub enum TargetController {
     Lpid,
 }
 
+choice!(TargetController, "controller", { Nlpid => "nlpid", Lpid => "lpid" });
+
 impl TargetController {
     pub fn params(&self) -> &'static [&'static str] {
         match self {
@@ -29,16 +32,10 @@ impl TargetController {
             TargetController::Lpid => &LPID_PARAMS,
         }
     }
-    pub fn name(&self) -> &'static str {
-        match self {
-            TargetController::Nlpid => "nlpid",
-            TargetController::Lpid => "lpid",
-        }
-    }
 }
 
 /// The optimiser (`tune.optimizer`).
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum OptimizerKind {
     /// The paper's real-coded GA (the operators below).
@@ -51,18 +48,10 @@ pub enum OptimizerKind {
     Nsga2,
 }
 
-impl OptimizerKind {
-    pub fn name(&self) -> &'static str {
-        match self {
-            OptimizerKind::Ga => "ga",
-            OptimizerKind::Cmaes => "cmaes",
-            OptimizerKind::Nsga2 => "nsga2",
-        }
-    }
-}
+choice!(OptimizerKind, "optimizer", { Ga => "ga", Cmaes => "cmaes", Nsga2 => "nsga2" });
 
 /// Real-coded crossover.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum CrossoverKind {
     /// Simulated binary crossover (bounded), distribution index `sbx_eta`.
@@ -72,8 +61,10 @@ pub enum CrossoverKind {
     Blx,
 }
 
+choice!(CrossoverKind, "crossover", { Sbx => "sbx", Blx => "blx" });
+
 /// Mutation operator.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum MutationKind {
     /// Polynomial mutation (bounded), distribution index `mutation_eta`.
@@ -82,6 +73,8 @@ pub enum MutationKind {
     /// Gaussian noise of `mutation_sigma` times the gene's bound width.
     Gaussian,
 }
+
+choice!(MutationKind, "mutation", { Polynomial => "polynomial", Gaussian => "gaussian" });
 
 /// An entry of `tune.bounds`: a range for a parameter, or a table of ranges for one loop.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
@@ -101,7 +94,7 @@ pub const NO_GENERATION_LIMIT: u64 = i64::MAX as u64;
 use crate::evaluator::reference::MAX_CPU_THREADS;
 
 /// What the tuner minimises per scenario instance.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Objective {
     /// Eq. 19's OPI plus `oscillation_weight` times how far each loop's oscillation measure
@@ -113,14 +106,7 @@ pub enum Objective {
     Paper,
 }
 
-impl Objective {
-    pub fn name(self) -> &'static str {
-        match self {
-            Objective::Flyable => "flyable",
-            Objective::Paper => "paper",
-        }
-    }
-}
+choice!(Objective, "objective", { Flyable => "flyable", Paper => "paper" });
 
 /// The `[tune]` section of the configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]

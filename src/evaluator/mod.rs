@@ -105,17 +105,7 @@ pub fn check_f32_steps(
 }
 
 /// Which evaluator a command uses (`--backend`).
-#[derive(
-    Debug,
-    Clone,
-    Copy,
-    PartialEq,
-    Eq,
-    Default,
-    clap::ValueEnum,
-    serde::Serialize,
-    serde::Deserialize,
-)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
     /// A hardware GPU adapter when one exists, else the f32 CPU lanes (said once on stderr,
@@ -129,6 +119,13 @@ pub enum Backend {
     /// The f64 reference every other path is checked against (rayon, one run per task).
     Reference,
 }
+
+crate::choice::choice!(Backend, "backend", {
+    Auto => "auto",
+    Gpu => "gpu",
+    Cpu => "cpu",
+    Reference => "reference",
+});
 
 /// The adapter `auto` runs on: a hardware GPU only; without one, `auto` runs the CPU lanes.
 /// A software adapter (lavapipe) runs on the same cores, and since session 8 the lanes are at

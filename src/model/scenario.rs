@@ -4,7 +4,7 @@ use crate::num::{Mask, Real};
 use serde::{Deserialize, Serialize};
 
 /// A reference scenario of the paper.
-#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize, clap::ValueEnum)]
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Hash, Serialize, Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Scenario {
     /// Unit steps on x, y, z and psi at t = 0 from rest at the origin (the tuning case).
@@ -39,16 +39,14 @@ pub struct Reference<T> {
     pub rate: [T; 4],
 }
 
-impl Scenario {
-    pub fn name(&self) -> &'static str {
-        match self {
-            Scenario::Step => "step",
-            Scenario::Circle => "circle",
-            Scenario::Helix => "helix",
-            Scenario::Square => "square",
-        }
-    }
+crate::choice::choice!(Scenario, "scenario", {
+    Step => "step",
+    Circle => "circle",
+    Helix => "helix",
+    Square => "square",
+});
 
+impl Scenario {
     /// Index used in the GPU scenario table.
     pub fn code(&self) -> u32 {
         match self {
