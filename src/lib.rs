@@ -25,6 +25,7 @@ pub mod analysis;
 pub mod choice;
 pub mod config;
 pub mod evaluator;
+pub mod field;
 pub mod gpu;
 pub mod instances;
 pub mod model;

@@ -52,7 +52,7 @@ pub fn load_gains(path: &Path) -> anyhow::Result<Gains> {
     let g: Gains =
         toml::from_str(&text).with_context(|| format!("invalid gains file {}", path.display()))?;
     g.validate()
-        .map_err(|e| anyhow::anyhow!("invalid gains file {}: {e}", path.display()))?;
+        .with_context(|| format!("invalid gains file {}", path.display()))?;
     Ok(g)
 }
 

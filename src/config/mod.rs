@@ -5,12 +5,12 @@
 
 pub mod tune_section;
 
+use crate::field::FieldError;
 use crate::instances::sample::ScenarioSet;
 use crate::instances::Instance;
 use crate::model::controller::Gains;
 use crate::model::{RotorLimits, Vehicle, Wind};
 use crate::sim::cost::{CostWeights, Oscillation};
-use crate::sim::error::FieldError;
 use crate::sim::physics::{Divergence, Physics, Reading, SimSettings};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
@@ -26,15 +26,9 @@ pub enum ConfigError {
     #[error("invalid config {origin}: {message}")]
     Parse { origin: String, message: String },
     #[error("invalid config: {0}")]
-    Invalid(String),
+    Invalid(#[from] FieldError),
     #[error("invalid override '{0}': {1}")]
     Override(String, String),
-}
-
-impl From<FieldError> for ConfigError {
-    fn from(e: FieldError) -> Self {
-        ConfigError::Invalid(e.0)
-    }
 }
 
 /// The whole configuration file.
@@ -133,14 +127,14 @@ impl Config {
     /// Checks every field; the error names the field and its allowed range.
     pub fn validate(&self) -> Result<(), ConfigError> {
         self.physics().validate()?;
-        self.gains.validate().map_err(ConfigError::Invalid)?;
-        self.tune.validate().map_err(ConfigError::Invalid)?;
+        self.gains.validate()?;
+        self.tune.validate()?;
         if let Some(set) = &self.scenarios {
             // The set's instances carry their own scenarios: a tune.scenarios other than
             // its default would be silently ignored, so it is an error.
             let default_scenarios = tune_section::TuneConfig::default().scenarios;
             if self.tune.scenarios != default_scenarios {
-                return Err(ConfigError::Invalid(format!(
+                return Err(ConfigError::Invalid(FieldError(format!(
                     "tune.scenarios = {:?} and [scenarios] are both given: the set's instances \
                      name their own scenarios (remove tune.scenarios, or leave it [\"step\"])",
                     self.tune
@@ -148,9 +142,9 @@ impl Config {
                         .iter()
                         .map(|s| s.name())
                         .collect::<Vec<_>>()
-                )));
+                ))));
             }
-            set.validate(self.sim.dt).map_err(ConfigError::Invalid)?;
+            set.validate(self.sim.dt)?;
         }
         Ok(())
     }

@@ -7,6 +7,7 @@
 
 use crate::choice::choice;
 use crate::evaluator::Backend;
+use crate::field::FieldError;
 use crate::model::controller::{LOOPS, LPID_PARAMS, NLPID_PARAMS};
 use crate::model::scenario::Scenario;
 use serde::{Deserialize, Serialize};
@@ -309,8 +310,10 @@ pub fn default_bounds(controller: TargetController, loop_name: &str, param: &str
     }
 }
 
-fn range_err(field: &str, value: impl std::fmt::Display, range: &str) -> String {
-    format!("tune.{field} = {value} is outside the allowed range {range}")
+fn range_err(field: &str, value: impl std::fmt::Display, range: &str) -> FieldError {
+    FieldError(format!(
+        "tune.{field} = {value} is outside the allowed range {range}"
+    ))
 }
 
 impl TuneConfig {
@@ -334,7 +337,7 @@ impl TuneConfig {
     }
 
     /// Checks every field; the error names the field and its allowed range.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         let w = self.oscillation_weight;
         if !(w.is_finite() && w >= 0.0) {
             return Err(range_err("oscillation_weight", w, "[0, inf), finite"));
@@ -436,17 +439,19 @@ impl TuneConfig {
             return Err(format!(
                 "tune.loops is empty: name at least one of {}",
                 LOOPS.join(", ")
-            ));
+            )
+            .into());
         }
         for (i, l) in self.loops.iter().enumerate() {
             if !LOOPS.contains(&l.as_str()) {
                 return Err(format!(
                     "tune.loops: unknown loop '{l}' (known: {})",
                     LOOPS.join(", ")
-                ));
+                )
+                .into());
             }
             if self.loops[..i].contains(l) {
-                return Err(format!("tune.loops: loop '{l}' is listed twice"));
+                return Err(format!("tune.loops: loop '{l}' is listed twice").into());
             }
         }
         if self.scenarios.is_empty() {
@@ -456,7 +461,7 @@ impl TuneConfig {
         }
         for (i, s) in self.scenarios.iter().enumerate() {
             if self.scenarios[..i].contains(s) {
-                return Err(format!("tune.scenarios: '{}' is listed twice", s.name()));
+                return Err(format!("tune.scenarios: '{}' is listed twice", s.name()).into());
             }
         }
         for (key, spec) in &self.bounds {
@@ -468,7 +473,8 @@ impl TuneConfig {
                             "tune.bounds.{key}: unknown loop '{key}' (known: {}; a parameter \
                              takes [lo, hi])",
                             LOOPS.join(", ")
-                        ));
+                        )
+                        .into());
                     }
                     for (p, r) in t {
                         self.check_bound(Some(key), p, *r)?;
@@ -479,7 +485,12 @@ impl TuneConfig {
         Ok(())
     }
 
-    fn check_bound(&self, lp: Option<&str>, param: &str, [lo, hi]: [f64; 2]) -> Result<(), String> {
+    fn check_bound(
+        &self,
+        lp: Option<&str>,
+        param: &str,
+        [lo, hi]: [f64; 2],
+    ) -> Result<(), FieldError> {
         let key = match lp {
             Some(l) => format!("{l}.{param}"),
             None => param.to_string(),
@@ -491,15 +502,16 @@ impl TuneConfig {
                  (known: {})",
                 self.controller.name(),
                 params.join(", ")
-            ));
+            )
+            .into());
         }
         if !(lo.is_finite() && hi.is_finite()) {
-            return Err(format!("tune.bounds.{key} = [{lo}, {hi}] must be finite"));
+            return Err(format!("tune.bounds.{key} = [{lo}, {hi}] must be finite").into());
         }
         if lo > hi {
-            return Err(format!(
-                "tune.bounds.{key} = [{lo}, {hi}]: lo > hi (need lo <= hi)"
-            ));
+            return Err(
+                format!("tune.bounds.{key} = [{lo}, {hi}]: lo > hi (need lo <= hi)").into(),
+            );
         }
         // alpha and mu must be positive (eq. 6: alpha_i, mu_i in R+); gains may reach 0.
         let positive = param.starts_with("alpha") || param.starts_with("mu");
@@ -508,7 +520,8 @@ impl TuneConfig {
                 "tune.bounds.{key} = [{lo}, {hi}]: lo = {lo} is outside {} ({param} must be {})",
                 if positive { "(0, inf)" } else { "[0, inf)" },
                 if positive { "positive" } else { "non-negative" }
-            ));
+            )
+            .into());
         }
         Ok(())
     }

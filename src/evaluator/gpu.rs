@@ -3,6 +3,7 @@
 //! flies one instance), long runs split over several dispatches.
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
+use crate::field::FieldError;
 use crate::gpu::kernel::{
     loop_iterations_per_dispatch, EvaluateKernel, Variant, DEFAULT_SAMPLES_PER_DISPATCH,
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
@@ -71,18 +72,20 @@ impl GpuOptions {
         let read = |k: &str| -> Result<Option<u64>, EvalError> {
             match std::env::var(k) {
                 Ok(v) => v.trim().parse().map(Some).map_err(|_| {
-                    EvalError::Invalid(format!("{k} = {v:?} is not a non-negative integer"))
+                    EvalError::Option(FieldError(format!(
+                        "{k} = {v:?} is not a non-negative integer"
+                    )))
                 }),
                 Err(_) => Ok(None),
             }
         };
         if let Some(v) = read(SAMPLES_PER_DISPATCH_ENV)? {
             if v == 0 || v > MAX_SAMPLES_PER_DISPATCH as u64 {
-                return Err(EvalError::Invalid(format!(
+                return Err(EvalError::Option(FieldError(format!(
                     "{SAMPLES_PER_DISPATCH_ENV} = {v} is outside 1..={MAX_SAMPLES_PER_DISPATCH} \
                      (lavapipe silently stops shader loops after {LAVAPIPE_LOOP_LIMIT} \
                      iterations)"
-                )));
+                ))));
             }
             o.samples_per_dispatch = v as u32;
         }
@@ -156,12 +159,12 @@ impl GpuEvaluator {
     pub fn set_options(&mut self, options: GpuOptions) -> Result<(), EvalError> {
         let s = options.samples_per_dispatch;
         if s == 0 || (s > MAX_SAMPLES_PER_DISPATCH && !options.unchecked_split) {
-            return Err(EvalError::Invalid(format!(
+            return Err(EvalError::Option(FieldError(format!(
                 "samples_per_dispatch = {s} is outside 1..={MAX_SAMPLES_PER_DISPATCH}: a \
                  dispatch runs {} loop iterations per invocation and lavapipe silently stops \
                  shader loops after {LAVAPIPE_LOOP_LIMIT}",
                 loop_iterations_per_dispatch(s)
-            )));
+            ))));
         }
         if options.max_genomes_per_chunk != self.options.max_genomes_per_chunk {
             self.buffers = None;
@@ -460,10 +463,12 @@ impl GpuEvaluator {
         let ns = instances.len();
         let max_groups = self.ctx.limits.max_compute_workgroups_per_dimension as usize;
         if ns > max_groups {
-            return Err(EvalError::Invalid(format!(
-                "{ns} scenario instances: the GPU evaluator takes at most {max_groups} (the \
-                 device's workgroups per grid dimension)"
-            )));
+            return Err(EvalError::TooManyInstances {
+                count: ns,
+                max: max_groups,
+                evaluator: "GPU",
+                why: "the device's workgroups per grid dimension",
+            });
         }
         check_f32_steps(physics, instances, "GPU")?;
         let entries: Vec<InstanceEntry> = instances

@@ -234,15 +234,10 @@ impl LanesEvaluator {
     /// it).
     pub fn with_isa(threads: usize, isa: Isa) -> Result<Self, EvalError> {
         if !Isa::available().contains(&isa) {
-            return Err(EvalError::Invalid(format!(
-                "instruction set {} is not available on this CPU (available: {})",
-                isa.name(),
-                Isa::available()
-                    .iter()
-                    .map(|i| i.name())
-                    .collect::<Vec<_>>()
-                    .join(", ")
-            )));
+            return Err(EvalError::IsaUnavailable {
+                requested: isa.name(),
+                available: Isa::available().iter().map(|i| i.name()).collect(),
+            });
         }
         Ok(LanesEvaluator {
             pool: super::reference::thread_pool(threads)?,

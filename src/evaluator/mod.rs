@@ -5,6 +5,7 @@ pub mod gpu;
 pub mod lanes;
 pub mod reference;
 
+use crate::field::FieldError;
 use crate::instances::Instance;
 use crate::model::controller::GENOME_LEN;
 use crate::sim::physics::Physics;
@@ -17,13 +18,85 @@ pub use reference::ReferenceEvaluator;
 /// A 72-gene NLPID genome (see [`crate::model::controller::Gains::genome`]).
 pub type Genome = [f64; GENOME_LEN];
 
-/// Why an evaluation could not be done.
+/// Why an evaluation could not be done. Every variant but [`EvalError::Gpu`] is the caller's
+/// input (a value out of range, an option this machine cannot honour); `Gpu` is the device.
 #[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
 pub enum EvalError {
-    #[error("invalid input: {0}")]
-    Invalid(String),
+    /// The shared physics settings fail their check.
+    #[error("invalid config: {0}")]
+    Config(FieldError),
+    /// An empty scenario set.
+    #[error("no scenarios to evaluate")]
+    NoInstances,
+    /// A scenario instance out of range (the message names the instance and its field).
+    #[error(transparent)]
+    Instance(FieldError),
+    /// A held controller (`control_period`) under a controller updated at every stage.
+    #[error(
+        "scenario instance {index}: control_period needs reading.control_update = \"zoh\" \
+         (a held controller)"
+    )]
+    ControlPeriodNeedsZoh { index: usize },
+    /// A gene that is NaN or infinite.
+    #[error("genome {genome}: gene {gene} ({name}) is {value} (must be finite)")]
+    NonFiniteGene {
+        genome: usize,
+        gene: usize,
+        name: String,
+        value: f64,
+    },
+    /// A run too long for f32 sample times.
+    #[error(
+        "sim.horizon / sim.dt = {steps} steps (the {} case): the {evaluator} evaluator \
+         takes fewer than {MAX_F32_STEPS} (2^24, where f32 sample times stop being \
+         exact); use --backend reference or a larger sim.dt",
+        scenario.name()
+    )]
+    TooManySteps {
+        steps: u32,
+        scenario: crate::model::scenario::Scenario,
+        evaluator: &'static str,
+    },
+    /// More scenario instances than the device's grid holds.
+    #[error("{count} scenario instances: the {evaluator} evaluator takes at most {max} ({why})")]
+    TooManyInstances {
+        count: usize,
+        max: usize,
+        evaluator: &'static str,
+        why: &'static str,
+    },
+    /// A thread count out of range.
+    #[error("cpu threads = {requested} is outside the allowed range [0, {max}] (0: every core)")]
+    Threads { requested: usize, max: usize },
+    /// The thread pool could not start.
+    #[error("cannot start {threads} CPU threads")]
+    ThreadPool {
+        threads: usize,
+        #[source]
+        source: rayon::ThreadPoolBuildError,
+    },
+    /// An instruction set this CPU lacks.
+    #[error(
+        "instruction set {requested} is not available on this CPU (available: {})",
+        available.join(", ")
+    )]
+    IsaUnavailable {
+        requested: &'static str,
+        available: Vec<&'static str>,
+    },
+    /// An evaluator option out of range (the message names the option and its range).
+    #[error(transparent)]
+    Option(FieldError),
     #[error("GPU: {0}")]
     Gpu(String),
+}
+
+impl EvalError {
+    /// Whether the caller's input is at fault (every variant but the device's).
+    pub fn is_input_error(&self) -> bool {
+        !matches!(self, EvalError::Gpu(_))
+    }
 }
 
 /// Scores every (genome, scenario instance) pair.
@@ -48,32 +121,31 @@ pub fn check_inputs(
     genomes: &[Genome],
     instances: &[Instance],
 ) -> Result<(), EvalError> {
-    physics
-        .validate()
-        .map_err(|e| EvalError::Invalid(format!("invalid config: {e}")))?;
+    physics.validate().map_err(EvalError::Config)?;
     if instances.is_empty() {
-        return Err(EvalError::Invalid("no scenarios to evaluate".into()));
+        return Err(EvalError::NoInstances);
     }
     for (i, inst) in instances.iter().enumerate() {
         inst.validate(&format!("scenario instance {i}"), physics.sim.dt)
-            .map_err(EvalError::Invalid)?;
+            .map_err(EvalError::Instance)?;
         if inst.control_period.is_some()
             && physics.reading.control_update != crate::sim::physics::ControlUpdate::Zoh
         {
-            return Err(EvalError::Invalid(format!(
-                "scenario instance {i}: control_period needs reading.control_update = \"zoh\" \
-                 (a held controller)"
-            )));
+            return Err(EvalError::ControlPeriodNeedsZoh { index: i });
         }
     }
     for (i, g) in genomes.iter().enumerate() {
         if let Some(p) = g.iter().position(|v| !v.is_finite()) {
-            return Err(EvalError::Invalid(format!(
-                "genome {i}: gene {p} ({}.{}) is {} (must be finite)",
-                crate::model::controller::LOOPS[p / 12],
-                crate::model::controller::NLPID_PARAMS[p % 12],
-                g[p]
-            )));
+            return Err(EvalError::NonFiniteGene {
+                genome: i,
+                gene: p,
+                name: format!(
+                    "{}.{}",
+                    crate::model::controller::LOOPS[p / 12],
+                    crate::model::controller::NLPID_PARAMS[p % 12]
+                ),
+                value: g[p],
+            });
         }
     }
     Ok(())
@@ -87,18 +159,17 @@ pub const MAX_F32_STEPS: u32 = 1 << 24;
 pub fn check_f32_steps(
     physics: &Physics,
     instances: &[Instance],
-    evaluator: &str,
+    evaluator: &'static str,
 ) -> Result<(), EvalError> {
     for inst in instances {
         let s = inst.scenario;
         let steps = physics.sim.steps_for(s);
         if steps >= MAX_F32_STEPS {
-            return Err(EvalError::Invalid(format!(
-                "sim.horizon / sim.dt = {steps} steps (the {} case): the {evaluator} evaluator \
-                 takes fewer than {MAX_F32_STEPS} (2^24, where f32 sample times stop being \
-                 exact); use --backend reference or a larger sim.dt",
-                s.name()
-            )));
+            return Err(EvalError::TooManySteps {
+                steps,
+                scenario: s,
+                evaluator,
+            });
         }
     }
     Ok(())
@@ -159,7 +230,7 @@ pub fn make_evaluator(
             match gpu {
                 Ok(g) => Ok(Box::new(g)),
                 // Bad options are the caller's error, not a reason to fall back.
-                Err(e @ EvalError::Invalid(_)) => Err(e),
+                Err(e) if e.is_input_error() => Err(e),
                 Err(e) => {
                     let cpu = LanesEvaluator::new(cpu_threads)?;
                     NOTE.call_once(|| {

@@ -12,14 +12,15 @@ pub const MAX_CPU_THREADS: usize = 1024;
 /// A rayon pool of `threads` threads (0: every core).
 pub fn thread_pool(threads: usize) -> Result<rayon::ThreadPool, EvalError> {
     if threads > MAX_CPU_THREADS {
-        return Err(EvalError::Invalid(format!(
-            "cpu threads = {threads} is outside the allowed range [0, {MAX_CPU_THREADS}] (0: every core)"
-        )));
+        return Err(EvalError::Threads {
+            requested: threads,
+            max: MAX_CPU_THREADS,
+        });
     }
     rayon::ThreadPoolBuilder::new()
         .num_threads(threads)
         .build()
-        .map_err(|e| EvalError::Invalid(format!("cannot start {threads} CPU threads: {e}")))
+        .map_err(|source| EvalError::ThreadPool { threads, source })
 }
 
 /// Evaluates on the CPU in f64 (the reference), on a pool of `threads` threads.

@@ -22,6 +22,7 @@ pub mod disturbance;
 pub mod sample;
 pub mod stats;
 
+use crate::field::FieldError;
 use crate::model::scenario::Scenario;
 use crate::model::{Vehicle, Wind, N_STATES};
 use serde::{Deserialize, Serialize};
@@ -157,11 +158,9 @@ impl Instance {
 
     /// Checks every field; the error names `field` (e.g. "scenarios.instances[3]") with the
     /// member and its allowed range.
-    pub fn validate(&self, field: &str, dt: f64) -> Result<(), String> {
-        let bad = |m: &str, v: f64, range: &str| {
-            Err(format!(
-                "{field}.{m} = {v} is outside the allowed range {range}"
-            ))
+    pub fn validate(&self, field: &str, dt: f64) -> Result<(), FieldError> {
+        let bad = |m: &str, v: f64, range: &str| -> Result<(), FieldError> {
+            Err(format!("{field}.{m} = {v} is outside the allowed range {range}").into())
         };
         let factor = |m: &str, v: f64| {
             if v.is_finite() && (0.1..=10.0).contains(&v) {
@@ -191,7 +190,8 @@ impl Instance {
             return Err(format!(
                 "{field}.step is set for the {} scenario: step sizes apply to \"step\" only",
                 self.scenario.name()
-            ));
+            )
+            .into());
         }
         for i in 0..N_STATES {
             finite(&format!("initial_offset[{i}]"), self.initial_offset[i])?;
@@ -211,7 +211,8 @@ impl Instance {
                 return Err(format!(
                     "{field}.gust.direction = {:?} must be a finite, non-zero vector",
                     g.direction
-                ));
+                )
+                .into());
             }
         }
         if let Some(t) = &self.turbulence {
@@ -238,7 +239,8 @@ impl Instance {
                     return Err(format!(
                         "{field}.turbulence.length[{i}] / airspeed = {tau} s is too short for \
                          sim.dt = {dt} s (at least 10 dt)"
-                    ));
+                    )
+                    .into());
                 }
             }
         }
@@ -247,7 +249,8 @@ impl Instance {
             if !(p.is_finite() && p >= dt && (p - m * dt).abs() <= 1e-9 * p.max(1.0)) {
                 return Err(format!(
                     "{field}.control_period = {p} must be a whole multiple of sim.dt = {dt} s"
-                ));
+                )
+                .into());
             }
         }
         Ok(())

@@ -20,6 +20,7 @@
 //! velocities u, v, w in m/s; rates p, q, r in rad/s) and the controller period.
 
 use super::{Gust, Instance, Turbulence};
+use crate::field::FieldError;
 use crate::model::scenario::Scenario;
 use crate::model::N_STATES;
 use rand::{Rng, SeedableRng};
@@ -146,22 +147,20 @@ fn range_err(field: &str, r: Range, allowed: &str) -> String {
     )
 }
 
-fn check_range(field: &str, r: Range, min: f64, max: f64, allowed: &str) -> Result<(), String> {
+fn check_range(field: &str, r: Range, min: f64, max: f64, allowed: &str) -> Result<(), FieldError> {
     let ok = r.iter().all(|v| v.is_finite() && *v >= min && *v <= max) && r[0] <= r[1];
     if ok {
         Ok(())
     } else {
-        Err(range_err(field, r, allowed))
+        Err(range_err(field, r, allowed).into())
     }
 }
 
-fn check_value(field: &str, v: f64, ok: bool, allowed: &str) -> Result<(), String> {
+fn check_value(field: &str, v: f64, ok: bool, allowed: &str) -> Result<(), FieldError> {
     if ok && v.is_finite() {
         Ok(())
     } else {
-        Err(format!(
-            "{field} = {v} is outside the allowed range {allowed}"
-        ))
+        Err(format!("{field} = {v} is outside the allowed range {allowed}").into())
     }
 }
 
@@ -187,17 +186,19 @@ fn random_vector(rng: &mut ChaCha20Rng, max: f64) -> [f64; 3] {
 impl SampleSpec {
     /// Checks every range; the error names the field (`field` is the section, e.g.
     /// "scenarios.sample") and the allowed range.
-    pub fn validate(&self, field: &str) -> Result<(), String> {
+    pub fn validate(&self, field: &str) -> Result<(), FieldError> {
         if !(1..=MAX_INSTANCES).contains(&self.count) {
             return Err(format!(
                 "{field}.count = {} is outside the allowed range [1, {MAX_INSTANCES}]",
                 self.count
-            ));
+            )
+            .into());
         }
         if self.scenarios.is_empty() {
             return Err(format!(
                 "{field}.scenarios is empty: name at least one of step, circle, helix, square"
-            ));
+            )
+            .into());
         }
         for (name, r) in [
             ("mass_factor", self.mass_factor),
@@ -243,11 +244,9 @@ impl SampleSpec {
                 "(0, inf) s",
             )?;
             if g.length[0] <= 0.0 {
-                return Err(range_err(
-                    &format!("{field}.gust.length"),
-                    g.length,
-                    "(0, inf) s",
-                ));
+                return Err(
+                    range_err(&format!("{field}.gust.length"), g.length, "(0, inf) s").into(),
+                );
             }
         }
         for (name, s) in self.noise.named() {
@@ -322,7 +321,7 @@ impl ScenarioSet {
     }
 
     /// Checks the set and every instance in it against `dt`; errors name the field.
-    pub fn validate(&self, dt: f64) -> Result<(), String> {
+    pub fn validate(&self, dt: f64) -> Result<(), FieldError> {
         match (&self.sample, self.instances.is_empty()) {
             (Some(_), false) => {
                 return Err(
@@ -350,7 +349,8 @@ impl ScenarioSet {
                 return Err(format!(
                     "scenarios.instances has {} entries; at most {MAX_INSTANCES}",
                     self.instances.len()
-                ));
+                )
+                .into());
             }
             for (i, inst) in self.instances.iter().enumerate() {
                 inst.validate(&format!("scenarios.instances[{i}]"), dt)?;

@@ -1,5 +1,6 @@
 //! The NLPID law of eq. 6, the LPID law of eq. 5, and the gain sets of the six loops.
 
+use crate::field::FieldError;
 use crate::num::{Mask, Real};
 use serde::{Deserialize, Serialize};
 
@@ -168,7 +169,7 @@ impl Gains {
     }
 
     /// Checks every gain: finite, k's and mu's >= 0, alpha > 0. Names the first bad one.
-    pub fn validate(&self) -> Result<(), String> {
+    pub fn validate(&self) -> Result<(), FieldError> {
         match self {
             Gains::Nlpid(g) => {
                 for (name, l) in LOOPS.iter().zip(g.as_array()) {
@@ -187,7 +188,8 @@ impl Gains {
                             };
                             return Err(format!(
                                 "gains.{name}.{p} = {v} is outside {range} (finite)"
-                            ));
+                            )
+                            .into());
                         }
                     }
                 }
@@ -198,7 +200,8 @@ impl Gains {
                         if !(v.is_finite() && v >= 0.0) {
                             return Err(format!(
                                 "gains.{name}.{p} = {v} is outside [0, inf) (finite)"
-                            ));
+                            )
+                            .into());
                         }
                     }
                 }

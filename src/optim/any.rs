@@ -8,6 +8,7 @@ use super::ga::operators::{AnyCrossover, AnyMutation, Tournament};
 use super::ga::{GaState, GeneticAlgorithm};
 use super::nsga2::{Nsga2, Nsga2State};
 use super::{Ask, OptRng, Optimizer, PopulationView};
+use crate::optim::StateMismatch;
 use serde::{Deserialize, Serialize};
 
 /// The GA with the operators the configuration can name.
@@ -99,7 +100,7 @@ impl Optimizer for AnyOptimizer {
         dispatch!(self, state, o, s => o.summary(s))
     }
 
-    fn check_state(&self, state: &AnyState, bounds: &Bounds) -> Result<(), String> {
+    fn check_state(&self, state: &AnyState, bounds: &Bounds) -> Result<(), StateMismatch> {
         match (self, state) {
             (AnyOptimizer::Ga(o), AnyState::Ga(s)) => o.check_state(s, bounds),
             (AnyOptimizer::Cmaes(o), AnyState::Cmaes(s)) => o.check_state(s, bounds),
@@ -107,7 +108,8 @@ impl Optimizer for AnyOptimizer {
             _ => Err(format!(
                 "the checkpoint holds another optimiser's state than tune.optimizer = \"{}\"",
                 self.name()
-            )),
+            )
+            .into()),
         }
     }
 }

@@ -2,6 +2,18 @@
 
 use rand::Rng;
 
+/// Bounds that are not a box.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[non_exhaustive]
+pub enum BoundsError {
+    #[error("bounds: {lo} lower and {hi} upper values")]
+    Lengths { lo: usize, hi: usize },
+    #[error("bounds of gene {gene}: [{lo}, {hi}] must be finite")]
+    NotFinite { gene: usize, lo: f64, hi: f64 },
+    #[error("bounds of gene {gene}: lo = {lo} > hi = {hi}")]
+    Inverted { gene: usize, lo: f64, hi: f64 },
+}
+
 /// Closed intervals [lo_i, hi_i], one per gene (lo_i == hi_i fixes a gene).
 #[derive(Debug, Clone, PartialEq)]
 pub struct Bounds {
@@ -11,20 +23,19 @@ pub struct Bounds {
 
 impl Bounds {
     /// Checks that both are finite, of the same length and lo <= hi.
-    pub fn new(lo: Vec<f64>, hi: Vec<f64>) -> Result<Self, String> {
+    pub fn new(lo: Vec<f64>, hi: Vec<f64>) -> Result<Self, BoundsError> {
         if lo.len() != hi.len() {
-            return Err(format!(
-                "bounds: {} lower and {} upper values",
-                lo.len(),
-                hi.len()
-            ));
+            return Err(BoundsError::Lengths {
+                lo: lo.len(),
+                hi: hi.len(),
+            });
         }
-        for (i, (&l, &h)) in lo.iter().zip(&hi).enumerate() {
+        for (gene, (&l, &h)) in lo.iter().zip(&hi).enumerate() {
             if !(l.is_finite() && h.is_finite()) {
-                return Err(format!("bounds of gene {i}: [{l}, {h}] must be finite"));
+                return Err(BoundsError::NotFinite { gene, lo: l, hi: h });
             }
             if l > h {
-                return Err(format!("bounds of gene {i}: lo = {l} > hi = {h}"));
+                return Err(BoundsError::Inverted { gene, lo: l, hi: h });
             }
         }
         Ok(Bounds { lo, hi })

@@ -171,6 +171,14 @@ impl<S: PopulationView> State<S> {
     }
 }
 
+/// A snapshot whose generator fields do not parse.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("checkpoint: {field}: {message}")]
+pub struct SnapshotError {
+    pub field: &'static str,
+    pub message: String,
+}
+
 /// A [`State`] as plain data (the generator as seed, stream and word position).
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 pub struct Snapshot<S> {
@@ -211,27 +219,28 @@ impl<S: Clone> State<S> {
         }
     }
 
-    pub fn from_snapshot(s: Snapshot<S>) -> Result<State<S>, String> {
+    pub fn from_snapshot(s: Snapshot<S>) -> Result<State<S>, SnapshotError> {
         use rand::SeedableRng;
+        let bad = |field: &'static str, message: String| SnapshotError { field, message };
         let hex = s.rng_seed.as_bytes();
-        if hex.len() != 64 {
-            return Err("checkpoint: rng_seed must be 64 hex digits".into());
+        if hex.len() != 64 || !s.rng_seed.is_ascii() {
+            return Err(bad("rng_seed", "must be 64 hex digits".into()));
         }
         let mut seed = [0u8; 32];
         for (i, b) in seed.iter_mut().enumerate() {
-            let t = std::str::from_utf8(&hex[2 * i..2 * i + 2]).map_err(|e| e.to_string())?;
-            *b = u8::from_str_radix(t, 16).map_err(|e| format!("checkpoint: rng_seed: {e}"))?;
+            let t = &s.rng_seed[2 * i..2 * i + 2];
+            *b = u8::from_str_radix(t, 16).map_err(|e| bad("rng_seed", e.to_string()))?;
         }
         let mut rng = OptRng::from_seed(seed);
         rng.set_stream(
             s.rng_stream
                 .parse()
-                .map_err(|e| format!("checkpoint: rng_stream: {e}"))?,
+                .map_err(|e: std::num::ParseIntError| bad("rng_stream", e.to_string()))?,
         );
         rng.set_word_pos(
             s.rng_word_pos
                 .parse()
-                .map_err(|e| format!("checkpoint: rng_word_pos: {e}"))?,
+                .map_err(|e: std::num::ParseIntError| bad("rng_word_pos", e.to_string()))?,
         );
         Ok(State {
             generation: s.generation,
@@ -439,9 +448,7 @@ impl<'a, P: Problem, O: Optimizer> Executor<'a, P, O> {
         let bounds = self.problem.bounds().clone();
         let mut state = match self.state.take() {
             Some(mut s) => {
-                self.optimizer
-                    .check_state(&s.opt, &bounds)
-                    .map_err(|e| anyhow::anyhow!("checkpoint: {e}"))?;
+                self.optimizer.check_state(&s.opt, &bounds)?;
                 self.notify(&mut s, Event::Started { resumed: true })?;
                 s
             }

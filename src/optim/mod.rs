@@ -23,10 +23,10 @@ pub mod ga;
 pub mod nsga2;
 
 pub use any::{AnyOptimizer, AnyState};
-pub use bounds::Bounds;
+pub use bounds::{Bounds, BoundsError};
 pub use executor::{
-    Event, Executor, GenerationStats, Observer, Problem, Snapshot, State, Termination,
-    TerminationReason,
+    Event, Executor, GenerationStats, Observer, Problem, Snapshot, SnapshotError, State,
+    Termination, TerminationReason,
 };
 pub use fitness::{statistics, Fitness, Statistics};
 pub use ga::operators::{
@@ -109,5 +109,23 @@ pub trait Optimizer {
     }
 
     /// Checks a state loaded from a checkpoint against these settings and bounds.
-    fn check_state(&self, state: &Self::State, bounds: &Bounds) -> Result<(), String>;
+    fn check_state(&self, state: &Self::State, bounds: &Bounds) -> Result<(), StateMismatch>;
+}
+
+/// A saved state that does not fit the optimiser's settings or bounds (a checkpoint of
+/// another run); the message says what differs.
+#[derive(Debug, Clone, PartialEq, thiserror::Error)]
+#[error("checkpoint: {0}")]
+pub struct StateMismatch(pub String);
+
+impl From<String> for StateMismatch {
+    fn from(message: String) -> Self {
+        StateMismatch(message)
+    }
+}
+
+impl From<&str> for StateMismatch {
+    fn from(message: &str) -> Self {
+        StateMismatch(message.to_string())
+    }
 }

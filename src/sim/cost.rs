@@ -1,6 +1,6 @@
 //! The objective of eq. 19 and the time-domain metrics of Tables 6-7.
 
-use super::error::FieldError;
+use crate::field::FieldError;
 use serde::{Deserialize, Serialize};
 
 /// The six axes costs are kept for, in loop order.

@@ -17,7 +17,6 @@
 //! others go on, and the run ends when every lane has diverged or finished.
 
 pub mod cost;
-pub mod error;
 pub mod physics;
 
 use crate::instances::disturbance::{Disturbance, FilterState, StepDisturbance};

@@ -5,7 +5,7 @@
 //! their [`FieldError`]s; the simulation and the evaluators read them without knowing the file.
 
 use super::cost::{CostWeights, Oscillation};
-use super::error::FieldError;
+use crate::field::FieldError;
 use crate::model::scenario::Scenario;
 use crate::model::{RotorLimits, Vehicle, Wind};
 use serde::{Deserialize, Serialize};

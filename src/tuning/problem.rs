@@ -18,6 +18,7 @@ use crate::optim::{
 };
 use crate::sim::physics::Physics;
 use crate::sim::RunCosts;
+use anyhow::Context;
 use std::sync::atomic::AtomicBool;
 use std::sync::Arc;
 
@@ -231,7 +232,7 @@ impl Problem for QuadProblem {
         let costs = self
             .evaluator
             .evaluate(&self.physics, &genomes, &self.runs)
-            .map_err(|e| anyhow::anyhow!("evaluation failed: {e}"))?;
+            .context("evaluation failed")?;
         anyhow::ensure!(
             costs.len() == genomes.len() * n,
             "the evaluator returned {} costs for {} runs",

@@ -52,13 +52,24 @@ pub fn checkpoint_bytes(state: &State) -> anyhow::Result<Vec<u8>> {
 }
 
 /// The state of checkpoint bytes.
-pub fn state_from_checkpoint_bytes(bytes: &[u8]) -> Result<State, String> {
+pub fn state_from_checkpoint_bytes(bytes: &[u8]) -> Result<State, CheckpointError> {
     let body = bytes
         .strip_prefix(CHECKPOINT_MAGIC.as_slice())
-        .ok_or("not a quadtune-gpu checkpoint of this version (bad magic)")?;
-    let snap: Snapshot<AnyState> =
-        postcard::from_bytes(body).map_err(|e| format!("corrupt checkpoint: {e}"))?;
-    State::from_snapshot(snap)
+        .ok_or(CheckpointError::BadMagic)?;
+    let snap: Snapshot<AnyState> = postcard::from_bytes(body).map_err(CheckpointError::Corrupt)?;
+    Ok(State::from_snapshot(snap)?)
+}
+
+/// Checkpoint bytes that do not hold a run state.
+#[derive(Debug, thiserror::Error)]
+#[non_exhaustive]
+pub enum CheckpointError {
+    #[error("not a quadtune-gpu checkpoint of this version (bad magic)")]
+    BadMagic,
+    #[error("corrupt checkpoint")]
+    Corrupt(#[source] postcard::Error),
+    #[error(transparent)]
+    Snapshot(#[from] crate::optim::SnapshotError),
 }
 
 /// The history as CSV.
@@ -145,7 +156,7 @@ pub fn genes_csv(map: &GenomeMap) -> String {
 pub fn load_checkpoint(dir: &Path) -> anyhow::Result<State> {
     let p = dir.join(files::CHECKPOINT);
     let bytes = std::fs::read(&p).with_context(|| format!("cannot read {}", p.display()))?;
-    state_from_checkpoint_bytes(&bytes).map_err(|e| anyhow::anyhow!("{}: {e}", p.display()))
+    state_from_checkpoint_bytes(&bytes).with_context(|| p.display().to_string())
 }
 
 /// The settings a resumed run may change: stop criteria, checkpoint interval and evaluator.

@@ -225,15 +225,15 @@ fn paper_gains_validate_and_bad_gains_are_named() {
     paper::lpid_gains().validate().unwrap();
     let mut genome = paper::nlpid_gains().genome();
     genome[3 * 12 + 5] = -1.0; // phi.k32
-    let err = Gains::from_genome(&genome).validate().unwrap_err();
+    let err = Gains::from_genome(&genome).validate().unwrap_err().0;
     assert!(err.contains("gains.phi.k32"), "{err}");
     let mut genome = paper::nlpid_gains().genome();
     genome[5 * 12 + 9] = 0.0; // psi.alpha1 must be > 0
-    let err = Gains::from_genome(&genome).validate().unwrap_err();
+    let err = Gains::from_genome(&genome).validate().unwrap_err().0;
     assert!(err.contains("gains.psi.alpha1"), "{err}");
     let mut genome = paper::nlpid_gains().genome();
     genome[2 * 12 + 6] = f64::NAN; // z.mu1
-    let err = Gains::from_genome(&genome).validate().unwrap_err();
+    let err = Gains::from_genome(&genome).validate().unwrap_err().0;
     assert!(err.contains("gains.z.mu1"), "{err}");
     let l = LpidLoop {
         kp: 1.0,
@@ -242,7 +242,8 @@ fn paper_gains_validate_and_bad_gains_are_named() {
     };
     let err = Gains::Lpid(PerLoop::from_array([l; 6]))
         .validate()
-        .unwrap_err();
+        .unwrap_err()
+        .0;
     assert!(err.contains("gains.x.ki"), "{err}");
 }
 

@@ -416,7 +416,22 @@ fn elites_and_unchanged_copies_are_not_rescored() {
 #[test]
 fn bounds_reject_bad_input() {
     let e = Bounds::new(vec![1.0], vec![0.0]).unwrap_err();
-    assert!(e.contains("lo = 1 > hi = 0"), "{e}");
-    assert!(Bounds::new(vec![0.0], vec![f64::NAN]).is_err());
+    assert_eq!(
+        e,
+        BoundsError::Inverted {
+            gene: 0,
+            lo: 1.0,
+            hi: 0.0
+        }
+    );
+    assert!(e.to_string().contains("lo = 1 > hi = 0"), "{e}");
+    assert!(matches!(
+        Bounds::new(vec![0.0], vec![f64::NAN]),
+        Err(BoundsError::NotFinite { gene: 0, .. })
+    ));
+    assert!(matches!(
+        Bounds::new(vec![0.0], vec![]),
+        Err(BoundsError::Lengths { lo: 1, hi: 0 })
+    ));
     assert!(Bounds::new(vec![0.0, 1.0], vec![1.0]).is_err());
 }

@@ -7,7 +7,7 @@ use quadtune::model::controller::{Gains, LOOPS};
 use quadtune::optim::{Problem, TerminationReason};
 use quadtune::tuning;
 use quadtune::tuning::problem::{GenomeMap, QuadProblem};
-use quadtune::tuning::rundir::files;
+use quadtune::tuning::rundir::{files, CheckpointError};
 use std::path::PathBuf;
 
 const DEFAULT: &str = include_str!("../../configs/default.toml");
@@ -487,9 +487,11 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
     assert_eq!(back.opt, r.state.opt);
     assert_eq!(back.history, r.state.history);
     let e = tuning::rundir::state_from_checkpoint_bytes(b"population = []").unwrap_err();
-    assert!(e.contains("magic"), "{e}");
+    assert!(matches!(e, CheckpointError::BadMagic), "{e}");
+    assert!(e.to_string().contains("magic"), "{e}");
     let e = tuning::rundir::state_from_checkpoint_bytes(&bytes[..bytes.len() / 2]).unwrap_err();
-    assert!(e.contains("corrupt"), "{e}");
+    assert!(matches!(e, CheckpointError::Corrupt(_)), "{e}");
+    assert!(e.to_string().contains("corrupt"), "{e}");
     // Asked for, it comes every N generations.
     let c = cfg(&[
         "tune.population=16",

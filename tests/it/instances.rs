@@ -309,7 +309,7 @@ fn bad_instances_name_the_field() {
         mass_factor: 0.0,
         ..Instance::nominal(Scenario::Step)
     };
-    let e = bad.validate("scenarios.instances[2]", 1e-3).unwrap_err();
+    let e = bad.validate("scenarios.instances[2]", 1e-3).unwrap_err().0;
     assert!(
         e.contains("scenarios.instances[2].mass_factor") && e.contains("[0.1, 10]"),
         "{e}"
@@ -318,7 +318,7 @@ fn bad_instances_name_the_field() {
         control_period: Some(2.5e-3),
         ..Instance::nominal(Scenario::Step)
     };
-    let e = bad.validate("i", 1e-3).unwrap_err();
+    let e = bad.validate("i", 1e-3).unwrap_err().0;
     assert!(e.contains("control_period"), "{e}");
     let mut lanes = LanesEvaluator::new(1).unwrap();
     let e = lanes

@@ -20,6 +20,7 @@ pub mod transform;
 use super::bounds::Bounds;
 use super::fitness::Fitness;
 use super::{Ask, OptRng, Optimizer, PopulationView};
+use crate::optim::StateMismatch;
 use nalgebra::{DMatrix, SymmetricEigen};
 use rand::Rng;
 use rand_distr::{Distribution, StandardNormal};
@@ -621,7 +622,7 @@ impl Optimizer for Cmaes {
         })
     }
 
-    fn check_state(&self, st: &CmaesState, bounds: &Bounds) -> Result<(), String> {
+    fn check_state(&self, st: &CmaesState, bounds: &Bounds) -> Result<(), StateMismatch> {
         let n = bounds.len();
         let ok = st.n == n
             && st.mean.len() == n
@@ -632,16 +633,17 @@ impl Optimizer for Cmaes {
             && st.ps.len() == n
             && st.last_genes.len() == st.last_fitness.len();
         if !ok {
-            return Err(format!(
-                "the CMA-ES state does not have the configuration's {n} genes"
-            ));
+            return Err(
+                format!("the CMA-ES state does not have the configuration's {n} genes").into(),
+            );
         }
         if st.restart == 0 && st.lambda != self.first_lambda(n) {
             return Err(format!(
                 "the CMA-ES population {} differs from the configuration's {}",
                 st.lambda,
                 self.first_lambda(n)
-            ));
+            )
+            .into());
         }
         Ok(())
     }

@@ -8,6 +8,7 @@ use self::operators::{Crossover, Elitism, Mutation, Selection};
 use super::bounds::Bounds;
 use super::fitness::Fitness;
 use super::{Ask, OptRng, Optimizer, PopulationView};
+use crate::optim::StateMismatch;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 
@@ -146,13 +147,14 @@ impl<S: Selection, C: Crossover, M: Mutation> Optimizer for GeneticAlgorithm<S, 
         }
     }
 
-    fn check_state(&self, state: &GaState, bounds: &Bounds) -> Result<(), String> {
+    fn check_state(&self, state: &GaState, bounds: &Bounds) -> Result<(), StateMismatch> {
         if state.population.len() != state.fitness.len() || state.population.is_empty() {
             return Err(format!(
                 "{} individuals but {} scores",
                 state.population.len(),
                 state.fitness.len()
-            ));
+            )
+            .into());
         }
         if state.population.len() != self.population
             || state.population.iter().any(|g| g.len() != bounds.len())
@@ -163,7 +165,8 @@ impl<S: Selection, C: Crossover, M: Mutation> Optimizer for GeneticAlgorithm<S, 
                 state.population.first().map_or(0, |g| g.len()),
                 self.population,
                 bounds.len()
-            ));
+            )
+            .into());
         }
         Ok(())
     }

@@ -13,6 +13,7 @@ use super::bounds::Bounds;
 use super::fitness::Fitness;
 use super::ga::operators::{AnyCrossover, AnyMutation, Crossover, Mutation};
 use super::{Ask, OptRng, Optimizer, PopulationView};
+use crate::optim::StateMismatch;
 use rand::Rng;
 use serde::{Deserialize, Serialize};
 use std::cmp::Ordering;
@@ -264,7 +265,7 @@ impl Optimizer for Nsga2 {
         serde_json::json!({ "front_size": st.front().len() })
     }
 
-    fn check_state(&self, st: &Nsga2State, bounds: &Bounds) -> Result<(), String> {
+    fn check_state(&self, st: &Nsga2State, bounds: &Bounds) -> Result<(), StateMismatch> {
         let n = st.population.len();
         if n != self.population
             || st.fitness.len() != n
@@ -276,7 +277,8 @@ impl Optimizer for Nsga2 {
                 "the NSGA-II state ({n} individuals) does not match the configuration ({} x {})",
                 self.population,
                 bounds.len()
-            ));
+            )
+            .into());
         }
         Ok(())
     }
