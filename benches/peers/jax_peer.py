@@ -1,7 +1,7 @@
 #!/usr/bin/env python3
 """JAX peer of quadtune-gpu's closed loop: a yardstick for the Rust evaluators' throughput.
 
-It computes what src/sim.rs computes under the default reading (src/config.rs
+It computes what src/sim/ computes under the default reading (src/sim/physics.rs
 `Reading::default()`) on the step scenario: the 12-state quadrotor of eq. 3, the NLPID
 cascade (x, y, altitude outside; phi, theta, psi inside; eq. 15 as printed), RK4 with Kahan-
 compensated state updates, the controller held over the step ("zoh") or evaluated at every
@@ -175,7 +175,7 @@ def nlpid(p, e, ed, ei):
 
 
 def control(gains, x, carry, tr, rates, integral):
-    """The cascade at one sample (src/sim.rs `control`), step reference r = 1 on x, y,
+    """The cascade at one sample (src/sim/cascade.rs `control`), step reference r = 1 on x, y,
     altitude and psi with zero rates. `integral(l, e)` gives loop l's error integral.
     Returns the six errors and the six controls (U_x, U_y, f_t, tau_x, tau_y, tau_z)."""
     vel, eul = rates
@@ -222,7 +222,7 @@ def within_bounds(x):
 
 
 def itae_across_a_crossing(t, dt, a, b, rk4):
-    """src/sim.rs `itae_across_a_crossing`: the ITAE increment over [t, t + dt] with the error
+    """src/sim/cost.rs `itae_across_a_crossing`: the ITAE increment over [t, t + dt] with the error
     going from `a` (stage 1) to `b` (stage 4): `rk4`, unless e changes sign, where t |e| is
     integrated exactly for e linear between the ends (two triangles)."""
     crossing = (a < 0) ^ (b < 0)
@@ -237,7 +237,7 @@ def itae_across_a_crossing(t, dt, a, b, rk4):
 def closed_loop(genome, steps, dt, mode, unroll=1):
     """One individual on the step scenario for `steps` RK4 steps of `dt` (f32), controller
     "zoh" or "every-stage". Returns ITAE and USQR of the six loops as Kahan (sum, carry)
-    pairs, the alive flag and the plant steps taken (src/sim.rs `RunState::advance`)."""
+    pairs, the alive flag and the plant steps taken (src/sim/step.rs `RunState::advance`)."""
     dt = F32(dt)
     half_dt = F32(0.5) * dt
     sixth_dt = dt / F32(6)
@@ -279,12 +279,12 @@ def closed_loop(genome, steps, dt, mode, unroll=1):
         return [sixth_dt * (a + F32(2) * (b + c) + d) for a, b, c, d in zip(k1, k2, k3, k4)]
 
     def stage_slope(ts, xs, tr, rates, err, u):
-        """src/sim.rs `stage_slope`: plant, error integrals, then t |e| and U^2 per loop."""
+        """src/sim/stage.rs `stage_slope`: plant, error integrals, then t |e| and U^2 per loop."""
         return (derivative(xs, tr, rates, u[2], u[3:6]) + list(err)
                 + [ts * jnp.abs(e) for e in err] + [c * c for c in u])
 
     def every_stage_increment(t, x, xc, ei, tr, rates, err1, u1):
-        """src/sim.rs `every_stage_step`: one RK4 step of the plant augmented with the error
+        """src/sim/stage.rs `every_stage_step`: one RK4 step of the plant augmented with the error
         integrals and the cost integrals (these start at 0 each step, so they do not feed
         back), the sample reused as stage 1, the controller at stages 2-4 against the
         step-start carry. Returns the increments of the 30 states and stage 4's errors."""
@@ -392,7 +392,7 @@ def evaluate(genomes, steps, dt, mode, unroll=1):
 
 
 def score(out, steps):
-    """Eq. 19's OPI, or the divergence penalty (src/sim.rs `RunCosts::score`)."""
+    """Eq. 19's OPI, or the divergence penalty (src/sim/cost.rs `RunCosts::score`)."""
     itae = out["itae"].astype(np.float64) - out["itaec"].astype(np.float64)
     usqr = out["usqr"].astype(np.float64) - out["usqrc"].astype(np.float64)
     axis = ITAE_W * itae + USQR_W * usqr / USQR_NORM

@@ -1,6 +1,12 @@
-//! The objective of eq. 19 and the time-domain metrics of Tables 6-7.
+//! The objective of eq. 19 and the time-domain metrics of Tables 6-7; a run's cost integrals
+//! (ITAE, USQR and the oscillation sums), accumulated sample by sample, and their scores.
 
 use super::error::FieldError;
+use super::physics::Physics;
+use super::setup::RunSetup;
+use super::step::RunState;
+use crate::model::integrator::trapezoid_weight;
+use crate::num::{set_where, Mask, Real};
 use serde::{Deserialize, Serialize};
 
 /// The six axes costs are kept for, in loop order.
@@ -231,4 +237,166 @@ pub fn step_metrics(t: &[f64], y: &[f64], target: f64) -> StepMetrics {
         settle_s,
         overshoot_pct: ((peak - 1.0) * 100.0).max(0.0),
     }
+}
+
+/// The oscillation measure of each loop from its sum of squared control differences:
+/// sqrt(sum / n) / dt over the n samples from `osc_from` to the `samples` taken (every
+/// backend scores its sums with this).
+pub(crate) fn oscillation_measure(
+    sums: [f64; 6],
+    samples: u32,
+    osc_from: u32,
+    dt: f64,
+) -> [f64; 6] {
+    let window = samples.saturating_sub(osc_from).max(1) as f64;
+    sums.map(|s| (s / window).sqrt() / dt)
+}
+
+/// The result of one run, in f64 whatever precision it ran in.
+#[derive(Debug, Clone, Copy, PartialEq, Serialize)]
+pub struct RunCosts {
+    pub itae: [f64; 6],
+    pub usqr: [f64; 6],
+    /// Eq. 19's OPI, or the divergence penalty.
+    pub opi: f64,
+    pub diverged: bool,
+    /// Plant steps actually taken.
+    pub steps: u32,
+    /// The oscillation measure of each loop's control (see [`crate::sim::cost::Oscillation`]).
+    pub oscillation: [f64; 6],
+}
+
+impl RunCosts {
+    /// Scores accumulated integrals: OPI of eq. 19, or the penalty if the run diverged.
+    pub fn score(
+        physics: &Physics,
+        itae: [f64; 6],
+        usqr: [f64; 6],
+        oscillation: [f64; 6],
+        diverged: bool,
+        steps: u32,
+        total: u32,
+    ) -> Self {
+        let finite = itae.iter().chain(usqr.iter()).all(|v| v.is_finite());
+        let diverged = diverged || !finite;
+        let opi = if diverged {
+            divergence_penalty(
+                physics.divergence.penalty,
+                steps as f64 / total.max(1) as f64,
+            )
+        } else {
+            physics.cost.opi(&itae, &usqr)
+        };
+        RunCosts {
+            itae,
+            usqr,
+            opi,
+            diverged,
+            steps,
+            oscillation,
+        }
+    }
+}
+
+impl<T: Real> RunState<T> {
+    /// Adds sample k's terms of the ZOH cost integrals (the composite trapezoid rule over the
+    /// samples: the end samples weigh one half): t |e| to ITAE and U^2 to USQR, per loop.
+    #[inline(always)]
+    pub(super) fn accumulate_trapezoid(
+        &mut self,
+        su: &RunSetup<T>,
+        k: u32,
+        t: T,
+        error: &[T; 6],
+        control: &[T; 6],
+        active: T::Mask,
+    ) {
+        let w = trapezoid_weight(k, su.steps, su.dt);
+        for (l, e) in error.iter().enumerate() {
+            self.itae[l].add_where(active, w * t * e.abs());
+            self.usqr[l].add_where(active, w * control[l] * control[l]);
+        }
+    }
+
+    /// Adds loop l's cost increments over an every-stage step [t, t + dt]: the RK4 increments
+    /// (`itae`, `usqr`), the ITAE one replaced where the error, going from `a` to `b`, changes
+    /// sign inside the step (see [`itae_across_a_crossing`]).
+    #[inline(always)]
+    pub(super) fn accumulate_stage(
+        &mut self,
+        su: &RunSetup<T>,
+        l: usize,
+        t: T,
+        (a, b): (T, T),
+        (itae, usqr): (T, T),
+        active: T::Mask,
+    ) {
+        self.itae[l].add_where(active, itae_across_a_crossing(t, su.dt, a, b, itae));
+        self.usqr[l].add_where(active, usqr);
+    }
+
+    /// Adds sample k's squared control differences to the oscillation sums inside the window.
+    #[inline(always)]
+    pub(super) fn accumulate_oscillation(
+        &mut self,
+        su: &RunSetup<T>,
+        k: u32,
+        u: &[T; 6],
+        active: T::Mask,
+    ) {
+        if k >= su.osc_from {
+            for (l, &ul) in u.iter().enumerate() {
+                let d = ul - self.u_prev[l];
+                let sum = self.osc[l] + d * d;
+                set_where(active, &mut self.osc[l], sum);
+            }
+        }
+        self.u_prev = *u;
+    }
+
+    /// The scored result of lane i's run so far.
+    pub(crate) fn lane_costs(&self, physics: &Physics, su: &RunSetup<T>, lane: usize) -> RunCosts {
+        RunCosts::score(
+            physics,
+            self.itae.map(|k| k.lane_value(lane)),
+            self.usqr.map(|k| k.lane_value(lane)),
+            oscillation_measure(
+                self.osc.map(|s| s.lane(lane)),
+                self.samples_taken_lane(lane),
+                su.osc_from,
+                su.dt64,
+            ),
+            self.diverged.lane(lane),
+            self.steps_taken_lane(su, lane),
+            su.steps,
+        )
+    }
+
+    /// The scored result of the run so far (lane 0).
+    pub fn costs(&self, physics: &Physics, su: &RunSetup<T>) -> RunCosts {
+        self.lane_costs(physics, su, 0)
+    }
+}
+
+/// The ITAE increment over a step [t, t + dt] whose error goes from `a` to `b`: the RK4
+/// (Simpson) increment `rk4`, unless e changes sign inside the step. There |e| has a kink that
+/// Simpson's rule integrates to O(dt^2) only (the LPID's ITAE_x at 1 ms was 1.4e-5 off its
+/// 0.1 ms value); instead, t |e| is integrated exactly for e linear between the ends (two
+/// triangles meeting at the crossing), O(dt^3) for the one step.
+#[inline(always)]
+fn itae_across_a_crossing<T: Real>(t: T, dt: T, a: T, b: T, rk4: T) -> T {
+    let crossing = a.lt(T::zero()) ^ b.lt(T::zero());
+    if !crossing.any() {
+        return rk4;
+    }
+    let (aa, ab) = (a.abs(), b.abs());
+    // Crossing at t + s0; the other lanes may divide by zero, and are not selected.
+    let s0 = dt * aa / (aa + ab);
+    let rest = dt - s0;
+    let half = T::c(0.5);
+    let sixth = T::c(1.0 / 6.0);
+    let third = T::c(1.0 / 3.0);
+    let before = aa * (t * s0 * half + s0 * s0 * sixth);
+    let after = ab * ((t + s0) * rest * half + rest * rest * third);
+    T::select(crossing, before + after, rk4)
 }

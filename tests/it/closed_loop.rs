@@ -1,4 +1,4 @@
-//! The closed loop of src/sim/mod.rs: stability of the paper's gains under the default reading,
+//! The closed loop of src/sim/: stability of the paper's gains under the default reading,
 //! divergence handling, chunked advance, f32 against f64, the outer-loop inverse and the
 //! quadrature of the cost integrals.
 

@@ -1,0 +1,176 @@
+//! One run's constants: the gains, the plant, the reading of the paper and the instance, in
+//! the working precision.
+
+use crate::instances::disturbance::Disturbance;
+use crate::instances::Instance;
+use crate::model::controller::{mu_scale, LoopParams, GENOME_LEN, MU};
+use crate::model::scenario::{Reference, Scenario};
+use crate::model::{idx, Actuation, MotorLag, Plant, RotorStage, N_STATES};
+use crate::num::Real;
+use crate::sim::physics::{
+    ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
+};
+
+/// Per-run constants in the working precision.
+#[derive(Debug, Clone, Copy)]
+pub struct RunSetup<T> {
+    pub(crate) plant: Plant<T>,
+    pub(crate) params: [LoopParams<T>; 6],
+    pub(crate) scenario: Scenario,
+    pub(crate) dt: T,
+    pub(crate) steps: u32,
+    pub(crate) mass: T,
+    pub(crate) hover_thrust: T,
+    pub(crate) min_thrust: T,
+    /// -1 when the altitude loop tracks -z (height), +1 for the literal z-down reading.
+    pub(crate) altitude_sign: T,
+    pub(crate) feedforward: bool,
+    pub(crate) mixing: OuterMixing,
+    pub(crate) outer_thrust: OuterThrust,
+    pub(crate) derivative: Derivative,
+    pub(crate) rates: RateSource,
+    pub(crate) update: ControlUpdate,
+    pub(crate) max_position: T,
+    pub(crate) max_velocity: T,
+    pub(crate) max_tilt: T,
+    pub(crate) max_rate: T,
+    /// Step sizes (x, y, altitude, psi) of the step scenario.
+    pub(crate) step_size: [T; 4],
+    /// Added to the scenario's initial state.
+    pub(crate) initial_offset: [f64; N_STATES],
+    /// The instance's gust, turbulence and sensor noise.
+    pub(crate) disturbance: Disturbance,
+    /// sim.dt in f64 (disturbance times are computed in f64 on every CPU path).
+    pub(crate) dt64: f64,
+    /// The controller updates every `stride` steps (ZOH; 1: every step).
+    pub(crate) stride: u32,
+    /// The rotor-limit stage, when `[rotors]` is enabled.
+    pub(crate) rotors: Option<RotorStage<T>>,
+    /// The motor lag, when `rotors.time_constant` > 0.
+    pub(crate) motor_lag: Option<MotorLag<T>>,
+    /// The first sample of the oscillation window.
+    pub(crate) osc_from: u32,
+}
+
+impl<T: Real> RunSetup<T> {
+    pub fn new(
+        physics: &Physics,
+        genome: &[f64; GENOME_LEN],
+        instance: impl Into<Instance>,
+    ) -> Self {
+        Self::for_lanes(physics, &[genome], &instance.into())
+    }
+
+    /// The setup with genome i in lane i; lanes beyond `genomes.len()` repeat the last one
+    /// (padding whose results are discarded).
+    pub(crate) fn for_lanes(
+        physics: &Physics,
+        genomes: &[&[f64; GENOME_LEN]],
+        instance: &Instance,
+    ) -> Self {
+        let scenario = instance.scenario;
+        assert!(!genomes.is_empty() && genomes.len() <= T::LANES);
+        // The mu as [`LoopParams`] hold them, scaled in f64 before rounding.
+        let scale = |p: usize| {
+            if MU.contains(&p) {
+                mu_scale::<T>()
+            } else {
+                1.0
+            }
+        };
+        let gene = |l: usize, p: usize| {
+            T::from_lanes(|i| genomes[i.min(genomes.len() - 1)][l * 12 + p] * scale(p))
+        };
+        let r = &physics.reading;
+        let v = &physics.vehicle;
+        let d = &physics.divergence;
+        let flown = instance.vehicle(v);
+        let steps = physics.sim.steps_for(scenario);
+        let window = (physics.oscillation.window / physics.sim.dt).round() as u32;
+        RunSetup {
+            plant: Plant::new(&flown, &instance.wind(&physics.wind)),
+            params: std::array::from_fn(|l| std::array::from_fn(|p| gene(l, p))),
+            scenario,
+            dt: T::c(physics.sim.dt),
+            steps,
+            mass: T::c(v.mass),
+            hover_thrust: T::c(v.hover_thrust()),
+            min_thrust: T::c(r.min_thrust_fraction * v.hover_thrust()),
+            altitude_sign: T::c(r.altitude.factor()),
+            feedforward: r.thrust_feedforward,
+            mixing: r.outer_mixing,
+            outer_thrust: r.outer_thrust,
+            derivative: r.derivative,
+            rates: r.rates,
+            update: r.control_update,
+            max_position: T::c(d.max_position),
+            max_velocity: T::c(d.max_velocity),
+            max_tilt: T::c(d.max_tilt),
+            max_rate: T::c(d.max_rate),
+            step_size: instance.step.map(T::c),
+            initial_offset: instance.initial_offset,
+            disturbance: Disturbance::new(instance, physics.sim.dt),
+            dt64: physics.sim.dt,
+            stride: instance.control_stride(physics.sim.dt),
+            rotors: physics
+                .rotors
+                .enabled
+                .then(|| RotorStage::new(&flown, flown.arm_length, &physics.rotors)),
+            motor_lag: (physics.rotors.enabled && physics.rotors.time_constant > 0.0)
+                .then(|| MotorLag::new(physics.rotors.time_constant, physics.sim.dt)),
+            osc_from: steps.saturating_sub(window).max(1),
+        }
+    }
+
+    /// The reference at time t (the step scenario with this instance's step sizes).
+    #[inline(always)]
+    pub(crate) fn reference(&self, t: T) -> Reference<T> {
+        if self.scenario == Scenario::Step {
+            Reference {
+                value: self.step_size,
+                rate: [T::zero(); 4],
+            }
+        } else {
+            self.scenario.reference(t)
+        }
+    }
+
+    /// The actuation the plant receives: the command, through the rotor limits if any.
+    #[inline(always)]
+    pub(crate) fn actuate(&self, command: &Actuation<T>) -> Actuation<T> {
+        match &self.rotors {
+            Some(r) => r.limit(command),
+            None => *command,
+        }
+    }
+
+    /// Per loop, the difference between the true and the measured error that sensor
+    /// noise makes: e_true = e_measured + this (position, altitude and psi loops measure one
+    /// state each; phi and theta compare with set-points formed from measured states).
+    #[inline(always)]
+    pub(super) fn noise_in_errors(&self, noise: &[f64; N_STATES]) -> [T; 6] {
+        [
+            T::c(noise[idx::X]),
+            T::c(noise[idx::Y]),
+            self.altitude_sign * T::c(noise[idx::Z]),
+            T::c(noise[idx::PHI]),
+            T::c(noise[idx::THETA]),
+            T::c(noise[idx::PSI]),
+        ]
+    }
+
+    /// The initial plant state of a scenario (tracked outputs at their initial values, at rest).
+    pub(crate) fn initial_state(&self) -> [T; N_STATES] {
+        let p = self.scenario.initial_position();
+        let mut s = [T::zero(); N_STATES];
+        s[idx::X] = T::c(p[0]);
+        s[idx::Y] = T::c(p[1]);
+        s[idx::Z] = self.altitude_sign * T::c(p[2]);
+        for (si, &o) in s.iter_mut().zip(&self.initial_offset) {
+            if o != 0.0 {
+                *si += T::c(o);
+            }
+        }
+        s
+    }
+}
