@@ -11,7 +11,6 @@ pub mod health;
 pub mod history;
 pub mod markdown;
 pub mod plot;
-pub mod raster;
 pub mod robust;
 
 use crate::analysis::hurwitz::HurwitzReport;

@@ -8,15 +8,13 @@
 //!   it, so a curve that crosses itself (a trajectory's laps) loses the overlapping parts. We
 //!   draw it as short overlapping pieces instead.
 
+use super::font::FONT_BYTES;
 use ab_glyph::{point, Font, FontRef, ScaleFont};
 use plotters::backend::BitMapBackend;
 use plotters_backend::text_anchor::{HPos, VPos};
 use plotters_backend::{
     BackendColor, BackendCoord, BackendStyle, BackendTextStyle, DrawingBackend, DrawingErrorKind,
 };
-
-/// The embedded font.
-pub const FONT_BYTES: &[u8] = include_bytes!("fonts/DejaVuSans.ttf");
 
 fn font() -> &'static FontRef<'static> {
     static F: std::sync::OnceLock<FontRef<'static>> = std::sync::OnceLock::new();
@@ -26,12 +24,12 @@ fn font() -> &'static FontRef<'static> {
 /// Points per piece when a thick polyline is drawn piecewise.
 const PIECE: usize = 6;
 
-pub struct PngBackend<'a> {
+pub(super) struct PngBackend<'a> {
     inner: BitMapBackend<'a>,
 }
 
 impl<'a> PngBackend<'a> {
-    pub fn new(path: &'a std::path::Path, size: (u32, u32)) -> Self {
+    pub(super) fn new(path: &'a std::path::Path, size: (u32, u32)) -> Self {
         PngBackend {
             inner: BitMapBackend::new(path, size),
         }
