@@ -14,9 +14,10 @@ mod figures;
 
 pub use engine::{Dash, DrawResult, Figure, Fill, LegendEntry, Line, Panel};
 pub use figures::band::band_figure;
-pub use figures::cases::{step_figure, time_figure, trajectory_figure, write_all, STEP_FIGURES};
+pub use figures::cases::write_all;
+pub(crate) use figures::cases::STEP_FIGURES;
 pub use figures::controller_color;
-pub use figures::tuning::{convergence_figure, pareto_figure};
+pub(crate) use figures::tuning::pareto_figure;
 
 use plotters::drawing::DrawingAreaErrorKind;
 use plotters_backend::DrawingErrorKind;

@@ -57,7 +57,7 @@ fn step_window(ctrls: &[ControllerReport], axis: usize, horizon: f64) -> f64 {
 }
 
 /// The step-test figure of one axis: (a) the response with its reference, (b) the control.
-pub fn step_figure(ctrls: &[ControllerReport], physics: &Physics, axis: usize) -> Figure {
+pub(super) fn step_figure(ctrls: &[ControllerReport], physics: &Physics, axis: usize) -> Figure {
     let sign = altitude_sign(physics);
     let horizon = physics.sim.horizon_for(Scenario::Step);
     let t_end = step_window(ctrls, axis, horizon);
@@ -147,7 +147,11 @@ pub fn step_figure(ctrls: &[ControllerReport], physics: &Physics, axis: usize) -
 }
 
 /// A trajectory case in its x-y and x-altitude projections, with the reference.
-pub fn trajectory_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scenario) -> Figure {
+pub(super) fn trajectory_figure(
+    ctrls: &[ControllerReport],
+    physics: &Physics,
+    s: Scenario,
+) -> Figure {
     let sign = altitude_sign(physics);
     let mut xy = Vec::new();
     let mut xz = Vec::new();
@@ -232,7 +236,7 @@ pub fn trajectory_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scena
 
 /// A trajectory case against time: x, y and altitude with their references, the
 /// steady-state window shaded.
-pub fn time_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scenario) -> Figure {
+pub(super) fn time_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scenario) -> Figure {
     let sign = altitude_sign(physics);
     let horizon = physics.sim.horizon_for(s);
     let window = crate::report::steady_window(horizon);
@@ -288,7 +292,7 @@ pub fn time_figure(ctrls: &[ControllerReport], physics: &Physics, s: Scenario) -
 
 /// The step-test figures in the order [`write_all`] writes them (and the report shows them):
 /// file stem and the axis drawn.
-pub const STEP_FIGURES: [(&str, usize); 6] = [
+pub(crate) const STEP_FIGURES: [(&str, usize); 6] = [
     ("step_x", 0),
     ("step_y", 1),
     ("step_z", 2),

@@ -5,7 +5,7 @@ use crate::report::history::History;
 use plotters::style::RGBColor;
 
 /// The GA convergence curve: best and mean OPI per generation (log scale when positive).
-pub fn convergence_figure(h: &History) -> Figure {
+pub(super) fn convergence_figure(h: &History) -> Figure {
     let best: Vec<(f64, f64)> = h
         .rows
         .iter()
@@ -87,7 +87,10 @@ pub fn convergence_figure(h: &History) -> Figure {
 /// The NSGA-II front in the (J1, J2) plane: the front as a line through its members (each
 /// marked by a cross) and labelled points (the paper's controllers, the OPI-best member),
 /// each a larger cross in its own colour. Points off the data range widen the axes.
-pub fn pareto_figure(front: &[(f64, f64)], marks: &[(String, (f64, f64), RGBColor)]) -> Figure {
+pub(crate) fn pareto_figure(
+    front: &[(f64, f64)],
+    marks: &[(String, (f64, f64), RGBColor)],
+) -> Figure {
     let all: Vec<(f64, f64)> = front
         .iter()
         .copied()
