@@ -1,4 +1,4 @@
-//! The GPU evaluator: `shaders/evaluate.wgsl` on a wgpu device, f32, one invocation per
+//! The GPU evaluator: the kernel of `shaders/*.wgsl` on a wgpu device, f32, one invocation per
 //! (genome, scenario instance) pair in one grid (x: genomes, y: instances, so a workgroup
 //! flies one instance), long runs split over several dispatches.
 
@@ -372,7 +372,7 @@ pub fn instance_entry(physics: &Physics, inst: &Instance) -> InstanceEntry {
         osc_from: su.osc_from,
         ..InstanceEntry::zeroed()
     };
-    // sim.rs zoh_sample: the controller's period h = dt * stride, in f32.
+    // src/sim/mod.rs zoh_sample: the controller's period h = dt * stride, in f32.
     let h = su.dt * su.stride as f32;
     e.ctrl_half_dt = 0.5f32 * h;
     e.ctrl_inv_dt = 1.0f32 / h;

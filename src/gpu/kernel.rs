@@ -1,14 +1,38 @@
-//! The evaluation kernel: `shaders/evaluate.wgsl`'s module and bind-group layout, compiled
-//! once per context inside an error scope (a WGSL error is an `Err`, not a panic), and one
-//! pipeline per [`Variant`], built when a dispatch first needs it.
+//! The evaluation kernel: the module of `shaders/*.wgsl` (joined into [`EVALUATE_WGSL`]) and
+//! its bind-group layout, compiled once per context inside an error scope (a WGSL error is an
+//! `Err`, not a panic), and one pipeline per [`Variant`], built when a dispatch first needs it.
 
 use super::context::GpuContext;
 use super::layout::{InstanceEntry, Output, Params, State};
 use crate::model::scenario::Scenario;
 use std::num::NonZeroU64;
 
-/// The shader source (compiled into the binary).
-pub const EVALUATE_WGSL: &str = include_str!("../../shaders/evaluate.wgsl");
+/// Declares the kernel's source files, in the order they are joined.
+macro_rules! kernel_sources {
+    ($($file:literal),* $(,)?) => {
+        /// The shader source (compiled into the binary): the files of `shaders/` joined, each
+        /// the twin of a Rust module (`shaders/evaluate.wgsl` lists them).
+        pub const EVALUATE_WGSL: &str =
+            concat!($(include_str!(concat!("../../shaders/", $file))),*);
+
+        /// The files joined into [`EVALUATE_WGSL`], in order: (name under `shaders/`, text).
+        pub const EVALUATE_WGSL_FILES: &[(&str, &str)] =
+            &[$(($file, include_str!(concat!("../../shaders/", $file)))),*];
+    };
+}
+
+kernel_sources!(
+    "evaluate.wgsl",
+    "layout.wgsl",
+    "numerics.wgsl",
+    "controller.wgsl",
+    "plant.wgsl",
+    "philox.wgsl",
+    "disturbance.wgsl",
+    "scenario.wgsl",
+    "cascade.wgsl",
+    "step.wgsl",
+);
 
 /// Loop iterations one dispatch runs per invocation for `samples` samples: the sample loop is
 /// the shader's only loop (model, controllers, RK4 and costs are written out on vec3s), and
@@ -124,7 +148,7 @@ impl EvaluateKernel {
         let device = &ctx.device;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-            label: Some("evaluate.wgsl"),
+            label: Some("shaders/*.wgsl"),
             source: wgpu::ShaderSource::Wgsl(source.into()),
         });
         let layout = device.create_bind_group_layout(&wgpu::BindGroupLayoutDescriptor {
@@ -152,7 +176,9 @@ impl EvaluateKernel {
             immediate_size: 0,
         });
         if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(format!("shaders/evaluate.wgsl does not compile: {e}"));
+            return Err(format!(
+                "the evaluation shader (shaders/*.wgsl) does not compile: {e}"
+            ));
         }
         let mut kernel = EvaluateKernel {
             module,
@@ -190,7 +216,7 @@ impl EvaluateKernel {
                 });
             if let Some(e) = pollster::block_on(scope.pop()) {
                 return Err(format!(
-                    "shaders/evaluate.wgsl does not compile for {variant:?}: {e}"
+                    "the evaluation shader (shaders/*.wgsl) does not compile for {variant:?}: {e}"
                 ));
             }
             *slot = Some(pipeline);

@@ -1,6 +1,7 @@
-//! `#[repr(C)]` [`bytemuck::Pod`] twins of every struct `shaders/evaluate.wgsl` shares with
+//! `#[repr(C)]` [`bytemuck::Pod`] twins of every struct `shaders/layout.wgsl` shares with
 //! the host. Sizes and offsets are asserted at compile time here and checked against the
-//! shader's own layout (reflected with naga) by `layout_matches_shader` below.
+//! shader's own layout (reflected with naga) by `layout_matches_shader` in
+//! tests/it/gpu_layout.rs.
 //!
 //! WGSL rules that shape them: `vec4<f32>` is 16-byte aligned (written as `[f32; 4]` placed at
 //! multiples of 16), `f32`/`u32` are 4-byte aligned, and a struct's size is rounded up to

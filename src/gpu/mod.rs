@@ -1,5 +1,5 @@
 //! wgpu plumbing for the GPU evaluator: the context (created once), the kernel
-//! (`shaders/evaluate.wgsl`) and the host twins of the shader's structs.
+//! (`shaders/*.wgsl`) and the host twins of the shader's structs.
 //! The evaluator itself is [`crate::evaluator::GpuEvaluator`].
 
 pub mod context;

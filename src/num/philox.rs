@@ -1,5 +1,5 @@
 //! Philox4x32-10 (Salmon, Moraes, Dror & Shaw, SC'11): a counter-based generator, so a draw is a
-//! pure function of (key, counter). The CPU paths and `shaders/evaluate.wgsl` compute the same
+//! pure function of (key, counter). The CPU paths and `shaders/philox.wgsl` compute the same
 //! 32-bit words from (instance seed, step, block); the shader's copy splits the 32 x 32 -> 64
 //! multiplications into 16-bit halves because WGSL has no u64.
 

@@ -1,7 +1,7 @@
 //! The shader's numerical guards, run on the device on inputs that break unguarded code.
 //! lavapipe is forgiving (it returns 4.0 for pow(-2, 2)); real GPUs return NaN, so each
 //! probe below checks the guarded result itself, not merely that it is finite. The probe
-//! kernel is `shaders/evaluate.wgsl` plus one extra entry point that calls its functions on
+//! kernel is the evaluation shader (`EVALUATE_WGSL`) plus one extra entry point that calls its functions on
 //! inputs read from a buffer (so nothing is constant-folded).
 
 use quadtune::gpu::kernel::EVALUATE_WGSL;

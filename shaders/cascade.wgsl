@@ -1,0 +1,134 @@
+// cascade.wgsl: twin of src/sim/mod.rs control, zoh_sample and held_sample: the six NLPID
+// loops of the cascade at one sample.
+
+// Working copies of the integrator memory (private: the cascade updates them under zoh).
+var<private> ei_a: vec3<f32>;
+var<private> ei_b: vec3<f32>;
+var<private> ei_ca: vec3<f32>;
+var<private> ei_cb: vec3<f32>;
+var<private> ep_a: vec3<f32>;
+var<private> ep_b: vec3<f32>;
+
+struct Sample {
+    err_a: vec3<f32>,
+    err_b: vec3<f32>,
+    u_a: vec3<f32>, // U_x, U_y, f_t
+    u_b: vec3<f32>, // tau_x, tau_y, tau_z
+    sp: vec2<f32>,  // phi_de, theta_de
+}
+
+// What the law is fed: (e', integral of e) for three loops.
+struct Inputs {
+    ed: vec3<f32>,
+    ei: vec3<f32>,
+}
+
+// src/sim/mod.rs zoh_sample's closure for loops in half `h` (0: a, 1: b): trapezoid-updates
+// the integral (Kahan-compensated) with the new error, forms e', remembers e.
+fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
+    var prev = ep_a;
+    var sum = ei_a;
+    var carry = ei_ca;
+    if (h == 1u) {
+        prev = ep_b;
+        sum = ei_b;
+        carry = ei_cb;
+    }
+    var ed = rate;
+    // The controller's own period h = stride dt (h = dt without a control period).
+    if (!first) {
+        let k = kahan3(sum, carry, inst.ctrl_half_dt * (prev + e));
+        sum = k.s;
+        carry = k.c;
+    }
+    if (P.derivative == 1u) {
+        if (first) {
+            ed = vec3<f32>(0.0);
+        } else {
+            ed = (e - prev) * inst.ctrl_inv_dt;
+        }
+    }
+    if (h == 1u) {
+        ep_b = e;
+        ei_b = sum;
+        ei_cb = carry;
+    } else {
+        ep_a = e;
+        ei_a = sum;
+        ei_ca = carry;
+    }
+    return Inputs(ed, sum);
+}
+
+// src/sim/mod.rs control(): `zoh` = the zoh sample (updates the private integrator memory),
+// else every-stage (e' = measured rate, integrals given in ia, ib).
+fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: vec3<f32>) -> Sample {
+    let trig = k.trig;
+    var vel = s.vel;
+    var eul = s.rate;
+    if (P.rates == 0u) {
+        vel = k.vel;
+        eul = k.eul;
+    }
+    let rf = reference(t);
+    let sgn = P.altitude_sign;
+    // Outer loop (eq. 14) and altitude (eq. 7) on the measured output sgn * z. Errors are
+    // taken against the compensated state (x - carry): r - x_hi is exact near the set-point,
+    // and the carry restores the low bits f32 dropped, so late tiny errors keep their digits.
+    let e_a = vec3<f32>(
+        (rf.value.x - s.pos.x) + xc.pos.x,
+        (rf.value.y - s.pos.y) + xc.pos.y,
+        (rf.value.z - sgn * s.pos.z) + sgn * xc.pos.z,
+    );
+    let r_a = vec3<f32>(rf.rate.x - vel.x, rf.rate.y - vel.y, rf.rate.z - sgn * vel.z);
+    var in_a = Inputs(r_a, ia);
+    if (zoh) {
+        in_a = zoh_inputs(0u, e_a, r_a, first);
+    }
+    var u_a = nlpid3(0u, e_a, in_a.ed, in_a.ei);
+    if (P.feedforward == 1u) {
+        u_a.z += P.hover_thrust;
+    }
+    // Eq. 15: attitude set-points from U_x, U_y (division by a floored thrust).
+    var thrust = P.hover_thrust;
+    if (P.outer_thrust == 0u) {
+        thrust = max(u_a.z, P.min_thrust);
+    }
+    let g = P.mass / thrust;
+    let sp = trig.spsi;
+    let cp = trig.cpsi;
+    let ux = u_a.x;
+    let uy = u_a.y;
+    let phi_de = g * (-sp * ux + cp * uy);
+    var theta_de = g * (-cp * ux - sp * uy);
+    if (P.mixing == 1u) {
+        theta_de = g * (-sp * ux - cp * uy);
+    }
+    // Inner loop (eq. 8-10); the set-points' own rates are not differentiated.
+    let e_b = (vec3<f32>(phi_de, theta_de, rf.value.w) - s.eul) + xc.eul;
+    let r_b = vec3<f32>(-eul.x, -eul.y, rf.rate.w - eul.z);
+    var in_b = Inputs(r_b, ib);
+    if (zoh) {
+        in_b = zoh_inputs(1u, e_b, r_b, first);
+    }
+    let u_b = nlpid3(3u, e_b, in_b.ed, in_b.ei);
+    return Sample(e_a, e_b, u_a, u_b, vec2<f32>(phi_de, theta_de));
+}
+
+// The controller's held outputs and attitude set-points between updates.
+var<private> held_a: vec3<f32>;
+var<private> held_b: vec3<f32>;
+var<private> held_sp: vec2<f32>;
+
+// src/sim/mod.rs held_sample: the held outputs, and the true errors against the held set-points.
+fn held_sample(t: f32) -> Sample {
+    let rf = reference(t);
+    let sgn = P.altitude_sign;
+    let e_a = vec3<f32>(
+        (rf.value.x - x.pos.x) + xc.pos.x,
+        (rf.value.y - x.pos.y) + xc.pos.y,
+        (rf.value.z - sgn * x.pos.z) + sgn * xc.pos.z,
+    );
+    let e_b = (vec3<f32>(held_sp.x, held_sp.y, rf.value.w) - x.eul) + xc.eul;
+    return Sample(e_a, e_b, held_a, held_b, held_sp);
+}
