@@ -41,7 +41,7 @@ fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
         sum = k.s;
         carry = k.c;
     }
-    if (P.derivative == 1u) {
+    if (P.derivative == DERIVATIVE_ERROR_DIFFERENCE) {
         if (first) {
             ed = vec3<f32>(0.0);
         } else {
@@ -66,7 +66,7 @@ fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: 
     let trig = k.trig;
     var vel = s.vel;
     var eul = s.rate;
-    if (P.rates == 0u) {
+    if (P.rates == RATES_KINEMATIC) {
         vel = k.vel;
         eul = k.eul;
     }
@@ -86,12 +86,12 @@ fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: 
         in_a = zoh_inputs(0u, e_a, r_a, first);
     }
     var u_a = nlpid3(0u, e_a, in_a.ed, in_a.ei);
-    if (P.feedforward == 1u) {
+    if (P.feedforward == FEEDFORWARD_ON) {
         u_a.z += P.hover_thrust;
     }
     // Eq. 15: attitude set-points from U_x, U_y (division by a floored thrust).
     var thrust = P.hover_thrust;
-    if (P.outer_thrust == 0u) {
+    if (P.outer_thrust == OUTER_THRUST_LIVE) {
         thrust = max(u_a.z, P.min_thrust);
     }
     let g = P.mass / thrust;
@@ -101,7 +101,7 @@ fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: 
     let uy = u_a.y;
     let phi_de = g * (-sp * ux + cp * uy);
     var theta_de = g * (-cp * ux - sp * uy);
-    if (P.mixing == 1u) {
+    if (P.mixing == MIXING_PAPER_EQ15) {
         theta_de = g * (-sp * ux - cp * uy);
     }
     // Inner loop (eq. 8-10); the set-points' own rates are not differentiated.

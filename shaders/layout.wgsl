@@ -12,6 +12,18 @@ const F_NOISE: u32 = 4u;
 const F_ROTORS: u32 = 8u;
 const F_MOTOR_LAG: u32 = 16u;
 
+// The codes of Params' reading fields (src/sim/physics.rs `Reading`).
+const FEEDFORWARD_OFF: u32 = 0u;
+const FEEDFORWARD_ON: u32 = 1u;              // f_t = m g + PID
+const MIXING_EXACT_INVERSE: u32 = 0u;
+const MIXING_PAPER_EQ15: u32 = 1u;           // eq. 15 as printed
+const OUTER_THRUST_LIVE: u32 = 0u;           // the live (floored) f_t
+const OUTER_THRUST_HOVER: u32 = 1u;
+const DERIVATIVE_MEASURED_RATE: u32 = 0u;
+const DERIVATIVE_ERROR_DIFFERENCE: u32 = 1u;
+const RATES_KINEMATIC: u32 = 0u;             // kinematic output rates
+const RATES_BODY_STATES: u32 = 1u;           // the body-frame states u..r
+
 // What every instance shares (the controller's nominal m, the reading, dt, the bounds).
 struct Params {
     gravity: f32,
@@ -27,15 +39,15 @@ struct Params {
     max_velocity: f32,
     max_tilt: f32,
     max_rate: f32,
-    feedforward: u32,    // 1: f_t = m g + PID
-    mixing: u32,         // 0: exact inverse, 1: eq. 15 as printed
-    outer_thrust: u32,   // 0: live (floored), 1: hover
-    derivative: u32,     // 0: measured rate, 1: error difference
+    feedforward: u32,    // FEEDFORWARD_*
+    mixing: u32,         // MIXING_*
+    outer_thrust: u32,   // OUTER_THRUST_*
+    derivative: u32,     // DERIVATIVE_*
     n_genomes: u32,      // genomes in this chunk (gid.x)
     n_instances: u32,    // scenario instances (gid.y)
     samples_per_dispatch: u32,
     one: f32,            // 1.0, opaque to the compiler: keeps Kahan compensation alive
-    rates: u32,          // 0: kinematic output rates, 1: body-frame states u..r
+    rates: u32,          // RATES_*
     _pad0: u32,
     _pad1: u32,
 }
@@ -77,7 +89,7 @@ struct InstanceEntry {
     rotor_max_sq: f32,
     motor_decay: f32,       // src/model/mod.rs MotorLag: exp(-dt / tau) and (1 - decay) tau / dt
     motor_mean: f32,
-    code: u32,              // 0 step, 1 circle, 2 helix, 3 square
+    code: u32,              // SCENARIO_* (scenario.wgsl)
     steps: u32,             // N: samples k = 0..=N, N plant steps
     stride: u32,            // the controller updates every stride samples
     osc_from: u32,          // the first sample of the oscillation window

@@ -8,8 +8,10 @@ use crate::gpu::kernel::{
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
 };
 use crate::gpu::layout::{
-    InstanceEntry, Output, Params, State, F_GUST, F_MOTOR_LAG, F_NOISE, F_ROTORS, F_TURBULENCE,
-    GENOME_FLOATS, OUT_MAGIC, WORKGROUP_SIZE,
+    InstanceEntry, Output, Params, State, DERIVATIVE_ERROR_DIFFERENCE, DERIVATIVE_MEASURED_RATE,
+    FEEDFORWARD_OFF, FEEDFORWARD_ON, F_GUST, F_MOTOR_LAG, F_NOISE, F_ROTORS, F_TURBULENCE,
+    GENOME_FLOATS, MIXING_EXACT_INVERSE, MIXING_PAPER_EQ15, OUTER_THRUST_HOVER, OUTER_THRUST_LIVE,
+    OUT_MAGIC, RATES_BODY_STATES, RATES_KINEMATIC, WORKGROUP_SIZE,
 };
 use crate::gpu::{AdapterPolicy, GpuContext};
 use crate::instances::Instance;
@@ -318,26 +320,30 @@ pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
         max_velocity: su.max_velocity,
         max_tilt: su.max_tilt,
         max_rate: su.max_rate,
-        feedforward: su.feedforward as u32,
+        feedforward: if su.feedforward {
+            FEEDFORWARD_ON
+        } else {
+            FEEDFORWARD_OFF
+        },
         mixing: match su.mixing {
-            OuterMixing::ExactInverse => 0,
-            OuterMixing::PaperEq15 => 1,
+            OuterMixing::ExactInverse => MIXING_EXACT_INVERSE,
+            OuterMixing::PaperEq15 => MIXING_PAPER_EQ15,
         },
         outer_thrust: match su.outer_thrust {
-            OuterThrust::Live => 0,
-            OuterThrust::Hover => 1,
+            OuterThrust::Live => OUTER_THRUST_LIVE,
+            OuterThrust::Hover => OUTER_THRUST_HOVER,
         },
         derivative: match su.derivative {
-            Derivative::MeasuredRate => 0,
-            Derivative::ErrorDifference => 1,
+            Derivative::MeasuredRate => DERIVATIVE_MEASURED_RATE,
+            Derivative::ErrorDifference => DERIVATIVE_ERROR_DIFFERENCE,
         },
         n_genomes: 0,
         n_instances: 0,
         samples_per_dispatch,
         one: 1.0,
         rates: match su.rates {
-            RateSource::Kinematic => 0,
-            RateSource::BodyStates => 1,
+            RateSource::Kinematic => RATES_KINEMATIC,
+            RateSource::BodyStates => RATES_BODY_STATES,
         },
         _pad0: 0,
         _pad1: 0,

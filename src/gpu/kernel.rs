@@ -103,7 +103,8 @@ impl Variant {
             | (self.square as usize) << 4
     }
 
-    fn constants(self) -> [(&'static str, f64); 5] {
+    /// The values of the shader's `override` constants for this variant (0 or 1).
+    pub fn constants(self) -> [(&'static str, f64); 5] {
         let f = |b: bool| if b { 1.0 } else { 0.0 };
         [
             ("EVERY_STAGE", f(self.every_stage)),

@@ -52,6 +52,22 @@ pub struct Params {
     pub _pad1: u32,
 }
 
+/// [`Params::feedforward`]: f_t without / with the hover thrust m g added.
+pub const FEEDFORWARD_OFF: u32 = 0;
+pub const FEEDFORWARD_ON: u32 = 1;
+/// [`Params::mixing`] of [`OuterMixing`](crate::sim::physics::OuterMixing).
+pub const MIXING_EXACT_INVERSE: u32 = 0;
+pub const MIXING_PAPER_EQ15: u32 = 1;
+/// [`Params::outer_thrust`] of [`OuterThrust`](crate::sim::physics::OuterThrust).
+pub const OUTER_THRUST_LIVE: u32 = 0;
+pub const OUTER_THRUST_HOVER: u32 = 1;
+/// [`Params::derivative`] of [`Derivative`](crate::sim::physics::Derivative).
+pub const DERIVATIVE_MEASURED_RATE: u32 = 0;
+pub const DERIVATIVE_ERROR_DIFFERENCE: u32 = 1;
+/// [`Params::rates`] of [`RateSource`](crate::sim::physics::RateSource).
+pub const RATES_KINEMATIC: u32 = 0;
+pub const RATES_BODY_STATES: u32 = 1;
+
 /// Bits of [`InstanceEntry::flags`]: which disturbance paths an instance runs.
 pub const F_GUST: u32 = 1;
 pub const F_TURBULENCE: u32 = 2;

@@ -29,6 +29,14 @@ pub const ALL_SCENARIOS: [Scenario; 4] = [
 pub const CIRCLE_RATE: f64 = 0.1 * std::f64::consts::PI;
 /// The circle and helix start at this time, s; before it x and y references are zero.
 pub const CIRCLE_START: f64 = 5.0;
+/// The helix's climb rate, m/s (z = 0.2 t).
+pub const HELIX_CLIMB_RATE: f64 = 0.2;
+/// The square's x reference is u(t - SQUARE_X_ON) - u(t - SQUARE_X_OFF), s.
+pub const SQUARE_X_ON: f64 = 10.0;
+pub const SQUARE_X_OFF: f64 = 50.0;
+/// The square's y reference is u(t - SQUARE_Y_ON) - u(t - SQUARE_Y_OFF), s.
+pub const SQUARE_Y_ON: f64 = 30.0;
+pub const SQUARE_Y_OFF: f64 = 70.0;
 
 /// Reference values and their time derivatives for the four tracked outputs.
 #[derive(Debug, Clone, Copy, PartialEq)]
@@ -49,7 +57,7 @@ impl Scenario {
         }
     }
 
-    /// Index used in the GPU scenario table.
+    /// Index used in the GPU scenario table (the shader's `SCENARIO_*`).
     pub fn code(&self) -> u32 {
         match self {
             Scenario::Step => 0,
@@ -102,7 +110,7 @@ impl Scenario {
                     (zero, zero, zero, zero)
                 };
                 let (z, dz) = if *self == Scenario::Helix {
-                    (T::c(0.2) * t, T::c(0.2))
+                    (T::c(HELIX_CLIMB_RATE) * t, T::c(HELIX_CLIMB_RATE))
                 } else {
                     (one, zero)
                 };
@@ -112,7 +120,12 @@ impl Scenario {
                 }
             }
             Scenario::Square => Reference {
-                value: [step(10.0) - step(50.0), step(30.0) - step(70.0), one, one],
+                value: [
+                    step(SQUARE_X_ON) - step(SQUARE_X_OFF),
+                    step(SQUARE_Y_ON) - step(SQUARE_Y_OFF),
+                    one,
+                    one,
+                ],
                 rate: [zero; 4],
             },
         }

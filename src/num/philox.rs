@@ -3,10 +3,12 @@
 //! 32-bit words from (instance seed, step, block); the shader's copy splits the 32 x 32 -> 64
 //! multiplications into 16-bit halves because WGSL has no u64.
 
-const M0: u32 = 0xD251_1F53;
-const M1: u32 = 0xCD9E_8D57;
-const W0: u32 = 0x9E37_79B9;
-const W1: u32 = 0xBB67_AE85;
+/// The round multipliers (Salmon et al.'s PHILOX_M4x32_0 and _1).
+pub const M0: u32 = 0xD251_1F53;
+pub const M1: u32 = 0xCD9E_8D57;
+/// The Weyl key increments (PHILOX_W32_0 and _1: the golden ratio and sqrt(3) - 1).
+pub const W0: u32 = 0x9E37_79B9;
+pub const W1: u32 = 0xBB67_AE85;
 
 #[inline(always)]
 fn mulhilo(a: u32, b: u32) -> (u32, u32) {

@@ -10,6 +10,7 @@ mod ga_cli;
 mod ga_operators;
 mod ga_tune;
 mod gpu_cli;
+mod gpu_constants;
 mod gpu_guards;
 mod gpu_instances;
 mod gpu_layout;
