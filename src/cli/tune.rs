@@ -361,8 +361,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
             eprintln!("warning: cannot catch Ctrl-C: {e}");
         }
     }
-    let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)?;
     let t = &cfg.tune;
     let scen = [quadtune::tuning::problem::scored_on(&cfg)];
     eprintln!(

@@ -3,6 +3,7 @@
 //! flies one instance), long runs split over several dispatches.
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
+use crate::gpu::error::{GpuError, WgpuError};
 use crate::gpu::kernel::{
     loop_iterations_per_dispatch, EvaluateKernel, Variant, DEFAULT_SAMPLES_PER_DISPATCH,
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
@@ -133,14 +134,14 @@ pub struct GpuEvaluator {
 impl GpuEvaluator {
     /// On the best adapter the policy allows.
     pub fn with_policy(policy: AdapterPolicy, options: GpuOptions) -> Result<Self, EvalError> {
-        let ctx = GpuContext::new(policy).map_err(|e| EvalError::Gpu(e.to_string()))?;
+        let ctx = GpuContext::new(policy).map_err(GpuError::from)?;
         Self::new(Arc::new(ctx), options)
     }
 
     /// On an existing context (compiles the shader module and the nominal pipeline once; the
     /// other variants when a batch first needs them).
     pub fn new(ctx: Arc<GpuContext>, options: GpuOptions) -> Result<Self, EvalError> {
-        let kernel = EvaluateKernel::new(&ctx).map_err(EvalError::Gpu)?;
+        let kernel = EvaluateKernel::new(&ctx)?;
         let mut ev = GpuEvaluator {
             ctx,
             kernel,
@@ -459,7 +460,7 @@ impl GpuEvaluator {
         genomes: &[Genome],
         instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError> {
-        self.ctx.check_health().map_err(EvalError::Gpu)?;
+        self.ctx.check_health()?;
         if genomes.is_empty() {
             return Ok(Vec::new());
         }
@@ -492,11 +493,7 @@ impl GpuEvaluator {
             Variant::for_instances(every_stage, &entries)
         };
         let ctx = self.ctx.clone();
-        let pipeline = self
-            .kernel
-            .pipeline(&ctx, variant)
-            .map_err(EvalError::Gpu)?
-            .clone();
+        let pipeline = self.kernel.pipeline(&ctx, variant)?.clone();
         let b = self.buffers.as_ref().expect("buffers built");
         let (device, queue) = (&ctx.device, &ctx.queue);
         queue.write_buffer(&b.instances, 0, bytemuck::cast_slice(&entries));
@@ -545,23 +542,22 @@ impl GpuEvaluator {
             });
             let polled = device.poll(wgpu::PollType::wait_indefinitely());
             if let Some(e) = pollster::block_on(scope.pop()) {
-                return Err(EvalError::Gpu(format!("evaluation failed: {e}")));
+                return Err(GpuError::Dispatch {
+                    source: WgpuError(e),
+                }
+                .into());
             }
-            polled.map_err(|e| EvalError::Gpu(format!("waiting for the device: {e}")))?;
-            ctx.check_health().map_err(EvalError::Gpu)?;
+            polled.map_err(|source| GpuError::Poll { source })?;
+            ctx.check_health()?;
             match rx.recv() {
                 Ok(Ok(())) => {}
-                Ok(Err(e)) => return Err(EvalError::Gpu(format!("reading results back: {e}"))),
-                Err(_) => {
-                    return Err(EvalError::Gpu(
-                        "reading results back: the map callback never ran".into(),
-                    ))
-                }
+                Ok(Err(source)) => return Err(GpuError::Map { source }.into()),
+                Err(_) => return Err(GpuError::MapCallbackLost.into()),
             }
             let outputs: Vec<Output> = {
                 let view = slice
                     .get_mapped_range()
-                    .map_err(|e| EvalError::Gpu(format!("reading results back: {e}")))?;
+                    .map_err(|source| GpuError::MappedRange { source })?;
                 bytemuck::cast_slice(&view).to_vec()
             };
             b.staging.unmap();
@@ -604,18 +600,23 @@ fn costs_of(
     spd: u32,
     dispatches: u32,
 ) -> Result<RunCosts, EvalError> {
-    let scen = scenario.name();
     if o.magic != OUT_MAGIC {
-        return Err(EvalError::Gpu(format!(
-            "output of genome {g} on instance {j} ({scen}) was not written by the shader \
-             (still poisoned)"
-        )));
+        return Err(GpuError::Unwritten {
+            genome: g,
+            instance: j,
+            scenario,
+        }
+        .into());
     }
     if o.dispatches != dispatches {
-        return Err(EvalError::Gpu(format!(
-            "genome {g} on instance {j} ({scen}): {} of {dispatches} dispatches ran",
-            o.dispatches
-        )));
+        return Err(GpuError::MissingDispatches {
+            genome: g,
+            instance: j,
+            scenario,
+            ran: o.dispatches,
+            expected: dispatches,
+        }
+        .into());
     }
     let diverged = o.diverged != 0;
     let samples_ok = if diverged {
@@ -624,15 +625,16 @@ fn costs_of(
         o.sample == e.steps + 1
     };
     if !samples_ok {
-        return Err(EvalError::Gpu(format!(
-            "step mismatch: genome {g} on instance {j} ({scen}) took {} samples, expected {} \
-             ({} steps{}); the shader loop was cut short (lavapipe stops loops after \
-             {LAVAPIPE_LOOP_LIMIT} iterations; samples_per_dispatch = {spd})",
-            o.sample,
-            e.steps + 1,
-            e.steps,
-            if diverged { ", diverged" } else { "" },
-        )));
+        return Err(GpuError::StepMismatch {
+            genome: g,
+            instance: j,
+            scenario,
+            samples: o.sample,
+            steps: e.steps,
+            diverged,
+            samples_per_dispatch: spd,
+        }
+        .into());
     }
     Ok(RunCosts::score(
         physics,

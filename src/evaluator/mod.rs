@@ -22,8 +22,9 @@ pub type Genome = [f64; GENOME_LEN];
 pub enum EvalError {
     #[error("invalid input: {0}")]
     Invalid(String),
-    #[error("GPU: {0}")]
-    Gpu(String),
+    /// The GPU path failed (its message; a wgpu error underneath is its source).
+    #[error(transparent)]
+    Gpu(#[from] crate::gpu::GpuError),
 }
 
 /// Scores every (genome, scenario instance) pair.
@@ -155,7 +156,7 @@ pub fn make_evaluator(
         Backend::Auto => {
             let options = GpuOptions::from_env()?;
             let gpu = auto_context()
-                .map_err(|e| EvalError::Gpu(e.to_string()))
+                .map_err(|e| EvalError::Gpu(e.into()))
                 .and_then(|ctx| GpuEvaluator::new(std::sync::Arc::new(ctx), options));
             // Said once per process, however many evaluators a command builds.
             static NOTE: std::sync::Once = std::sync::Once::new();
@@ -168,9 +169,10 @@ pub fn make_evaluator(
                     NOTE.call_once(|| {
                         eprintln!(
                             "note: --backend auto is using the CPU evaluator ({}) because no \
-                             hardware GPU is usable: {e}; --backend gpu uses a software \
+                             hardware GPU is usable: {}; --backend gpu uses a software \
                              adapter if there is one",
-                            cpu.name()
+                            cpu.name(),
+                            crate::gpu::error::WithSources(&e)
                         )
                     });
                     Ok(Box::new(cpu))

@@ -1,6 +1,7 @@
 //! The wgpu context: instance, adapter, device and queue, created once and shared by every
 //! kernel and evaluation.
 
+use super::error::GpuError;
 use std::sync::{Arc, Mutex};
 
 /// Environment variable that restricts adapter choice to names containing its value
@@ -264,16 +265,21 @@ impl GpuContext {
         })
     }
 
-    /// An error if the device was lost or reported an error nobody captured.
-    pub fn check_health(&self) -> Result<(), String> {
-        if let Some(m) = self.lost.lock().ok().and_then(|l| l.clone()) {
-            return Err(format!("device lost on {}: {m}", self.summary.name));
+    /// An error if the device was lost ([`GpuError::DeviceLost`]) or reported errors nobody
+    /// captured ([`GpuError::Uncaptured`], which clears them).
+    pub fn check_health(&self) -> Result<(), GpuError> {
+        if let Some(message) = self.lost.lock().ok().and_then(|l| l.clone()) {
+            return Err(GpuError::DeviceLost {
+                adapter: self.summary.name.clone(),
+                message,
+            });
         }
         if let Ok(mut u) = self.uncaptured.lock() {
             if !u.is_empty() {
-                let all = u.join("; ");
-                u.clear();
-                return Err(format!("device error on {}: {all}", self.summary.name));
+                return Err(GpuError::Uncaptured {
+                    adapter: self.summary.name.clone(),
+                    errors: std::mem::take(&mut *u),
+                });
             }
         }
         Ok(())

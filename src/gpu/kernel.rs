@@ -3,6 +3,7 @@
 //! `Err`, not a panic), and one pipeline per [`Variant`], built when a dispatch first needs it.
 
 use super::context::GpuContext;
+use super::error::{GpuError, WgpuError};
 use super::layout::{InstanceEntry, Output, Params, State};
 use crate::model::scenario::Scenario;
 use std::num::NonZeroU64;
@@ -140,12 +141,12 @@ fn storage(binding: u32, read_only: bool, min: u64) -> wgpu::BindGroupLayoutEntr
 
 impl EvaluateKernel {
     /// Compiles `EVALUATE_WGSL`.
-    pub fn new(ctx: &GpuContext) -> Result<Self, String> {
+    pub fn new(ctx: &GpuContext) -> Result<Self, GpuError> {
         Self::from_source(ctx, EVALUATE_WGSL)
     }
 
     /// Compiles a kernel from source (tests feed broken WGSL here).
-    pub fn from_source(ctx: &GpuContext, source: &str) -> Result<Self, String> {
+    pub fn from_source(ctx: &GpuContext, source: &str) -> Result<Self, GpuError> {
         let device = &ctx.device;
         let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
         let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
@@ -177,9 +178,10 @@ impl EvaluateKernel {
             immediate_size: 0,
         });
         if let Some(e) = pollster::block_on(scope.pop()) {
-            return Err(format!(
-                "the evaluation shader (shaders/*.wgsl) does not compile: {e}"
-            ));
+            return Err(GpuError::ShaderCompile {
+                variant: None,
+                source: WgpuError(e),
+            });
         }
         let mut kernel = EvaluateKernel {
             module,
@@ -198,7 +200,7 @@ impl EvaluateKernel {
         &mut self,
         ctx: &GpuContext,
         variant: Variant,
-    ) -> Result<&wgpu::ComputePipeline, String> {
+    ) -> Result<&wgpu::ComputePipeline, GpuError> {
         let slot = &mut self.pipelines[variant.index()];
         if slot.is_none() {
             let scope = ctx.device.push_error_scope(wgpu::ErrorFilter::Validation);
@@ -216,9 +218,10 @@ impl EvaluateKernel {
                     cache: None,
                 });
             if let Some(e) = pollster::block_on(scope.pop()) {
-                return Err(format!(
-                    "the evaluation shader (shaders/*.wgsl) does not compile for {variant:?}: {e}"
-                ));
+                return Err(GpuError::ShaderCompile {
+                    variant: Some(variant),
+                    source: WgpuError(e),
+                });
             }
             *slot = Some(pipeline);
         }

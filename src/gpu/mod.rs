@@ -3,10 +3,12 @@
 //! The evaluator itself is [`crate::evaluator::GpuEvaluator`].
 
 pub mod context;
+pub mod error;
 pub mod kernel;
 pub mod layout;
 
 pub use context::{list_adapters, AdapterPolicy, AdapterSummary, ContextError, GpuContext};
+pub use error::GpuError;
 
 use std::sync::{Arc, OnceLock};
 
@@ -15,12 +17,8 @@ use std::sync::{Arc, OnceLock};
 /// variable is set (CI must not skip the GPU path silently).
 #[doc(hidden)]
 pub fn test_context(test: &str) -> Option<Arc<GpuContext>> {
-    static CTX: OnceLock<Result<Arc<GpuContext>, String>> = OnceLock::new();
-    let r = CTX.get_or_init(|| {
-        GpuContext::new(AdapterPolicy::Any)
-            .map(Arc::new)
-            .map_err(|e| e.to_string())
-    });
+    static CTX: OnceLock<Result<Arc<GpuContext>, ContextError>> = OnceLock::new();
+    let r = CTX.get_or_init(|| GpuContext::new(AdapterPolicy::Any).map(Arc::new));
     match r {
         Ok(c) => Some(c.clone()),
         Err(e) => {

@@ -50,8 +50,7 @@ pub fn run<'a>(
     observers: Vec<Box<dyn Observer<AnyState> + 'a>>,
 ) -> anyhow::Result<Outcome> {
     cfg.validate()?;
-    let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)
-        .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)?;
     run_with(cfg, dir, resume, stop, observers, evaluator)
 }
 

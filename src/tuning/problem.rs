@@ -231,7 +231,7 @@ impl Problem for QuadProblem {
         let costs = self
             .evaluator
             .evaluate(&self.physics, &genomes, &self.runs)
-            .map_err(|e| anyhow::anyhow!("evaluation failed: {e}"))?;
+            .map_err(|e| anyhow::Error::new(e).context("evaluation failed"))?;
         anyhow::ensure!(
             costs.len() == genomes.len() * n,
             "the evaluator returned {} costs for {} runs",

@@ -9,8 +9,9 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::parity::*;
-use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions};
-use quadtune::gpu::test_context;
+use quadtune::evaluator::{EvalError, Evaluator, Genome, GpuEvaluator, GpuOptions};
+use quadtune::gpu::error::WithSources;
+use quadtune::gpu::{test_context, GpuError};
 use quadtune::instances::Instance;
 use quadtune::model::controller::GENOME_LEN;
 use quadtune::model::scenario::{Scenario, ALL_SCENARIOS};
@@ -333,6 +334,10 @@ fn output_poisoned_and_checked() {
     let e = g
         .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
         .expect_err("poisoned outputs must be an error");
+    assert!(
+        matches!(e, EvalError::Gpu(GpuError::Unwritten { .. })),
+        "{e:?}"
+    );
     assert!(e.to_string().contains("poisoned"), "{e}");
     g.set_options(GpuOptions {
         samples_per_dispatch: 300,
@@ -343,6 +348,17 @@ fn output_poisoned_and_checked() {
     let e = g
         .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
         .expect_err("a missing dispatch must be an error");
+    assert!(
+        matches!(
+            e,
+            EvalError::Gpu(GpuError::MissingDispatches {
+                ran: 2,
+                expected,
+                ..
+            }) if expected > 2
+        ),
+        "{e:?}"
+    );
     assert!(e.to_string().contains("dispatches ran"), "{e}");
     g.set_options(opts).unwrap();
     let again = g
@@ -408,6 +424,10 @@ fn dispatch_split_is_required() {
     match unsplit {
         Err(e) => {
             eprintln!("unsplit run rejected: {e}");
+            assert!(
+                matches!(e, EvalError::Gpu(GpuError::StepMismatch { .. })),
+                "{e:?}"
+            );
             assert!(e.to_string().contains("step mismatch"), "{e}");
         }
         Ok(r) => {
@@ -463,9 +483,46 @@ fn wgsl_error_is_an_error() {
     let broken = quadtune::gpu::kernel::EVALUATE_WGSL.replace("fn main(", "fn main(((");
     let e = quadtune::gpu::kernel::EvaluateKernel::from_source(&ctx, &broken)
         .expect_err("broken WGSL compiled");
-    assert!(e.contains("does not compile"), "{e}");
+    assert!(
+        matches!(e, GpuError::ShaderCompile { variant: None, .. }),
+        "{e:?}"
+    );
+    assert!(e.to_string().contains("does not compile"), "{e}");
+    // The chain ends in wgpu's message, which names the broken line.
+    let chain = WithSources(&e).to_string();
+    assert!(chain.contains("fn main((("), "{chain}");
     // The context is still usable afterwards.
     quadtune::gpu::kernel::EvaluateKernel::new(&ctx).expect("good WGSL compiles");
+}
+
+/// A GPU error's chain names each cause once: the evaluator's error is the GPU error itself
+/// (no prefix that repeats it), a wgpu error underneath is its source, and a context error
+/// carries no source. Needs no adapter.
+#[test]
+fn gpu_errors_chain_each_message_once() {
+    let poll = EvalError::from(GpuError::Poll {
+        source: wgpu::PollError::Timeout,
+    });
+    assert_eq!(poll.to_string(), "waiting for the device");
+    let timeout = wgpu::PollError::Timeout.to_string();
+    assert_eq!(
+        WithSources(&poll).to_string(),
+        format!("waiting for the device: {timeout}")
+    );
+    assert_eq!(
+        format!("{:#}", anyhow::Error::from(poll)),
+        format!("waiting for the device: {timeout}")
+    );
+    let none = quadtune::gpu::ContextError::NoAdapter {
+        found: Vec::new(),
+        policy: quadtune::gpu::AdapterPolicy::Any,
+        filter: None,
+    };
+    let text = none.to_string();
+    let e = EvalError::from(GpuError::from(none));
+    assert_eq!(e.to_string(), text);
+    assert!(std::error::Error::source(&e).is_none(), "{e:?}");
+    assert_eq!(format!("{:#}", anyhow::Error::from(e)), text);
 }
 
 /// A lost device is an error on the next evaluation, not a panic or stale numbers.
@@ -488,6 +545,10 @@ fn device_loss_is_an_error() {
         .evaluate(&ph, &[genome], &Instance::nominal_set(&[Scenario::Step]))
         .expect_err("a destroyed device evaluated");
     eprintln!("after device loss: {e}");
+    assert!(
+        matches!(e, EvalError::Gpu(GpuError::DeviceLost { .. })),
+        "{e:?}"
+    );
 }
 
 /// A GA re-scores fewer genomes some generations (elites and duplicates are skipped): smaller
