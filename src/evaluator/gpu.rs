@@ -1,16 +1,19 @@
-//! The GPU evaluator: `shaders/evaluate.wgsl` on a wgpu device, f32, one invocation per
+//! The GPU evaluator: the kernel of `shaders/*.wgsl` on a wgpu device, f32, one invocation per
 //! (genome, scenario instance) pair in one grid (x: genomes, y: instances, so a workgroup
 //! flies one instance), long runs split over several dispatches.
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
 use crate::field::FieldError;
+use crate::gpu::error::{GpuError, WgpuError};
 use crate::gpu::kernel::{
     loop_iterations_per_dispatch, EvaluateKernel, Variant, DEFAULT_SAMPLES_PER_DISPATCH,
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
 };
 use crate::gpu::layout::{
-    InstanceEntry, Output, Params, State, F_GUST, F_MOTOR_LAG, F_NOISE, F_ROTORS, F_TURBULENCE,
-    GENOME_FLOATS, OUT_MAGIC, WORKGROUP_SIZE,
+    InstanceEntry, Output, Params, State, DERIVATIVE_ERROR_DIFFERENCE, DERIVATIVE_MEASURED_RATE,
+    FEEDFORWARD_OFF, FEEDFORWARD_ON, F_GUST, F_MOTOR_LAG, F_NOISE, F_ROTORS, F_TURBULENCE,
+    GENOME_FLOATS, MIXING_EXACT_INVERSE, MIXING_PAPER_EQ15, OUTER_THRUST_HOVER, OUTER_THRUST_LIVE,
+    OUT_MAGIC, RATES_BODY_STATES, RATES_KINEMATIC, WORKGROUP_SIZE,
 };
 use crate::gpu::{AdapterPolicy, GpuContext};
 use crate::instances::Instance;
@@ -134,14 +137,14 @@ pub struct GpuEvaluator {
 impl GpuEvaluator {
     /// On the best adapter the policy allows.
     pub fn with_policy(policy: AdapterPolicy, options: GpuOptions) -> Result<Self, EvalError> {
-        let ctx = GpuContext::new(policy).map_err(|e| EvalError::Gpu(e.to_string()))?;
+        let ctx = GpuContext::new(policy).map_err(GpuError::from)?;
         Self::new(Arc::new(ctx), options)
     }
 
     /// On an existing context (compiles the shader module and the nominal pipeline once; the
     /// other variants when a batch first needs them).
     pub fn new(ctx: Arc<GpuContext>, options: GpuOptions) -> Result<Self, EvalError> {
-        let kernel = EvaluateKernel::new(&ctx).map_err(EvalError::Gpu)?;
+        let kernel = EvaluateKernel::new(&ctx)?;
         let mut ev = GpuEvaluator {
             ctx,
             kernel,
@@ -321,26 +324,30 @@ pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
         max_velocity: su.max_velocity,
         max_tilt: su.max_tilt,
         max_rate: su.max_rate,
-        feedforward: su.feedforward as u32,
+        feedforward: if su.feedforward {
+            FEEDFORWARD_ON
+        } else {
+            FEEDFORWARD_OFF
+        },
         mixing: match su.mixing {
-            OuterMixing::ExactInverse => 0,
-            OuterMixing::PaperEq15 => 1,
+            OuterMixing::ExactInverse => MIXING_EXACT_INVERSE,
+            OuterMixing::PaperEq15 => MIXING_PAPER_EQ15,
         },
         outer_thrust: match su.outer_thrust {
-            OuterThrust::Live => 0,
-            OuterThrust::Hover => 1,
+            OuterThrust::Live => OUTER_THRUST_LIVE,
+            OuterThrust::Hover => OUTER_THRUST_HOVER,
         },
         derivative: match su.derivative {
-            Derivative::MeasuredRate => 0,
-            Derivative::ErrorDifference => 1,
+            Derivative::MeasuredRate => DERIVATIVE_MEASURED_RATE,
+            Derivative::ErrorDifference => DERIVATIVE_ERROR_DIFFERENCE,
         },
         n_genomes: 0,
         n_instances: 0,
         samples_per_dispatch,
         one: 1.0,
         rates: match su.rates {
-            RateSource::Kinematic => 0,
-            RateSource::BodyStates => 1,
+            RateSource::Kinematic => RATES_KINEMATIC,
+            RateSource::BodyStates => RATES_BODY_STATES,
         },
         _pad0: 0,
         _pad1: 0,
@@ -375,7 +382,7 @@ pub fn instance_entry(physics: &Physics, inst: &Instance) -> InstanceEntry {
         osc_from: su.osc_from,
         ..InstanceEntry::zeroed()
     };
-    // sim.rs zoh_sample: the controller's period h = dt * stride, in f32.
+    // src/sim/mod.rs zoh_sample: the controller's period h = dt * stride, in f32.
     let h = su.dt * su.stride as f32;
     e.ctrl_half_dt = 0.5f32 * h;
     e.ctrl_inv_dt = 1.0f32 / h;
@@ -456,7 +463,7 @@ impl GpuEvaluator {
         genomes: &[Genome],
         instances: &[Instance],
     ) -> Result<Vec<RunCosts>, EvalError> {
-        self.ctx.check_health().map_err(EvalError::Gpu)?;
+        self.ctx.check_health()?;
         if genomes.is_empty() {
             return Ok(Vec::new());
         }
@@ -491,11 +498,7 @@ impl GpuEvaluator {
             Variant::for_instances(every_stage, &entries)
         };
         let ctx = self.ctx.clone();
-        let pipeline = self
-            .kernel
-            .pipeline(&ctx, variant)
-            .map_err(EvalError::Gpu)?
-            .clone();
+        let pipeline = self.kernel.pipeline(&ctx, variant)?.clone();
         let b = self.buffers.as_ref().expect("buffers built");
         let (device, queue) = (&ctx.device, &ctx.queue);
         queue.write_buffer(&b.instances, 0, bytemuck::cast_slice(&entries));
@@ -544,23 +547,22 @@ impl GpuEvaluator {
             });
             let polled = device.poll(wgpu::PollType::wait_indefinitely());
             if let Some(e) = pollster::block_on(scope.pop()) {
-                return Err(EvalError::Gpu(format!("evaluation failed: {e}")));
+                return Err(GpuError::Dispatch {
+                    source: WgpuError(e),
+                }
+                .into());
             }
-            polled.map_err(|e| EvalError::Gpu(format!("waiting for the device: {e}")))?;
-            ctx.check_health().map_err(EvalError::Gpu)?;
+            polled.map_err(|source| GpuError::Poll { source })?;
+            ctx.check_health()?;
             match rx.recv() {
                 Ok(Ok(())) => {}
-                Ok(Err(e)) => return Err(EvalError::Gpu(format!("reading results back: {e}"))),
-                Err(_) => {
-                    return Err(EvalError::Gpu(
-                        "reading results back: the map callback never ran".into(),
-                    ))
-                }
+                Ok(Err(source)) => return Err(GpuError::Map { source }.into()),
+                Err(_) => return Err(GpuError::MapCallbackLost.into()),
             }
             let outputs: Vec<Output> = {
                 let view = slice
                     .get_mapped_range()
-                    .map_err(|e| EvalError::Gpu(format!("reading results back: {e}")))?;
+                    .map_err(|source| GpuError::MappedRange { source })?;
                 bytemuck::cast_slice(&view).to_vec()
             };
             b.staging.unmap();
@@ -603,18 +605,23 @@ fn costs_of(
     spd: u32,
     dispatches: u32,
 ) -> Result<RunCosts, EvalError> {
-    let scen = scenario.name();
     if o.magic != OUT_MAGIC {
-        return Err(EvalError::Gpu(format!(
-            "output of genome {g} on instance {j} ({scen}) was not written by the shader \
-             (still poisoned)"
-        )));
+        return Err(GpuError::Unwritten {
+            genome: g,
+            instance: j,
+            scenario,
+        }
+        .into());
     }
     if o.dispatches != dispatches {
-        return Err(EvalError::Gpu(format!(
-            "genome {g} on instance {j} ({scen}): {} of {dispatches} dispatches ran",
-            o.dispatches
-        )));
+        return Err(GpuError::MissingDispatches {
+            genome: g,
+            instance: j,
+            scenario,
+            ran: o.dispatches,
+            expected: dispatches,
+        }
+        .into());
     }
     let diverged = o.diverged != 0;
     let samples_ok = if diverged {
@@ -623,15 +630,16 @@ fn costs_of(
         o.sample == e.steps + 1
     };
     if !samples_ok {
-        return Err(EvalError::Gpu(format!(
-            "step mismatch: genome {g} on instance {j} ({scen}) took {} samples, expected {} \
-             ({} steps{}); the shader loop was cut short (lavapipe stops loops after \
-             {LAVAPIPE_LOOP_LIMIT} iterations; samples_per_dispatch = {spd})",
-            o.sample,
-            e.steps + 1,
-            e.steps,
-            if diverged { ", diverged" } else { "" },
-        )));
+        return Err(GpuError::StepMismatch {
+            genome: g,
+            instance: j,
+            scenario,
+            samples: o.sample,
+            steps: e.steps,
+            diverged,
+            samples_per_dispatch: spd,
+        }
+        .into());
     }
     Ok(RunCosts::score(
         physics,

@@ -88,8 +88,9 @@ pub enum EvalError {
     /// An evaluator option out of range (the message names the option and its range).
     #[error(transparent)]
     Option(FieldError),
-    #[error("GPU: {0}")]
-    Gpu(String),
+    /// The GPU path failed (its message; a wgpu error underneath is its source).
+    #[error(transparent)]
+    Gpu(#[from] crate::gpu::GpuError),
 }
 
 impl EvalError {
@@ -223,7 +224,7 @@ pub fn make_evaluator(
         Backend::Auto => {
             let options = GpuOptions::from_env()?;
             let gpu = auto_context()
-                .map_err(|e| EvalError::Gpu(e.to_string()))
+                .map_err(|e| EvalError::Gpu(e.into()))
                 .and_then(|ctx| GpuEvaluator::new(std::sync::Arc::new(ctx), options));
             // Said once per process, however many evaluators a command builds.
             static NOTE: std::sync::Once = std::sync::Once::new();
@@ -236,9 +237,10 @@ pub fn make_evaluator(
                     NOTE.call_once(|| {
                         eprintln!(
                             "note: --backend auto is using the CPU evaluator ({}) because no \
-                             hardware GPU is usable: {e}; --backend gpu uses a software \
+                             hardware GPU is usable: {}; --backend gpu uses a software \
                              adapter if there is one",
-                            cpu.name()
+                            cpu.name(),
+                            crate::gpu::error::WithSources(&e)
                         )
                     });
                     Ok(Box::new(cpu))
