@@ -200,9 +200,9 @@ crate::choice::choice!(Backend, "backend", {
 });
 
 /// The adapter `auto` runs on: a hardware GPU only; without one, `auto` runs the CPU lanes.
-/// A software adapter (lavapipe) runs on the same cores, and since session 8 the lanes are at
-/// least as fast under zoh, the default (README, "Throughput"); they also give the same result
-/// on every CPU, which lavapipe (its own exp2 / log2, its Mesa and LLVM version) does not.
+/// A software adapter (lavapipe) runs on the same cores, where the lanes are at least as fast
+/// under zoh, the default (docs/performance.md); they also give the same result on every CPU,
+/// which lavapipe (its own exp2 / log2, its Mesa and LLVM version) does not.
 /// `--backend gpu` takes lavapipe.
 pub fn auto_context() -> Result<crate::gpu::GpuContext, crate::gpu::ContextError> {
     crate::gpu::GpuContext::new(crate::gpu::AdapterPolicy::HardwareOnly)

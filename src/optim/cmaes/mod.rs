@@ -232,7 +232,7 @@ pub const MAX_STD: f64 = 1.0 / 3.0;
 
 /// Caps each coordinate's standard deviation sigma sqrt(C_ii) at [`MAX_STD`] by capping
 /// sigma: sigma <= MAX_STD / max_i sqrt(C_ii), after each update. pycma scales the capped
-/// coordinates alone (its `sigma_vec`); folded into C that way here (session 4), a population
+/// coordinates alone (its `sigma_vec`); folded into C that way, a population
 /// of 4096 kept its evolution path long, cumulative step-size adaptation kept raising sigma
 /// (3.6 by generation 40) and the cap kept shrinking C under it, generation after generation.
 /// Capping sigma keeps the shape C has learnt and stops the growth where the box ends: median
