@@ -198,15 +198,37 @@ pub fn run_with<'a>(
     cfg.validate()?;
     check_memory(cfg, available_memory())?;
     let problem = QuadProblem::new(cfg, evaluator);
-    let map = problem.map().clone();
     let name = problem.evaluator_name();
+    run_problem(cfg, dir, resume, stop, observers, problem, name)
+}
+
+/// [`run`] with the scores of any [`Problem`] (a remote or caller-supplied evaluator): the
+/// same optimiser, stop criteria, run directory and checkpoints. The problem scores the
+/// genes of [`GenomeMap::new`]`(cfg)` inside its bounds; `evaluator` names it in the run
+/// files.
+pub fn run_problem<'a, P: Problem>(
+    cfg: &Config,
+    dir: &Path,
+    resume: Option<State>,
+    stop: Option<Arc<AtomicBool>>,
+    observers: Vec<Box<dyn Observer<AnyState> + 'a>>,
+    problem: P,
+    evaluator: String,
+) -> anyhow::Result<Outcome> {
+    cfg.validate()?;
+    let map = GenomeMap::new(cfg);
+    anyhow::ensure!(
+        problem.bounds() == &map.bounds(),
+        "the problem's bounds differ from the {} genes of the configuration",
+        map.len()
+    );
     let opt = optimizer(cfg, &map);
     let mut ex = match resume {
         Some(s) => Executor::resume(problem, opt, s),
         None => Executor::new(problem, opt, cfg.tune.seed),
     }
     .termination(termination(cfg, stop))
-    .add_observer(RunFiles::new(dir, cfg, &map, name.clone()));
+    .add_observer(RunFiles::new(dir, cfg, &map, evaluator.clone()));
     for o in observers {
         ex = ex.add_observer(o);
     }
@@ -215,6 +237,6 @@ pub fn run_with<'a>(
         reason,
         best_gains: map.gains(&state.best),
         state,
-        evaluator: name,
+        evaluator,
     })
 }

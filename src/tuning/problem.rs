@@ -219,12 +219,52 @@ impl Problem for QuadProblem {
     }
 
     fn evaluate(&mut self, genes: &[Vec<f64>]) -> anyhow::Result<Vec<Fitness>> {
+        Ok(self.evaluate_detailed(genes)?.fitness)
+    }
+}
+
+/// The scores of a batch with the runs behind them (see [`QuadProblem::evaluate_detailed`]).
+#[derive(Debug, Clone, Default)]
+pub struct Detailed {
+    /// One score per individual, as [`Problem::evaluate`] returns them.
+    pub fitness: Vec<Fitness>,
+    /// The individuals that were simulated (the others failed Theorem 1 under
+    /// `tune.require_hurwitz` and hold the rejection score), in order.
+    pub simulated: Vec<usize>,
+    /// The runs of every simulated individual, individual-major:
+    /// `costs[k * runs_per_individual + r]` is run `r` of individual `simulated[k]`. The
+    /// first [`QuadProblem::set_len`] runs of each are the scored set, the rest the flyable
+    /// objective's still-air probe.
+    pub costs: Vec<RunCosts>,
+}
+
+impl QuadProblem {
+    /// How many of an individual's runs are the scored set (the rest are probes).
+    pub fn set_len(&self) -> usize {
+        self.set_len
+    }
+
+    /// The score of a non-finite or Hurwitz-rejected individual.
+    pub fn reject_score(&self) -> f64 {
+        self.reject
+    }
+
+    /// The `[tune]` settings the problem scores with.
+    pub fn tune(&self) -> &TuneConfig {
+        &self.tune
+    }
+
+    /// Scores a batch as [`Problem::evaluate`] does and keeps the costs of every run.
+    pub fn evaluate_detailed(&mut self, genes: &[Vec<f64>]) -> anyhow::Result<Detailed> {
         let mut out = vec![Fitness::new(self.reject, true); genes.len()];
         let todo: Vec<usize> = (0..genes.len())
             .filter(|&i| self.hurwitz_ok(&genes[i]))
             .collect();
         if todo.is_empty() {
-            return Ok(out);
+            return Ok(Detailed {
+                fitness: out,
+                ..Detailed::default()
+            });
         }
         let genomes: Vec<Genome> = todo.iter().map(|&i| self.map.genome(&genes[i])).collect();
         let n = self.runs.len();
@@ -270,7 +310,11 @@ impl Problem for QuadProblem {
                 Fitness::new(self.reject, true)
             };
         }
-        Ok(out)
+        Ok(Detailed {
+            fitness: out,
+            simulated: todo,
+            costs,
+        })
     }
 }
 

@@ -1,0 +1,121 @@
+"""Argument handling shared by the package: configuration sources, overrides, scores."""
+
+from __future__ import annotations
+
+import math
+import os
+from typing import Any, Mapping, Optional, Sequence, Tuple, Union
+
+import numpy as np
+
+ConfigLike = Union[str, "os.PathLike[str]", None]
+SetLike = Union[Sequence[str], Mapping[str, Any], None]
+
+
+def config_source(config: ConfigLike) -> Tuple[Optional[str], Optional[str]]:
+    """(path, text) of a configuration: a path-like is a file; a string holding a newline
+    or an ``=`` is TOML text, any other string a file name; None is the built-in one."""
+    if config is None:
+        return None, None
+    if isinstance(config, os.PathLike):
+        return os.fspath(config), None
+    if isinstance(config, str):
+        if "\n" in config or "=" in config:
+            return None, config
+        return config, None
+    raise ValueError(
+        f"config: expected a path, a TOML string or None, not {type(config).__name__}"
+    )
+
+
+def toml_literal(value: Any, key: str = "value") -> str:
+    """A Python value as a TOML literal (bool, int, float, str, or a list of them)."""
+    if isinstance(value, bool):
+        return "true" if value else "false"
+    if isinstance(value, (int, np.integer)):
+        return str(int(value))
+    if isinstance(value, (float, np.floating)):
+        v = float(value)
+        if math.isnan(v):
+            return "nan"
+        if math.isinf(v):
+            return "inf" if v > 0 else "-inf"
+        return repr(v)
+    if isinstance(value, str):
+        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
+    if isinstance(value, (list, tuple)):
+        return "[" + ", ".join(toml_literal(v, key) for v in value) + "]"
+    if isinstance(value, os.PathLike):
+        return toml_literal(os.fspath(value), key)
+    raise ValueError(
+        f"{key} = {value!r}: expected a bool, number, string or list, "
+        f"not {type(value).__name__}"
+    )
+
+
+def overrides(set: SetLike) -> list:
+    """``--set`` overrides from a list of ``"key=value"`` strings or a dict."""
+    if set is None:
+        return []
+    if isinstance(set, str):
+        raise ValueError(
+            'set: expected a list of "key=value" strings or a dict, not a single string '
+            "(wrap it in a list)"
+        )
+    if isinstance(set, Mapping):
+        return [f"{k}={toml_literal(v, str(k))}" for k, v in set.items()]
+    out = []
+    for s in set:
+        if not isinstance(s, str) or "=" not in s:
+            raise ValueError(f'set: {s!r} is not a "key=value" string')
+        out.append(s)
+    return out
+
+
+def tune_settings(settings: Mapping[str, Any]) -> list:
+    """``tune.KEY=VALUE`` overrides of keyword settings (``[tune]`` field names)."""
+    return [f"tune.{k}={toml_literal(v, k)}" for k, v in settings.items()]
+
+
+def as_scores(result: Any, n: Optional[int] = None):
+    """(values, diverged, objectives, violation) arrays of scores given as an
+    ``Evaluation``, a dict of its fields, a 1-D array of scores, or an (N, 2) array of
+    objectives (J1, J2; the score is then J1 + J2)."""
+    if hasattr(result, "score") and hasattr(result, "diverged"):
+        get = lambda k: getattr(result, k, None)  # noqa: E731
+    elif isinstance(result, Mapping):
+        if "score" not in result:
+            raise ValueError("scores: a dict of scores needs a 'score' entry")
+        get = result.get
+    else:
+        a = np.asarray(result, dtype=np.float64)
+        if a.ndim == 2 and a.shape[1] == 2:
+            obj = np.ascontiguousarray(a)
+            return np.ascontiguousarray(obj.sum(axis=1)), None, obj, None
+        if a.ndim == 0:
+            a = a.reshape(1)
+        if a.ndim != 1:
+            raise ValueError(
+                f"scores have shape {a.shape}: expected (N,) scores, (N, 2) objectives "
+                "or an Evaluation"
+            )
+        return np.ascontiguousarray(a), None, None, None
+
+    def arr(k, dtype, ndim):
+        v = get(k)
+        if v is None:
+            return None
+        a = np.ascontiguousarray(np.asarray(v, dtype=dtype))
+        if a.ndim == ndim - 1:
+            a = a.reshape((1,) + a.shape)
+        return a
+
+    values = arr("score", np.float64, 1)
+    if values is None:
+        raise ValueError("scores: no 'score'")
+    return (
+        values,
+        arr("diverged", np.bool_, 1),
+        arr("objectives", np.float64, 2),
+        arr("violation", np.float64, 1),
+    )

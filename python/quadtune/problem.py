@@ -1,0 +1,173 @@
+"""`Problem`: the tuner's scored problem, numpy in, costs out."""
+
+from __future__ import annotations
+
+import os
+from dataclasses import dataclass
+from typing import Optional, Sequence
+
+import numpy as np
+
+from . import _quadtune
+from ._util import ConfigLike, SetLike, config_source, overrides
+
+
+@dataclass(frozen=True)
+class Evaluation:
+    """The scores of a batch of N individuals over S scenario instances (arrays only).
+
+    For a single (n,) row the leading N axis is dropped.
+
+    Attributes:
+        score: (N,) the score the tuner minimises (the aggregate OPI, plus the flyable
+            objective's oscillation penalty).
+        opi: (N,) eq. 19's OPI aggregated over the instances (``tune.aggregate``).
+        objectives: (N, 2) J1 and J2 of eq. 19, aggregated like the score (NaN for an
+            individual that was not simulated or whose score is not finite).
+        itae, usqr: (N, 6) per-axis ITAE and USQR (x, y, z, phi, theta, psi), aggregated
+            over the instances.
+        diverged: (N,) whether any run diverged (or the individual was rejected).
+        violation: (N,) the flyable objective's oscillation penalty (0 under ``paper``).
+        instance_opi: (N, S) the OPI of every instance.
+        instance_itae, instance_usqr: (N, S, 6) per instance and axis.
+        instance_diverged: (N, S).
+    """
+
+    score: np.ndarray
+    opi: np.ndarray
+    objectives: np.ndarray
+    itae: np.ndarray
+    usqr: np.ndarray
+    diverged: np.ndarray
+    violation: np.ndarray
+    instance_opi: np.ndarray
+    instance_itae: np.ndarray
+    instance_usqr: np.ndarray
+    instance_diverged: np.ndarray
+
+    @property
+    def j1(self) -> np.ndarray:
+        return self.objectives[..., 0]
+
+    @property
+    def j2(self) -> np.ndarray:
+        return self.objectives[..., 1]
+
+    def __len__(self) -> int:
+        return int(np.shape(self.score)[0]) if np.ndim(self.score) else 1
+
+
+_FIELDS = tuple(Evaluation.__dataclass_fields__)
+
+
+class Problem:
+    """The tuning problem of a configuration, scored in-process.
+
+    Args:
+        config: a path, a TOML string, or None for the built-in ``configs/default.toml``
+            (as ``quadtune-gpu tune``).
+        set: dotted overrides like ``--set``: ``["sim.horizon=2", "tune.loops=['z']"]``
+            or ``{"sim.horizon": 2.0}``.
+        backend: ``auto``, ``gpu``, ``cpu`` or ``reference``; None takes ``tune.backend``
+            (``auto`` unless the config says otherwise).
+    """
+
+    def __init__(
+        self,
+        config: ConfigLike = None,
+        *,
+        set: SetLike = None,
+        backend: Optional[str] = None,
+    ) -> None:
+        path, text = config_source(config)
+        self._p = _quadtune.Problem(path, text, overrides(set), backend)
+
+    @property
+    def gene_names(self) -> list:
+        """The tuned genes, ``loop.param`` (e.g. ``x.k11``)."""
+        return self._p.gene_names
+
+    @property
+    def n_genes(self) -> int:
+        return len(self._p.gene_names)
+
+    @property
+    def bounds(self) -> np.ndarray:
+        """(n, 2) float64 array of [lo, hi] rows."""
+        return self._p.bounds
+
+    @property
+    def x0(self) -> np.ndarray:
+        """The configuration's [gains] as a gene vector."""
+        return self._p.x0
+
+    @property
+    def n_instances(self) -> int:
+        """Scenario instances each individual is scored on."""
+        return self._p.n_instances
+
+    @property
+    def runs_per_individual(self) -> int:
+        """Simulations per individual (instances, plus the flyable still-air probe when
+        every instance is disturbed)."""
+        return self._p.runs_per_individual
+
+    @property
+    def backend(self) -> str:
+        """The evaluator in use (backend and device)."""
+        return self._p.backend
+
+    @property
+    def backend_reason(self) -> str:
+        """Why that evaluator, as ``quadtune-gpu info`` says it."""
+        return self._p.backend_reason
+
+    @property
+    def config_toml(self) -> str:
+        """The resolved configuration as TOML."""
+        return self._p.config_toml
+
+    def genes_of(self, gains_file: "str | os.PathLike[str]") -> np.ndarray:
+        """The gene vector of a gains file (e.g. a run's ``best-gains.toml``)."""
+        return np.asarray(self._p.genes_of_file(os.fspath(gains_file)), dtype=np.float64)
+
+    def evaluate(self, x) -> Evaluation:
+        """Scores an (N, n) batch (or one (n,) row). The GIL is released while it runs;
+        calls from several threads are served one at a time.
+
+        Raises:
+            ValueError: a wrong shape, a non-finite value or a gene outside its bounds
+                (naming the row, the gene and the allowed range).
+        """
+        a = np.asarray(x)
+        if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+            raise ValueError(f"x has dtype {a.dtype}: expected real numbers")
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        single = a.ndim == 1
+        if single:
+            a = a.reshape(1, -1)
+        if a.ndim != 2:
+            raise ValueError(
+                f"x has shape {a.shape}: expected (N, {self.n_genes}) or ({self.n_genes},)"
+            )
+        d = self._p.evaluate(a)
+        if single:
+            d = {k: v[0] for k, v in d.items()}
+        return Evaluation(**{k: d[k] for k in _FIELDS})
+
+    def __call__(self, x) -> np.ndarray:
+        """The scores alone: ``problem(x)`` is ``problem.evaluate(x).score``."""
+        return self.evaluate(x).score
+
+    def simulate(self, x=None, **kwargs):
+        """One f64 reference run of a gene vector of this problem (None: the config's
+        gains) on the config's case; keywords as :func:`quadtune.simulate`."""
+        from .simulate import simulate
+
+        return simulate(x, config=self.config_toml, **kwargs)
+
+    def __repr__(self) -> str:
+        return (
+            f"Problem({self.n_genes} genes, {self.n_instances} instance(s), "
+            f"backend {self.backend!r})"
+        )

@@ -1,0 +1,182 @@
+"""`tune`: a whole tuning run, as ``quadtune-gpu tune``, with its run directory."""
+
+from __future__ import annotations
+
+import os
+import sys
+from dataclasses import dataclass
+from typing import Any, Callable, Optional
+
+import numpy as np
+
+from . import _quadtune
+from ._util import ConfigLike, SetLike, as_scores, config_source, overrides, toml_literal
+
+# Keywords that are the CLI's flags rather than [tune] fields.
+_FLAGS = {"time_budget": "time_budget_s"}
+
+
+@dataclass(frozen=True)
+class TuneResult:
+    """The end of a run.
+
+    Attributes:
+        dir: the run directory (``best-gains.toml``, ``history.csv``, ...).
+        reason: why it stopped (``max-generations``, ``time-budget``, ``max-evaluations``,
+            ``stalled``, ``target-reached``, ``converged``, ``interrupted``).
+        reason_text: the same in words.
+        best: the best gene vector; best_score its score; best_opi its OPI where the
+            score says it (paper objective; flyable with the mean), else None.
+    """
+
+    dir: str
+    reason: str
+    reason_text: str
+    interrupted: bool
+    generation: int
+    evaluations: int
+    elapsed_s: float
+    best: np.ndarray
+    best_score: float
+    best_diverged: bool
+    best_objectives: Optional[tuple]
+    best_opi: Optional[float]
+    gene_names: list
+    evaluator: str
+    best_gains_toml: str
+    config_toml: str
+
+    @property
+    def best_gains_file(self) -> str:
+        return os.path.join(self.dir, "best-gains.toml")
+
+
+def _progress_printer(stream):
+    def show(h: dict) -> None:
+        print(
+            f"gen {h['generation']} best {h['best']:.6f} (ever {h['best_ever']:.6f}) "
+            f"mean {h['mean']:.6f} diverged {h['diverged']} evals {h['evaluations']} "
+            f"{h['evals_per_s']:.0f} evals/s elapsed {h['elapsed_s']:.1f} s",
+            file=stream,
+            flush=True,
+        )
+
+    return show
+
+
+def tune(
+    config: ConfigLike = None,
+    *,
+    out: "str | os.PathLike[str] | None" = None,
+    evaluate: Optional[Callable[[np.ndarray], Any]] = None,
+    resume: "str | os.PathLike[str] | None" = None,
+    quiet: bool = False,
+    set: SetLike = None,
+    progress: Optional[Callable[[dict], None]] = None,
+    **overrides_: Any,
+) -> TuneResult:
+    """Runs the tuner to a stop criterion and writes the run directory, as
+    ``quadtune-gpu tune --config CONFIG --out OUT [--set ...] [--FLAG ...]``.
+
+    Args:
+        config: a path, a TOML string, or None for ``configs/default.toml``.
+        out: the run directory (must not hold a run already).
+        evaluate: None to evaluate in-process on ``tune.backend``, or a callable
+            ``evaluate(x) -> scores`` taking an (N, n) array and returning (N,) scores, an
+            :class:`Evaluation` or a dict of its fields (the seam for remote evaluators).
+        resume: a run directory to continue from its checkpoint (stop criteria, the
+            checkpoint interval and the backend may change; config and out not given).
+        quiet: no progress lines on stderr.
+        set: dotted overrides like ``--set``.
+        progress: called with each generation's history row (a dict) instead of printing.
+        **overrides_: the flags of ``tune``: any ``[tune]`` field (``population``,
+            ``generations``, ``seed``, ``optimizer``, ``max_evaluations``,
+            ``time_budget`` or ``time_budget_s``, ``target_opi``, ...), plus ``dt``,
+            ``horizon`` (``sim.dt``, ``sim.horizon``) and ``gains`` (a gains file for the
+            config's [gains]).
+
+    A KeyboardInterrupt (Ctrl-C) during the run stops it after the current generation and
+    saves the run directory, as Ctrl-C does in the CLI; the result's ``reason`` is then
+    ``interrupted``. One raised inside ``evaluate`` ends the run at once (the directory
+    holds the last checkpoint) and is raised again.
+    """
+    path, text = config_source(config)
+    kw = dict(overrides_)
+    extra = []
+    for k in ("dt", "horizon"):
+        if k in kw:
+            extra.append(f"sim.{k}={toml_literal(float(kw.pop(k)), k)}")
+    gains = kw.pop("gains", None)
+    population = kw.pop("population", None)
+    generations_given = "generations" in kw
+    tune_sets = []
+    for k, v in kw.items():
+        tune_sets.append(f"tune.{_FLAGS.get(k, k)}={toml_literal(v, k)}")
+    wrapped = None
+    name = None
+    if evaluate is not None:
+        if not callable(evaluate):
+            raise ValueError("evaluate: expected a callable evaluate(x) -> scores")
+
+        def wrapped(x):
+            return as_scores(evaluate(x))
+
+        name = "python callable " + getattr(evaluate, "__qualname__", type(evaluate).__name__)
+    if progress is None and not quiet:
+        progress = _progress_printer(sys.stderr)
+    elif quiet:
+        progress = None
+    d = _quadtune.tune(
+        path,
+        text,
+        overrides(set),
+        extra,
+        tune_sets,
+        None if population is None else int(population),
+        generations_given,
+        None if gains is None else os.fspath(gains),
+        None if out is None else os.fspath(out),
+        None if resume is None else os.fspath(resume),
+        wrapped,
+        name,
+        progress,
+        False,
+    )
+    return TuneResult(
+        dir=d["dir"],
+        reason=d["reason"],
+        reason_text=d["reason_text"],
+        interrupted=d["interrupted"],
+        generation=d["generation"],
+        evaluations=d["evaluations"],
+        elapsed_s=d["elapsed_s"],
+        best=np.asarray(d["best"], dtype=np.float64),
+        best_score=d["best_score"],
+        best_diverged=d["best_diverged"],
+        best_objectives=d["best_objectives"],
+        best_opi=d["best_opi"],
+        gene_names=d["gene_names"],
+        evaluator=d["evaluator"],
+        best_gains_toml=d["best_gains_toml"],
+        config_toml=d["config_toml"],
+    )
+
+
+def resolve_config(config: ConfigLike = None, *, set: SetLike = None, **overrides_: Any) -> str:
+    """The configuration ``tune`` would run, as TOML (``tune --dump-config``)."""
+    path, text = config_source(config)
+    kw = dict(overrides_)
+    extra = []
+    for k in ("dt", "horizon"):
+        if k in kw:
+            extra.append(f"sim.{k}={toml_literal(float(kw.pop(k)), k)}")
+    gains = kw.pop("gains", None)
+    population = kw.pop("population", None)
+    generations_given = "generations" in kw
+    tune_sets = [f"tune.{_FLAGS.get(k, k)}={toml_literal(v, k)}" for k, v in kw.items()]
+    d = _quadtune.tune(
+        path, text, overrides(set), extra, tune_sets,
+        None if population is None else int(population), generations_given,
+        None if gains is None else os.fspath(gains), None, None, None, None, None, True,
+    )
+    return d["config_toml"]
