@@ -25,8 +25,8 @@ class TuneResult:
         reason: why it stopped (``max-generations``, ``time-budget``, ``max-evaluations``,
             ``stalled``, ``target-reached``, ``converged``, ``interrupted``).
         reason_text: the same in words.
-        best: the best gene vector; best_score its score; best_opi its OPI where the
-            score says it (paper objective; flyable with the mean), else None.
+        best: the best gene vector; best_score its score; best_opi its OPI (J1 + J2,
+            as summary.json's best_opi).
     """
 
     dir: str
@@ -40,7 +40,7 @@ class TuneResult:
     best_score: float
     best_diverged: bool
     best_objectives: Optional[tuple]
-    best_opi: Optional[float]
+    best_opi: float
     gene_names: list
     evaluator: str
     best_gains_toml: str

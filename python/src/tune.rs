@@ -11,7 +11,6 @@ use pyo3::types::{PyDict, PyTuple};
 use quadtune::config::tune_section::{Objective, OptimizerKind, NO_GENERATION_LIMIT};
 use quadtune::config::Config;
 use quadtune::evaluator::make_evaluator;
-use quadtune::instances::aggregate::Aggregate;
 use quadtune::optim::{AnyState, Bounds, Event, Fitness, Observer, Problem};
 use quadtune::tuning;
 use quadtune::tuning::problem::{oscillation_probes, GenomeMap, State};
@@ -88,32 +87,40 @@ impl Observer<AnyState> for PyObserver {
             return Ok(());
         }
         Python::attach(|py| -> PyResult<()> {
-            if let Err(e) = py.check_signals() {
-                if e.is_instance_of::<PyKeyboardInterrupt>(py) {
-                    self.stop.store(true, Ordering::SeqCst);
-                    self.interrupted.store(true, Ordering::SeqCst);
-                } else {
-                    return Err(e);
+            let mut r = py.check_signals();
+            if r.is_ok() {
+                if let Some(cb) = &self.progress {
+                    r = progress_row(py, state).and_then(|d| cb.call1(py, (d,)).map(|_| ()));
                 }
             }
-            if let Some(cb) = &self.progress {
-                let h = state.history.last().expect("a generation was recorded");
-                let d = PyDict::new(py);
-                d.set_item("generation", h.generation)?;
-                d.set_item("best", h.best)?;
-                d.set_item("best_ever", state.best_fitness.value)?;
-                d.set_item("mean", h.mean)?;
-                d.set_item("std", h.std)?;
-                d.set_item("diverged", h.diverged)?;
-                d.set_item("evaluations", h.total_evaluations)?;
-                d.set_item("evals_per_s", h.evals_per_s)?;
-                d.set_item("elapsed_s", h.elapsed_s)?;
-                cb.call1(py, (d,))?;
+            match r {
+                // Ctrl-C: stop after this generation (the run files are already written).
+                Err(e) if e.is_instance_of::<PyKeyboardInterrupt>(py) => {
+                    self.stop.store(true, Ordering::SeqCst);
+                    self.interrupted.store(true, Ordering::SeqCst);
+                    Ok(())
+                }
+                r => r,
             }
-            Ok(())
         })
         .map_err(|e| keep(&self.slot, e))
     }
+}
+
+/// The last history row as a dict.
+fn progress_row<'py>(py: Python<'py>, state: &State) -> PyResult<Bound<'py, PyDict>> {
+    let h = state.history.last().expect("a generation was recorded");
+    let d = PyDict::new(py);
+    d.set_item("generation", h.generation)?;
+    d.set_item("best", h.best)?;
+    d.set_item("best_ever", state.best_fitness.value)?;
+    d.set_item("mean", h.mean)?;
+    d.set_item("std", h.std)?;
+    d.set_item("diverged", h.diverged)?;
+    d.set_item("evaluations", h.total_evaluations)?;
+    d.set_item("evals_per_s", h.evals_per_s)?;
+    d.set_item("elapsed_s", h.elapsed_s)?;
+    Ok(d)
 }
 
 /// The run's configuration as `tune`'s flags make it: the tune settings (`tune.KEY=VALUE`)
@@ -296,11 +303,8 @@ pub fn tune<'py>(
     let outcome = result.map_err(anyhow_error)?;
     let s = &outcome.state;
     let f = s.best_fitness;
-    let best_opi = match (cfg.tune.objective, cfg.tune.aggregate, f.objectives) {
-        (Objective::Paper, ..) => Some(f.value),
-        (Objective::Flyable, Aggregate::Mean, Some(j)) if !f.diverged => Some(j[0] + j[1]),
-        _ => None,
-    };
+    // As summary.json's best_opi: J1 + J2 where the score has them, else the score.
+    let best_opi = f.objectives.map_or(f.value, |j| j[0] + j[1]);
     let reason = serde_json::to_value(outcome.reason)
         .map_err(value_error)?
         .as_str()

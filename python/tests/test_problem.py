@@ -1,0 +1,229 @@
+"""Problem: properties, evaluate's arrays, equality with the CLI, errors, threads."""
+
+import threading
+
+import numpy as np
+import pytest
+
+import quadtune as qt
+from conftest import DEFAULT_TOML, SHORT
+
+
+@pytest.fixture(scope="module")
+def ref():
+    return qt.Problem(DEFAULT_TOML, set=SHORT, backend="reference")
+
+
+@pytest.fixture(scope="module")
+def cpu():
+    return qt.Problem(DEFAULT_TOML, set=SHORT, backend="cpu")
+
+
+def test_properties(ref):
+    assert ref.n_genes == 72 == len(ref.gene_names)
+    assert ref.gene_names[0] == "x.k11"
+    b = ref.bounds
+    assert b.shape == (72, 2) and b.dtype == np.float64
+    assert np.all(b[:, 0] <= b[:, 1])
+    x0 = ref.x0
+    assert x0.shape == (72,) and x0.dtype == np.float64
+    assert np.all((b[:, 0] <= x0) & (x0 <= b[:, 1]))
+    assert ref.n_instances == 1
+    assert ref.backend.startswith("cpu (f64")
+    assert ref.backend_reason == f"backend (reference): {ref.backend}"
+    assert "horizon = 1.0" in ref.config_toml
+
+
+def test_auto_backend_says_why():
+    p = qt.Problem(set=SHORT)
+    assert p.backend_reason.startswith("backend (auto): ")
+    if p.backend.startswith("cpu lanes"):
+        # No hardware GPU: the reason names what was found instead.
+        assert " -- " in p.backend_reason
+
+
+def test_loops_subset_and_lpid():
+    p = qt.Problem(set=SHORT + ['tune.loops=["z", "psi"]'])
+    assert p.gene_names[0] == "z.k11" and p.n_genes == 24
+    p = qt.Problem(set=SHORT + ['tune.controller="lpid"'])
+    assert p.n_genes == 18 and p.gene_names[:3] == ["x.kp", "x.ki", "x.kd"]
+
+
+def test_config_as_text_path_and_dict_overrides():
+    text = DEFAULT_TOML.read_text()
+    a = qt.Problem(text, set={"sim.horizon": 1.0}, backend="reference")
+    b = qt.Problem(str(DEFAULT_TOML), set=SHORT, backend="reference")
+    assert a.config_toml == b.config_toml
+    assert a.evaluate(a.x0).score == b.evaluate(b.x0).score
+
+
+def test_shapes_and_dtypes(ref):
+    x = np.vstack([ref.x0, ref.x0 * 0.9, ref.bounds[:, 0]])
+    r = ref.evaluate(x)
+    for k in ("score", "opi", "violation"):
+        assert getattr(r, k).shape == (3,) and getattr(r, k).dtype == np.float64
+    assert r.diverged.shape == (3,) and r.diverged.dtype == np.bool_
+    assert r.objectives.shape == (3, 2) and r.j1.shape == (3,)
+    assert r.itae.shape == (3, 6) and r.usqr.shape == (3, 6)
+    assert r.instance_opi.shape == (3, 1)
+    assert r.instance_itae.shape == (3, 1, 6)
+    assert r.instance_diverged.shape == (3, 1)
+    assert len(r) == 3
+    one = ref.evaluate(ref.x0)
+    assert one.score.shape == () and one.itae.shape == (6,)
+    assert one.score == r.score[0]
+    assert np.array_equal(ref(x), r.score)
+    # Integers are taken as numbers; an empty batch gives empty arrays.
+    empty = ref.evaluate(np.zeros((0, 72)))
+    assert empty.score.shape == (0,) and empty.itae.shape == (0, 6)
+
+
+def test_score_parts_agree(ref):
+    r = ref.evaluate(ref.x0)
+    # Flyable objective: the score is the OPI plus the oscillation penalty; OPI = J1 + J2.
+    assert r.score == pytest.approx(r.opi + r.violation, rel=1e-12)
+    assert r.opi == pytest.approx(r.j1 + r.j2, rel=1e-12)
+    assert r.opi == r.instance_opi[0]
+    assert not r.diverged
+
+
+def _cli_costs(cli_json, backend):
+    return cli_json(
+        "simulate", "--config", DEFAULT_TOML, "--horizon", "1", "--json", "--backend", backend
+    )
+
+
+def test_reference_is_the_cli_bit_for_bit(ref, cli_json):
+    j = _cli_costs(cli_json, "reference")
+    r = ref.evaluate(ref.x0)
+    assert r.instance_opi[0] == j["opi"]
+    for a, name in enumerate(("x", "y", "z", "phi", "theta", "psi")):
+        assert r.itae[a] == j["axes"][name]["itae"]
+        assert r.usqr[a] == j["axes"][name]["usqr"]
+
+
+def test_cpu_lanes_are_the_cli_f32_values(cpu, ref, cli_json):
+    j = _cli_costs(cli_json, "cpu")
+    assert j["costs_from"].startswith("cpu lanes")
+    r = cpu.evaluate(cpu.x0)
+    assert r.instance_opi[0] == j["opi"]
+    for a, name in enumerate(("x", "y", "z", "phi", "theta", "psi")):
+        assert r.itae[a] == j["axes"][name]["itae"]
+    # f32 is close to, and not the same as, the f64 reference.
+    f64 = ref.evaluate(ref.x0).opi
+    assert r.opi != f64 and r.opi == pytest.approx(f64, rel=1e-3)
+
+
+def test_batch_rows_are_independent(cpu):
+    rng = np.random.default_rng(1)
+    b = cpu.bounds
+    x = b[:, 0] + rng.random((20, 72)) * (b[:, 1] - b[:, 0])
+    whole = cpu.evaluate(x)
+    for i in (0, 7, 19):
+        assert cpu.evaluate(x[i]).score == whole.score[i]
+
+
+def test_concurrent_evaluate_equals_sequential(cpu):
+    rng = np.random.default_rng(2)
+    b = cpu.bounds
+    batches = [b[:, 0] + rng.random((16, 72)) * (b[:, 1] - b[:, 0]) for _ in range(6)]
+    sequential = [cpu.evaluate(x).score for x in batches]
+    out = [None] * len(batches)
+
+    def work(k):
+        for i in range(k, len(batches), 2):
+            out[i] = cpu.evaluate(batches[i]).score
+
+    threads = [threading.Thread(target=work, args=(k,)) for k in range(2)]
+    for t in threads:
+        t.start()
+    for t in threads:
+        t.join()
+    for s, o in zip(sequential, out):
+        assert np.array_equal(s, o)
+
+
+# ---- errors: every one a ValueError naming the field, row or gene and the range ----
+
+
+def test_wrong_columns(ref):
+    with pytest.raises(ValueError, match=r"x has 3 columns: expected 72"):
+        ref.evaluate(np.zeros((2, 3)))
+
+
+def test_wrong_rank(ref):
+    with pytest.raises(ValueError, match=r"shape \(2, 2, 72\)"):
+        ref.evaluate(np.zeros((2, 2, 72)))
+
+
+def test_non_numeric(ref):
+    with pytest.raises(ValueError, match="dtype"):
+        ref.evaluate(np.array([["a"] * 72]))
+
+
+def test_nan_names_row_gene_and_range(ref):
+    x = np.vstack([ref.x0, ref.x0])
+    x[1, 3] = np.nan
+    lo, hi = map(float, ref.bounds[3])
+    with pytest.raises(ValueError) as e:
+        ref.evaluate(x)
+    msg = str(e.value)
+    assert "x[1, 3]" in msg and "x.k22" in msg and "not a finite number" in msg
+    assert f"[{lo!r}, {hi!r}]" in msg
+
+
+@pytest.mark.parametrize("side", [0, 1])
+def test_outside_bounds(ref, side):
+    x = ref.x0.copy()
+    lo, hi = ref.bounds[10]
+    x[10] = lo - 1.0 if side == 0 else hi + 1.0
+    with pytest.raises(ValueError, match=r"x\[0, 10\]: gene x\.alpha2 = .* outside its bounds; allowed range"):
+        ref.evaluate(x)
+
+
+def test_bounds_are_inclusive(ref):
+    assert ref.evaluate(ref.bounds[:, 1]).score.shape == ()
+
+
+def test_unknown_backend():
+    with pytest.raises(ValueError, match=r"backend = \"tpu\": expected one of auto, gpu, cpu, reference"):
+        qt.Problem(set=SHORT, backend="tpu")
+
+
+def test_unknown_config_key():
+    with pytest.raises(ValueError, match="horizonx"):
+        qt.Problem(set=["sim.horizonx=1"])
+
+
+def test_out_of_range_config_value_names_field_and_range():
+    with pytest.raises(ValueError, match=r"sim\.dt"):
+        qt.Problem(set=["sim.dt=-1"])
+
+
+def test_bad_toml_text():
+    with pytest.raises(ValueError, match=r"invalid config \(TOML text\)"):
+        qt.Problem("[sim\nhorizon = 1")
+
+
+def test_missing_file():
+    with pytest.raises(ValueError, match="cannot read config"):
+        qt.Problem("/nonexistent/config.toml")
+
+
+def test_set_must_be_a_list():
+    with pytest.raises(ValueError, match="not a single string"):
+        qt.Problem(set="sim.horizon=1")
+    with pytest.raises(ValueError, match="key=value"):
+        qt.Problem(set=["sim.horizon"])
+
+
+def test_config_of_wrong_type():
+    with pytest.raises(ValueError, match="config: expected a path"):
+        qt.Problem(3)
+
+
+def test_genes_of_gains_file(ref, tmp_path):
+    f = tmp_path / "g.toml"
+    f.write_text("controller = 3\n")
+    with pytest.raises(ValueError, match="invalid gains file"):
+        ref.genes_of(f)
