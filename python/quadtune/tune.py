@@ -101,17 +101,7 @@ def tune(
     holds the last checkpoint) and is raised again.
     """
     path, text = config_source(config)
-    kw = dict(overrides_)
-    extra = []
-    for k in ("dt", "horizon"):
-        if k in kw:
-            extra.append(f"sim.{k}={toml_literal(float(kw.pop(k)), k)}")
-    gains = kw.pop("gains", None)
-    population = kw.pop("population", None)
-    generations_given = "generations" in kw
-    tune_sets = []
-    for k, v in kw.items():
-        tune_sets.append(f"tune.{_FLAGS.get(k, k)}={toml_literal(v, k)}")
+    extra, tune_sets, population, generations_given, gains = _flags(overrides_)
     wrapped = None
     name = None
     if evaluate is not None:
@@ -132,9 +122,9 @@ def tune(
         overrides(set),
         extra,
         tune_sets,
-        None if population is None else int(population),
+        population,
         generations_given,
-        None if gains is None else os.fspath(gains),
+        gains,
         None if out is None else os.fspath(out),
         None if resume is None else os.fspath(resume),
         wrapped,
@@ -162,10 +152,10 @@ def tune(
     )
 
 
-def resolve_config(config: ConfigLike = None, *, set: SetLike = None, **overrides_: Any) -> str:
-    """The configuration ``tune`` would run, as TOML (``tune --dump-config``)."""
-    path, text = config_source(config)
-    kw = dict(overrides_)
+def _flags(kw: dict):
+    """The keyword flags of ``tune`` as (sim overrides, tune overrides, population,
+    whether generations was given, gains file)."""
+    kw = dict(kw)
     extra = []
     for k in ("dt", "horizon"):
         if k in kw:
@@ -174,9 +164,21 @@ def resolve_config(config: ConfigLike = None, *, set: SetLike = None, **override
     population = kw.pop("population", None)
     generations_given = "generations" in kw
     tune_sets = [f"tune.{_FLAGS.get(k, k)}={toml_literal(v, k)}" for k, v in kw.items()]
+    return (
+        extra,
+        tune_sets,
+        None if population is None else int(population),
+        generations_given,
+        None if gains is None else os.fspath(gains),
+    )
+
+
+def resolve_config(config: ConfigLike = None, *, set: SetLike = None, **overrides_: Any) -> str:
+    """The configuration ``tune`` would run, as TOML (``tune --dump-config``)."""
+    path, text = config_source(config)
+    extra, tune_sets, population, generations_given, gains = _flags(overrides_)
     d = _quadtune.tune(
-        path, text, overrides(set), extra, tune_sets,
-        None if population is None else int(population), generations_given,
-        None if gains is None else os.fspath(gains), None, None, None, None, None, True,
+        path, text, overrides(set), extra, tune_sets, population, generations_given, gains,
+        None, None, None, None, None, True,
     )
     return d["config_toml"]

@@ -230,8 +230,11 @@ pub fn tune<'py>(
                 generations_given,
                 gains.as_ref(),
             )?;
-            let dir =
-                out.ok_or_else(|| PyValueError::new_err("out: the run directory is needed"))?;
+            let dir = match out {
+                Some(d) => d,
+                None if dump_config => PathBuf::new(),
+                None => return Err(PyValueError::new_err("out: the run directory is needed")),
+            };
             (cfg, dir, None)
         }
     };

@@ -1,0 +1,192 @@
+"""tune: the run directory equals the CLI's for the same seed, resume included; the
+Python-callable seam; Ctrl-C; errors."""
+
+import csv
+import json
+import os
+import signal
+import threading
+
+import numpy as np
+import pytest
+
+import quadtune as qt
+from conftest import DEFAULT_TOML
+
+SET = "sim.horizon=0.5"
+ARGS = dict(population=8, seed=4, time_budget=0, backend="cpu", checkpoint_every=1)
+CLI_ARGS = ["--population", 8, "--seed", 4, "--time-budget", 0, "--backend", "cpu",
+            "--checkpoint-every", 1]
+TIMINGS = {"elapsed_s", "session_wall_s", "evaluation_s", "host_s", "host_fraction",
+           "host_s_per_generation"}
+
+
+def _history(d):
+    with open(os.path.join(d, "history.csv")) as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        del r["evals_per_s"], r["elapsed_s"]
+    return rows
+
+
+def _summary(d):
+    with open(os.path.join(d, "summary.json")) as f:
+        s = json.load(f)
+    return {k: v for k, v in s.items() if k not in TIMINGS}
+
+
+def _same_run(a, b, evaluator=True):
+    for name in ("best-gains.toml", "genes.csv", "population.csv", "config.toml"):
+        with open(os.path.join(a, name)) as fa, open(os.path.join(b, name)) as fb:
+            assert fa.read() == fb.read(), name
+    assert _history(a) == _history(b)
+    sa, sb = _summary(a), _summary(b)
+    if not evaluator:
+        sa.pop("evaluator"), sb.pop("evaluator")
+    assert sa == sb
+
+
+def test_run_directory_equals_the_cli(cli, tmp_path):
+    cli("tune", "--config", DEFAULT_TOML, "--set", SET, "--generations", 3, *CLI_ARGS,
+        "--out", tmp_path / "cli")
+    r = qt.tune(DEFAULT_TOML, out=tmp_path / "py", set=[SET], generations=3, quiet=True, **ARGS)
+    _same_run(tmp_path / "cli", tmp_path / "py")
+    assert r.reason == "max-generations" and r.generation == 3
+    assert r.dir == str(tmp_path / "py")
+    assert r.best.shape == (72,) and len(r.gene_names) == 72
+    assert r.best_score == _summary(r.dir)["best_score"]
+    assert r.best_opi == _summary(r.dir)["best_opi"]
+    assert r.evaluations == _summary(r.dir)["evaluations"] < 8 * 4  # known elites not rerun
+    assert os.path.isfile(r.best_gains_file)
+
+
+def test_resume_equals_the_cli(cli, tmp_path):
+    cli("tune", "--config", DEFAULT_TOML, "--set", SET, "--generations", 2, *CLI_ARGS,
+        "--out", tmp_path / "cli")
+    cli("tune", "--resume", tmp_path / "cli", "--generations", 4)
+    qt.tune(DEFAULT_TOML, out=tmp_path / "py", set=[SET], generations=2, quiet=True, **ARGS)
+    r = qt.tune(resume=tmp_path / "py", generations=4, quiet=True)
+    assert r.generation == 4
+    _same_run(tmp_path / "cli", tmp_path / "py")
+
+
+@pytest.mark.parametrize("optimizer", ["cmaes", "nsga2"])
+def test_other_optimizers_equal_the_cli(cli, tmp_path, optimizer):
+    cli("tune", "--config", DEFAULT_TOML, "--set", SET, "--generations", 2, *CLI_ARGS,
+        "--optimizer", optimizer, "--out", tmp_path / "cli")
+    qt.tune(DEFAULT_TOML, out=tmp_path / "py", set=[SET], generations=2, quiet=True,
+            optimizer=optimizer, **ARGS)
+    _same_run(tmp_path / "cli", tmp_path / "py")
+
+
+def test_python_callable_gives_the_same_run(tmp_path):
+    p = qt.Problem(DEFAULT_TOML, set=[SET], backend="cpu")
+    calls = []
+
+    def remote(x):
+        calls.append(x.shape)
+        return p.evaluate(x)
+
+    qt.tune(DEFAULT_TOML, out=tmp_path / "in", set=[SET], generations=2, quiet=True, **ARGS)
+    r = qt.tune(DEFAULT_TOML, out=tmp_path / "cb", set=[SET], generations=2, quiet=True,
+                evaluate=remote, **ARGS)
+    _same_run(tmp_path / "in", tmp_path / "cb", evaluator=False)
+    assert calls[0] == (8, 72) and len(calls) == 3 and all(c[1] == 72 for c in calls)
+    assert r.evaluator.startswith("python callable")
+
+
+def test_plain_scores_from_a_callable(tmp_path):
+    # A callable may return bare scores; the run goes on with them.
+    r = qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=[SET], generations=2, quiet=True,
+                evaluate=lambda x: (x ** 2).sum(axis=1), **ARGS)
+    assert r.reason == "max-generations" and not r.best_diverged
+
+
+def test_callable_errors_are_raised_again(tmp_path):
+    def broken(x):
+        raise RuntimeError("evaluator host is down")
+
+    with pytest.raises(RuntimeError, match="evaluator host is down"):
+        qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=[SET], generations=1, quiet=True,
+                evaluate=broken, **ARGS)
+
+    with pytest.raises(ValueError, match="scores has 2 rows: expected 8"):
+        qt.tune(DEFAULT_TOML, out=tmp_path / "s", set=[SET], generations=1, quiet=True,
+                evaluate=lambda x: np.zeros(2), **ARGS)
+
+
+def test_progress_rows(tmp_path):
+    rows = []
+    r = qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=[SET], generations=2,
+                progress=rows.append, **ARGS)
+    assert [h["generation"] for h in rows] == [0, 1, 2]
+    assert rows[-1]["evaluations"] == r.evaluations
+    assert rows[-1]["best_ever"] == r.best_score
+
+
+def test_keyboard_interrupt_stops_after_the_generation_and_saves(tmp_path):
+    out = tmp_path / "r"
+    timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
+    timer.start()
+    try:
+        r = qt.tune(DEFAULT_TOML, out=out, set=["sim.horizon=0.2"], generations=100000,
+                    quiet=True, **ARGS)
+    finally:
+        timer.cancel()
+    assert r.reason == "interrupted" and r.interrupted
+    assert 0 < r.generation < 100000
+    assert len(_history(out)) == r.generation + 1
+    # The checkpoint holds that generation: the run goes on from it.
+    r2 = qt.tune(resume=out, generations=r.generation + 1, quiet=True)
+    assert r2.reason == "max-generations" and r2.generation == r.generation + 1
+
+
+def test_max_evaluations_alone_lifts_the_generation_limit(tmp_path):
+    r = qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=[SET], max_evaluations=30, quiet=True,
+                **ARGS)
+    assert r.reason == "max-evaluations" and r.evaluations <= 30
+
+
+def test_resolve_config_applies_the_flags():
+    t = qt.resolve_config(DEFAULT_TOML, horizon=2, population=12, optimizer="nsga2")
+    assert "horizon = 2.0" in t and "nsga2_population = 12" in t
+
+
+# ---- errors ----
+
+
+def test_out_holding_a_run(tmp_path):
+    qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=[SET], generations=0, quiet=True, **ARGS)
+    with pytest.raises(ValueError, match="already holds a run"):
+        qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=[SET], generations=0, quiet=True, **ARGS)
+
+
+def test_resume_with_config_refused(tmp_path):
+    with pytest.raises(ValueError, match="give neither config nor out"):
+        qt.tune(DEFAULT_TOML, resume=tmp_path)
+
+
+def test_resume_of_no_run(tmp_path):
+    with pytest.raises(ValueError, match="no run there"):
+        qt.tune(resume=tmp_path)
+
+
+def test_resume_changing_the_run_refused(tmp_path):
+    qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=[SET], generations=0, quiet=True, **ARGS)
+    with pytest.raises(ValueError, match="elitism"):
+        qt.tune(resume=tmp_path / "r", elitism=1, generations=2, quiet=True)
+
+
+def test_unknown_keyword_named(tmp_path):
+    with pytest.raises(ValueError, match="populaton"):
+        qt.tune(DEFAULT_TOML, out=tmp_path / "r", populaton=4)
+
+
+def test_out_needed():
+    with pytest.raises(ValueError, match="out: the run directory"):
+        qt.tune(DEFAULT_TOML, set=[SET], generations=0)
+
+
+def test_evaluate_not_callable(tmp_path):
+    with pytest.raises(ValueError, match="expected a callable"):
+        qt.tune(DEFAULT_TOML, out=tmp_path / "r", evaluate=3)
