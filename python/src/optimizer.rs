@@ -77,6 +77,9 @@ pub(crate) fn fitness_rows(
         .collect())
 }
 
+/// A batch asked and not yet told: its points and the scores already known.
+type PendingBatch = (Vec<Vec<f64>>, Vec<Option<Fitness>>);
+
 /// What `state()` holds: the settings (as the configuration's TOML), the bounds, the run
 /// state (as checkpoint bytes) and the batch asked but not yet told.
 #[derive(Serialize, Deserialize)]
@@ -87,7 +90,7 @@ struct Saved {
     hi: Vec<f64>,
     names: Vec<String>,
     told: u64,
-    pending: Option<(Vec<Vec<f64>>, Vec<Option<Fitness>>)>,
+    pending: Option<PendingBatch>,
     checkpoint: Vec<u8>,
 }
 
@@ -300,6 +303,7 @@ impl Optimizer {
 
     /// The points of the pending batch whose score the optimiser already knows (the GA's
     /// elites and unchanged copies): a bool mask and those scores (NaN elsewhere).
+    #[allow(clippy::type_complexity)]
     fn known<'py>(
         &self,
         py: Python<'py>,

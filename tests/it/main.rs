@@ -27,3 +27,4 @@ mod report_steady_state;
 mod robust_cli;
 mod scenario_sets;
 mod special;
+mod tuning_seams;
