@@ -227,3 +227,18 @@ def test_genes_of_gains_file(ref, tmp_path):
     f.write_text("controller = 3\n")
     with pytest.raises(ValueError, match="invalid gains file"):
         ref.genes_of(f)
+
+
+def test_gpu_backend_is_the_cli_gpu(cli_json):
+    import os
+
+    try:
+        gpu = qt.Problem(DEFAULT_TOML, set=SHORT, backend="gpu")
+    except ValueError as e:
+        if os.environ.get("CI") == "true":
+            raise
+        pytest.skip(f"no GPU adapter: {e}")
+    j = _cli_costs(cli_json, "gpu")
+    assert j["costs_from"] == gpu.backend
+    r = gpu.evaluate(np.vstack([gpu.x0, gpu.x0]))
+    assert r.instance_opi[0, 0] == j["opi"] == r.instance_opi[1, 0]
