@@ -81,6 +81,12 @@ class Problem:
     ) -> None:
         path, text = config_source(config)
         self._p = _quadtune.Problem(path, text, overrides(set), backend)
+        self._backend = backend
+
+    def __reduce__(self):
+        # Rebuilt from the resolved configuration (e.g. in another process or a Ray actor);
+        # the evaluator is made anew there.
+        return (_rebuild, (self.config_toml, self._backend))
 
     @property
     def gene_names(self) -> list:
@@ -171,3 +177,7 @@ class Problem:
             f"Problem({self.n_genes} genes, {self.n_instances} instance(s), "
             f"backend {self.backend!r})"
         )
+
+
+def _rebuild(config_toml: str, backend: Optional[str]) -> Problem:
+    return Problem(config_toml, backend=backend)

@@ -242,3 +242,37 @@ def test_gpu_backend_is_the_cli_gpu(cli_json):
     assert j["costs_from"] == gpu.backend
     r = gpu.evaluate(np.vstack([gpu.x0, gpu.x0]))
     assert r.instance_opi[0, 0] == j["opi"] == r.instance_opi[1, 0]
+
+
+def test_scenario_set_with_probe_equals_the_cli(cli_json):
+    robust = DEFAULT_TOML.parent / "robust.toml"
+    p = qt.Problem(robust, set=["sim.horizon=0.3"], backend="cpu")
+    # 64 disturbed instances, and the still-air probe of the flyable penalty.
+    assert p.n_instances == 64 and p.runs_per_individual == 65
+    r = p.evaluate(np.vstack([p.x0, p.x0]))
+    assert r.instance_opi.shape == (2, 64) and r.instance_itae.shape == (2, 64, 6)
+    j = cli_json("simulate", "--config", robust, "--horizon", "0.3", "--backend", "cpu", "--json")
+    cli_opi = [s["opi"] for s in sorted(j["scenarios"], key=lambda s: s["index"])]
+    assert r.instance_opi[0].tolist() == cli_opi == r.instance_opi[1].tolist()
+    assert r.opi[0] == pytest.approx(j["aggregate"]["cvar"], rel=1e-12)
+    assert r.score[0] >= r.opi[0]
+
+
+def test_hurwitz_rejected_rows_are_not_simulated():
+    p = qt.Problem(DEFAULT_TOML, set=SHORT + ["tune.require_hurwitz=true", 'tune.loops=["x"]'],
+                   backend="reference")
+    bad = p.x0.copy()
+    bad[2] = bad[3] = 0.0  # no derivative action: fails Theorem 1
+    r = p.evaluate(np.vstack([p.x0, bad]))
+    assert not r.diverged[0] and r.diverged[1]
+    assert np.isnan(r.opi[1]) and np.isnan(r.objectives[1]).all()
+    assert np.isnan(r.instance_opi[1]).all() and r.instance_diverged[1].all()
+    assert r.score[1] > r.score[0]
+
+
+def test_pickle_rebuilds_the_problem(ref):
+    import pickle
+
+    q = pickle.loads(pickle.dumps(ref))
+    assert q.config_toml == ref.config_toml and q.backend == ref.backend
+    assert q.evaluate(q.x0).score == ref.evaluate(ref.x0).score
