@@ -13,6 +13,10 @@ from ._util import as_scores, tune_settings
 from .problem import Problem
 
 
+# The [tune] key each optimiser's population is (what `population=` sets).
+_POPULATION_KEYS = {"ga": "population", "nsga2": "nsga2_population", "cmaes": "cmaes_population"}
+
+
 class Optimizer:
     """An optimiser of ``[tune]`` driven by ask/tell.
 
@@ -46,6 +50,12 @@ class Optimizer:
         for k in ("optimizer", "seed"):
             if k in settings:
                 raise ValueError(f"{k}: give it as the {'kind' if k == 'optimizer' else k} argument")
+        key = _POPULATION_KEYS.get(kind)
+        if population is not None and key in settings:
+            raise ValueError(
+                f"population = {population} and {key} = {settings[key]!r} both set "
+                f"tune.{key}; give one"
+            )
         sets = tune_settings(settings)
         if isinstance(problem_or_bounds, Problem):
             self._o = _quadtune.Optimizer(

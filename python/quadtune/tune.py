@@ -88,7 +88,8 @@ def tune(
             checkpoint interval and the backend may change; config and out not given).
         quiet: no progress lines on stderr.
         set: dotted overrides like ``--set``.
-        progress: called with each generation's history row (a dict) instead of printing.
+        progress: called with each generation's history row (a dict) instead of the
+            progress lines.
         **overrides_: the flags of ``tune``: any ``[tune]`` field (``population``,
             ``generations``, ``seed``, ``optimizer``, ``max_evaluations``,
             ``time_budget`` or ``time_budget_s``, ``target_opi``, ...), plus ``dt``,
@@ -114,8 +115,6 @@ def tune(
         name = "python callable " + getattr(evaluate, "__qualname__", type(evaluate).__name__)
     if progress is None and not quiet:
         progress = _progress_printer(sys.stderr)
-    elif quiet:
-        progress = None
     d = _quadtune.tune(
         path,
         text,

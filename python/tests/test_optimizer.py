@@ -195,3 +195,8 @@ def test_bad_state():
 def test_optimizer_setting_is_the_kind(problem):
     with pytest.raises(ValueError, match="give it as the kind argument"):
         qt.Optimizer("ga", problem, optimizer="cmaes")
+
+
+def test_population_given_twice(problem):
+    with pytest.raises(ValueError, match="both set tune.cmaes_population"):
+        qt.Optimizer("cmaes", problem, population=8, cmaes_population=10)

@@ -118,7 +118,7 @@ def test_callable_errors_are_raised_again(tmp_path):
 def test_progress_rows(tmp_path):
     rows = []
     r = qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=[SET], generations=2,
-                progress=rows.append, **ARGS)
+                progress=rows.append, quiet=True, **ARGS)
     assert [h["generation"] for h in rows] == [0, 1, 2]
     assert rows[-1]["evaluations"] == r.evaluations
     assert rows[-1]["best_ever"] == r.best_score
