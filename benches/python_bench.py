@@ -5,8 +5,8 @@
    evaluator alone): the same case (configs/default.toml's step, --horizon), the same
    backend (--backend, default cpu: the f32 lanes), the same population (the config's
    gains, each k and mu scaled by a factor in [0.8, 1.2] on bench's golden-ratio sequence,
-   clipped into the tuner's bounds). Each size is timed --repeats times, alternating the
-   two, after an untimed warm-up; the best of each is kept. The binding's overhead is
+   clipped into the tuner's bounds). Each size is timed --repeats times (once above
+   4096), alternating the two, after an untimed warm-up; the best of each is kept. The binding's overhead is
    (python - bench) / bench.
 2. pycma driving `Problem.evaluate` to --evals evaluations on the default case against the
    in-process CMA-ES (`quadtune-gpu tune --optimizer cmaes --max-evaluations N`), wall time
@@ -15,7 +15,7 @@
 
 Run it on a quiet machine (nothing else building):
     pip install ./python cma && cargo build --release
-    python benches/python_bench.py                  # both parts, about 2-3 minutes on 2 cores
+    python benches/python_bench.py                  # both parts, about 4 minutes on 2 cores
     python benches/python_bench.py --sizes 256,4096 --evals 0 --json
 """
 
@@ -65,7 +65,7 @@ def part1(exe, sizes, horizon, backend, repeats):
         x = bench_population(p, n)
         p.evaluate(x[: min(n, 64)])  # warm-up
         py, cli = [], []
-        for _ in range(repeats):
+        for _ in range(repeats if n <= 4096 else 1):
             cli.append(cli_bench(exe, n, horizon, backend))
             t0 = time.perf_counter()
             r = p.evaluate(x)
@@ -135,7 +135,8 @@ def part2(exe, evals, seed, backend):
 def main():
     ap = argparse.ArgumentParser(description=__doc__.splitlines()[0])
     ap.add_argument("--sizes", default="256,1024,4096,16384,65536")
-    ap.add_argument("--horizon", type=float, default=1.0, help="part 1's simulated time, s")
+    ap.add_argument("--horizon", type=float, default=15.0,
+                    help="part 1's simulated time, s (default 15: the tuning case's)")
     ap.add_argument("--repeats", type=int, default=3)
     ap.add_argument("--evals", type=int, default=10000, help="part 2's budget (0: skip)")
     ap.add_argument("--seed", type=int, default=1)

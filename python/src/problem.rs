@@ -264,15 +264,19 @@ impl Problem {
                 obj[[i, 1]] = j[1];
             }
         }
+        // One buffer for the aggregates (no allocation per row).
+        let mut buf: Vec<f64> = Vec::with_capacity(s);
+        let mut agg = |v: &mut dyn Iterator<Item = f64>| {
+            buf.clear();
+            buf.extend(v);
+            t.aggregate.of(&buf, t.cvar_alpha)
+        };
         for (k, &i) in detailed.simulated.iter().enumerate() {
             let set = &detailed.costs[k * runs..k * runs + s];
-            let o: Vec<f64> = set.iter().map(|c| c.opi).collect();
-            opi[i] = t.aggregate.of(&o, t.cvar_alpha);
+            opi[i] = agg(&mut set.iter().map(|c| c.opi));
             for a in 0..6 {
-                let v: Vec<f64> = set.iter().map(|c| c.itae[a]).collect();
-                itae[[i, a]] = t.aggregate.of(&v, t.cvar_alpha);
-                let v: Vec<f64> = set.iter().map(|c| c.usqr[a]).collect();
-                usqr[[i, a]] = t.aggregate.of(&v, t.cvar_alpha);
+                itae[[i, a]] = agg(&mut set.iter().map(|c| c.itae[a]));
+                usqr[[i, a]] = agg(&mut set.iter().map(|c| c.usqr[a]));
             }
             for (r, c) in set.iter().enumerate() {
                 inst_opi[[i, r]] = c.opi;
