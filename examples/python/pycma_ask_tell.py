@@ -66,12 +66,7 @@ def main() -> None:
     print(f"pycma: {evals} evaluations in {wall:.2f} s ({evals / wall:.0f}/s): "
           f"best score {score:.6f} (OPI {float(r.opi):.6f}, diverged {bool(r.diverged)})")
     if a.gains:
-        # The gains file of the best genes: the config's gains with the tuned genes set.
-        trace = problem.simulate(x)
-        text = trace.config_toml.split("[gains]\n", 1)[1]
-        gains = text.split("\n[tune]")[0].replace("[gains.", "[")
-        with open(a.gains, "w") as f:
-            f.write(gains)
+        problem.write_gains(x, a.gains)
         print(f"wrote {a.gains}")
 
 

@@ -137,6 +137,20 @@ class Problem:
         """The gene vector of a gains file (e.g. a run's ``best-gains.toml``)."""
         return np.asarray(self._p.genes_of_file(os.fspath(gains_file)), dtype=np.float64)
 
+    def gains_toml(self, x) -> str:
+        """The gains file of a gene vector (the config's gains with the tuned genes set),
+        as ``best-gains.toml`` holds them: ``quadtune-gpu simulate --gains FILE`` scores it."""
+        a = np.ascontiguousarray(np.asarray(x, dtype=np.float64))
+        if a.ndim != 1:
+            raise ValueError(f"x has shape {a.shape}: expected one gene vector ({self.n_genes},)")
+        return self._p.gains_toml(a)
+
+    def write_gains(self, x, path: "str | os.PathLike[str]") -> None:
+        """Writes :meth:`gains_toml` to a file."""
+        text = self.gains_toml(x)
+        with open(path, "w") as f:
+            f.write(text)
+
     def evaluate(self, x) -> Evaluation:
         """Scores an (N, n) batch (or one (n,) row). The GIL is released while it runs;
         calls from several threads are served one at a time.

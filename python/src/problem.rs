@@ -2,7 +2,7 @@
 
 use crate::{anyhow_error, value_error, ConfigSource, TUNE_CONFIG};
 use numpy::ndarray::{Array2, Array3, ArrayView2};
-use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray2};
+use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
@@ -223,6 +223,14 @@ impl Problem {
     fn genes_of_file(&self, path: PathBuf) -> PyResult<Vec<f64>> {
         let g = crate::simulate::load_gains(&path)?;
         Ok(self.map.genes_of(&g))
+    }
+
+    /// The gains file (TOML, as a run's best-gains.toml holds them) of a gene vector.
+    fn gains_toml(&self, x: PyReadonlyArray1<'_, f64>) -> PyResult<String> {
+        let view = x.as_array();
+        let row = view.view().insert_axis(numpy::ndarray::Axis(0));
+        let rows = check_genes(row, &self.bounds, &self.names)?;
+        toml::to_string(&self.map.gains(&rows[0])).map_err(value_error)
     }
 
     /// Scores an (N, n) batch; returns a dict of arrays (see `quadtune.Evaluation`).

@@ -84,3 +84,16 @@ def test_bad_dt():
 def test_unknown_backend():
     with pytest.raises(ValueError, match="expected one of"):
         qt.simulate(backend="fast")
+
+
+def test_gains_file_of_genes_scores_as_the_genes(cli_json, tmp_path):
+    p = qt.Problem(DEFAULT_TOML, set=["sim.horizon=1.0", 'tune.loops=["z"]'])
+    x = p.x0 * 0.9
+    f = tmp_path / "g.toml"
+    p.write_gains(x, f)
+    assert 'controller = "nlpid"' in p.gains_toml(x)
+    assert np.array_equal(p.genes_of(f), x)
+    j = cli_json("simulate", "--config", DEFAULT_TOML, "--horizon", "1", "--gains", f, "--json")
+    assert p.simulate(x).summary == j
+    with pytest.raises(ValueError, match="outside its bounds"):
+        p.gains_toml(p.bounds[:, 1] + 1)
