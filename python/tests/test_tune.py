@@ -190,3 +190,15 @@ def test_out_needed():
 def test_evaluate_not_callable(tmp_path):
     with pytest.raises(ValueError, match="expected a callable"):
         qt.tune(DEFAULT_TOML, out=tmp_path / "r", evaluate=3)
+
+
+def test_flags_equal_the_cli_flags(cli, tmp_path):
+    p = qt.Problem(DEFAULT_TOML, set=[SET])
+    gains = tmp_path / "g.toml"
+    p.write_gains(p.x0 * 0.95, gains)
+    cli("tune", "--config", DEFAULT_TOML, "--horizon", "0.4", "--dt", "0.004", "--gains", gains,
+        "--max-evaluations", 20, "--loops", "z,psi", *CLI_ARGS, "--out", tmp_path / "cli")
+    r = qt.tune(DEFAULT_TOML, out=tmp_path / "py", horizon=0.4, dt=0.004, gains=gains,
+                max_evaluations=20, loops=["z", "psi"], quiet=True, **ARGS)
+    _same_run(tmp_path / "cli", tmp_path / "py")
+    assert r.reason == "max-evaluations" and len(r.best) == 24
