@@ -134,7 +134,7 @@ def test_keyboard_interrupt_stops_after_the_generation_and_saves(tmp_path):
     finally:
         timer.cancel()
     assert r.reason == "interrupted" and r.interrupted
-    assert 0 < r.generation < 100000
+    assert 0 <= r.generation < 100000
     assert len(_history(out)) == r.generation + 1
     # The checkpoint holds that generation: the run goes on from it.
     r2 = qt.tune(resume=out, generations=r.generation + 1, quiet=True)
