@@ -7,7 +7,10 @@
    gains, each k and mu scaled by a factor in [0.8, 1.2] on bench's golden-ratio sequence,
    clipped into the tuner's bounds). Each size is timed --repeats times (once above
    4096), alternating the two, after an untimed warm-up; the best of each is kept. The binding's overhead is
-   (python - bench) / bench.
+   (python - bench) / bench. Since that difference drowns in the noise of a busy machine,
+   both are also timed on runs of one step (sim.horizon = sim.dt), where the binding's
+   work (checking and copying the genes, building the result arrays) is what remains:
+   binding = python_1step - bench_1step, reported against the full evaluation.
 2. pycma driving `Problem.evaluate` to --evals evaluations on the default case against the
    in-process CMA-ES (`quadtune-gpu tune --optimizer cmaes --max-evaluations N`), wall time
    of each (pycma: [0, 1]^n mapped onto the bounds, sigma0 0.25, its default population 16,
@@ -28,9 +31,13 @@ import sys
 import tempfile
 import time
 
-import numpy as np
+# numpy's OpenBLAS threads spin between BLAS calls (pycma makes one per generation) and take
+# the cores the evaluator's threads need: one BLAS thread, unless the caller chose otherwise.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import quadtune as qt
+import numpy as np  # noqa: E402
+
+import quadtune as qt  # noqa: E402
 
 ROOT = pathlib.Path(__file__).resolve().parents[1]
 CONFIG = ROOT / "configs" / "default.toml"
@@ -58,29 +65,46 @@ def cli_bench(exe, n, horizon, backend):
     return rows[0]["seconds"]
 
 
+def timed(p, x):
+    t0 = time.perf_counter()
+    r = p.evaluate(x)
+    return time.perf_counter() - t0, r
+
+
 def part1(exe, sizes, horizon, backend, repeats):
     p = qt.Problem(CONFIG, set=[f"sim.horizon={horizon!r}"], backend=backend)
+    dt = float(qt.resolve_config(CONFIG).split("\ndt = ")[1].split()[0])
+    one = qt.Problem(CONFIG, set=[f"sim.horizon={dt!r}"], backend=backend)
     rows = []
     for n in sizes:
         x = bench_population(p, n)
         p.evaluate(x[: min(n, 64)])  # warm-up
-        py, cli = [], []
+        py, cli, py1, cli1 = [], [], [], []
         for _ in range(repeats if n <= 4096 else 1):
             cli.append(cli_bench(exe, n, horizon, backend))
-            t0 = time.perf_counter()
-            r = p.evaluate(x)
-            py.append(time.perf_counter() - t0)
+            t, r = timed(p, x)
+            py.append(t)
+        for _ in range(5):
+            cli1.append(cli_bench(exe, n, dt, backend))
+            py1.append(timed(one, x)[0])
+        binding = max(min(py1) - min(cli1), 0.0)
         row = {
             "population": n,
             "python_s": min(py),
             "bench_s": min(cli),
             "overhead": min(py) / min(cli) - 1.0,
+            "python_1step_s": min(py1),
+            "bench_1step_s": min(cli1),
+            "binding_s": binding,
+            "binding_share": binding / min(cli),
             "python_evals_per_s": n / min(py),
             "diverged": int(r.diverged.sum()),
         }
         rows.append(row)
-        print(f"  N {n:>6}: Problem.evaluate {row['python_s']:.4f} s, bench {row['bench_s']:.4f} s, "
-              f"overhead {100 * row['overhead']:+.2f} %", file=sys.stderr)
+        print(f"  N {n:>6}: Problem.evaluate {row['python_s']:.4f} s, bench {row['bench_s']:.4f} s "
+              f"({100 * row['overhead']:+.2f} %); one step: {row['python_1step_s'] * 1e3:.2f} ms "
+              f"vs {row['bench_1step_s'] * 1e3:.2f} ms, binding {100 * row['binding_share']:.3f} % "
+              "of the evaluation", file=sys.stderr)
     return {"backend": p.backend, "horizon_s": horizon, "rows": rows}
 
 

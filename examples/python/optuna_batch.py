@@ -14,10 +14,14 @@ import argparse
 import os
 import time
 
-import numpy as np
-import optuna
+# numpy's OpenBLAS threads spin between BLAS calls (pycma makes one per generation) and take
+# the cores the evaluator's threads need: one BLAS thread, unless the caller chose otherwise.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import quadtune as qt
+import numpy as np  # noqa: E402
+import optuna  # noqa: E402
+
+import quadtune as qt  # noqa: E402
 
 
 def main() -> None:

@@ -17,10 +17,14 @@ import argparse
 import os
 import time
 
-import cma
-import numpy as np
+# numpy's OpenBLAS threads spin between BLAS calls (pycma makes one per generation) and take
+# the cores the evaluator's threads need: one BLAS thread, unless the caller chose otherwise.
+os.environ.setdefault("OPENBLAS_NUM_THREADS", "1")
 
-import quadtune as qt
+import cma  # noqa: E402
+import numpy as np  # noqa: E402
+
+import quadtune as qt  # noqa: E402
 
 
 def main() -> None:

@@ -70,6 +70,11 @@ class Problem:
             or ``{"sim.horizon": 2.0}``.
         backend: ``auto``, ``gpu``, ``cpu`` or ``reference``; None takes ``tune.backend``
             (``auto`` unless the config says otherwise).
+
+    The CPU evaluators use every core. numpy's OpenBLAS threads spin for a while after
+    each BLAS call (an optimiser such as pycma makes some every generation) and then take
+    those cores: set ``OPENBLAS_NUM_THREADS=1`` before numpy is imported when an
+    optimiser's linear algebra runs between evaluations.
     """
 
     def __init__(
