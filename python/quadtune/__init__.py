@@ -17,6 +17,7 @@ The work is done by the Rust library behind ``quadtune-gpu``; results equal the 
 from ._quadtune import __version__
 from .optimizer import Optimizer
 from .problem import Evaluation, Problem
+from .ray import RayEvaluationError, RayEvaluator
 from .simulate import Trace, simulate
 from .tune import TuneResult, resolve_config, tune
 
@@ -24,6 +25,8 @@ __all__ = [
     "Evaluation",
     "Optimizer",
     "Problem",
+    "RayEvaluationError",
+    "RayEvaluator",
     "Trace",
     "TuneResult",
     "__version__",

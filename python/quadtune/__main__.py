@@ -1,0 +1,232 @@
+"""``python -m quadtune tune``: a tuning run, in-process or on a Ray cluster.
+
+::
+
+    python -m quadtune tune --config configs/default.toml --out runs/r --seed 3
+    python -m quadtune tune --ray auto --num-actors 8 --out runs/r      # on a cluster
+    python -m quadtune tune --ray auto --num-actors 8 --resume runs/r   # after a lost head
+
+The run directory and its checkpoints are those of ``quadtune-gpu tune`` (and of
+:func:`quadtune.tune`) for the same flags; ``--resume DIR`` continues from the last
+checkpoint, in-process or through Ray alike. It prints the run directory on stdout.
+"""
+
+from __future__ import annotations
+
+import argparse
+import datetime
+import os
+import sys
+from typing import List, Optional
+
+from .tune import resolve_config, tune
+
+_OPTIMIZERS = ("ga", "cmaes", "nsga2")
+_BACKENDS = ("auto", "gpu", "cpu", "reference")
+
+
+def _int_at_least(flag: str, lo: int):
+    def parse(text: str) -> int:
+        try:
+            v = int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected an integer >= {lo}")
+        if v < lo:
+            raise argparse.ArgumentTypeError(f"{flag} {v}: expected an integer >= {lo}")
+        return v
+
+    return parse
+
+
+def _number_at_least(flag: str, lo: float, strict: bool = False):
+    def parse(text: str) -> float:
+        try:
+            v = float(text)
+        except ValueError:
+            v = float("nan")
+        if not (v > lo if strict else v >= lo) or v != v or v in (float("inf"),):
+            raise argparse.ArgumentTypeError(
+                f"{flag} {text!r}: expected a number {'>' if strict else '>='} {lo:g}"
+            )
+        return v
+
+    return parse
+
+
+def parser() -> argparse.ArgumentParser:
+    p = argparse.ArgumentParser(
+        prog="python -m quadtune",
+        description="Tune the NLPID controllers (the run directory of quadtune-gpu tune), "
+        "in-process or with the population split among Ray actors.",
+    )
+    sub = p.add_subparsers(dest="command", required=True, metavar="COMMAND")
+    t = sub.add_parser(
+        "tune",
+        help="a tuning run (in-process, or on Ray with --ray)",
+        description="A tuning run writing the run directory of quadtune-gpu tune; with --ray "
+        "each generation is scored by Ray actors.",
+    )
+    g = t.add_argument_group("the run")
+    g.add_argument("-c", "--config", help="TOML configuration (default: configs/default.toml)")
+    g.add_argument("--set", action="append", default=[], metavar="KEY=VALUE",
+                   help="override any config field (repeatable)")
+    g.add_argument("-o", "--out", help="run directory (default: runs/tune-YYYYMMDD-HHMMSS, UTC)")
+    g.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
+    g.add_argument("--seed", type=_int_at_least("--seed", 0), help="tune.seed")
+    g.add_argument("--optimizer", choices=_OPTIMIZERS, help="tune.optimizer")
+    g.add_argument("-p", "--population", type=_int_at_least("--population", 1),
+                   help="individuals per generation of the chosen optimiser")
+    g.add_argument("-g", "--generations", type=_int_at_least("--generations", 0),
+                   help="generations after the initial population (tune.generations)")
+    g.add_argument("--max-evaluations", type=_int_at_least("--max-evaluations", 0),
+                   metavar="N", help="simulations for the whole run, 0 for none")
+    g.add_argument("--time-budget", type=_number_at_least("--time-budget", 0),
+                   metavar="SECONDS", help="wall-clock budget, 0 for none (tune.time_budget_s)")
+    g.add_argument("--checkpoint-every", type=_int_at_least("--checkpoint-every", 0),
+                   metavar="N", help="checkpoint every N generations (tune.checkpoint_every)")
+    g.add_argument("--horizon", type=_number_at_least("--horizon", 0, strict=True),
+                   help="simulated time, s (sim.horizon)")
+    g.add_argument("--dt", type=_number_at_least("--dt", 0, strict=True),
+                   help="integration step, s (sim.dt)")
+    g.add_argument("--backend", choices=_BACKENDS,
+                   help="evaluator (tune.backend); on Ray, each actor's")
+    g.add_argument("--cpu-threads", type=_int_at_least("--cpu-threads", 0),
+                   help="CPU evaluator threads (tune.cpu_threads); on Ray, per actor "
+                   "(default: --num-cpus-per-actor)")
+    g.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
+    r = t.add_argument_group("Ray")
+    r.add_argument("--ray", metavar="auto|local|ADDRESS",
+                   help="score on Ray: auto joins the running cluster (ray start --head), "
+                   "local starts Ray on this machine, ADDRESS joins that head (host:port)")
+    r.add_argument("--num-actors", type=_int_at_least("--num-actors", 1),
+                   help="actors (default: one per --num-cpus-per-actor CPUs, or per "
+                   "--num-gpus-per-actor GPUs, of the cluster)")
+    r.add_argument("--num-cpus-per-actor", type=_number_at_least("--num-cpus-per-actor", 0),
+                   default=1, help="CPUs Ray reserves per actor (default 1)")
+    r.add_argument("--num-gpus-per-actor", type=_number_at_least("--num-gpus-per-actor", 0),
+                   default=0, help="GPUs Ray reserves per actor (default 0)")
+    r.add_argument("--max-restarts", type=_int_at_least("--max-restarts", -1), default=3,
+                   help="restarts of a lost actor, -1 for no limit (default 3)")
+    r.add_argument("--timeout", type=_number_at_least("--timeout", 0, strict=True),
+                   default=600.0, metavar="SECONDS",
+                   help="the longest one generation may take on the actors (default 600)")
+    return p
+
+
+_RAY_ONLY = ("num_actors", "num_cpus_per_actor", "num_gpus_per_actor", "max_restarts", "timeout")
+
+
+def _flags(a: argparse.Namespace) -> dict:
+    kw = {}
+    for name in ("seed", "optimizer", "population", "generations", "max_evaluations",
+                 "time_budget", "checkpoint_every", "horizon", "dt", "backend", "cpu_threads"):
+        v = getattr(a, name)
+        if v is not None:
+            kw[name] = v
+    return kw
+
+
+def _default_out() -> str:
+    now = datetime.datetime.now(datetime.timezone.utc)
+    return os.path.join("runs", now.strftime("tune-%Y%m%d-%H%M%S"))
+
+
+def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
+    if a.resume and (a.config or a.out):
+        p.error("--resume continues the run in its directory with its config.toml: "
+                "give neither --config nor --out")
+    if a.ray is None:
+        given = [f"--{n.replace('_', '-')}" for n in _RAY_ONLY
+                 if getattr(a, n) != p.get_default(n) and n != "num_actors"]
+        if a.num_actors is not None:
+            given.insert(0, "--num-actors")
+        if given:
+            p.error(f"{', '.join(given)} need --ray (auto, local or a cluster address)")
+    if a.ray is not None and not a.ray.strip():
+        p.error("--ray: expected auto, local or a cluster address (host:port)")
+    kw = _flags(a)
+    out = None if a.resume else (a.out or _default_out())
+    evaluate = None
+    try:
+        if a.ray is not None:
+            evaluate = _ray_evaluator(a, kw)
+        r = tune(
+            a.config,
+            out=out,
+            resume=a.resume,
+            set=a.set,
+            quiet=a.quiet,
+            evaluate=evaluate,
+            **kw,
+        )
+    except ValueError as e:
+        print(f"error: {e}", file=sys.stderr)
+        return 2
+    except Exception as e:
+        from .ray import RayEvaluationError
+
+        if not isinstance(e, RayEvaluationError):
+            raise
+        d = a.resume or out
+        print(f"error: {e}", file=sys.stderr)
+        if d and os.path.isfile(os.path.join(d, "checkpoint.bin")):
+            print(f"the last checkpoint is in {d}: continue with --resume {d}", file=sys.stderr)
+        return 1
+    finally:
+        if evaluate is not None:
+            evaluate.close()
+    best = r.best_score
+    print(
+        f"stopped at generation {r.generation}: {r.reason_text}; best score {best!r} "
+        f"(OPI {r.best_opi!r}){' (diverged)' if r.best_diverged else ''} after "
+        f"{r.evaluations} simulations, {r.elapsed_s:.1f} s",
+        file=sys.stderr,
+    )
+    print(r.dir)
+    return 130 if r.interrupted else 0
+
+
+def _ray_evaluator(a: argparse.Namespace, kw: dict):
+    try:
+        import ray
+    except ImportError:
+        raise ValueError("--ray needs Ray installed: pip install ray")
+    from .ray import RayEvaluator
+
+    # The configuration the run will have (a resumed run's config.toml with the flags).
+    config = os.path.join(a.resume, "config.toml") if a.resume else a.config
+    if a.resume and not os.path.isfile(config):
+        raise ValueError(f"--resume {a.resume}: no run there (no config.toml)")
+    toml = resolve_config(config, set=a.set, **kw)
+    if not ray.is_initialized():
+        target = a.ray.strip()
+        try:
+            if target == "local":
+                ray.init(include_dashboard=False)
+            else:
+                ray.init(address=target)
+        except Exception as e:
+            raise ValueError(f"--ray {target}: cannot join the cluster: {e}") from e
+    return RayEvaluator(
+        toml,
+        num_actors=a.num_actors,
+        num_cpus_per_actor=a.num_cpus_per_actor,
+        num_gpus_per_actor=a.num_gpus_per_actor,
+        backend=None,
+        cpu_threads=a.cpu_threads,
+        max_restarts=a.max_restarts,
+        timeout_s=a.timeout,
+    )
+
+
+def main(argv: Optional[List[str]] = None) -> int:
+    p = parser()
+    a = p.parse_args(argv)
+    if a.command == "tune":
+        return _tune(a, p)
+    p.error(f"unknown command {a.command!r}")  # pragma: no cover - argparse refuses first
+    return 2
+
+
+if __name__ == "__main__":
+    sys.exit(main())
