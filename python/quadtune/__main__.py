@@ -102,18 +102,20 @@ def parser() -> argparse.ArgumentParser:
                    help="actors (default: one per --num-cpus-per-actor CPUs, or per "
                    "--num-gpus-per-actor GPUs, of the cluster)")
     r.add_argument("--num-cpus-per-actor", type=_number_at_least("--num-cpus-per-actor", 0),
-                   default=1, help="CPUs Ray reserves per actor (default 1)")
+                   help="CPUs Ray reserves per actor (default 1)")
     r.add_argument("--num-gpus-per-actor", type=_number_at_least("--num-gpus-per-actor", 0),
-                   default=0, help="GPUs Ray reserves per actor (default 0)")
-    r.add_argument("--max-restarts", type=_int_at_least("--max-restarts", -1), default=3,
+                   help="GPUs Ray reserves per actor (default 0)")
+    r.add_argument("--max-restarts", type=_int_at_least("--max-restarts", -1),
                    help="restarts of a lost actor, -1 for no limit (default 3)")
     r.add_argument("--timeout", type=_number_at_least("--timeout", 0, strict=True),
-                   default=600.0, metavar="SECONDS",
+                   metavar="SECONDS",
                    help="the longest one generation may take on the actors (default 600)")
     return p
 
 
-_RAY_ONLY = ("num_actors", "num_cpus_per_actor", "num_gpus_per_actor", "max_restarts", "timeout")
+# The Ray flags and their defaults.
+_RAY_ONLY = {"num_actors": None, "num_cpus_per_actor": 1, "num_gpus_per_actor": 0,
+             "max_restarts": 3, "timeout": 600.0}
 
 
 def _flags(a: argparse.Namespace) -> dict:
@@ -136,10 +138,7 @@ def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
         p.error("--resume continues the run in its directory with its config.toml: "
                 "give neither --config nor --out")
     if a.ray is None:
-        given = [f"--{n.replace('_', '-')}" for n in _RAY_ONLY
-                 if getattr(a, n) != p.get_default(n) and n != "num_actors"]
-        if a.num_actors is not None:
-            given.insert(0, "--num-actors")
+        given = [f"--{n.replace('_', '-')}" for n in _RAY_ONLY if getattr(a, n) is not None]
         if given:
             p.error(f"{', '.join(given)} need --ray (auto, local or a cluster address)")
     if a.ray is not None and not a.ray.strip():
@@ -207,15 +206,16 @@ def _ray_evaluator(a: argparse.Namespace, kw: dict):
                 ray.init(address=target)
         except Exception as e:
             raise ValueError(f"--ray {target}: cannot join the cluster: {e}") from e
+    opt = {n: getattr(a, n) if getattr(a, n) is not None else d for n, d in _RAY_ONLY.items()}
     return RayEvaluator(
         toml,
-        num_actors=a.num_actors,
-        num_cpus_per_actor=a.num_cpus_per_actor,
-        num_gpus_per_actor=a.num_gpus_per_actor,
+        num_actors=opt["num_actors"],
+        num_cpus_per_actor=opt["num_cpus_per_actor"],
+        num_gpus_per_actor=opt["num_gpus_per_actor"],
         backend=None,
         cpu_threads=a.cpu_threads,
-        max_restarts=a.max_restarts,
-        timeout_s=a.timeout,
+        max_restarts=opt["max_restarts"],
+        timeout_s=opt["timeout"],
     )
 
 

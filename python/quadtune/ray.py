@@ -138,9 +138,23 @@ def check_genes(x: np.ndarray, bounds: np.ndarray, names: Sequence[str]) -> None
         v = float(x[r, g])
         what = "outside its bounds" if np.isfinite(v) else "not a finite number"
         raise ValueError(
-            f"x[{r}, {g}]: gene {names[g]} = {v!r} is {what}; "
-            f"allowed range [{float(lo[g])!r}, {float(hi[g])!r}]"
+            f"x[{r}, {g}]: gene {names[g]} = {_f64(v)} is {what}; "
+            f"allowed range [{_f64(lo[g])}, {_f64(hi[g])}]"
         )
+
+
+def _f64(v) -> str:
+    """A float as the Rust library's messages write it (``NaN``, ``inf``, ``1e-5``)."""
+    v = float(v)
+    if v != v:
+        return "NaN"
+    if v in (float("inf"), float("-inf")):
+        return "inf" if v > 0 else "-inf"
+    text = repr(v)
+    if "e" in text:
+        mantissa, exp = text.split("e")
+        return f"{mantissa}e{int(exp)}"
+    return text
 
 
 class RayEvaluator:

@@ -1,0 +1,294 @@
+"""quadtune.ray: the costs of Ray actors equal the in-process evaluator's bit for bit, lost
+actors lose no rows, a tune through Ray writes the in-process run directory, and a head
+killed mid-run resumes to the uninterrupted result. One local Ray instance for the module."""
+
+import csv
+import json
+import os
+import signal
+import subprocess
+import sys
+import threading
+import time
+
+import numpy as np
+import pytest
+
+import quadtune as qt
+from conftest import DEFAULT_TOML, REPO
+
+ray = pytest.importorskip("ray")
+from quadtune.ray import RayEvaluationError, RayEvaluator, split_rows  # noqa: E402
+
+SET = ["sim.horizon=2"]
+TUNE_SET = ["sim.horizon=0.5"]
+TUNE_ARGS = dict(population=8, seed=5, time_budget=0, backend="cpu", checkpoint_every=1)
+TIMINGS = {"elapsed_s", "session_wall_s", "evaluation_s", "host_s", "host_fraction",
+           "host_s_per_generation", "evaluator"}
+
+
+@pytest.fixture(scope="module")
+def cluster():
+    """A local Ray instance of 2 CPUs; yields its address (for subprocesses to join)."""
+    ctx = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    try:
+        yield ctx.address_info["gcs_address"]
+    finally:
+        ray.shutdown()
+
+
+def _batch(problem, n, seed=0):
+    rng = np.random.default_rng(seed)
+    b = problem.bounds
+    x = b[:, 0] + rng.random((n, problem.n_genes)) * (b[:, 1] - b[:, 0])
+    x[0] = problem.x0
+    return x
+
+
+def _same(a, b):
+    for f in qt.Evaluation.__dataclass_fields__:
+        u, v = getattr(a, f), getattr(b, f)
+        assert u.dtype == v.dtype and u.shape == v.shape, f
+        assert np.array_equal(u, v, equal_nan=True), f
+        # Bit for bit (NaN payloads and signed zeros included).
+        assert u.tobytes() == v.tobytes(), f
+
+
+def _history(d):
+    with open(os.path.join(d, "history.csv")) as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        del r["evals_per_s"], r["elapsed_s"]
+    return rows
+
+
+def _same_run(a, b):
+    for name in ("best-gains.toml", "genes.csv", "population.csv", "config.toml"):
+        with open(os.path.join(a, name)) as fa, open(os.path.join(b, name)) as fb:
+            assert fa.read() == fb.read(), name
+    assert _history(a) == _history(b)
+    sa, sb = (
+        {k: v for k, v in json.load(open(os.path.join(d, "summary.json"))).items()
+         if k not in TIMINGS}
+        for d in (a, b)
+    )
+    assert sa == sb
+
+
+def test_split_in_proportion_to_the_rates():
+    assert split_rows(10, [1, 1]) == [5, 5]
+    assert split_rows(11, [1, 1]) == [6, 5]
+    assert split_rows(100, [3, 1]) == [75, 25]
+    assert split_rows(7, [1, 2, 4]) == [1, 2, 4]
+    assert split_rows(3, [1, 1, 1, 1]) == [1, 1, 1, 0]
+    assert sum(split_rows(4097, [0.3, 7.1, 2.2])) == 4097
+    # Unknown or broken rates: an even split.
+    assert split_rows(4, [0, 0]) == [2, 2]
+    assert split_rows(4, [float("nan"), 1]) == [2, 2]
+
+
+@pytest.mark.parametrize("backend", ["cpu", "reference"])
+def test_costs_equal_the_in_process_evaluator(cluster, backend):
+    p = qt.Problem(DEFAULT_TOML, set=SET, backend=backend)
+    x = _batch(p, 61 if backend == "cpu" else 13)
+    ref = p.evaluate(x)
+    with RayEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend=backend) as ev:
+        assert ev.backend.split(" (")[0] == p.backend.split(" (")[0]
+        first = ev.evaluate(x)
+        assert ev.last_split == split_rows(len(x), [1, 1])  # the first batch: even
+        assert all(r is not None and r > 0 for r in ev.rates)
+        _same(first, ref)
+        # Later batches are split by the measured rates; the results do not change.
+        _same(ev.evaluate(x), ref)
+        assert sum(ev.last_split) == len(x)
+        # One row, and a batch smaller than the actors.
+        _same(ev.evaluate(x[3]), p.evaluate(x[3]))
+        _same(ev.evaluate(x[:1]), p.evaluate(x[:1]))
+        _same(ev.evaluate(x[:0]), p.evaluate(x[:0]))
+
+
+def test_an_actor_killed_during_a_batch_loses_nothing(cluster):
+    p = qt.Problem(DEFAULT_TOML, set=SET, backend="cpu")
+    x = _batch(p, 2048, seed=1)
+    ref = p.evaluate(x)
+    with RayEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend="cpu") as ev:
+        ev.evaluate(x[:64])
+        # The actor's process ends on a flag while it holds its sub-batch: the sub-batch
+        # runs again on the other actor (and on the restarted one).
+        ray.get(ev.actors[1].inject_fault.remote("exit"))
+        _same(ev.evaluate(x), ref)
+        assert ev.lost_subbatches == 1 and ev.alive == [True, True]
+        # Killed from outside while the batch runs.
+        done = threading.Event()
+
+        def kill():
+            time.sleep(0.02)
+            landed = not done.is_set()
+            ray.kill(ev.actors[0], no_restart=False)
+            kill.landed = landed
+
+        t = threading.Thread(target=kill)
+        t.start()
+        r = ev.evaluate(x)
+        done.set()
+        t.join()
+        _same(r, ref)
+        if kill.landed:
+            assert ev.lost_subbatches >= 2
+        # Gone for good: the batch runs on the survivor.
+        ray.kill(ev.actors[0], no_restart=True)
+        _same(ev.evaluate(x[:300]), p.evaluate(x[:300]))
+        assert ev.alive == [False, True]
+        ray.kill(ev.actors[1], no_restart=True)
+        with pytest.raises(RayEvaluationError, match="no actor left|have no actor left"):
+            ev.evaluate(x[:10])
+
+
+def test_an_evaluation_error_in_an_actor_is_raised_clearly(cluster):
+    p = qt.Problem(DEFAULT_TOML, set=SET, backend="cpu")
+    x = _batch(p, 40, seed=2)
+    with RayEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend="cpu") as ev:
+        ray.get(ev.actors[0].inject_fault.remote("raise"))
+        with pytest.raises(RayEvaluationError, match=r"actor 0 .* failed on rows 0\.\.20: "
+                           r"RuntimeError: evaluation failed: injected device loss"):
+            ev.evaluate(x)
+        # The actor is still there and the next batch is scored.
+        _same(ev.evaluate(x), p.evaluate(x))
+        with pytest.raises(RayEvaluationError, match="timeout_s = 0.001 s"):
+            ev.timeout_s = 0.001
+            ev.evaluate(np.repeat(x, 50, axis=0))
+
+
+def test_bad_genes_and_settings_are_refused_before_any_actor(cluster):
+    p = qt.Problem(DEFAULT_TOML, set=SET, backend="cpu")
+    with RayEvaluator(DEFAULT_TOML, set=SET, num_actors=1, backend="cpu") as ev:
+        x = _batch(p, 4)
+        x[2, 5] = p.bounds[5, 1] + 1.0
+        y = _batch(p, 3)
+        y[1, 7] = -np.inf
+        z = _batch(p, 2)
+        z[1, 0] = -2.5e-7
+        for bad in (x, x[:, :3], np.full((2, p.n_genes), np.nan), y, z):
+            with pytest.raises(ValueError) as want:
+                p.evaluate(bad)
+            with pytest.raises(ValueError) as got:
+                ev.evaluate(bad)
+            assert str(got.value) == str(want.value)
+    with pytest.raises(ValueError, match="num_actors = 0: expected an integer >= 1"):
+        RayEvaluator(num_actors=0)
+    with pytest.raises(ValueError, match="num_gpus_per_actor = -1"):
+        RayEvaluator(num_gpus_per_actor=-1)
+    with pytest.raises(ValueError, match="sim.horizonn|horizonn"):
+        RayEvaluator(set=["sim.horizonn=1"])
+    with pytest.raises(RayEvaluationError, match="did not start within"):
+        RayEvaluator(num_actors=1, start_timeout_s=0.5,
+                     actor_options={"resources": {"a_resource_no_node_has": 1}})
+
+
+def test_a_tune_through_ray_writes_the_in_process_run(cluster, tmp_path):
+    qt.tune(DEFAULT_TOML, out=tmp_path / "in", set=TUNE_SET, generations=3, quiet=True,
+            **TUNE_ARGS)
+    with RayEvaluator(DEFAULT_TOML, set=TUNE_SET, num_actors=2, backend="cpu") as ev:
+        r = qt.tune(DEFAULT_TOML, out=tmp_path / "ray", set=TUNE_SET, generations=3,
+                    quiet=True, evaluate=ev, **TUNE_ARGS)
+    assert r.evaluator == "python callable RayEvaluator"
+    _same_run(tmp_path / "in", tmp_path / "ray")
+
+
+def test_an_evaluation_error_stops_the_run_with_its_checkpoint(cluster, tmp_path):
+    qt.tune(DEFAULT_TOML, out=tmp_path / "in", set=TUNE_SET, generations=4, quiet=True,
+            **TUNE_ARGS)
+    with RayEvaluator(DEFAULT_TOML, set=TUNE_SET, num_actors=2, backend="cpu") as ev:
+        calls = []
+
+        def failing(x):
+            calls.append(len(x))
+            if len(calls) == 3:  # generation 2
+                ray.get(ev.actors[1].inject_fault.remote("raise"))
+            return ev(x)
+
+        with pytest.raises(RayEvaluationError, match="injected device loss"):
+            qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=TUNE_SET, generations=4,
+                    quiet=True, evaluate=failing, **TUNE_ARGS)
+        assert os.path.isfile(tmp_path / "r" / "checkpoint.bin")
+        assert len(_history(tmp_path / "r")) == 2  # generations 0 and 1
+        qt.tune(resume=tmp_path / "r", quiet=True, evaluate=ev)
+    _same_run(tmp_path / "in", tmp_path / "r")
+
+
+def _cli(*args):
+    env = dict(os.environ)
+    env.setdefault("XDG_RUNTIME_DIR", "/tmp")
+    return [sys.executable, "-m", "quadtune", *map(str, args)], env
+
+
+def test_a_head_killed_mid_run_resumes_to_the_same_result(cluster, tmp_path):
+    gens = 150
+    flags = ["--config", DEFAULT_TOML, "--seed", 5, "--population", 8, "--time-budget", 0,
+             "--backend", "cpu", "--checkpoint-every", 1, "--generations", gens,
+             "--set", TUNE_SET[0]]
+    qt.tune(DEFAULT_TOML, out=tmp_path / "in", set=TUNE_SET, generations=gens, quiet=True,
+            **TUNE_ARGS)
+    out = tmp_path / "ray"
+    cmd, env = _cli("tune", "--ray", cluster, "--num-actors", 2, "--quiet", "--out", out,
+                    *flags)
+    head = subprocess.Popen(cmd, env=env, cwd=REPO, stdout=subprocess.PIPE,
+                            stderr=subprocess.PIPE, text=True)
+    try:
+        deadline = time.monotonic() + 60
+        while not (out / "checkpoint.bin").exists():
+            assert head.poll() is None, head.communicate()[1]
+            assert time.monotonic() < deadline, "no checkpoint within 60 s"
+            time.sleep(0.005)
+        head.send_signal(signal.SIGKILL)
+        head.wait(timeout=30)
+    finally:
+        if head.poll() is None:
+            head.kill()
+            head.wait()
+    # Killed mid-run: no summary, fewer generations than asked.
+    assert not (out / "summary.json").exists()
+    assert len(_history(out)) < gens + 1
+    cmd, env = _cli("tune", "--ray", cluster, "--num-actors", 2, "--quiet", "--resume", out)
+    r = subprocess.run(cmd, env=env, cwd=REPO, capture_output=True, text=True, timeout=120)
+    assert r.returncode == 0, r.stderr
+    assert r.stdout.strip() == str(out)
+    _same_run(tmp_path / "in", out)
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--num-actors", "0", "--ray", "auto"], "--num-actors 0: expected an integer >= 1"),
+        (["--num-actors", "2"], "--num-actors need --ray"),
+        (["--num-gpus-per-actor", "1"], "--num-gpus-per-actor need --ray"),
+        (["--ray", " "], "--ray: expected auto, local or a cluster address"),
+        (["--timeout", "0", "--ray", "auto"], "--timeout '0': expected a number > 0"),
+        (["--population", "x"], "--population 'x': expected an integer >= 1"),
+        (["--optimizer", "pso"], "--optimizer: invalid choice: 'pso'"),
+        (["--resume", "d", "--out", "e"], "give neither --config nor --out"),
+    ],
+)
+def test_cli_errors_name_the_flag(capsys, args, message):
+    from quadtune.__main__ import main
+
+    with pytest.raises(SystemExit) as e:
+        main(["tune", *args])
+    assert e.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+def test_cli_config_errors_name_the_field(capsys, tmp_path):
+    from quadtune.__main__ import main
+
+    assert main(["tune", "--set", "tune.elitism=-1", "--out", str(tmp_path / "r"),
+                 "--quiet"]) == 2
+    assert "elitism" in capsys.readouterr().err
+
+
+def test_import_without_ray():
+    code = ("import sys; sys.modules['ray'] = None; import quadtune as qt\n"
+            "try:\n qt.RayEvaluator()\nexcept ImportError as e:\n print('needs', e)\n")
+    r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
+    assert r.returncode == 0, r.stderr
+    assert "pip install ray" in r.stdout
