@@ -55,7 +55,7 @@ def _ray():
         import ray
     except ImportError as e:  # pragma: no cover - depends on the environment
         raise ImportError(
-            "quadtune.ray needs Ray: pip install ray (or pip install 'quadtune[ray]')"
+            "quadtune.ray needs Ray: pip install ray"
         ) from e
     return ray
 
