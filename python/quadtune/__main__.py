@@ -161,6 +161,14 @@ def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
     except ValueError as e:
         print(f"error: {e}", file=sys.stderr)
         return 2
+    except KeyboardInterrupt:
+        # Ctrl-C while the actors held a generation (in-process, the run stops after the
+        # generation and saves instead).
+        d = a.resume or out
+        print("\ninterrupted", file=sys.stderr)
+        if d and os.path.isfile(os.path.join(d, "checkpoint.bin")):
+            print(f"the last checkpoint is in {d}: continue with --resume {d}", file=sys.stderr)
+        return 130
     except Exception as e:
         from .ray import RayEvaluationError
 

@@ -292,3 +292,28 @@ def test_import_without_ray():
     r = subprocess.run([sys.executable, "-c", code], capture_output=True, text=True)
     assert r.returncode == 0, r.stderr
     assert "pip install ray" in r.stdout
+
+
+def test_cli_in_process_run_equals_tune(tmp_path, capsys):
+    from quadtune.__main__ import main
+
+    assert main(["tune", "--config", str(DEFAULT_TOML), "--seed", "5", "--population", "8",
+                 "--time-budget", "0", "--backend", "cpu", "--checkpoint-every", "1",
+                 "--generations", "2", "--set", TUNE_SET[0], "--quiet",
+                 "--out", str(tmp_path / "cli")]) == 0
+    assert capsys.readouterr().out.strip() == str(tmp_path / "cli")
+    qt.tune(DEFAULT_TOML, out=tmp_path / "py", set=TUNE_SET, generations=2, quiet=True,
+            **TUNE_ARGS)
+    _same_run(tmp_path / "cli", tmp_path / "py")
+
+
+def test_cli_batch_past_its_timeout_is_a_clear_error(cluster, tmp_path, capsys):
+    from quadtune.__main__ import main
+
+    rc = main(["tune", "--ray", cluster, "--num-actors", "1", "--timeout", "0.001",
+               "--population", "256", "--generations", "1", "--time-budget", "0",
+               "--backend", "cpu", "--set", "sim.horizon=2", "--quiet",
+               "--out", str(tmp_path / "r")])
+    assert rc == 1
+    err = capsys.readouterr().err
+    assert "error: the batch of 256 rows took more than timeout_s = 0.001 s" in err
