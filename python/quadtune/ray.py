@@ -11,7 +11,8 @@
         qt.tune(out="runs/r", set=["sim.horizon=5"], evaluate=ev)
 
 Each batch is cut into contiguous sub-batches, one per actor, sized in proportion to each
-actor's throughput measured on the previous batch (the first batch is split evenly). The
+actor's throughput (rows per second of evaluation) measured on the previous batch it scored
+at least ``RayEvaluator.MIN_ROWS_MEASURED`` rows of; the first batch is split evenly. The
 genomes go out and the results come back through Ray's object store, and the parts are put
 back together in order. Every genome's result depends on that genome alone, so the result
 equals ``Problem.evaluate`` on the whole batch, bit for bit, however the batch is split.
@@ -185,6 +186,9 @@ class RayEvaluator:
             ``scheduling_strategy``, ...).
     """
 
+    #: Sub-batches of fewer rows do not update an actor's measured throughput.
+    MIN_ROWS_MEASURED = 64
+
     def __init__(
         self,
         config: ConfigLike = None,
@@ -258,6 +262,7 @@ class RayEvaluator:
         self._rates: List[Optional[float]] = [None] * len(self._actors)
         self._lock = threading.Lock()
         self.last_split: List[int] = []
+        self._restarting: Dict[Any, tuple] = {}
         self.lost_subbatches = 0
         try:
             self.actor_info = self._start()
@@ -299,6 +304,7 @@ class RayEvaluator:
         self._actors = []
         self._dead = []
         self._rates = []
+        self._restarting = {}
 
     def __enter__(self) -> "RayEvaluator":
         return self
@@ -324,7 +330,9 @@ class RayEvaluator:
 
     @property
     def rates(self) -> List[Optional[float]]:
-        """Per actor: rows per second on its last sub-batch (None before one)."""
+        """Per actor: rows per second of evaluation on its last batch of at least
+        ``MIN_ROWS_MEASURED`` rows (None before one; the split then takes the mean of the
+        others, or an even split)."""
         return list(self._rates)
 
     @property
@@ -401,7 +409,8 @@ class RayEvaluator:
         deadline = None if self.timeout_s is None else t0 + self.timeout_s
         parts: Dict[int, dict] = {}  # first row -> arrays
         pending: Dict[Any, tuple] = {}  # ref -> (actor, lo, hi, attempts)
-        restarting: Dict[Any, tuple] = {}  # ping ref -> (actor, since)
+        # Ping ref -> (actor, since) of actors being restarted; kept from batch to batch.
+        restarting: Dict[Any, tuple] = self._restarting
         waiting: Dict[int, List[tuple]] = {}  # actor -> [(lo, hi, attempts)] held for it
         new_rates: Dict[int, tuple] = {}  # actor -> (rows, seconds)
 
@@ -448,18 +457,15 @@ class RayEvaluator:
             for lo, hi, attempts in waiting.pop(i, []):
                 spread(lo, hi, attempts)
 
-        start = 0
-        self.last_split = self._shares(self._live(), n) if self._live() else []
         workers = self._live()
         if not workers:
             raise RayEvaluationError(
                 f"no actor left: all {len(self._actors)} are gone "
                 f"(max_restarts = {self.max_restarts})"
             )
-        for i, c in zip(workers, self.last_split):
-            if c:
-                submit(i, start, start + c, 0)
-                start += c
+        self.last_split = self._shares(workers, n)
+        # Actors still restarting get their rows once back, or an idle actor takes them.
+        spread(0, n, 0)
 
         while pending or waiting:
             now = time.monotonic()
@@ -527,7 +533,8 @@ class RayEvaluator:
                     del waiting[j]
                 submit(i, lo2, hi2, attempts2)
         for i, (rows, secs) in new_rates.items():
-            if secs > 0:
+            # A few rows cost about as much as a full set of SIMD lanes: too few to time.
+            if secs > 0 and rows >= self.MIN_ROWS_MEASURED:
                 self._rates[i] = rows / secs
         order = sorted(parts)
         return {k: np.concatenate([parts[lo][k] for lo in order], axis=0) for k in _FIELDS}

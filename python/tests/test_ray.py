@@ -30,11 +30,20 @@ TIMINGS = {"elapsed_s", "session_wall_s", "evaluation_s", "host_s", "host_fracti
 @pytest.fixture(scope="module")
 def cluster():
     """A local Ray instance of 2 CPUs; yields its address (for subprocesses to join)."""
+    # A lost worker's tasks fail after 0.1 s instead of Ray's default 1 s wait for the
+    # cause of death (the killed-actor tests wait for it several times).
+    key = "RAY_timeout_ms_task_wait_for_death_info"
+    before = os.environ.get(key)
+    os.environ[key] = "100"
     ctx = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
     try:
         yield ctx.address_info["gcs_address"]
     finally:
         ray.shutdown()
+        if before is None:
+            del os.environ[key]
+        else:
+            os.environ[key] = before
 
 
 def _batch(problem, n, seed=0):
@@ -90,17 +99,21 @@ def test_split_in_proportion_to_the_rates():
 @pytest.mark.parametrize("backend", ["cpu", "reference"])
 def test_costs_equal_the_in_process_evaluator(cluster, backend):
     p = qt.Problem(DEFAULT_TOML, set=SET, backend=backend)
-    x = _batch(p, 61 if backend == "cpu" else 13)
+    x = _batch(p, 2 * RayEvaluator.MIN_ROWS_MEASURED + 61 if backend == "cpu" else 13)
     ref = p.evaluate(x)
     with RayEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend=backend) as ev:
         assert ev.backend.split(" (")[0] == p.backend.split(" (")[0]
         first = ev.evaluate(x)
         assert ev.last_split == split_rows(len(x), [1, 1])  # the first batch: even
-        assert all(r is not None and r > 0 for r in ev.rates)
         _same(first, ref)
         # Later batches are split by the measured rates; the results do not change.
+        rates = ev.rates
+        if backend == "cpu":
+            assert all(r is not None and r > 0 for r in rates)
+        else:  # sub-batches too small to time: an even split again
+            assert rates == [None, None]
         _same(ev.evaluate(x), ref)
-        assert sum(ev.last_split) == len(x)
+        assert ev.last_split == split_rows(len(x), [r or 1.0 for r in rates])
         # One row, and a batch smaller than the actors.
         _same(ev.evaluate(x[3]), p.evaluate(x[3]))
         _same(ev.evaluate(x[:1]), p.evaluate(x[:1]))
@@ -185,14 +198,26 @@ def test_bad_genes_and_settings_are_refused_before_any_actor(cluster):
                      actor_options={"resources": {"a_resource_no_node_has": 1}})
 
 
-def test_a_tune_through_ray_writes_the_in_process_run(cluster, tmp_path):
+def test_a_tune_through_ray_writes_the_in_process_run_with_or_without_lost_actors(cluster, tmp_path):
     qt.tune(DEFAULT_TOML, out=tmp_path / "in", set=TUNE_SET, generations=3, quiet=True,
             **TUNE_ARGS)
     with RayEvaluator(DEFAULT_TOML, set=TUNE_SET, num_actors=2, backend="cpu") as ev:
         r = qt.tune(DEFAULT_TOML, out=tmp_path / "ray", set=TUNE_SET, generations=3,
                     quiet=True, evaluate=ev, **TUNE_ARGS)
-    assert r.evaluator == "python callable RayEvaluator"
-    _same_run(tmp_path / "in", tmp_path / "ray")
+        assert r.evaluator == "python callable RayEvaluator"
+        _same_run(tmp_path / "in", tmp_path / "ray")
+
+        # An actor lost in every generation: the run is the same.
+        def lossy(x):
+            ray.get(ev.actors[len(lost) % 2].inject_fault.remote("exit"))
+            lost.append(len(x))
+            return ev(x)
+
+        lost = []
+        qt.tune(DEFAULT_TOML, out=tmp_path / "lossy", set=TUNE_SET, generations=3,
+                quiet=True, evaluate=lossy, **TUNE_ARGS)
+        assert len(lost) == 4 and ev.lost_subbatches >= 4
+    _same_run(tmp_path / "in", tmp_path / "lossy")
 
 
 def test_an_evaluation_error_stops_the_run_with_its_checkpoint(cluster, tmp_path):
