@@ -213,7 +213,10 @@ def _ray_evaluator(a: argparse.Namespace, kw: dict):
             else:
                 ray.init(address=target)
         except Exception as e:
-            raise ValueError(f"--ray {target}: cannot join the cluster: {e}") from e
+            raise ValueError(
+                f"--ray {target}: cannot join the cluster ({e}); start one with "
+                "`ray start --head`, or give its address: --ray HOST:PORT"
+            ) from e
     opt = {n: getattr(a, n) if getattr(a, n) is not None else d for n, d in _RAY_ONLY.items()}
     return RayEvaluator(
         toml,

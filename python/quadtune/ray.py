@@ -36,7 +36,7 @@ from typing import Any, Dict, List, Optional, Sequence
 
 import numpy as np
 
-from ._util import ConfigLike, SetLike, overrides
+from ._util import ConfigLike, SetLike
 from .problem import _FIELDS, Evaluation, Problem
 
 __all__ = ["RayEvaluator", "RayEvaluationError"]
@@ -480,7 +480,9 @@ class RayEvaluator:
             for ref, (i, since) in restarting.items():
                 left = since + self.start_timeout_s - now
                 timeout = left if timeout is None else min(timeout, left)
-            ready, _ = ray.wait(wait_for, num_returns=1, timeout=max(0.0, timeout))
+            ready, _ = ray.wait(
+                wait_for, num_returns=1, timeout=None if timeout is None else max(0.0, timeout)
+            )
             now = time.monotonic()
             if not ready:
                 if deadline is not None and now >= deadline:

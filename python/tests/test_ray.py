@@ -101,7 +101,10 @@ def test_costs_equal_the_in_process_evaluator(cluster, backend):
     p = qt.Problem(DEFAULT_TOML, set=SET, backend=backend)
     x = _batch(p, 2 * RayEvaluator.MIN_ROWS_MEASURED + 61 if backend == "cpu" else 13)
     ref = p.evaluate(x)
-    with RayEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend=backend) as ev:
+    # No time limit on the reference backend's batches.
+    timeout = 600.0 if backend == "cpu" else None
+    with RayEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend=backend,
+                      timeout_s=timeout) as ev:
         assert ev.backend.split(" (")[0] == p.backend.split(" (")[0]
         first = ev.evaluate(x)
         assert ev.last_split == split_rows(len(x), [1, 1])  # the first batch: even
