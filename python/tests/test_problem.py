@@ -276,3 +276,23 @@ def test_pickle_rebuilds_the_problem(ref):
     q = pickle.loads(pickle.dumps(ref))
     assert q.config_toml == ref.config_toml and q.backend == ref.backend
     assert q.evaluate(q.x0).score == ref.evaluate(ref.x0).score
+
+
+def test_evaluate_releases_the_gil():
+    import time
+
+    p = qt.Problem(DEFAULT_TOML, set=["sim.horizon=3.0"], backend="cpu")
+    x = np.tile(p.x0, (512, 1))
+    done = threading.Event()
+    t = threading.Thread(target=lambda: (p.evaluate(x), done.set()))
+    t0 = last = time.perf_counter()
+    gap = 0.0
+    t.start()
+    while not done.is_set():
+        now = time.perf_counter()  # this loop runs only while evaluate does not hold the GIL
+        gap = max(gap, now - last)
+        last = now
+    t.join()
+    took = time.perf_counter() - t0
+    assert took > 0.05
+    assert gap < 0.5 * took, f"the main thread stalled {gap:.3f} s of {took:.3f} s"
