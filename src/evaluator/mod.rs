@@ -4,8 +4,10 @@
 pub mod gpu;
 pub mod lanes;
 pub mod reference;
+pub mod split;
 
 use crate::field::FieldError;
+use crate::gpu::select::AdapterSelection;
 use crate::instances::Instance;
 use crate::model::controller::GENOME_LEN;
 use crate::sim::physics::Physics;
@@ -14,6 +16,7 @@ use crate::sim::RunCosts;
 pub use gpu::{GpuEvaluator, GpuOptions};
 pub use lanes::{Isa, LanesEvaluator};
 pub use reference::ReferenceEvaluator;
+pub use split::SplitEvaluator;
 
 /// A 72-gene NLPID genome (see [`crate::model::controller::Gains::genome`]).
 pub type Genome = [f64; GENOME_LEN];
@@ -90,12 +93,29 @@ pub enum EvalError {
     Option(FieldError),
     #[error("GPU: {0}")]
     Gpu(String),
+    /// One part of a [`SplitEvaluator`] failed on its share of the batch, genomes
+    /// `first..end` (the message inside numbers the genomes from the share's start).
+    #[error("{part}, genomes {first}..{end} of the batch: {source}")]
+    Part {
+        part: String,
+        first: usize,
+        end: usize,
+        source: Box<EvalError>,
+    },
+    /// A part of a [`SplitEvaluator`] returned the wrong number of results.
+    #[error("{got} results for {expected} (genome, instance) pairs")]
+    PartResultCount { expected: usize, got: usize },
 }
 
 impl EvalError {
-    /// Whether the caller's input is at fault (every variant but the device's).
+    /// Whether the caller's input is at fault (every variant but the device's, and a part's
+    /// error when its cause is).
     pub fn is_input_error(&self) -> bool {
-        !matches!(self, EvalError::Gpu(_))
+        match self {
+            EvalError::Gpu(_) | EvalError::PartResultCount { .. } => false,
+            EvalError::Part { source, .. } => source.is_input_error(),
+            _ => true,
+        }
     }
 }
 
@@ -207,28 +227,55 @@ pub fn auto_context() -> Result<crate::gpu::GpuContext, crate::gpu::ContextError
     crate::gpu::GpuContext::new(crate::gpu::AdapterPolicy::HardwareOnly)
 }
 
-/// Builds the evaluator for a backend. `cpu_threads = 0` means every core.
-///
-/// `Auto` runs on [`auto_context`]'s hardware adapter, else the lane-parallel CPU evaluator,
-/// which it says once on stderr, with the reason. `Gpu` uses any adapter,
-/// software included, and is an error listing what was found when there is none.
+/// Builds the evaluator for a backend on one GPU adapter (the default of
+/// [`make_evaluator_with`]). `cpu_threads = 0` means every core.
 pub fn make_evaluator(
     backend: Backend,
     cpu_threads: usize,
 ) -> Result<Box<dyn Evaluator + Send>, EvalError> {
+    make_evaluator_with(backend, cpu_threads, &AdapterSelection::default())
+}
+
+/// Builds the evaluator for a backend, on the adapters `adapters` picks (`gpu.adapters`;
+/// the gpu and auto backends only). `cpu_threads = 0` means every core.
+///
+/// `Auto` runs on [`auto_context`]'s hardware adapter, else the lane-parallel CPU evaluator,
+/// which it says once on stderr, with the reason. `Gpu` uses any adapter,
+/// software included, and is an error listing what was found when there is none. When the
+/// selection picks more than one adapter, the evaluator is a [`SplitEvaluator`] with one
+/// context and queue per adapter.
+pub fn make_evaluator_with(
+    backend: Backend,
+    cpu_threads: usize,
+    adapters: &AdapterSelection,
+) -> Result<Box<dyn Evaluator + Send>, EvalError> {
     use crate::gpu::AdapterPolicy;
+    adapters.validate().map_err(EvalError::Option)?;
+    let single = adapters.is_single_best();
     match backend {
+        Backend::Reference | Backend::Cpu if !single => {
+            Err(EvalError::Option(FieldError(format!(
+                "gpu.adapters = {:?} applies to the gpu and auto backends only (backend = {})",
+                adapters.to_string(),
+                crate::choice::Choice::name(backend)
+            ))))
+        }
         Backend::Reference => Ok(Box::new(ReferenceEvaluator::new(cpu_threads)?)),
         Backend::Cpu => Ok(Box::new(LanesEvaluator::new(cpu_threads)?)),
         Backend::Auto => {
             let options = GpuOptions::from_env()?;
-            let gpu = auto_context()
-                .map_err(|e| EvalError::Gpu(e.to_string()))
-                .and_then(|ctx| GpuEvaluator::new(std::sync::Arc::new(ctx), options));
+            let gpu: Result<Box<dyn Evaluator + Send>, EvalError> = if single {
+                auto_context()
+                    .map_err(|e| EvalError::Gpu(e.to_string()))
+                    .and_then(|ctx| GpuEvaluator::new(std::sync::Arc::new(ctx), options))
+                    .map(|g| Box::new(g) as Box<dyn Evaluator + Send>)
+            } else {
+                on_adapters(adapters, AdapterPolicy::HardwareOnly, options)
+            };
             // Said once per process, however many evaluators a command builds.
             static NOTE: std::sync::Once = std::sync::Once::new();
             match gpu {
-                Ok(g) => Ok(Box::new(g)),
+                Ok(g) => Ok(g),
                 // Bad options are the caller's error, not a reason to fall back.
                 Err(e) if e.is_input_error() => Err(e),
                 Err(e) => {
@@ -245,9 +292,24 @@ pub fn make_evaluator(
                 }
             }
         }
-        Backend::Gpu => Ok(Box::new(GpuEvaluator::with_policy(
+        Backend::Gpu if single => Ok(Box::new(GpuEvaluator::with_policy(
             AdapterPolicy::Any,
             GpuOptions::from_env()?,
         )?)),
+        Backend::Gpu => on_adapters(adapters, AdapterPolicy::Any, GpuOptions::from_env()?),
     }
+}
+
+/// The evaluator on the adapters a selection picks: a [`SplitEvaluator`] over them, or the
+/// one GPU evaluator when the selection picks one adapter.
+fn on_adapters(
+    adapters: &AdapterSelection,
+    policy: crate::gpu::AdapterPolicy,
+    options: GpuOptions,
+) -> Result<Box<dyn Evaluator + Send>, EvalError> {
+    let split = SplitEvaluator::on_adapters(adapters, policy, options)?;
+    Ok(match split.into_single() {
+        Ok(one) => one,
+        Err(split) => Box::new(split),
+    })
 }

@@ -153,7 +153,7 @@ pub fn list_adapters() -> Vec<AdapterSummary> {
         .collect()
 }
 
-fn rank(info: &wgpu::AdapterInfo) -> u32 {
+pub(crate) fn rank(info: &wgpu::AdapterInfo) -> u32 {
     if is_software(info) {
         return 10;
     }
@@ -223,6 +223,12 @@ impl GpuContext {
                 filter,
             });
         };
+        Self::open(instance, adapter)
+    }
+
+    /// Opens a device and queue on `adapter` (one of `instance`'s), requesting the adapter's
+    /// limits in full. Each call gives a context of its own, with its own device and queue.
+    pub fn open(instance: wgpu::Instance, adapter: wgpu::Adapter) -> Result<Self, ContextError> {
         let info = adapter.get_info();
         let summary = AdapterSummary::of(&info);
         let limits = adapter.limits();

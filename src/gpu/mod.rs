@@ -5,8 +5,10 @@
 pub mod context;
 pub mod kernel;
 pub mod layout;
+pub mod select;
 
 pub use context::{list_adapters, AdapterPolicy, AdapterSummary, ContextError, GpuContext};
+pub use select::{open_adapters, AdapterSelection, ChosenAdapter};
 
 use std::sync::{Arc, OnceLock};
 
