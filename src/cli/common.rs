@@ -52,3 +52,24 @@ pub fn choice<T: Choice + Clone>() -> impl clap::builder::TypedValueParser<Value
     clap::builder::PossibleValuesParser::new(T::ALL.iter().map(|c| c.name()))
         .map(|name| T::from_name(&name).expect("clap admits only the listed names"))
 }
+
+/// The clap parser of `--adapters` (`gpu.adapters`' syntax; the error names the allowed
+/// values).
+pub fn adapters(s: &str) -> Result<quadtune::gpu::AdapterSelection, String> {
+    s.parse().map_err(|e: quadtune::field::FieldError| e.0)
+}
+
+/// Refuses `--adapters` with a backend that does not read it.
+pub fn check_adapters_backend(
+    adapters: Option<&quadtune::gpu::AdapterSelection>,
+    backend: quadtune::evaluator::Backend,
+) -> anyhow::Result<()> {
+    use quadtune::evaluator::Backend;
+    if let (Some(a), Backend::Cpu | Backend::Reference) = (adapters, backend) {
+        anyhow::bail!(
+            "--adapters {a} applies to --backend gpu or auto, not {}",
+            backend.name()
+        );
+    }
+    Ok(())
+}

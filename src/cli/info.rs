@@ -9,13 +9,18 @@ use quadtune::gpu::kernel::{
     MAX_SAMPLES_PER_DISPATCH,
 };
 use quadtune::gpu::layout::{Output, State, GENOME_FLOATS};
-use quadtune::gpu::{list_adapters, AdapterPolicy, GpuContext};
+use quadtune::gpu::select::SelectError;
+use quadtune::gpu::{list_adapters, open_adapters, AdapterPolicy, AdapterSelection, GpuContext};
 
 #[derive(Debug, Args)]
 pub struct InfoArgs {
     /// The backend whose choice to report (auto: what `--backend auto` picks).
     #[arg(long, value_parser = common::choice::<Backend>(), default_value_t = Backend::Auto)]
     pub backend: Backend,
+    /// The adapters to report on for --backend gpu or auto: all, a count N, or indices /
+    /// names, e.g. 0,1 (what `--adapters` picks in the other commands).
+    #[arg(long, value_parser = common::adapters, value_name = "all|N|NAME,...")]
+    pub adapters: Option<AdapterSelection>,
 }
 
 pub fn run(args: InfoArgs) -> anyhow::Result<()> {
@@ -24,11 +29,12 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
     if adapters.is_empty() {
         println!("  none (install a Vulkan driver; mesa-vulkan-drivers gives lavapipe)");
     }
-    for a in &adapters {
-        println!("  {a}");
+    for (i, a) in adapters.iter().enumerate() {
+        println!("  [{i}] {a}");
     }
+    common::check_adapters_backend(args.adapters.as_ref(), args.backend)?;
     let cpu = LanesEvaluator::new(0)?;
-    let context = match args.backend {
+    let policy = match args.backend {
         Backend::Cpu => {
             println!("backend (cpu): {}", cpu.name());
             return Ok(());
@@ -40,27 +46,70 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
             );
             return Ok(());
         }
-        Backend::Auto => auto_context(),
-        Backend::Gpu => GpuContext::new(AdapterPolicy::Any),
+        Backend::Auto => AdapterPolicy::HardwareOnly,
+        Backend::Gpu => AdapterPolicy::Any,
     };
-    let ctx = match context {
+    let backend = match args.backend {
+        Backend::Auto => "auto",
+        _ => "gpu",
+    };
+    // (index in the list above when chosen by --adapters, context)
+    let chosen: Result<Vec<(Option<usize>, GpuContext)>, SelectError> = match &args.adapters {
+        None => match args.backend {
+            Backend::Auto => auto_context(),
+            _ => GpuContext::new(AdapterPolicy::Any),
+        }
+        .map(|c| vec![(None, c)])
+        .map_err(SelectError::Context),
+        Some(sel) => open_adapters(sel, policy)
+            .map(|v| v.into_iter().map(|c| (Some(c.index), c.context)).collect()),
+    };
+    let chosen = match chosen {
         Ok(c) => c,
-        Err(e) if args.backend == Backend::Auto => {
+        Err(SelectError::Context(e)) if args.backend == Backend::Auto => {
             println!("backend (auto): {} -- {e}", cpu.name());
             return Ok(());
         }
-        Err(e) => anyhow::bail!("backend gpu: {e}"),
+        Err(e) => anyhow::bail!("backend {backend}: {e}"),
     };
-    let l = &ctx.limits;
+    match &args.adapters {
+        Some(sel) if chosen.len() > 1 => {
+            println!(
+                "backend ({backend}): gpu (f32) on {} adapter contexts (--adapters {sel}), each \
+                 with its own device and queue; each batch is split among them by measured \
+                 throughput:",
+                chosen.len()
+            );
+            for (k, (i, c)) in chosen.iter().enumerate() {
+                println!("  part {k}: [{}] {}", i.unwrap_or(0), c.summary);
+            }
+        }
+        _ => println!("backend ({backend}): gpu (f32) on {}", chosen[0].1.summary),
+    }
+    let mut seen = Vec::new();
+    for (i, ctx) in &chosen {
+        if seen.contains(i) {
+            continue;
+        }
+        seen.push(*i);
+        match i {
+            Some(i) if chosen.len() > 1 => println!("limits of [{i}] {}:", ctx.summary.name),
+            _ => println!("limits:"),
+        }
+        print_limits(ctx);
+    }
     println!(
-        "backend ({}): gpu (f32) on {}",
-        match args.backend {
-            Backend::Auto => "auto",
-            _ => "gpu",
-        },
-        ctx.summary
+        "dispatch split: {DEFAULT_SAMPLES_PER_DISPATCH} samples per dispatch by default \
+         ({} loop iterations per invocation; at most {MAX_SAMPLES_PER_DISPATCH} accepted; \
+         lavapipe stops loops after {LAVAPIPE_LOOP_LIMIT})",
+        loop_iterations_per_dispatch(DEFAULT_SAMPLES_PER_DISPATCH)
     );
-    println!("limits:");
+    Ok(())
+}
+
+/// The limits that bound the GPU evaluator on one context.
+fn print_limits(ctx: &GpuContext) {
+    let l = &ctx.limits;
     println!(
         "  max_storage_buffer_binding_size {} B, max_buffer_size {} B",
         l.max_storage_buffer_binding_size, l.max_buffer_size
@@ -80,11 +129,4 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
         per_genome(4),
         std::mem::size_of::<State>()
     );
-    println!(
-        "dispatch split: {DEFAULT_SAMPLES_PER_DISPATCH} samples per dispatch by default \
-         ({} loop iterations per invocation; at most {MAX_SAMPLES_PER_DISPATCH} accepted; \
-         lavapipe stops loops after {LAVAPIPE_LOOP_LIMIT})",
-        loop_iterations_per_dispatch(DEFAULT_SAMPLES_PER_DISPATCH)
-    );
-    Ok(())
 }

@@ -43,6 +43,10 @@ pub struct SimulateArgs {
     /// peaks, --csv) always come from the CPU f64 trace.
     #[arg(long, value_parser = common::choice::<quadtune::evaluator::Backend>(), default_value_t = quadtune::evaluator::Backend::Reference)]
     pub backend: quadtune::evaluator::Backend,
+    /// GPU adapters for --backend gpu or auto: all, a count N, or indices / names, e.g. 0,1
+    /// (gpu.adapters).
+    #[arg(long, value_parser = common::adapters, value_name = "all|N|NAME,...")]
+    pub adapters: Option<quadtune::gpu::AdapterSelection>,
 }
 
 /// Loads a gains file, naming the file and the field at fault.
@@ -74,7 +78,11 @@ pub fn resolve(
 }
 
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
-    let cfg = resolve(&args.config, args.gains.as_deref(), args.scenario)?;
+    let mut cfg = resolve(&args.config, args.gains.as_deref(), args.scenario)?;
+    common::check_adapters_backend(args.adapters.as_ref(), args.backend)?;
+    if let Some(a) = &args.adapters {
+        cfg.gpu.adapters = a.clone();
+    }
     if cfg.scenarios.is_some() {
         if args.scenario.is_some() {
             anyhow::bail!(
@@ -143,12 +151,12 @@ fn backend_costs(
     cfg: &Config,
     backend: quadtune::evaluator::Backend,
 ) -> anyhow::Result<String> {
-    use quadtune::evaluator::{make_evaluator, Backend};
+    use quadtune::evaluator::{make_evaluator_with, Backend};
     if backend == Backend::Reference {
         return Ok("reference (cpu f64)".into());
     }
     let physics = cfg.physics();
-    let mut ev = make_evaluator(backend, 0)?;
+    let mut ev = make_evaluator_with(backend, 0, &cfg.gpu.adapters)?;
     let c = ev.evaluate(
         &physics,
         &[cfg.gains.genome()],
@@ -360,14 +368,14 @@ fn run_scenario_set(
     backend: quadtune::evaluator::Backend,
     json: bool,
 ) -> anyhow::Result<()> {
-    use quadtune::evaluator::{make_evaluator, Backend};
+    use quadtune::evaluator::{make_evaluator_with, Backend};
     let physics = cfg.physics();
     let instances = cfg.instances();
     let mut runs = run_set(&physics, &cfg.gains, &instances, 0);
     let from = if backend == Backend::Reference {
         "reference (cpu f64)".to_string()
     } else {
-        let mut ev = make_evaluator(backend, 0)?;
+        let mut ev = make_evaluator_with(backend, 0, &cfg.gpu.adapters)?;
         let costs = ev.evaluate(&physics, &[cfg.gains.genome()], &instances)?;
         for (r, c) in runs.iter_mut().zip(costs) {
             r.costs = c;

@@ -9,7 +9,7 @@ use quadtune::config::tune_section::{
     CrossoverKind, MutationKind, OptimizerKind, TargetController, NO_GENERATION_LIMIT,
 };
 use quadtune::config::Config;
-use quadtune::evaluator::{make_evaluator, Backend};
+use quadtune::evaluator::{make_evaluator_with, Backend};
 use quadtune::model::scenario::Scenario;
 use quadtune::optim::{AnyState, Event, Observer};
 use quadtune::tuning;
@@ -96,6 +96,10 @@ pub struct TuneArgs {
     /// CPU evaluator threads, 0 for every core (tune.cpu_threads).
     #[arg(long)]
     pub cpu_threads: Option<usize>,
+    /// GPU adapters for --backend gpu or auto: all, a count N, or indices / names, e.g. 0,1;
+    /// each batch is split among them by measured throughput (gpu.adapters).
+    #[arg(long, value_parser = common::adapters, value_name = "all|N|NAME,...")]
+    pub adapters: Option<quadtune::gpu::AdapterSelection>,
     /// Penalise individuals whose tuned loops fail Theorem 1 (tune.require_hurwitz).
     #[arg(long, num_args = 0..=1, default_missing_value = "true", value_name = "BOOL")]
     pub require_hurwitz: Option<bool>,
@@ -168,6 +172,10 @@ impl TuneArgs {
         }
         if let Some(path) = &self.gains {
             cfg.gains = super::simulate::load_gains(path)?;
+        }
+        if let Some(a) = &self.adapters {
+            common::check_adapters_backend(Some(a), cfg.tune.backend)?;
+            cfg.gpu.adapters = a.clone();
         }
         cfg.validate()?;
         Ok(cfg)
@@ -361,7 +369,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
             eprintln!("warning: cannot catch Ctrl-C: {e}");
         }
     }
-    let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)?;
+    let evaluator = make_evaluator_with(cfg.tune.backend, cfg.tune.cpu_threads, &cfg.gpu.adapters)?;
     let t = &cfg.tune;
     let scen = [quadtune::tuning::problem::scored_on(&cfg)];
     eprintln!(

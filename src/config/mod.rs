@@ -3,6 +3,7 @@
 //! Every section rejects unknown fields; [`Config::validate`] names the field and the allowed
 //! range of anything out of range. `--set key=value` overrides go through [`Config::with_overrides`].
 
+pub mod gpu_section;
 pub mod tune_section;
 
 use crate::field::FieldError;
@@ -57,6 +58,9 @@ pub struct Config {
     /// Tuner settings (used by `tune`).
     #[serde(default)]
     pub tune: tune_section::TuneConfig,
+    /// GPU settings (which adapters `--backend gpu` runs on); left out when all default.
+    #[serde(default, skip_serializing_if = "gpu_section::GpuConfig::is_default")]
+    pub gpu: gpu_section::GpuConfig,
     /// A scenario set (explicit or sampled); absent: the nominal instances of
     /// `tune.scenarios`.
     #[serde(default, skip_serializing_if = "Option::is_none")]
@@ -76,6 +80,7 @@ impl Default for Config {
             oscillation: Oscillation::default(),
             gains: crate::model::paper::nlpid_gains(),
             tune: Default::default(),
+            gpu: Default::default(),
             scenarios: None,
         }
     }
@@ -129,6 +134,7 @@ impl Config {
         self.physics().validate()?;
         self.gains.validate()?;
         self.tune.validate()?;
+        self.gpu.validate()?;
         if let Some(set) = &self.scenarios {
             // The set's instances carry their own scenarios: a tune.scenarios other than
             // its default would be silently ignored, so it is an error.

@@ -236,8 +236,9 @@ pub fn make_evaluator(
     make_evaluator_with(backend, cpu_threads, &AdapterSelection::default())
 }
 
-/// Builds the evaluator for a backend, on the adapters `adapters` picks (`gpu.adapters`;
-/// the gpu and auto backends only). `cpu_threads = 0` means every core.
+/// Builds the evaluator for a backend, on the adapters `adapters` picks (`gpu.adapters`,
+/// which the CPU backends do not read, as the GPU ones do not read `cpu_threads`).
+/// `cpu_threads = 0` means every core.
 ///
 /// `Auto` runs on [`auto_context`]'s hardware adapter, else the lane-parallel CPU evaluator,
 /// which it says once on stderr, with the reason. `Gpu` uses any adapter,
@@ -253,13 +254,6 @@ pub fn make_evaluator_with(
     adapters.validate().map_err(EvalError::Option)?;
     let single = adapters.is_single_best();
     match backend {
-        Backend::Reference | Backend::Cpu if !single => {
-            Err(EvalError::Option(FieldError(format!(
-                "gpu.adapters = {:?} applies to the gpu and auto backends only (backend = {})",
-                adapters.to_string(),
-                crate::choice::Choice::name(backend)
-            ))))
-        }
         Backend::Reference => Ok(Box::new(ReferenceEvaluator::new(cpu_threads)?)),
         Backend::Cpu => Ok(Box::new(LanesEvaluator::new(cpu_threads)?)),
         Backend::Auto => {

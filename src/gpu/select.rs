@@ -221,7 +221,7 @@ impl std::str::FromStr for AdapterSelection {
                 .collect::<Result<Vec<_>, _>>()?;
             AdapterSelection::List(entries)
         };
-        sel.validate().map_err(|e| bad(&e.0))?;
+        sel.validate()?;
         Ok(sel)
     }
 }

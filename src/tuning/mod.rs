@@ -22,7 +22,7 @@ pub mod rundir;
 
 use crate::config::tune_section::Objective;
 use crate::config::Config;
-use crate::evaluator::{make_evaluator, Evaluator, Genome};
+use crate::evaluator::{make_evaluator_with, Evaluator, Genome};
 use crate::model::controller::Gains;
 use crate::optim::{AnyState, Bounds, Executor, Fitness, Observer, Problem, TerminationReason};
 use problem::{optimizer, oscillation_probes, termination, GenomeMap, QuadProblem, State};
@@ -50,7 +50,7 @@ pub fn run<'a>(
     observers: Vec<Box<dyn Observer<AnyState> + 'a>>,
 ) -> anyhow::Result<Outcome> {
     cfg.validate()?;
-    let evaluator = make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads)?;
+    let evaluator = make_evaluator_with(cfg.tune.backend, cfg.tune.cpu_threads, &cfg.gpu.adapters)?;
     run_with(cfg, dir, resume, stop, observers, evaluator)
 }
 

@@ -173,6 +173,7 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
     a.tune.population_file_every = b.population_file_every;
     a.tune.backend = b.backend;
     a.tune.cpu_threads = b.cpu_threads;
+    a.gpu.adapters = new.gpu.adapters.clone();
     if &a != new {
         let ta = toml::Value::try_from(&a).expect("config serialises");
         let tb = toml::Value::try_from(new).expect("config serialises");
@@ -181,7 +182,7 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
         anyhow::bail!(
             "cannot resume with a different configuration ({}); a resumed run may change only \
              tune.generations, max_evaluations, time_budget_s, stall_generations, target_opi, checkpoint_every, \
-             population_file_every, backend and cpu_threads",
+             population_file_every, backend, cpu_threads and gpu.adapters",
             diff.join(", ")
         );
     }
