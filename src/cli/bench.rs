@@ -12,8 +12,9 @@ use anyhow::Context;
 use clap::Args;
 use quadtune::evaluator::{
     Evaluator, Genome, GpuEvaluator, GpuOptions, Isa, LanesEvaluator, ReferenceEvaluator,
+    SplitEvaluator,
 };
-use quadtune::gpu::{AdapterPolicy, GpuContext};
+use quadtune::gpu::{AdapterPolicy, AdapterSelection, GpuContext};
 use quadtune::instances::Instance;
 use quadtune::model::scenario::Scenario;
 use quadtune::sim::physics::{ControlUpdate, Physics};
@@ -57,9 +58,49 @@ pub struct BenchArgs {
     /// built-in tuning case; `--host-sizes` with no value skips it.
     #[arg(long, value_delimiter = ',', num_args = 0.., default_value = "4096,65536")]
     pub host_sizes: Vec<usize>,
+    /// GPU adapters to split each batch among (all, a count N, or indices / names, e.g.
+    /// 0,1): adds a `gpu-xN` row beside the one-adapter `gpu` row, with the split of each
+    /// batch and the speed-up against one adapter.
+    #[arg(long, value_parser = super::common::adapters, value_name = "all|N|NAME,...")]
+    pub adapters: Option<AdapterSelection>,
     /// Print one JSON object instead of the table.
     #[arg(long)]
     pub json: bool,
+}
+
+/// An evaluator under test: one, or a split over several adapters (whose split is reported).
+enum BenchEv {
+    One(Box<dyn Evaluator>),
+    Split(SplitEvaluator),
+}
+
+impl BenchEv {
+    fn get(&mut self) -> &mut dyn Evaluator {
+        match self {
+            BenchEv::One(e) => e.as_mut(),
+            BenchEv::Split(s) => s,
+        }
+    }
+
+    /// Genomes per part in the last batch (a split only).
+    fn split(&self) -> Option<Vec<usize>> {
+        match self {
+            BenchEv::One(_) => None,
+            BenchEv::Split(s) => Some(s.last_split().iter().map(|p| p.genomes).collect()),
+        }
+    }
+}
+
+/// A split row's time against the one-adapter row of the same mode and population.
+#[derive(Debug, Serialize)]
+struct SplitRow {
+    mode: String,
+    population: usize,
+    one_adapter_s: f64,
+    split_s: f64,
+    speedup: f64,
+    /// Genomes per part in the timed batch.
+    split: Vec<usize>,
 }
 
 #[derive(Debug, Serialize)]
@@ -115,6 +156,9 @@ struct Machine {
     every_stage_isa: &'static str,
     every_stage_lanes: usize,
     adapter: Option<String>,
+    /// The parts of the `gpu-xN` row (`--adapters`).
+    #[serde(skip_serializing_if = "Vec::is_empty")]
+    split_parts: Vec<String>,
 }
 
 #[derive(Debug, Serialize)]
@@ -126,6 +170,9 @@ struct Row {
     evaluations_per_s: Option<f64>,
     instance_steps_per_s: Option<f64>,
     diverged: usize,
+    /// Genomes per part in the timed batch (a split over several adapters).
+    #[serde(skip_serializing_if = "Option::is_none")]
+    split: Option<Vec<usize>>,
     /// Why a cell was not run.
     skipped: Option<String>,
 }
@@ -183,46 +230,62 @@ fn parse_mode(m: &str) -> anyhow::Result<ControlUpdate> {
 }
 
 /// The evaluators asked for, by name, with their display names.
+/// With `adapters`, the one-adapter `gpu` is followed by `gpu-xN`, split over those adapters.
 fn evaluators(
     names: &[String],
     threads: usize,
+    adapters: Option<&AdapterSelection>,
     adapter: &mut Option<String>,
-) -> anyhow::Result<Vec<(String, Box<dyn Evaluator>)>> {
+    split_parts: &mut Vec<String>,
+) -> anyhow::Result<Vec<(String, BenchEv)>> {
     let default = vec!["reference".to_string(), "cpu".into(), "gpu?".into()];
     let names = if names.is_empty() { &default } else { names };
-    let mut out: Vec<(String, Box<dyn Evaluator>)> = Vec::new();
+    let mut out: Vec<(String, BenchEv)> = Vec::new();
     for n in names {
         match n.as_str() {
             "reference" => out.push((
                 "reference".into(),
-                Box::new(ReferenceEvaluator::new(threads)?),
+                BenchEv::One(Box::new(ReferenceEvaluator::new(threads)?)),
             )),
-            "cpu" => out.push(("cpu".into(), Box::new(LanesEvaluator::new(threads)?))),
+            "cpu" => out.push((
+                "cpu".into(),
+                BenchEv::One(Box::new(LanesEvaluator::new(threads)?)),
+            )),
             "cpu-avx512" => out.push((
                 n.clone(),
-                Box::new(LanesEvaluator::with_isa(threads, Isa::Avx512)?),
+                BenchEv::One(Box::new(LanesEvaluator::with_isa(threads, Isa::Avx512)?)),
             )),
             "cpu-avx512x2" => out.push((
                 n.clone(),
-                Box::new(LanesEvaluator::with_isa(threads, Isa::Avx512x2)?),
+                BenchEv::One(Box::new(LanesEvaluator::with_isa(threads, Isa::Avx512x2)?)),
             )),
             "cpu-avx2x2" => out.push((
                 n.clone(),
-                Box::new(LanesEvaluator::with_isa(threads, Isa::Avx2x2)?),
+                BenchEv::One(Box::new(LanesEvaluator::with_isa(threads, Isa::Avx2x2)?)),
             )),
             "cpu-avx2" => out.push((
                 n.clone(),
-                Box::new(LanesEvaluator::with_isa(threads, Isa::Avx2)?),
+                BenchEv::One(Box::new(LanesEvaluator::with_isa(threads, Isa::Avx2)?)),
             )),
             "cpu-baseline" => out.push((
                 n.clone(),
-                Box::new(LanesEvaluator::with_isa(threads, Isa::Baseline)?),
+                BenchEv::One(Box::new(LanesEvaluator::with_isa(threads, Isa::Baseline)?)),
             )),
             "gpu" | "gpu?" => match GpuContext::new(AdapterPolicy::Any) {
                 Ok(ctx) => {
                     *adapter = Some(ctx.summary.to_string());
                     let e = GpuEvaluator::new(std::sync::Arc::new(ctx), GpuOptions::from_env()?)?;
-                    out.push(("gpu".into(), Box::new(e)));
+                    out.push(("gpu".into(), BenchEv::One(Box::new(e))));
+                    if let Some(sel) = adapters {
+                        let split = SplitEvaluator::on_adapters(
+                            sel,
+                            AdapterPolicy::Any,
+                            GpuOptions::from_env()?,
+                        )
+                        .with_context(|| format!("--adapters {sel}"))?;
+                        *split_parts = split.labels();
+                        out.push((format!("gpu-x{}", split.len()), BenchEv::Split(split)));
+                    }
                 }
                 Err(e) if n == "gpu?" => eprintln!("bench: no GPU adapter ({e}); GPU rows skipped"),
                 Err(e) => return Err(e).context("--backends gpu"),
@@ -233,7 +296,34 @@ fn evaluators(
             ),
         }
     }
+    if let Some(sel) = adapters {
+        anyhow::ensure!(
+            !split_parts.is_empty(),
+            "--adapters {sel}: needs gpu among --backends (and an adapter)"
+        );
+    }
     Ok(out)
+}
+
+/// Each timed split row against the one-adapter `gpu` row of the same mode and population.
+fn split_rows(rows: &[Row]) -> Vec<SplitRow> {
+    rows.iter()
+        .filter(|r| r.backend.starts_with("gpu-x"))
+        .filter_map(|r| {
+            let one = rows
+                .iter()
+                .find(|o| o.backend == "gpu" && o.mode == r.mode && o.population == r.population)?;
+            let (t1, ts) = (one.seconds?, r.seconds?);
+            Some(SplitRow {
+                mode: r.mode.clone(),
+                population: r.population,
+                one_adapter_s: t1,
+                split_s: ts,
+                speedup: t1 / ts,
+                split: r.split.clone().unwrap_or_default(),
+            })
+        })
+        .collect()
 }
 
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
@@ -254,7 +344,14 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         .map(|m| parse_mode(m))
         .collect::<anyhow::Result<Vec<_>>>()?;
     let mut adapter = None;
-    let mut evs = evaluators(&args.backends, args.threads, &mut adapter)?;
+    let mut split_parts = Vec::new();
+    let mut evs = evaluators(
+        &args.backends,
+        args.threads,
+        args.adapters.as_ref(),
+        &mut adapter,
+        &mut split_parts,
+    )?;
     let isa = Isa::detect();
     let machine = Machine {
         cpu: cpu_model(),
@@ -265,6 +362,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         every_stage_isa: isa.for_update(ControlUpdate::EveryStage).name(),
         every_stage_lanes: isa.for_update(ControlUpdate::EveryStage).lanes(),
         adapter,
+        split_parts,
     };
     let scenario = Scenario::Step;
     let paper = cfg.gains.genome();
@@ -283,6 +381,14 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         );
         if let Some(a) = &machine.adapter {
             println!("adapter: {a}");
+        }
+        if !machine.split_parts.is_empty() {
+            println!(
+                "gpu-x{}: each batch split among {} (by the throughput each showed on the \
+                 batch before: an untimed batch of the same size calibrates it)",
+                machine.split_parts.len(),
+                machine.split_parts.join("; ")
+            );
         }
         println!(
             "settings: {} gains +-20 %, {} scenario, T = {} s, dt = {} s ({steps} steps per run), threads = {}",
@@ -308,6 +414,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
                     evaluations_per_s: None,
                     instance_steps_per_s: None,
                     diverged: 0,
+                    split: None,
                     skipped: None,
                 };
                 let predicted = last.map(|(m, t)| t * n as f64 / m as f64);
@@ -318,11 +425,22 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
                     let pop = population(&paper, n);
                     let mut warm = physics;
                     warm.sim.horizon = Some(physics.sim.dt);
-                    ev.evaluate(&warm, &pop, &Instance::nominal_set(&[scenario]))
+                    ev.get()
+                        .evaluate(&warm, &pop, &Instance::nominal_set(&[scenario]))
                         .context("warm-up")?;
+                    if matches!(ev, BenchEv::Split(_)) {
+                        // A full batch, so the timed one is split by the full run's rates
+                        // (a one-step warm-up measures only the fixed costs).
+                        ev.get()
+                            .evaluate(&physics, &pop, &Instance::nominal_set(&[scenario]))
+                            .context("calibration")?;
+                    }
                     let t0 = Instant::now();
-                    let r = ev.evaluate(&physics, &pop, &Instance::nominal_set(&[scenario]))?;
+                    let r =
+                        ev.get()
+                            .evaluate(&physics, &pop, &Instance::nominal_set(&[scenario]))?;
                     let t = t0.elapsed().as_secs_f64();
+                    row.split = ev.split();
                     row.seconds = Some(t);
                     row.evaluations_per_s = Some(n as f64 / t);
                     row.instance_steps_per_s = Some(n as f64 * steps as f64 / t);
@@ -335,20 +453,50 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
                             println!("| {name} | {mode_name} | {n} | skipped ({why}) | | |")
                         }
                         (None, Some(t)) => println!(
-                            "| {name} | {mode_name} | {n} | {t:.2} | {:.0} | {:.3e} |{}",
+                            "| {name} | {mode_name} | {n} | {t:.2} | {:.0} | {:.3e} |{}{}",
                             n as f64 / t,
                             n as f64 * steps as f64 / t,
                             if row.diverged > 0 {
                                 format!(" ({} diverged)", row.diverged)
                             } else {
                                 String::new()
-                            }
+                            },
+                            row.split.as_ref().map_or(String::new(), |s| format!(
+                                " (split {})",
+                                s.iter()
+                                    .map(|c| c.to_string())
+                                    .collect::<Vec<_>>()
+                                    .join("+")
+                            ))
                         ),
                         _ => unreachable!("a row is timed or skipped"),
                     }
                 }
                 rows.push(row);
             }
+        }
+    }
+    let speedups = split_rows(&rows);
+    if !args.json && !speedups.is_empty() {
+        println!();
+        println!("split over several adapters against one:");
+        println!();
+        println!("| mode | population | one adapter s | split s | speed-up | split |");
+        println!("|---|---:|---:|---:|---:|---|");
+        for r in &speedups {
+            println!(
+                "| {} | {} | {:.2} | {:.2} | {:.2}x | {} |",
+                r.mode,
+                r.population,
+                r.one_adapter_s,
+                r.split_s,
+                r.speedup,
+                r.split
+                    .iter()
+                    .map(|c| c.to_string())
+                    .collect::<Vec<_>>()
+                    .join("+")
+            );
         }
     }
     let (tune_steps, host) = host_rows(&args.host_sizes, &rows)?;
@@ -387,6 +535,7 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
                 "reading": base.reading,
             },
             "rows": rows,
+            "split_speedup": speedups,
         });
         println!("{}", serde_json::to_string_pretty(&j)?);
     }

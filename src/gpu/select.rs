@@ -67,7 +67,9 @@ impl AdapterSelection {
         };
         match self {
             AdapterSelection::All => Ok(()),
-            AdapterSelection::Count(0) => bad("the count must be at least 1"),
+            AdapterSelection::Count(0) => {
+                bad("the count must be at least 1; \"#0\" picks adapter 0 alone")
+            }
             AdapterSelection::Count(_) => Ok(()),
             AdapterSelection::List(l) if l.is_empty() => bad("the list is empty"),
             AdapterSelection::List(l) => {
