@@ -110,6 +110,23 @@ impl SplitEvaluator {
         self.parts.iter().map(|p| p.rate).collect()
     }
 
+    /// Sets the throughputs the next batch is split by, as if measured (tests of the split
+    /// without timings; `None`: not measured). Fails unless there is one entry per part.
+    #[doc(hidden)]
+    pub fn set_rates(&mut self, rates: &[Option<f64>]) -> Result<(), EvalError> {
+        if rates.len() != self.parts.len() {
+            return Err(EvalError::Option(FieldError(format!(
+                "{} rates for {} parts",
+                rates.len(),
+                self.parts.len()
+            ))));
+        }
+        for (p, &r) in self.parts.iter_mut().zip(rates) {
+            p.rate = r;
+        }
+        Ok(())
+    }
+
     /// What each part did in the last batch (empty before the first).
     pub fn last_split(&self) -> &[PartRun] {
         &self.last

@@ -264,7 +264,7 @@ impl<'de> serde::Deserialize<'de> for AdapterSelection {
         impl serde::de::Visitor<'_> for V {
             type Value = AdapterSelection;
             fn expecting(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
-                write!(f, "{ADAPTERS_SYNTAX}")
+                write!(f, "gpu.adapters as {ADAPTERS_SYNTAX}")
             }
             fn visit_u64<E: serde::de::Error>(self, v: u64) -> Result<Self::Value, E> {
                 self.visit_str(&v.to_string())

@@ -14,6 +14,7 @@ mod gpu_guards;
 mod gpu_instances;
 mod gpu_layout;
 mod gpu_parity;
+mod gpu_split;
 mod headless_messages;
 mod hurwitz;
 mod instances;
