@@ -119,7 +119,7 @@ fn print_limits(ctx: &GpuContext) {
         l.max_compute_workgroups_per_dimension, l.max_compute_invocations_per_workgroup
     );
     let per_genome = |n: usize| {
-        let b = l.max_storage_buffer_binding_size as u64;
+        let b = l.max_storage_buffer_binding_size;
         (b / (std::mem::size_of::<State>() * n) as u64)
             .min(b / (GENOME_FLOATS * 4) as u64)
             .min(b / (std::mem::size_of::<Output>() * n) as u64)
