@@ -1,5 +1,6 @@
 //! Scoring a population: one trait, three implementations: the f64 reference (rayon, one run
-//! per task), the lane-parallel f32 CPU evaluator (SIMD lanes x rayon) and the WGSL/wgpu one.
+//! per task), the lane-parallel f32 CPU evaluator (SIMD lanes x rayon) and the WGSL/wgpu one;
+//! [`SplitEvaluator`] splits each batch over several of them (several GPU adapters).
 
 pub mod gpu;
 pub mod lanes;
