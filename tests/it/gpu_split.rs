@@ -559,3 +559,111 @@ fn cli_adapters_flag() {
         "{from_split}"
     );
 }
+
+#[test]
+fn bench_reports_the_split_and_the_speedup() {
+    let out = bin()
+        .args([
+            "bench",
+            "--backends",
+            "cpu",
+            "--adapters",
+            "0,0",
+            "--sizes",
+            "4",
+        ])
+        .args(["--host-sizes"])
+        .output()
+        .unwrap();
+    assert!(!out.status.success());
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(err.contains("needs gpu among --backends"), "{err}");
+    if test_context("bench_reports_the_split_and_the_speedup").is_none() {
+        return;
+    }
+    let out = bin()
+        .args(["bench", "--json", "--backends", "gpu", "--adapters", "0,0"])
+        .args([
+            "--sizes",
+            "8",
+            "--modes",
+            "zoh",
+            "--horizon",
+            "0.2",
+            "--host-sizes",
+        ])
+        .output()
+        .unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let rows = j["rows"].as_array().unwrap();
+    let split = rows
+        .iter()
+        .find(|r| r["backend"] == "gpu-x2")
+        .expect("a gpu-x2 row");
+    let parts: Vec<u64> = split["split"]
+        .as_array()
+        .unwrap()
+        .iter()
+        .map(|v| v.as_u64().unwrap())
+        .collect();
+    assert_eq!(parts.len(), 2);
+    assert_eq!(parts.iter().sum::<u64>(), 8);
+    assert!(parts.iter().all(|&p| p > 0), "{parts:?}");
+    assert!(rows.iter().any(|r| r["backend"] == "gpu"));
+    let s = &j["split_speedup"][0];
+    let (one, two) = (
+        s["one_adapter_s"].as_f64().unwrap(),
+        s["split_s"].as_f64().unwrap(),
+    );
+    assert!((s["speedup"].as_f64().unwrap() - one / two).abs() <= 1e-12 * (one / two));
+    assert_eq!(j["machine"]["split_parts"].as_array().unwrap().len(), 2);
+}
+
+#[test]
+fn tuning_on_two_contexts_gives_the_same_run() {
+    if test_context("tuning_on_two_contexts_gives_the_same_run").is_none() {
+        return;
+    }
+    let dir = std::env::temp_dir().join(format!("quadtune-split-tune-{}", std::process::id()));
+    let _ = std::fs::remove_dir_all(&dir);
+    let run = |name: &str, extra: &[&str]| {
+        let out_dir = dir.join(name);
+        let out = bin()
+            .args([
+                "tune",
+                "--backend",
+                "gpu",
+                "--population",
+                "12",
+                "--generations",
+                "2",
+            ])
+            .args(["--horizon", "0.3", "-o"])
+            .arg(&out_dir)
+            .args(extra)
+            .output()
+            .unwrap();
+        assert!(
+            out.status.success(),
+            "{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        let history: Vec<String> = std::fs::read_to_string(out_dir.join("history.csv"))
+            .unwrap()
+            .lines()
+            // generation, best, mean, std, diverged (the rest are timings)
+            .map(|l| l.split(',').take(5).collect::<Vec<_>>().join(","))
+            .collect();
+        let best = std::fs::read_to_string(out_dir.join("best-gains.toml")).unwrap();
+        (history, best)
+    };
+    let one = run("one", &[]);
+    let two = run("two", &["--adapters", "0,0"]);
+    assert_eq!(one, two);
+    let _ = std::fs::remove_dir_all(&dir);
+}
