@@ -216,10 +216,9 @@ fn argmax(v: &[usize]) -> usize {
 /// A selection error as an evaluation error: the selection's faults are the caller's input,
 /// a missing adapter or device is the device's.
 fn select_error(e: SelectError) -> EvalError {
-    if e.is_input_error() {
-        EvalError::Option(FieldError(e.to_string()))
-    } else {
-        EvalError::Gpu(e.to_string())
+    match e {
+        SelectError::Context(c) => EvalError::Gpu(c.to_string()),
+        other => EvalError::Option(FieldError(other.to_string())),
     }
 }
 

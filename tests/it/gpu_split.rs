@@ -277,7 +277,10 @@ fn zero_and_few_genomes() {
 fn a_failing_part_is_named_and_its_cause_kept() {
     let seen: Vec<_> = (0..2).map(|_| Arc::new(Mutex::new(Vec::new()))).collect();
     let mut bad = Fake::new(&seen[1]);
-    bad.fail = Some(|| EvalError::Gpu("device lost (simulated)".into()));
+    bad.fail = Some(|| EvalError::PartResultCount {
+        expected: 3,
+        got: 0,
+    });
     let mut s = split_of(vec![Fake::new(&seen[0]), bad]);
     let ph = physics(0.1, 1e-2);
     let inst = Instance::nominal_set(&[Scenario::Step]);
@@ -285,12 +288,18 @@ fn a_failing_part_is_named_and_its_cause_kept() {
     let m = e.to_string();
     assert!(m.contains("fake 1"), "{m}");
     assert!(m.contains("genomes 3..6"), "{m}");
-    assert!(m.contains("device lost (simulated)"), "{m}");
+    assert!(m.contains("0 results for 3"), "{m}");
     assert!(!e.is_input_error(), "{m}");
     match e {
         EvalError::Part { part, source, .. } => {
             assert_eq!(part, "fake 1");
-            assert!(matches!(*source, EvalError::Gpu(_)));
+            assert!(matches!(
+                *source,
+                EvalError::PartResultCount {
+                    expected: 3,
+                    got: 0
+                }
+            ));
         }
         other => panic!("expected a part's error, got {other:?}"),
     }
