@@ -6,9 +6,11 @@ pub mod context;
 pub mod error;
 pub mod kernel;
 pub mod layout;
+pub mod select;
 
 pub use context::{list_adapters, AdapterPolicy, AdapterSummary, ContextError, GpuContext};
 pub use error::GpuError;
+pub use select::{open_adapters, AdapterSelection, ChosenAdapter};
 
 use std::sync::{Arc, OnceLock};
 
