@@ -99,5 +99,12 @@ mod tests {
         names_match_serde::<CrossoverKind>();
         names_match_serde::<MutationKind>();
         names_match_serde::<Objective>();
+        names_match_serde::<crate::instances::aggregate::Aggregate>();
+        names_match_serde::<crate::sim::physics::AltitudeSign>();
+        names_match_serde::<crate::sim::physics::OuterMixing>();
+        names_match_serde::<crate::sim::physics::OuterThrust>();
+        names_match_serde::<crate::sim::physics::Derivative>();
+        names_match_serde::<crate::sim::physics::RateSource>();
+        names_match_serde::<crate::sim::physics::ControlUpdate>();
     }
 }

@@ -4,6 +4,7 @@
 pub mod bench;
 pub mod check;
 pub mod common;
+pub mod config_reference;
 pub mod info;
 pub mod report;
 pub mod simulate;
@@ -44,6 +45,9 @@ pub enum Command {
     /// Throughput of every backend present: evaluations/s and instance-steps/s by population
     /// size and update mode, with the machine, CPU features and adapter.
     Bench(bench::BenchArgs),
+    /// Every configuration key with its allowed values, default and description (markdown;
+    /// docs/configuration.md).
+    ConfigReference(config_reference::ConfigReferenceArgs),
 }
 
 /// Runs the command line; returns the process exit code.
@@ -56,6 +60,7 @@ pub fn main() -> anyhow::Result<()> {
         Some(Command::Check(a)) => check::run(a),
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Bench(a)) => bench::run(a),
+        Some(Command::ConfigReference(a)) => config_reference::run(a),
         None => tune::run(cli.tune),
     }
 }

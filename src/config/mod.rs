@@ -3,6 +3,7 @@
 //! Every section rejects unknown fields; [`Config::validate`] names the field and the allowed
 //! range of anything out of range. `--set key=value` overrides go through [`Config::with_overrides`].
 
+pub mod reference;
 pub mod tune_section;
 
 use crate::field::FieldError;

@@ -18,15 +18,9 @@ pub enum Aggregate {
     Cvar,
 }
 
-impl Aggregate {
-    pub fn name(self) -> &'static str {
-        match self {
-            Aggregate::Mean => "mean",
-            Aggregate::Worst => "worst",
-            Aggregate::Cvar => "cvar",
-        }
-    }
+crate::choice::choice!(Aggregate, "aggregate", { Mean => "mean", Worst => "worst", Cvar => "cvar" });
 
+impl Aggregate {
     /// The aggregate of `scores` (non-empty); `alpha` in (0, 1] is used by CVaR only.
     pub fn of(self, scores: &[f64], alpha: f64) -> f64 {
         match self {

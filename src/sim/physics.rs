@@ -5,6 +5,7 @@
 //! their [`FieldError`]s; the simulation and the evaluators read them without knowing the file.
 
 use super::cost::{CostWeights, Oscillation};
+use crate::choice::choice;
 use crate::field::FieldError;
 use crate::model::scenario::Scenario;
 use crate::model::{RotorLimits, Vehicle, Wind};
@@ -20,6 +21,8 @@ pub enum AltitudeSign {
     /// The literal text: e_z = z_de - z with z pointing down. Positive feedback: diverges.
     DownLiteral,
 }
+
+choice!(AltitudeSign, "altitude sign", { Up => "up", DownLiteral => "down-literal" });
 
 impl AltitudeSign {
     /// The factor turning eq. 3's z into the altitude loop's output: -1 (height) or +1.
@@ -42,6 +45,8 @@ pub enum OuterMixing {
     PaperEq15,
 }
 
+choice!(OuterMixing, "outer mixing", { ExactInverse => "exact-inverse", PaperEq15 => "paper-eq15" });
+
 /// Which thrust T divides in m/T of eq. 15.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -51,6 +56,8 @@ pub enum OuterThrust {
     /// The hover thrust m g.
     Hover,
 }
+
+choice!(OuterThrust, "outer thrust", { Live => "live", Hover => "hover" });
 
 /// What e-dot is.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
@@ -64,6 +71,8 @@ pub enum Derivative {
     ErrorDifference,
 }
 
+choice!(Derivative, "derivative", { MeasuredRate => "measured-rate", ErrorDifference => "error-difference" });
+
 /// Where the measured output rates in e' come from.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -75,6 +84,8 @@ pub enum RateSource {
     BodyStates,
 }
 
+choice!(RateSource, "rate source", { Kinematic => "kinematic", BodyStates => "body-states" });
+
 /// When the controller is evaluated.
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
@@ -84,6 +95,8 @@ pub enum ControlUpdate {
     /// At every RK4 stage, with the error integrals as extra ODE states (a continuous controller).
     EveryStage,
 }
+
+choice!(ControlUpdate, "control update", { Zoh => "zoh", EveryStage => "every-stage" });
 
 /// The decisions the paper leaves open; see docs/reproduction.md.
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]

@@ -4,6 +4,7 @@ mod cli_simulate;
 mod closed_loop;
 mod cmaes;
 mod config;
+mod config_reference;
 mod controller;
 mod cost;
 mod ga_cli;
