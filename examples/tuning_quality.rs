@@ -1,4 +1,4 @@
-//! Tuning quality per evaluation (issue 9, item 5): for each optimiser and seed, one run on
+//! Tuning quality per evaluation: for each optimiser and seed, one run on
 //! the default case (`configs/default.toml`, CPU lane evaluator) to the largest budget; the
 //! best OPI reached by each budget is read from the run's history (best so far over the
 //! generations whose running total of simulations is within the budget), so budgets share
@@ -9,7 +9,7 @@
 //! - `QT_TQ_BUDGETS`: evaluations, default `2000,10000,50000`.
 //! - `QT_TQ_OPTIMIZERS`: default `ga,cmaes,nsga2`; also `cmaes-4096` (CMA-ES, first
 //!   population 4096, IPOP restarts) and `ga-4096` (GA, population 4096), the GPU user's
-//!   comparison (issue target 2). `NAME@B1,B2` is not supported: budgets are shared.
+//!   comparison. `NAME@B1,B2` is not supported: budgets are shared.
 //! - `QT_TQ_THREADS`: evaluator threads (0 = every core, the default).
 //! - `QT_TQ_BACKEND`: `cpu` (the lane evaluator, the default), `gpu` (any adapter, lavapipe
 //!   included) or `reference`.

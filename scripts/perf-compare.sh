@@ -1,5 +1,5 @@
 #!/usr/bin/env bash
-# The Rust evaluators against the JAX peer, measured back to back in one sitting (the ratios
+# The Rust evaluators against the JAX peer, measured back to back in one run (the ratios
 # docs/performance.md reports): population 4096, step scenario, T = 10 s, dt = 1 ms, both
 # update modes, the default reading. Run it on a machine with nothing else running.
 #

@@ -1,5 +1,5 @@
 #!/usr/bin/env python3
-"""pycma on quadtune's default tuning case: the peer of `examples/tuning_quality.rs` (issue 9).
+"""pycma on quadtune's default tuning case: the peer of `examples/tuning_quality.rs`.
 
 pip's `cma` package minimises the OPI (eq. 19) of the default case (configs/default.toml:
 NLPID, 72 genes, the built-in bounds, 15 s step at dt = 2 ms) with the normalisation the Rust

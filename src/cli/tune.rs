@@ -416,7 +416,7 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
     let s = &out.state;
     eprintln!(
         "stopped at generation {}: {}; best {}{} after {} simulations, {:.1} s \
-         (this session {:.1} s)",
+         (this invocation {:.1} s)",
         s.generation,
         out.reason,
         best_line(&cfg.tune, &s.best_fitness),

@@ -34,7 +34,7 @@ pub struct GenerationStats {
     /// Simulations run for this generation (elites and unchanged copies are not rerun).
     pub evaluations: u64,
     pub evals_per_s: f64,
-    /// Wall time since the run started (summed over resumed sessions), s.
+    /// Wall time since the run started (summed over every invocation of a resumed run), s.
     pub elapsed_s: f64,
     /// Simulations run so far, this generation included.
     #[serde(default)]
@@ -80,7 +80,7 @@ impl std::fmt::Display for TerminationReason {
 pub struct Termination {
     /// Generations to breed after the initial population.
     pub max_generations: u64,
-    /// Wall-clock budget, s (whole run, resumed sessions included).
+    /// Wall-clock budget, s (whole run, every invocation of a resumed run included).
     pub time_budget_s: Option<f64>,
     /// Simulations (individuals x scenarios) for the whole run: the run stops before a
     /// generation whose batch could pass it.

@@ -401,7 +401,7 @@ impl Observer<AnyState> for RunFiles {
                     "best_diverged": state.best_fitness.diverged,
                     "evaluations": state.evaluations,
                     "elapsed_s": state.elapsed_s,
-                    "session_wall_s": self.started.elapsed().as_secs_f64(),
+                    "invocation_wall_s": self.started.elapsed().as_secs_f64(),
                     "evaluation_s": state.eval_s,
                     "host_s": state.host_s,
                     "host_fraction": if total > 0.0 { state.host_s / total } else { 0.0 },

@@ -69,11 +69,10 @@ fn same_seed_gives_the_same_history_and_gains() {
     }
 }
 
-/// The GA behind the ask/tell interface gives what the GA gave before the interface existed:
-/// these are the best OPIs of `quadtune-gpu --backend cpu --seed 1 --time-budget 0
-/// --generations 4 --population 24 --horizon 3 --dt 0.002` at commit 91b226a.
+/// The GA's best OPIs per generation are pinned: those of `quadtune-gpu --backend cpu --seed 1
+/// --time-budget 0 --generations 4 --population 24 --horizon 3 --dt 0.002` at commit 91b226a.
 #[test]
-fn ga_history_is_pinned_to_the_pre_interface_code() {
+fn ga_history_is_pinned_to_commit_91b226a() {
     // The code pinned had eq. 19 alone as its objective and a random initial population.
     let c = cfg(&[
         "tune.population=24",

@@ -1,4 +1,4 @@
-//! The GPU evaluator on scenario instances (issue 10): the shader's Philox4x32-10 against
+//! The GPU evaluator on scenario instances: the shader's Philox4x32-10 against
 //! num/philox.rs, perturbed instances (vehicle factors, wind, gust, Dryden turbulence, sensor
 //! noise, control period, rotor limits, motor lag) against the f64 reference, the oscillation measure
 //! against the reference and the lane evaluator, and the nominal arithmetic kept exact when

@@ -64,7 +64,7 @@ fn parity_random_population() {
 
 /// Every reading option of `Reading`, one at a time against the paper's reading, on a
 /// smaller random population (64 perturbed paper NLPID / LPID individuals x 4 scenarios,
-/// 4 s at dt = 2 ms, 3 dispatches), at the tight tolerances (error-difference: the issue's).
+/// 4 s at dt = 2 ms, 3 dispatches), at the tight tolerances (error-difference: the parity ones).
 #[test]
 fn parity_reading_options() {
     let options = GpuOptions {
@@ -97,7 +97,7 @@ fn parity_reading_options() {
             .evaluate(ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
             .expect("cpu evaluate");
         let tw = f32_twin(ph, &pop, &ALL_SCENARIOS);
-        // The issue's tolerances for error-difference (it differentiates f32 rounding noise);
+        // The parity tolerances for error-difference (it differentiates f32 rounding noise);
         // tighter ones, from measurement, everywhere else.
         let tol = if ph.reading.derivative == Derivative::ErrorDifference {
             (OPI_TOL, AXIS_TOL)
@@ -434,8 +434,8 @@ fn dispatch_split_is_required() {
             assert_eq!(g.stats().dispatches_per_chunk, 1);
             assert!(
                 !lavapipe,
-                "lavapipe ran 70,001 loop iterations in one dispatch: {r:?}; the split is \
-                 no longer tested"
+                "lavapipe ran 70,001 loop iterations in one dispatch: {r:?}; this test \
+                 then does not exercise the split"
             );
             eprintln!("{} runs unsplit loops to the end", g.name());
         }

@@ -18,7 +18,7 @@ fn lanes() -> LanesEvaluator {
 }
 
 /// 256 random valid individuals over all four scenarios (6 s at dt = 2 ms), both update
-/// modes, at the tolerances: OPI 1e-3, per axis 2e-2.
+/// modes, at the parity tolerances: OPI 1e-3, per axis 2e-2.
 #[test]
 fn parity_random_population() {
     let seed = seed();
@@ -45,7 +45,7 @@ fn parity_random_population() {
     }
 }
 
-/// Every reading option at the tight tolerances (error-difference: the issue's), as the GPU.
+/// Every reading option at the tight tolerances (error-difference: the parity ones), as the GPU.
 #[test]
 fn parity_reading_options() {
     let seed = seed();
@@ -189,7 +189,7 @@ fn lanes_refuse_what_they_cannot_do() {
 /// Perturbed scenario instances (tests/parity's `random_instances`: vehicle factors, wind,
 /// gust, Dryden turbulence, sensor noise, a 4-dt controller period on every other
 /// instance) under zoh with rotor limits off and on, and under every-stage (no control
-/// period), at the tolerances; the oscillation measure agrees with the reference.
+/// period), at the parity tolerances; the oscillation measure agrees with the reference.
 #[test]
 fn parity_perturbed_instances() {
     let seed = seed();

@@ -286,7 +286,7 @@ fn robust_configs_differ_only_in_the_seed() {
         .iter()
         .zip(&b)
         .all(|(x, y)| x.mass_factor != y.mass_factor && x.seed != y.seed));
-    // The ranges, and the rest as in configs/default.toml.
+    // The robust set's ranges, and the rest as in configs/default.toml.
     assert_eq!(ts.mass_factor, [0.8, 1.2]);
     assert_eq!(ts.inertia_factor, [0.8, 1.2]);
     assert_eq!(ts.wind_force, 1.0);
