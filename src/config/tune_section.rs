@@ -171,7 +171,7 @@ pub struct TuneConfig {
     /// at each restart.
     pub cmaes_population: usize,
     /// NSGA-II individuals per generation. Smaller than the GA's: on this two-objective
-    /// problem more generations pay better than a wider front (docs/dev-notes/optimisers.md).
+    /// problem more generations pay better than a wider front (docs/design/optimisers.md).
     pub nsga2_population: usize,
     /// CMA-ES initial step size as a fraction of each gene's bound width.
     pub cmaes_sigma0: f64,
