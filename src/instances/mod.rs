@@ -156,7 +156,7 @@ impl Instance {
             .map_or(1, |p| ((p / dt).round() as u32).max(1))
     }
 
-    /// Checks every field; the error names `field` (e.g. "scenarios.instances[3]") with the
+    /// Checks every field; the error names `field` (e.g. `scenarios.instances[3]`) with the
     /// member and its allowed range.
     pub fn validate(&self, field: &str, dt: f64) -> Result<(), FieldError> {
         let bad = |m: &str, v: f64, range: &str| -> Result<(), FieldError> {

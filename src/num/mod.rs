@@ -1,7 +1,8 @@
 //! The number types the closed loop is generic over: `f64` (the reference), `f32` (the
 //! scalar twin of the shader) and the lane types (N f32 lanes, one genome each, stepped in
-//! lock-step by the lane-parallel evaluator): the explicit SSE2 / AVX2 / AVX-512 vectors of
-//! [`simd`] on x86-64 and the portable [`Lanes`] arrays elsewhere.
+//! lock-step by the lane-parallel evaluator): explicit SSE2 / AVX2 / AVX-512 vectors on x86-64
+//! (private to the crate; the lane evaluator picks one at run time) and the portable
+//! [`Lanes`] arrays elsewhere.
 //!
 //! A project-owned trait rather than `num_traits::Float`: comparisons return a [`Mask`]
 //! (a `bool` for scalars, one flag per lane for the lane types) and branches become [`Real::select`],

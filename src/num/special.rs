@@ -1,9 +1,9 @@
 //! Branch-free f32 exp, exp2, ln, powers and sin/cos (Cephes' exp and sin/cos polynomials, as
 //! SLEEF's u10 family and avx_mathfun use them, FreeBSD / musl's logf, and three refitted
-//! polynomials for base 2 and the ln core), written once over [`Simd`]: the scalar f32 twin
+//! polynomials for base 2 and the ln core), written once over the crate's `Simd` vector trait: the scalar f32 twin
 //! and every SIMD lane type run the same operations, so a lane of the lane-parallel evaluator
 //! is bit-identical to the scalar f32 run of the same genome. The polynomials are evaluated
-//! with fused multiply-adds ([`Simd::mul_add`], one rounding on every implementation). (The
+//! with fused multiply-adds (`Simd::mul_add`, one rounding on every implementation). (The
 //! standard library's f32 functions are scalar calls that no compiler spreads over SIMD
 //! lanes.)
 //!
@@ -73,7 +73,7 @@ pub fn exp<S: Simd>(x: S) -> S {
     S::select(x.eq(x), v, x)
 }
 
-/// 2^y for y in [-127, 128] from [`EXP2_6`] and one power-of-two factor (2^-127 is built as
+/// 2^y for y in [-127, 128] from `EXP2_6` and one power-of-two factor (2^-127 is built as
 /// 0, 2^128 as inf), within 2 ulp on [0, 127]; no clamp and no NaN handling, so outside that
 /// range the result is unspecified. The NLPID gain's argument, mu log2(e) beta^2 clamped to
 /// [0, 80 log2(e)], and [`pow_pos`]'s clamped exponent stay inside it. Base 2 needs no

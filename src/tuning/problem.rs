@@ -379,8 +379,8 @@ pub fn termination(cfg: &Config, stop: Option<Arc<AtomicBool>>) -> Termination {
     }
 }
 
-/// What a run's score is taken over, in words: "the flyable score, the mean over [step]" or
-/// "the paper score, the cvar over the 64 instances of [scenarios]".
+/// What a run's score is taken over, in words: `the flyable score, the mean over [step]` or
+/// `the paper score, the cvar over the 64 instances of [scenarios]`.
 pub fn scored_on(cfg: &Config) -> String {
     let t = &cfg.tune;
     let over = if cfg.scenarios.is_some() {
