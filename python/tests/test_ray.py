@@ -23,7 +23,7 @@ from quadtune.ray import RayEvaluationError, RayEvaluator, split_rows  # noqa: E
 SET = ["sim.horizon=2"]
 TUNE_SET = ["sim.horizon=0.5"]
 TUNE_ARGS = dict(population=8, seed=5, time_budget=0, backend="cpu", checkpoint_every=1)
-TIMINGS = {"elapsed_s", "session_wall_s", "evaluation_s", "host_s", "host_fraction",
+TIMINGS = {"elapsed_s", "invocation_wall_s", "evaluation_s", "host_s", "host_fraction",
            "host_s_per_generation", "evaluator"}
 
 

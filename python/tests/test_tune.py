@@ -17,7 +17,7 @@ SET = "sim.horizon=0.5"
 ARGS = dict(population=8, seed=4, time_budget=0, backend="cpu", checkpoint_every=1)
 CLI_ARGS = ["--population", 8, "--seed", 4, "--time-budget", 0, "--backend", "cpu",
             "--checkpoint-every", 1]
-TIMINGS = {"elapsed_s", "session_wall_s", "evaluation_s", "host_s", "host_fraction",
+TIMINGS = {"elapsed_s", "invocation_wall_s", "evaluation_s", "host_s", "host_fraction",
            "host_s_per_generation"}
 
 

@@ -4,6 +4,7 @@
 //! range of anything out of range. `--set key=value` overrides go through [`Config::with_overrides`].
 
 pub mod gpu_section;
+pub mod reference;
 pub mod tune_section;
 
 use crate::field::FieldError;
