@@ -293,6 +293,15 @@ pub const SECTIONS: &[Section] = &[
         ],
     },
     Section {
+        name: "gpu",
+        when: "with --backend gpu, or auto on hardware adapters",
+        about: "Which adapters the GPU evaluator runs on; with several, each gets its own device and queue, and every batch is split among them by their measured throughput.",
+        setup: &[],
+        keys: &[
+            absent("adapters", Allowed::Rule { text: "\"all\", a count N >= 1 (the N best), or a list of adapter indices (as `info` numbers them, `#I` for one alone) and name parts, e.g. \"0,1\"", breaking: &["0", "\"\"", "\"0,\""] }, "one adapter, the best (the section is then left out of dumps)", "The adapters (`--adapters`)."),
+        ],
+    },
+    Section {
         name: "oscillation",
         when: "",
         about: "The oscillation measure: each loop's RMS rate of change of its control over the last `window` seconds of a run.",
