@@ -1,0 +1,38 @@
+#!/usr/bin/env bash
+# Regenerates the README's figures and the robust-tuning table's inputs into docs/figures/
+# (and the runs behind them into ${WORK:-/tmp/quadtune-figures}). Every run has a fixed seed
+# and a generation limit and uses the `cpu` lanes, whose results are the same on every CPU,
+# so the figures are the same on any machine.
+#
+#   cargo build --release && bash scripts/readme-figures.sh
+set -euo pipefail
+cd "$(dirname "$0")/.."
+bin="${BIN:-target/release/quadtune-gpu}"
+work="${WORK:-/tmp/quadtune-figures}"
+fig=docs/figures
+rm -rf "$work"
+mkdir -p "$work" "$fig"
+export XDG_RUNTIME_DIR="${XDG_RUNTIME_DIR:-$(mktemp -d)}"
+chmod 700 "$XDG_RUNTIME_DIR"
+
+run() { echo "+ $*" >&2; "$@"; }
+
+# The default tuning (GA, flyable objective) and its report against the paper's NLPID gains.
+run "$bin" --seed 1 --time-budget 0 --backend cpu --out "$work/nominal" >/dev/null
+run "$bin" report --run "$work/nominal" --out "$work/report-nominal" >/dev/null
+# NSGA-II's front of eq. 19's two halves.
+run "$bin" --optimizer nsga2 --seed 1 --time-budget 0 --backend cpu --out "$work/nsga2" >/dev/null
+# Robust tuning over configs/robust.toml, started from the nominal gains, and its envelope
+# over the held-out set.
+run "$bin" --config configs/robust.toml --gains "$work/nominal/best-gains.toml" \
+  --include-config-gains --population 64 --generations 25 --seed 1 --time-budget 0 \
+  --backend cpu --out "$work/robust" >/dev/null
+run "$bin" report --config configs/robust-heldout.toml --gains "$work/robust/best-gains.toml" \
+  --out "$work/report-robust" >/dev/null
+
+cp "$work/report-nominal/step_x.png" "$fig/tuned_step_x.png"
+cp "$work/report-nominal/convergence.png" "$fig/ga_convergence.png"
+cp "$work/report-nominal/circle_paths.png" "$fig/circle_paths.png"
+cp "$work/nsga2/pareto.png" "$fig/nsga2_front.png"
+cp "$work/report-robust/band_gains_step.png" "$fig/robust_envelope.png"
+echo "figures in $fig; runs in $work" >&2
