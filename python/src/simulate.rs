@@ -10,13 +10,12 @@ use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use quadtune::analysis::{analyse, trace_stride, Analysis};
 use quadtune::config::Config;
-use quadtune::evaluator::{make_evaluator, Backend};
-use quadtune::instances::Instance;
+use quadtune::evaluator::Backend;
+use quadtune::gpu::AdapterSelection;
 use quadtune::model::controller::Gains;
 use quadtune::model::scenario::Scenario;
 use quadtune::model::N_STATES;
-use quadtune::report::robust::run_instance;
-use quadtune::sim::cost::AXES;
+use quadtune::report::summary;
 use quadtune::tuning::problem::GenomeMap;
 use std::path::{Path, PathBuf};
 
@@ -111,73 +110,16 @@ fn run(cfg: &Config, backend: Backend) -> anyhow::Result<(String, Analysis)> {
         cfg.sim.scenario,
         trace_stride(&physics, cfg.sim.scenario),
     );
-    let from = if backend == Backend::Reference {
-        "reference (cpu f64)".to_string()
-    } else {
-        let mut ev = make_evaluator(backend, 0).map_err(|e| anyhow::anyhow!("{e}"))?;
-        let c = ev
-            .evaluate(
-                &physics,
-                &[cfg.gains.genome()],
-                &Instance::nominal_set(&[a.scenario]),
-            )
-            .map_err(|e| anyhow::anyhow!("{e}"))?[0];
-        let axis_opi = physics.cost.axis_opi(&c.itae, &c.usqr);
-        for (i, ax) in a.axes.iter_mut().enumerate() {
-            ax.itae = c.itae[i];
-            ax.usqr = c.usqr[i];
-            ax.opi = axis_opi[i];
-        }
-        a.costs = c;
-        ev.name()
-    };
-    let saturation = cfg
-        .rotors
-        .enabled
-        .then(|| {
-            run_instance(&physics, &cfg.gains, 0, &Instance::nominal(a.scenario), 0).saturation
-        })
-        .flatten();
-    let mut axes = serde_json::Map::new();
-    for (name, ax) in AXES.iter().zip(a.axes.iter()) {
-        axes.insert(name.to_string(), serde_json::to_value(ax)?);
-    }
-    let measure = &a.costs.oscillation;
-    let per_loop: serde_json::Map<String, serde_json::Value> = AXES
-        .iter()
-        .zip(measure)
-        .map(|(n, v)| (n.to_string(), serde_json::json!(v)))
-        .collect();
-    let tol: serde_json::Map<String, serde_json::Value> = AXES
-        .iter()
-        .zip(&cfg.oscillation.tolerance)
-        .map(|(n, v)| (n.to_string(), serde_json::json!(v)))
-        .collect();
-    let unsettled: Vec<&str> = cfg
-        .oscillation
-        .unsettled(measure)
-        .into_iter()
-        .map(|l| AXES[l])
-        .collect();
-    let j = serde_json::json!({
-        "controller": a.controller,
-        "scenario": a.scenario.name(),
-        "dt": cfg.sim.dt,
-        "horizon": cfg.sim.horizon_for(a.scenario),
-        "opi": a.costs.opi,
-        "diverged": a.costs.diverged,
-        "steps": a.costs.steps,
-        "axes": axes,
-        "costs_from": from,
-        "trace_metrics_from": "cpu f64 trace",
-        "oscillation": {
-            "window_s": cfg.oscillation.window,
-            "measure": per_loop,
-            "tolerance": tol,
-            "unsettled": unsettled,
-        },
-        "rotor_saturation": saturation,
-    });
+    let from = summary::apply_backend_costs(
+        &mut a,
+        &physics,
+        &cfg.gains,
+        backend,
+        &AdapterSelection::default(),
+    )
+    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let saturation = summary::rotor_saturation(&physics, &cfg.gains, a.scenario);
+    let j = summary::summary_json(&a, cfg, &from, saturation.as_ref());
     Ok((serde_json::to_string(&j)?, a))
 }
 

@@ -1,27 +1,28 @@
 //! `quadtune-gpu report`: the step test and the three trajectory cases for one or more
 //! controllers, written as figures (PNG + SVG), `report.md` and `report.json`.
 //!
-//! The numbers of each run are [`super::simulate::to_json`] of [`quadtune::analysis::analyse`]
-//! with every step recorded: exactly what `simulate --json --backend reference` prints for the same
-//! gains, configuration and scenario (the report always uses the CPU f64 reference, so its
-//! costs and its trace-based figures come from the same run).
+//! The numbers of each run are [`quadtune::report::summary::summary_json`] of
+//! [`quadtune::analysis::analyse`] with every step recorded: exactly what `simulate --json
+//! --backend reference` prints for the same gains, configuration and scenario (the report
+//! always uses the CPU f64 reference, so its costs and its trace-based figures come from the
+//! same run).
 
 use super::common::ConfigArgs;
-use super::simulate::{load_gains, oscillation_json, resolve, to_json};
+use super::simulate::{load_gains, resolve};
 use anyhow::Context;
 use clap::Args;
 use quadtune::analysis::analyse;
 use quadtune::analysis::hurwitz;
 use quadtune::config::Config;
 use quadtune::instances::stats::{summarise, REPORT_ALPHA};
-use quadtune::instances::Instance;
 use quadtune::model::controller::Gains;
 use quadtune::model::paper;
 use quadtune::model::scenario::ALL_SCENARIOS;
 use quadtune::report::health::{health_section, set_section, HealthRow, SetRow};
 use quadtune::report::history::History;
 use quadtune::report::markdown::{markdown, MarkdownInput};
-use quadtune::report::robust::{bands, run_instance, run_set};
+use quadtune::report::robust::{bands, run_set};
+use quadtune::report::summary;
 use quadtune::report::{
     plot, CaseRun, ControllerReport, FigureRef, PLOT_SAMPLE_S, STEADY_WINDOW_S,
 };
@@ -181,19 +182,12 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
                 sc,
                 quadtune::analysis::trace_stride(&physics, sc),
             );
-            let mut sim = to_json(&a, &cfg);
-            // Provenance, as `simulate --json --backend reference` states it.
-            sim["costs_from"] = json!("reference (cpu f64)");
-            sim["trace_metrics_from"] = json!("cpu f64 trace");
             // The loop-health figures, as simulate prints them (rotor limits: one more f64
             // run, to see the commanded actuation).
-            let saturation = physics
-                .rotors
-                .enabled
-                .then(|| run_instance(&physics, &s.gains, 0, &Instance::nominal(sc), 0).saturation)
-                .flatten();
-            sim["oscillation"] = oscillation_json(&cfg, &a.costs.oscillation);
-            sim["rotor_saturation"] = json!(saturation);
+            let saturation = summary::rotor_saturation(&physics, &s.gains, sc);
+            // Provenance, as `simulate --json --backend reference` states it.
+            let sim =
+                summary::summary_json(&a, &cfg, summary::REFERENCE_COSTS, saturation.as_ref());
             health.push(HealthRow {
                 label: s.label.clone(),
                 scenario: sc.name().into(),

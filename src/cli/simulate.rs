@@ -6,12 +6,12 @@ use clap::Args;
 use quadtune::analysis::{analyse, Analysis};
 use quadtune::config::Config;
 use quadtune::instances::stats::{summarise, Summary, REPORT_ALPHA};
-use quadtune::instances::Instance;
 use quadtune::model::controller::Gains;
 use quadtune::model::paper;
 use quadtune::model::scenario::Scenario;
 use quadtune::model::STATE_NAMES;
-use quadtune::report::robust::{run_instance, run_set, InstanceRun, Saturation};
+use quadtune::report::robust::{run_set, InstanceRun, Saturation};
+use quadtune::report::summary::{self, per_axis, unsettled_axes};
 use quadtune::sim::cost::AXES;
 use std::io::Write;
 use std::path::{Path, PathBuf};
@@ -98,37 +98,26 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         }
         return run_scenario_set(&cfg, args.backend, args.json);
     }
+    let physics = cfg.physics();
     let mut a = analyse(
-        &cfg.physics(),
+        &physics,
         &cfg.gains,
         cfg.sim.scenario,
-        quadtune::analysis::trace_stride(&cfg.physics(), cfg.sim.scenario),
+        quadtune::analysis::trace_stride(&physics, cfg.sim.scenario),
     );
     if let Some(p) = &args.csv {
         write_csv(p, &a).with_context(|| format!("cannot write {}", p.display()))?;
     }
-    let evaluator = backend_costs(&mut a, &cfg, args.backend)?;
-    // Rotor saturation needs the commanded actuation at every sample: one more f64 run.
-    let saturation = cfg
-        .rotors
-        .enabled
-        .then(|| {
-            run_instance(
-                &cfg.physics(),
-                &cfg.gains,
-                0,
-                &Instance::nominal(a.scenario),
-                0,
-            )
-            .saturation
-        })
-        .flatten();
+    let evaluator = summary::apply_backend_costs(
+        &mut a,
+        &physics,
+        &cfg.gains,
+        args.backend,
+        &cfg.gpu.adapters,
+    )?;
+    let saturation = summary::rotor_saturation(&physics, &cfg.gains, a.scenario);
     if args.json {
-        let mut j = to_json(&a, &cfg);
-        j["costs_from"] = serde_json::json!(evaluator);
-        j["trace_metrics_from"] = serde_json::json!("cpu f64 trace");
-        j["oscillation"] = oscillation_json(&cfg, &a.costs.oscillation);
-        j["rotor_saturation"] = serde_json::json!(saturation);
+        let j = summary::summary_json(&a, &cfg, &evaluator, saturation.as_ref());
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         print!("{}", table(&a, &cfg));
@@ -142,55 +131,6 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
         );
     }
     Ok(())
-}
-
-/// Replaces the analysis' costs with the chosen evaluator's; returns the evaluator's name.
-/// (The reference runs the same f64 code as the trace, so `reference` keeps them as they are.)
-fn backend_costs(
-    a: &mut Analysis,
-    cfg: &Config,
-    backend: quadtune::evaluator::Backend,
-) -> anyhow::Result<String> {
-    use quadtune::evaluator::{make_evaluator_with, Backend};
-    if backend == Backend::Reference {
-        return Ok("reference (cpu f64)".into());
-    }
-    let physics = cfg.physics();
-    let mut ev = make_evaluator_with(backend, 0, &cfg.gpu.adapters)?;
-    let c = ev.evaluate(
-        &physics,
-        &[cfg.gains.genome()],
-        &Instance::nominal_set(&[a.scenario]),
-    )?[0];
-    let axis_opi = physics.cost.axis_opi(&c.itae, &c.usqr);
-    for (i, ax) in a.axes.iter_mut().enumerate() {
-        ax.itae = c.itae[i];
-        ax.usqr = c.usqr[i];
-        ax.opi = axis_opi[i];
-    }
-    a.costs = c;
-    Ok(ev.name())
-}
-
-/// The JSON summary of a run.
-pub fn to_json(a: &Analysis, cfg: &Config) -> serde_json::Value {
-    let mut axes = serde_json::Map::new();
-    for (name, ax) in AXES.iter().zip(a.axes.iter()) {
-        axes.insert(
-            name.to_string(),
-            serde_json::to_value(ax).expect("axis serialises"),
-        );
-    }
-    serde_json::json!({
-        "controller": a.controller,
-        "scenario": a.scenario.name(),
-        "dt": cfg.sim.dt,
-        "horizon": cfg.sim.horizon_for(a.scenario),
-        "opi": a.costs.opi,
-        "diverged": a.costs.diverged,
-        "steps": a.costs.steps,
-        "axes": axes,
-    })
 }
 
 fn fmt_opt(v: Option<f64>, prec: usize) -> String {
@@ -306,32 +246,6 @@ pub fn write_csv(path: &Path, a: &Analysis) -> std::io::Result<()> {
     w.flush()
 }
 
-/// The oscillation measure per loop, its tolerance and the loops above it.
-pub fn oscillation_json(cfg: &Config, measure: &[f64; 6]) -> serde_json::Value {
-    let per_loop: serde_json::Map<String, serde_json::Value> = AXES
-        .iter()
-        .zip(measure)
-        .map(|(n, v)| (n.to_string(), serde_json::json!(v)))
-        .collect();
-    let tol: serde_json::Map<String, serde_json::Value> = AXES
-        .iter()
-        .zip(&cfg.oscillation.tolerance)
-        .map(|(n, v)| (n.to_string(), serde_json::json!(v)))
-        .collect();
-    let unsettled: Vec<&str> = cfg
-        .oscillation
-        .unsettled(measure)
-        .into_iter()
-        .map(|l| AXES[l])
-        .collect();
-    serde_json::json!({
-        "window_s": cfg.oscillation.window,
-        "measure": per_loop,
-        "tolerance": tol,
-        "unsettled": unsettled,
-    })
-}
-
 /// Text lines: the oscillation measure per loop, "!" on a loop above its tolerance.
 pub fn oscillation_lines(cfg: &Config, measure: &[f64; 6]) -> String {
     let bad = cfg.oscillation.unsettled(measure);
@@ -373,7 +287,7 @@ fn run_scenario_set(
     let instances = cfg.instances();
     let mut runs = run_set(&physics, &cfg.gains, &instances, 0);
     let from = if backend == Backend::Reference {
-        "reference (cpu f64)".to_string()
+        summary::REFERENCE_COSTS.to_string()
     } else {
         let mut ev = make_evaluator_with(backend, 0, &cfg.gpu.adapters)?;
         let costs = ev.evaluate(&physics, &[cfg.gains.genome()], &instances)?;
@@ -392,15 +306,6 @@ fn run_scenario_set(
         println!("costs (OPI, oscillation) from {from}; rotor limits from the CPU f64 runs");
     }
     Ok(())
-}
-
-fn per_axis(v: &[f64; 6]) -> serde_json::Value {
-    serde_json::Value::Object(
-        AXES.iter()
-            .zip(v)
-            .map(|(n, x)| (n.to_string(), serde_json::json!(x)))
-            .collect(),
-    )
 }
 
 fn norm(v: &[f64; 3]) -> f64 {
@@ -423,7 +328,7 @@ pub fn set_json(
         .iter()
         .map(|r| {
             let i = &r.instance;
-            let unsettled = unsettled_axes(cfg, &r.costs);
+            let unsettled = unsettled_axes(cfg, &r.costs.oscillation);
             serde_json::json!({
                 "index": r.index,
                 "scenario": i.scenario.name(),
@@ -499,7 +404,7 @@ pub fn set_table(cfg: &Config, runs: &[InstanceRun], summary: &Summary) -> Strin
     );
     for r in runs {
         let i = &r.instance;
-        let unsettled = unsettled_axes(cfg, &r.costs);
+        let unsettled = unsettled_axes(cfg, &r.costs.oscillation);
         s += &format!(
             "{:>4} {:<7} {:>5.3} {:>17} {:>6.3} {:>6} {:>12.5} {:>6} {:<18} {}\n",
             r.index,
@@ -538,13 +443,4 @@ pub fn set_table(cfg: &Config, runs: &[InstanceRun], summary: &Summary) -> Strin
         cfg.rotors.max_speed, cfg.oscillation.window
     );
     s
-}
-
-/// The axes whose oscillation measure is above its tolerance.
-fn unsettled_axes(cfg: &Config, costs: &quadtune::sim::RunCosts) -> Vec<&'static str> {
-    cfg.oscillation
-        .unsettled(&costs.oscillation)
-        .into_iter()
-        .map(|l| AXES[l])
-        .collect()
 }

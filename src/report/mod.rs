@@ -12,6 +12,7 @@ pub mod history;
 pub mod markdown;
 pub mod plot;
 pub mod robust;
+pub mod summary;
 
 use crate::analysis::hurwitz::HurwitzReport;
 use crate::analysis::{tracked_outputs, Analysis, TracePoint};
