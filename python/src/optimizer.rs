@@ -11,7 +11,7 @@ use pyo3::prelude::*;
 use pyo3::types::PyBytes;
 use quadtune::config::Config;
 use quadtune::optim::{
-    rng_from_seed, statistics, AnyOptimizer, Ask, Bounds, Fitness, Optimizer as _, PopulationView,
+    statistics, AnyOptimizer, Ask, Bounds, Fitness, Optimizer as _, PopulationView,
 };
 use quadtune::tuning::problem::{optimizer, GenomeMap, State};
 use quadtune::tuning::rundir::{checkpoint_bytes, state_from_checkpoint_bytes};
@@ -206,20 +206,7 @@ impl Optimizer {
         };
         let opt = build(&cfg, from_problem);
         let init = opt.init(&bounds).map_err(anyhow_error)?;
-        let state = State {
-            generation: 0,
-            best: Vec::new(),
-            best_fitness: Fitness::new(f64::INFINITY, true),
-            stall: 0,
-            elapsed_s: 0.0,
-            last_generation_s: 0.0,
-            evaluations: 0,
-            eval_s: 0.0,
-            host_s: 0.0,
-            history: Vec::new(),
-            rng: rng_from_seed(cfg.tune.seed),
-            opt: init,
-        };
+        let state = State::initial(cfg.tune.seed, init);
         Ok(Optimizer {
             cfg,
             from_problem,

@@ -160,6 +160,27 @@ pub struct State<S> {
     pub opt: S,
 }
 
+impl<S> State<S> {
+    /// Generation 0 of a fresh run: nothing evaluated yet, no best, the generator seeded with
+    /// `seed` and the optimiser's initial state `opt`.
+    pub fn initial(seed: u64, opt: S) -> Self {
+        State {
+            generation: 0,
+            best: Vec::new(),
+            best_fitness: Fitness::new(f64::INFINITY, true),
+            stall: 0,
+            elapsed_s: 0.0,
+            last_generation_s: 0.0,
+            evaluations: 0,
+            eval_s: 0.0,
+            host_s: 0.0,
+            history: Vec::new(),
+            rng: super::rng_from_seed(seed),
+            opt,
+        }
+    }
+}
+
 impl<S: PopulationView> State<S> {
     /// The optimiser's current population.
     pub fn population(&self) -> &[Vec<f64>] {
@@ -453,20 +474,7 @@ impl<'a, P: Problem, O: Optimizer> Executor<'a, P, O> {
                 s
             }
             None => {
-                let mut s = State {
-                    generation: 0,
-                    best: Vec::new(),
-                    best_fitness: Fitness::new(f64::INFINITY, true),
-                    stall: 0,
-                    elapsed_s: 0.0,
-                    last_generation_s: 0.0,
-                    evaluations: 0,
-                    eval_s: 0.0,
-                    host_s: 0.0,
-                    history: Vec::new(),
-                    rng: super::rng_from_seed(self.seed),
-                    opt: self.optimizer.init(&bounds)?,
-                };
+                let mut s = State::initial(self.seed, self.optimizer.init(&bounds)?);
                 self.notify(&mut s, Event::Started { resumed: false })?;
                 self.step(&mut s, &bounds)?;
                 s
