@@ -191,6 +191,17 @@ pub fn tune<'py>(
 ) -> PyResult<Bound<'py, PyDict>> {
     let tune_sets = tune_sets.unwrap_or_default();
     let extra = extra.unwrap_or_default();
+    // The configuration from `src`, with the flags of `tune` applied.
+    let resolve = |src: ConfigSource| {
+        let base = src.resolve(TUNE_CONFIG, &extra)?;
+        apply(
+            base,
+            &tune_sets,
+            population,
+            generations_given,
+            gains.as_ref(),
+        )
+    };
     let (cfg, dir, state) = match resume {
         Some(dir) => {
             if path.is_some() || text.is_some() || out.is_some() {
@@ -203,15 +214,7 @@ pub fn tune<'py>(
             let saved = Config::load(&p).map_err(|e| {
                 PyValueError::new_err(format!("resume = {}: no run there ({e})", dir.display()))
             })?;
-            let src = ConfigSource::new(Some(p), None, set);
-            let base = src.resolve(TUNE_CONFIG, &extra)?;
-            let cfg = apply(
-                base,
-                &tune_sets,
-                population,
-                generations_given,
-                gains.as_ref(),
-            )?;
+            let cfg = resolve(ConfigSource::new(Some(p), None, set))?;
             tuning::rundir::check_resume_compatible(&saved, &cfg).map_err(anyhow_error)?;
             let state = if dump_config {
                 None
@@ -221,15 +224,7 @@ pub fn tune<'py>(
             (cfg, dir, state)
         }
         None => {
-            let src = ConfigSource::new(path, text, set);
-            let base = src.resolve(TUNE_CONFIG, &extra)?;
-            let cfg = apply(
-                base,
-                &tune_sets,
-                population,
-                generations_given,
-                gains.as_ref(),
-            )?;
+            let cfg = resolve(ConfigSource::new(path, text, set))?;
             let dir = match out {
                 Some(d) => d,
                 None if dump_config => PathBuf::new(),
