@@ -60,6 +60,24 @@ class Evaluation:
 _FIELDS = tuple(Evaluation.__dataclass_fields__)
 
 
+def _as_batch(x, n_genes: int):
+    """``x`` as a C-contiguous float64 (N, n) batch, and whether it was one (n,) row.
+
+    Raises:
+        ValueError: ``x`` not real numbers, or neither one nor two dimensions.
+    """
+    a = np.asarray(x)
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise ValueError(f"x has dtype {a.dtype}: expected real numbers")
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    single = a.ndim == 1
+    if single:
+        a = a.reshape(1, -1)
+    if a.ndim != 2:
+        raise ValueError(f"x has shape {a.shape}: expected (N, {n_genes}) or ({n_genes},)")
+    return a, single
+
+
 class Problem:
     """The tuning problem of a configuration, scored in-process.
 
@@ -164,17 +182,7 @@ class Problem:
             ValueError: a wrong shape, a non-finite value or a gene outside its bounds
                 (naming the row, the gene and the allowed range).
         """
-        a = np.asarray(x)
-        if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
-            raise ValueError(f"x has dtype {a.dtype}: expected real numbers")
-        a = np.ascontiguousarray(a, dtype=np.float64)
-        single = a.ndim == 1
-        if single:
-            a = a.reshape(1, -1)
-        if a.ndim != 2:
-            raise ValueError(
-                f"x has shape {a.shape}: expected (N, {self.n_genes}) or ({self.n_genes},)"
-            )
+        a, single = _as_batch(x, self.n_genes)
         d = self._p.evaluate(a)
         if single:
             d = {k: v[0] for k, v in d.items()}

@@ -37,7 +37,7 @@ from typing import Any, Dict, List, Optional, Sequence
 import numpy as np
 
 from ._util import ConfigLike, SetLike
-from .problem import _FIELDS, Evaluation, Problem
+from .problem import _FIELDS, Evaluation, Problem, _as_batch
 
 __all__ = ["RayEvaluator", "RayEvaluationError"]
 
@@ -369,17 +369,7 @@ class RayEvaluator:
             RayEvaluationError: an error inside an actor, the batch past ``timeout_s``,
                 or no actor left.
         """
-        a = np.asarray(x)
-        if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
-            raise ValueError(f"x has dtype {a.dtype}: expected real numbers")
-        a = np.ascontiguousarray(a, dtype=np.float64)
-        single = a.ndim == 1
-        if single:
-            a = a.reshape(1, -1)
-        if a.ndim != 2:
-            raise ValueError(
-                f"x has shape {a.shape}: expected (N, {self.n_genes}) or ({self.n_genes},)"
-            )
+        a, single = _as_batch(x, self.n_genes)
         check_genes(a, self._bounds, self._names)
         if not self._actors:
             raise RayEvaluationError("the evaluator is closed")
