@@ -51,6 +51,9 @@ class TuneResult:
         return os.path.join(self.dir, "best-gains.toml")
 
 
+_RESULT_FIELDS = tuple(TuneResult.__dataclass_fields__)
+
+
 def _progress_printer(stream):
     def show(h: dict) -> None:
         print(
@@ -131,24 +134,9 @@ def tune(
         progress,
         False,
     )
-    return TuneResult(
-        dir=d["dir"],
-        reason=d["reason"],
-        reason_text=d["reason_text"],
-        interrupted=d["interrupted"],
-        generation=d["generation"],
-        evaluations=d["evaluations"],
-        elapsed_s=d["elapsed_s"],
-        best=np.asarray(d["best"], dtype=np.float64),
-        best_score=d["best_score"],
-        best_diverged=d["best_diverged"],
-        best_objectives=d["best_objectives"],
-        best_opi=d["best_opi"],
-        gene_names=d["gene_names"],
-        evaluator=d["evaluator"],
-        best_gains_toml=d["best_gains_toml"],
-        config_toml=d["config_toml"],
-    )
+    fields = {k: d[k] for k in _RESULT_FIELDS}
+    fields["best"] = np.asarray(d["best"], dtype=np.float64)
+    return TuneResult(**fields)
 
 
 def _flags(kw: dict):
