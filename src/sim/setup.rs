@@ -44,6 +44,9 @@ pub struct RunSetup<T> {
     pub(crate) dt64: f64,
     /// The controller updates every `stride` steps (ZOH; 1: every step).
     pub(crate) stride: u32,
+    /// h / 2 and 1 / h of the controller's period h = stride dt (ZOH).
+    pub(crate) ctrl_half_dt: T,
+    pub(crate) ctrl_inv_dt: T,
     /// The rotor-limit stage, when `[rotors]` is enabled.
     pub(crate) rotors: Option<RotorStage<T>>,
     /// The motor lag, when `rotors.time_constant` > 0.
@@ -87,11 +90,14 @@ impl<T: Real> RunSetup<T> {
         let flown = instance.vehicle(v);
         let steps = physics.sim.steps_for(scenario);
         let window = (physics.oscillation.window / physics.sim.dt).round() as u32;
+        let dt = T::c(physics.sim.dt);
+        let stride = instance.control_stride(physics.sim.dt);
+        let ctrl_period = dt * T::c(stride as f64);
         RunSetup {
             plant: Plant::new(&flown, &instance.wind(&physics.wind)),
             params: std::array::from_fn(|l| std::array::from_fn(|p| gene(l, p))),
             scenario,
-            dt: T::c(physics.sim.dt),
+            dt,
             steps,
             mass: T::c(v.mass),
             hover_thrust: T::c(v.hover_thrust()),
@@ -111,7 +117,9 @@ impl<T: Real> RunSetup<T> {
             initial_offset: instance.initial_offset,
             disturbance: Disturbance::new(instance, physics.sim.dt),
             dt64: physics.sim.dt,
-            stride: instance.control_stride(physics.sim.dt),
+            stride,
+            ctrl_half_dt: T::c(0.5) * ctrl_period,
+            ctrl_inv_dt: T::one() / ctrl_period,
             rotors: physics
                 .rotors
                 .enabled

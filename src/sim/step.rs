@@ -263,15 +263,14 @@ impl<T: Real> RunState<T> {
         kin: &Kinematics<T>,
     ) -> ControlSample<T> {
         // The controller's own period (a multiple of dt with `control_period`).
-        let h = su.dt * T::c(su.stride as f64);
         let mut inputs = ZohInputs {
             e_int: &mut self.e_int,
             e_int_carry: &mut self.e_int_carry,
             e_prev: &mut self.e_prev,
             first,
             difference: su.derivative == Derivative::ErrorDifference,
-            half_dt: T::c(0.5) * h,
-            inv_dt: T::one() / h,
+            half_dt: su.ctrl_half_dt,
+            inv_dt: su.ctrl_inv_dt,
         };
         control_with(su, t, x, kin, &self.x_carry, &mut inputs)
     }
