@@ -60,6 +60,19 @@ fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
     return Inputs(ed, sum);
 }
 
+// The outer loop's errors: x, y and the altitude (the output sgn * z) of `pos` against the
+// references `rf`. They are taken against the compensated state (x - carry): r - x_hi is
+// exact near the set-point, and the carry restores the low bits f32 dropped, so late tiny
+// errors keep their digits.
+fn outer_errors(rf: vec4<f32>, pos: vec3<f32>) -> vec3<f32> {
+    let sgn = P.altitude_sign;
+    return vec3<f32>(
+        (rf.x - pos.x) + xc.pos.x,
+        (rf.y - pos.y) + xc.pos.y,
+        (rf.z - sgn * pos.z) + sgn * xc.pos.z,
+    );
+}
+
 // src/sim/mod.rs control(): `zoh` = the zoh sample (updates the private integrator memory),
 // else every-stage (e' = measured rate, integrals given in ia, ib).
 fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: vec3<f32>) -> Sample {
@@ -72,14 +85,8 @@ fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: 
     }
     let rf = reference(t);
     let sgn = P.altitude_sign;
-    // Outer loop (eq. 14) and altitude (eq. 7) on the measured output sgn * z. Errors are
-    // taken against the compensated state (x - carry): r - x_hi is exact near the set-point,
-    // and the carry restores the low bits f32 dropped, so late tiny errors keep their digits.
-    let e_a = vec3<f32>(
-        (rf.value.x - s.pos.x) + xc.pos.x,
-        (rf.value.y - s.pos.y) + xc.pos.y,
-        (rf.value.z - sgn * s.pos.z) + sgn * xc.pos.z,
-    );
+    // Outer loop (eq. 14) and altitude (eq. 7) on the measured output sgn * z.
+    let e_a = outer_errors(rf.value, s.pos);
     let r_a = vec3<f32>(rf.rate.x - vel.x, rf.rate.y - vel.y, rf.rate.z - sgn * vel.z);
     var in_a = Inputs(r_a, ia);
     if (zoh) {
@@ -123,12 +130,7 @@ var<private> held_sp: vec2<f32>;
 // src/sim/mod.rs held_sample: the held outputs, and the true errors against the held set-points.
 fn held_sample(t: f32) -> Sample {
     let rf = reference(t);
-    let sgn = P.altitude_sign;
-    let e_a = vec3<f32>(
-        (rf.value.x - x.pos.x) + xc.pos.x,
-        (rf.value.y - x.pos.y) + xc.pos.y,
-        (rf.value.z - sgn * x.pos.z) + sgn * xc.pos.z,
-    );
+    let e_a = outer_errors(rf.value, x.pos);
     let e_b = (vec3<f32>(held_sp.x, held_sp.y, rf.value.w) - x.eul) + xc.eul;
     return Sample(e_a, e_b, held_a, held_b, held_sp);
 }
