@@ -6,9 +6,10 @@ use quadtune::evaluator::{Evaluator, ReferenceEvaluator};
 use quadtune::model::controller::{Gains, LOOPS};
 use quadtune::optim::{Problem, TerminationReason};
 use quadtune::tuning;
-use quadtune::tuning::problem::{GenomeMap, QuadProblem};
+use quadtune::tuning::problem::{GenomeMap, QuadProblem, State};
 use quadtune::tuning::rundir::{files, CheckpointError};
-use std::path::PathBuf;
+use quadtune::tuning::Outcome;
+use std::path::{Path, PathBuf};
 
 const DEFAULT: &str = include_str!("../../configs/default.toml");
 
@@ -47,26 +48,57 @@ fn read(dir: &std::path::Path, f: &str) -> String {
     std::fs::read_to_string(dir.join(f)).unwrap()
 }
 
+/// A run of `c` into `dir` on the f64 reference, resumed from `state` when given.
+fn run(c: &Config, dir: &Path, state: Option<State>) -> Outcome {
+    tuning::run_with(c, dir, state, None, vec![], cpu()).unwrap()
+}
+
+/// A fresh run of `c` into `dir`.
+fn tune(c: &Config, dir: &Path) -> Outcome {
+    run(c, dir, None)
+}
+
+/// Resumes the run in `dir` from its own files (config.toml and the checkpoint) up to
+/// `generations`; returns the saved configuration, the generation resumed at and the outcome.
+fn resume_to(dir: &Path, generations: u64) -> (Config, u64, Outcome) {
+    let saved = Config::load(&dir.join(files::CONFIG)).unwrap();
+    let mut more = saved.clone();
+    more.tune.generations = generations;
+    tuning::rundir::check_resume_compatible(&saved, &more).unwrap();
+    let state = tuning::rundir::load_checkpoint(dir).unwrap();
+    let resumed_at = state.generation;
+    (saved, resumed_at, run(&more, dir, Some(state)))
+}
+
+/// The two runs wrote the same history (but for its timing), best gains and population.
+fn assert_same_run_files(a: &Path, b: &Path) {
+    assert_eq!(history_without_timing(a), history_without_timing(b));
+    assert_eq!(read(a, files::BEST_GAINS), read(b, files::BEST_GAINS));
+    assert_eq!(read(a, files::POPULATION), read(b, files::POPULATION));
+}
+
+fn remove_dirs<const N: usize>(dirs: [PathBuf; N]) {
+    for d in dirs {
+        let _ = std::fs::remove_dir_all(d);
+    }
+}
+
 #[test]
 fn same_seed_gives_the_same_history_and_gains() {
     let c = cfg(&["tune.population=24", "tune.generations=4"]);
     let (a, b) = (tmp("seed-a"), tmp("seed-b"));
-    let ra = tuning::run_with(&c, &a, None, None, vec![], cpu()).unwrap();
-    let rb = tuning::run_with(&c, &b, None, None, vec![], cpu()).unwrap();
+    let ra = tune(&c, &a);
+    let rb = tune(&c, &b);
     assert_eq!(ra.reason, TerminationReason::MaxGenerations);
-    assert_eq!(history_without_timing(&a), history_without_timing(&b));
+    assert_same_run_files(&a, &b);
     assert_eq!(history_without_timing(&a).len(), 6); // header + generations 0..=4
-    assert_eq!(read(&a, files::BEST_GAINS), read(&b, files::BEST_GAINS));
-    assert_eq!(read(&a, files::POPULATION), read(&b, files::POPULATION));
     assert_eq!(ra.best_gains, rb.best_gains);
     // Another seed: another run.
     let c2 = cfg(&["tune.population=24", "tune.generations=4", "tune.seed=2"]);
     let d = tmp("seed-d");
-    tuning::run_with(&c2, &d, None, None, vec![], cpu()).unwrap();
+    tune(&c2, &d);
     assert_ne!(read(&a, files::POPULATION), read(&d, files::POPULATION));
-    for p in [a, b, d] {
-        let _ = std::fs::remove_dir_all(p);
-    }
+    remove_dirs([a, b, d]);
 }
 
 /// The GA's best OPIs per generation are pinned: those of `quadtune-gpu --backend cpu --seed 1
@@ -81,7 +113,7 @@ fn ga_history_is_pinned_to_commit_91b226a() {
         "tune.include_config_gains=false",
     ]);
     let d = tmp("pinned");
-    let r = tuning::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let r = tune(&c, &d);
     let best: Vec<f64> = r.state.history.iter().map(|h| h.best).collect();
     assert_eq!(
         best,
@@ -105,7 +137,7 @@ fn ga_history_is_pinned_to_commit_91b226a() {
     assert_eq!(r.state.evaluations, total);
     let last = read(&d, files::HISTORY).lines().last().unwrap().to_string();
     assert!(last.ends_with(&format!(",{total}")), "{last}");
-    let _ = std::fs::remove_dir_all(d);
+    remove_dirs([d]);
 }
 
 #[test]
@@ -116,7 +148,7 @@ fn resume_equals_uninterrupted() {
         "tune.checkpoint_every=2",
     ]);
     let a = tmp("resume-a");
-    tuning::run_with(&full, &a, None, None, vec![], cpu()).unwrap();
+    tune(&full, &a);
 
     // The same run stopped at generation 3, then resumed (from the files) to 7.
     let part = cfg(&[
@@ -125,30 +157,20 @@ fn resume_equals_uninterrupted() {
         "tune.checkpoint_every=2",
     ]);
     let b = tmp("resume-b");
-    let r = tuning::run_with(&part, &b, None, None, vec![], cpu()).unwrap();
+    let r = tune(&part, &b);
     assert_eq!(r.state.generation, 3);
-    let saved = Config::load(&b.join(files::CONFIG)).unwrap();
+    let (saved, resumed_at, r) = resume_to(&b, 7);
     assert_eq!(saved, part);
-    let mut more = saved.clone();
-    more.tune.generations = 7;
-    tuning::rundir::check_resume_compatible(&saved, &more).unwrap();
-    let state = tuning::rundir::load_checkpoint(&b).unwrap();
-    assert_eq!(state.generation, 3);
-    let r = tuning::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
+    assert_eq!(resumed_at, 3);
     assert_eq!(r.state.generation, 7);
-
-    assert_eq!(history_without_timing(&a), history_without_timing(&b));
-    assert_eq!(read(&a, files::BEST_GAINS), read(&b, files::BEST_GAINS));
-    assert_eq!(read(&a, files::POPULATION), read(&b, files::POPULATION));
+    assert_same_run_files(&a, &b);
 
     // Only the stop criteria and the evaluator may change on resume.
     let mut other = saved.clone();
     other.tune.mutation_rate = 0.5;
     let e = tuning::rundir::check_resume_compatible(&saved, &other).unwrap_err();
     assert!(e.to_string().contains("tune.mutation_rate"), "{e}");
-    for p in [a, b] {
-        let _ = std::fs::remove_dir_all(p);
-    }
+    remove_dirs([a, b]);
 }
 
 #[test]
@@ -159,7 +181,7 @@ fn small_tuning_beats_its_initial_best() {
         "sim.horizon=5.0",
     ]);
     let d = tmp("small");
-    let r = tuning::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let r = tune(&c, &d);
     let h = &r.state.history;
     assert_eq!(h.len(), 16);
     let (first, last) = (h[0].best, h[15].best);
@@ -202,7 +224,7 @@ fn small_tuning_beats_its_initial_best() {
     let pop = read(&d, files::POPULATION);
     assert_eq!(pop.lines().count(), 65);
     assert!(pop.starts_with("rank,opi,diverged,x.k11,x.k12"));
-    let _ = std::fs::remove_dir_all(d);
+    remove_dirs([d]);
 }
 
 #[test]
@@ -244,11 +266,11 @@ fn held_loops_keep_the_config_gains_and_lpid_targets_write_lpid() {
     }
     assert_eq!(map.genes_of(&map.gains(&genes)), genes);
     let d = tmp("lpid");
-    let r = tuning::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let r = tune(&c, &d);
     let back: Gains = toml::from_str(&read(&d, files::BEST_GAINS)).unwrap();
     assert_eq!(back, r.best_gains);
     assert!(matches!(back, Gains::Lpid(_)));
-    let _ = std::fs::remove_dir_all(d);
+    remove_dirs([d]);
 
     // NLPID with held NLPID loops: 12 genes per tuned loop, held loops untouched.
     let c = cfg(&["tune.loops=[\"z\"]"]);
@@ -386,31 +408,23 @@ fn cmaes_resume_equals_uninterrupted() {
     };
     let full = cfg(&sets("tune.generations=9"));
     let a = tmp("cm-resume-a");
-    let ra = tuning::run_with(&full, &a, None, None, vec![], cpu()).unwrap();
+    let ra = tune(&full, &a);
     assert_eq!(ra.state.population().len(), 16); // 4 + floor(3 ln 72)
     let part = cfg(&sets("tune.generations=4"));
     let b = tmp("cm-resume-b");
-    tuning::run_with(&part, &b, None, None, vec![], cpu()).unwrap();
-    let saved = Config::load(&b.join(files::CONFIG)).unwrap();
-    let mut more = saved.clone();
-    more.tune.generations = 9;
-    let state = tuning::rundir::load_checkpoint(&b).unwrap();
-    assert_eq!(state.generation, 4);
-    let rb = tuning::run_with(&more, &b, Some(state), None, vec![], cpu()).unwrap();
-    assert_eq!(history_without_timing(&a), history_without_timing(&b));
-    assert_eq!(read(&a, files::BEST_GAINS), read(&b, files::BEST_GAINS));
-    assert_eq!(read(&a, files::POPULATION), read(&b, files::POPULATION));
+    tune(&part, &b);
+    let (_, resumed_at, rb) = resume_to(&b, 9);
+    assert_eq!(resumed_at, 4);
+    assert_same_run_files(&a, &b);
     assert_eq!(ra.state.opt, rb.state.opt);
     // A GA checkpoint does not resume as CMA-ES.
     let g = cfg(&["tune.population=8", "tune.generations=1", "sim.horizon=1.0"]);
     let c = tmp("cm-resume-c");
-    tuning::run_with(&g, &c, None, None, vec![], cpu()).unwrap();
+    tune(&g, &c);
     let ga_state = tuning::rundir::load_checkpoint(&c).unwrap();
     let e = tuning::run_with(&full, &c, Some(ga_state), None, vec![], cpu()).unwrap_err();
     assert!(e.to_string().contains("tune.optimizer"), "{e}");
-    for p in [a, b, c] {
-        let _ = std::fs::remove_dir_all(p);
-    }
+    remove_dirs([a, b, c]);
 }
 
 #[test]
@@ -423,7 +437,7 @@ fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
         "sim.horizon=1.0",
     ]);
     let d = tmp("maxev-ga");
-    let r = tuning::run_with(&c, &d, None, None, vec![], cpu()).unwrap();
+    let r = tune(&c, &d);
     assert_eq!(r.reason, TerminationReason::MaxEvaluations);
     assert_eq!(r.state.generation, 2);
     assert!(r.state.evaluations <= 70 && r.state.evaluations + 22 > 70);
@@ -435,7 +449,7 @@ fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
         "sim.horizon=1.0",
     ]);
     let e = tmp("maxev-cm");
-    let r = tuning::run_with(&c, &e, None, None, vec![], cpu()).unwrap();
+    let r = tune(&c, &e);
     assert_eq!(r.reason, TerminationReason::MaxEvaluations);
     assert_eq!(r.state.evaluations, 96);
     let summary: serde_json::Value = serde_json::from_str(&read(&e, files::SUMMARY)).unwrap();
@@ -444,9 +458,7 @@ fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
     assert_eq!(summary["optimizer_state"]["population"], 16);
     let hist = read(&e, files::HISTORY);
     assert!(hist.lines().last().unwrap().ends_with(",96"), "{hist}");
-    for p in [d, e] {
-        let _ = std::fs::remove_dir_all(p);
-    }
+    remove_dirs([d, e]);
 }
 
 #[test]
@@ -527,9 +539,7 @@ fn checkpoint_is_binary_and_population_file_waits_for_the_end() {
         summary["evaluation_s"].as_f64().unwrap(),
     );
     assert!(h > 0.0 && e > 0.0 && h + e <= summary["elapsed_s"].as_f64().unwrap() + 1e-9);
-    for p in [d, d2] {
-        let _ = std::fs::remove_dir_all(p);
-    }
+    remove_dirs([d, d2]);
 }
 
 #[test]
@@ -589,18 +599,18 @@ fn the_default_search_starts_from_the_config_gains() {
     )
     .opi;
     let d = tmp("seeded");
-    let r = tuning::run_with(&base, &d, None, None, vec![], cpu()).unwrap();
+    let r = tune(&base, &d);
     // The paper's gains lie inside the built-in bounds: the seed is them, unclamped.
     assert_eq!(r.state.history[0].best, paper);
     assert!(r.state.best_fitness.value <= paper);
     let mut blank = base.clone();
     blank.tune.include_config_gains = false;
     let e = tmp("blank");
-    let r = tuning::run_with(&blank, &e, None, None, vec![], cpu()).unwrap();
+    let r = tune(&blank, &e);
     assert!(
         r.state.history[0].best > paper,
         "{} vs {paper}",
         r.state.history[0].best
     );
-    let _ = (std::fs::remove_dir_all(d), std::fs::remove_dir_all(e));
+    remove_dirs([d, e]);
 }
