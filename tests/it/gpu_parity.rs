@@ -170,38 +170,7 @@ fn paper_gains_same_opi() {
                     rel(gc.usqr[a], cc.usqr[a])
                 );
             }
-            assert!(!gc.diverged && !cc.diverged, "{what} diverged");
-            assert_eq!(gc.steps, cc.steps, "{what}");
-            assert!(
-                rel(gc.opi, cc.opi) <= PAPER_OPI_TOL,
-                "{what}: OPI gpu {} cpu {}",
-                gc.opi,
-                cc.opi
-            );
-            for a in 0..6 {
-                // The helix's altitude reference grows to 20 m: its settled error is a
-                // difference of two ~20 m numbers, ~2e-6 m in f32, and ITAE_z weighs it by t
-                // (measured 2e-3 to 9e-3 relative, f32 on the CPU alike).
-                let tol = if sc == Scenario::Helix && a == 2 {
-                    2e-2
-                } else {
-                    PAPER_AXIS_TOL
-                };
-                assert!(
-                    rel(gc.itae[a], cc.itae[a]) <= tol,
-                    "{what} ITAE_{}: gpu {} cpu {}",
-                    AXES[a],
-                    gc.itae[a],
-                    cc.itae[a]
-                );
-                assert!(
-                    rel(gc.usqr[a], cc.usqr[a]) <= PAPER_AXIS_TOL,
-                    "{what} USQR_{}: gpu {} cpu {}",
-                    AXES[a],
-                    gc.usqr[a],
-                    cc.usqr[a]
-                );
-            }
+            assert_paper_run(&what, sc, gc, cc, |_, _| PAPER_AXIS_TOL);
         }
     }
 }

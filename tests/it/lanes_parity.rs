@@ -102,34 +102,8 @@ fn paper_gains_same_costs() {
                 .unwrap();
             for ((l, r), sc) in lc.iter().zip(&cc).zip(ALL_SCENARIOS) {
                 let what = format!("{} {update:?} on {}", cfg.gains.kind(), sc.name());
-                assert!(!l.diverged && !r.diverged, "{what} diverged");
-                assert_eq!(l.steps, r.steps, "{what}");
-                assert!(
-                    rel(l.opi, r.opi) <= PAPER_OPI_TOL,
-                    "{what}: OPI {} vs {}",
-                    l.opi,
-                    r.opi
-                );
-                for a in 0..6 {
-                    // The helix's ITAE_z grows with its 20 m climb (as on the GPU: 2e-2).
-                    let tol = if sc == Scenario::Helix && a == 2 {
-                        2e-2
-                    } else {
-                        PAPER_AXIS_TOL
-                    };
-                    assert!(
-                        rel(l.itae[a], r.itae[a]) <= tol,
-                        "{what}: ITAE[{a}] {} vs {}",
-                        l.itae[a],
-                        r.itae[a]
-                    );
-                    assert!(
-                        rel(l.usqr[a], r.usqr[a]) <= tol,
-                        "{what}: USQR[{a}] {} vs {}",
-                        l.usqr[a],
-                        r.usqr[a]
-                    );
-                }
+                // The helix's USQR_z as loose as its ITAE_z (2e-2).
+                assert_paper_run(&what, sc, l, r, paper_itae_tol);
             }
         }
     }

@@ -148,6 +148,54 @@ pub fn rel(a: f64, b: f64) -> f64 {
     }
 }
 
+/// The per-axis tolerance of the paper's gains, [`PAPER_AXIS_TOL`], but for the helix's
+/// ITAE_z: its altitude reference grows to 20 m, so its settled error is a difference of two
+/// ~20 m numbers, ~2e-6 m in f32, and ITAE_z weighs it by t (measured 2e-3 to 9e-3
+/// relative, f32 on the CPU alike).
+pub fn paper_itae_tol(sc: Scenario, axis: usize) -> f64 {
+    if sc == Scenario::Helix && axis == 2 {
+        2e-2
+    } else {
+        PAPER_AXIS_TOL
+    }
+}
+
+/// One run of the paper's gains on a fast path against the f64 reference: neither diverged,
+/// the same steps, the OPI within [`PAPER_OPI_TOL`], ITAE within [`paper_itae_tol`] and
+/// USQR within `usqr_tol(sc, axis)` per axis.
+pub fn assert_paper_run(
+    what: &str,
+    sc: Scenario,
+    got: &RunCosts,
+    reference: &RunCosts,
+    usqr_tol: fn(Scenario, usize) -> f64,
+) {
+    assert!(!got.diverged && !reference.diverged, "{what} diverged");
+    assert_eq!(got.steps, reference.steps, "{what}");
+    assert!(
+        rel(got.opi, reference.opi) <= PAPER_OPI_TOL,
+        "{what}: OPI {} vs reference {}",
+        got.opi,
+        reference.opi
+    );
+    for a in 0..6 {
+        assert!(
+            rel(got.itae[a], reference.itae[a]) <= paper_itae_tol(sc, a),
+            "{what} ITAE_{}: {} vs reference {}",
+            AXES[a],
+            got.itae[a],
+            reference.itae[a]
+        );
+        assert!(
+            rel(got.usqr[a], reference.usqr[a]) <= usqr_tol(sc, a),
+            "{what} USQR_{}: {} vs reference {}",
+            AXES[a],
+            got.usqr[a],
+            reference.usqr[a]
+        );
+    }
+}
+
 /// (name, gpu, f64, f32 twin, tolerance) of every compared metric of a run.
 pub fn metrics(
     g: &RunCosts,
