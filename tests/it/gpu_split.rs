@@ -513,22 +513,30 @@ fn bin() -> Command {
     Command::new(env!("CARGO_BIN_EXE_quadtune-gpu"))
 }
 
+/// Runs `quadtune-gpu args`, which must fail; returns its stderr.
+fn cli_error(args: &[&str]) -> String {
+    let out = bin().args(args).output().unwrap();
+    assert!(!out.status.success());
+    String::from_utf8_lossy(&out.stderr).into_owned()
+}
+
+/// Runs `cmd`, which must succeed (its stderr shown if not); returns its stdout.
+fn cli_stdout(cmd: &mut Command) -> Vec<u8> {
+    let out = cmd.output().unwrap();
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    out.stdout
+}
+
 #[test]
 fn cli_adapters_flag() {
     // Malformed, or with a backend that does not read it: an error naming the flag's values.
-    let out = bin()
-        .args(["simulate", "--adapters", "0", "--backend", "gpu"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = cli_error(&["simulate", "--adapters", "0", "--backend", "gpu"]);
     assert!(err.contains("--adapters") && err.contains("#0"), "{err}");
-    let out = bin()
-        .args(["simulate", "--adapters", "all", "--backend", "cpu"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = cli_error(&["simulate", "--adapters", "all", "--backend", "cpu"]);
     assert!(err.contains("--backend gpu or auto"), "{err}");
     if test_context("cli_adapters_flag").is_none() {
         return;
@@ -545,17 +553,12 @@ fn cli_adapters_flag() {
         "{text}"
     );
     let run = |extra: &[&str]| {
-        let out = bin()
-            .args(["simulate", "--json", "--backend", "gpu", "--horizon", "1"])
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        let out = cli_stdout(
+            bin()
+                .args(["simulate", "--json", "--backend", "gpu", "--horizon", "1"])
+                .args(extra),
         );
-        let mut j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+        let mut j: serde_json::Value = serde_json::from_slice(&out).unwrap();
         let from = j["costs_from"].as_str().unwrap().to_string();
         j["costs_from"] = serde_json::Value::Null;
         (j, from)
@@ -571,44 +574,34 @@ fn cli_adapters_flag() {
 
 #[test]
 fn bench_reports_the_split_and_the_speedup() {
-    let out = bin()
-        .args([
-            "bench",
-            "--backends",
-            "cpu",
-            "--adapters",
-            "0,0",
-            "--sizes",
-            "4",
-        ])
-        .args(["--host-sizes"])
-        .output()
-        .unwrap();
-    assert!(!out.status.success());
-    let err = String::from_utf8_lossy(&out.stderr);
+    let err = cli_error(&[
+        "bench",
+        "--backends",
+        "cpu",
+        "--adapters",
+        "0,0",
+        "--sizes",
+        "4",
+        "--host-sizes",
+    ]);
     assert!(err.contains("needs gpu among --backends"), "{err}");
     if test_context("bench_reports_the_split_and_the_speedup").is_none() {
         return;
     }
-    let out = bin()
-        .args(["bench", "--json", "--backends", "gpu", "--adapters", "0,0"])
-        .args([
-            "--sizes",
-            "8",
-            "--modes",
-            "zoh",
-            "--horizon",
-            "0.2",
-            "--host-sizes",
-        ])
-        .output()
-        .unwrap();
-    assert!(
-        out.status.success(),
-        "{}",
-        String::from_utf8_lossy(&out.stderr)
+    let out = cli_stdout(
+        bin()
+            .args(["bench", "--json", "--backends", "gpu", "--adapters", "0,0"])
+            .args([
+                "--sizes",
+                "8",
+                "--modes",
+                "zoh",
+                "--horizon",
+                "0.2",
+                "--host-sizes",
+            ]),
     );
-    let j: serde_json::Value = serde_json::from_slice(&out.stdout).unwrap();
+    let j: serde_json::Value = serde_json::from_slice(&out).unwrap();
     let rows = j["rows"].as_array().unwrap();
     let split = rows
         .iter()
@@ -642,25 +635,20 @@ fn tuning_on_two_contexts_gives_the_same_run() {
     let _ = std::fs::remove_dir_all(&dir);
     let run = |name: &str, extra: &[&str]| {
         let out_dir = dir.join(name);
-        let out = bin()
-            .args([
-                "tune",
-                "--backend",
-                "gpu",
-                "--population",
-                "12",
-                "--generations",
-                "2",
-            ])
-            .args(["--horizon", "0.3", "-o"])
-            .arg(&out_dir)
-            .args(extra)
-            .output()
-            .unwrap();
-        assert!(
-            out.status.success(),
-            "{}",
-            String::from_utf8_lossy(&out.stderr)
+        cli_stdout(
+            bin()
+                .args([
+                    "tune",
+                    "--backend",
+                    "gpu",
+                    "--population",
+                    "12",
+                    "--generations",
+                    "2",
+                ])
+                .args(["--horizon", "0.3", "-o"])
+                .arg(&out_dir)
+                .args(extra),
         );
         let history: Vec<String> = std::fs::read_to_string(out_dir.join("history.csv"))
             .unwrap()
