@@ -30,12 +30,24 @@ fn tmp(name: &str) -> PathBuf {
 }
 
 fn run(args: &[&str]) -> std::process::Output {
-    let out = Command::new(BIN)
+    Command::new(BIN)
         .args(args)
         .current_dir(env!("CARGO_MANIFEST_DIR"))
         .output()
-        .expect("binary runs");
-    out
+        .expect("binary runs")
+}
+
+/// An LPID gains file with these x and theta tables (y, z, phi and psi fixed).
+fn lpid_gains(x: &str, theta: &str) -> String {
+    format!(
+        "controller = \"lpid\"\n\
+         x = {{ {x} }}\n\
+         y = {{ kp = 0.36, ki = 1.56e-5, kd = 0.88 }}\n\
+         z = {{ kp = 184.02, ki = 103.73, kd = 22.5 }}\n\
+         phi = {{ kp = 0.88, ki = 0.9, kd = 0.3 }}\n\
+         theta = {{ {theta} }}\n\
+         psi = {{ kp = 0.99, ki = 0.49, kd = 0.56 }}\n"
+    )
 }
 
 fn run_ok(args: &[&str]) -> String {
@@ -324,13 +336,10 @@ fn report_from_a_run_without_history_still_writes() {
     let run_dir = tmp("run-nohist");
     std::fs::write(
         run_dir.join("best-gains.toml"),
-        "controller = \"lpid\"\n\
-         x = { kp = 0.28, ki = 2.73e-6, kd = 0.63 }\n\
-         y = { kp = 0.36, ki = 1.56e-5, kd = 0.88 }\n\
-         z = { kp = 184.02, ki = 103.73, kd = 22.5 }\n\
-         phi = { kp = 0.88, ki = 0.9, kd = 0.3 }\n\
-         theta = { kp = 0.62, ki = 0.81, kd = 0.05 }\n\
-         psi = { kp = 0.99, ki = 0.49, kd = 0.56 }\n",
+        lpid_gains(
+            "kp = 0.28, ki = 2.73e-6, kd = 0.63",
+            "kp = 0.62, ki = 0.81, kd = 0.05",
+        ),
     )
     .unwrap();
     let out = tmp("run-nohist-out");
@@ -365,13 +374,10 @@ fn check_exit_codes_and_verdicts() {
     // theta: h k11 k21 = 116.9 * 0.62 * 0.01 = 0.72 < ki = 0.81: Delta2 < 0.
     std::fs::write(
         &bad,
-        "controller = \"lpid\"\n\
-         x = { kp = 0.28, ki = 2.73e-6, kd = 0.63 }\n\
-         y = { kp = 0.36, ki = 1.56e-5, kd = 0.88 }\n\
-         z = { kp = 184.02, ki = 103.73, kd = 22.5 }\n\
-         phi = { kp = 0.88, ki = 0.9, kd = 0.3 }\n\
-         theta = { kp = 0.62, ki = 0.81, kd = 0.01 }\n\
-         psi = { kp = 0.99, ki = 0.49, kd = 0.56 }\n",
+        lpid_gains(
+            "kp = 0.28, ki = 2.73e-6, kd = 0.63",
+            "kp = 0.62, ki = 0.81, kd = 0.01",
+        ),
     )
     .unwrap();
     let out = run(&["check", "--gains", bad.to_str().unwrap()]);
@@ -396,13 +402,10 @@ fn report_with_gains_that_diverge_still_writes_everything() {
     let g = d.join("bad.toml");
     std::fs::write(
         &g,
-        "controller = \"lpid\"\n\
-         x = { kp = 5.0, ki = 2.0, kd = 0.01 }\n\
-         y = { kp = 0.36, ki = 1.56e-5, kd = 0.88 }\n\
-         z = { kp = 184.02, ki = 103.73, kd = 22.5 }\n\
-         phi = { kp = 0.88, ki = 0.9, kd = 0.3 }\n\
-         theta = { kp = 0.62, ki = 0.81, kd = 0.001 }\n\
-         psi = { kp = 0.99, ki = 0.49, kd = 0.56 }\n",
+        lpid_gains(
+            "kp = 5.0, ki = 2.0, kd = 0.01",
+            "kp = 0.62, ki = 0.81, kd = 0.001",
+        ),
     )
     .unwrap();
     let out = d.join("out");
