@@ -4,7 +4,7 @@
 //! kernel is the evaluation shader (`EVALUATE_WGSL`) plus one extra entry point that calls its functions on
 //! inputs read from a buffer (so nothing is constant-folded).
 
-use quadtune::gpu::kernel::EVALUATE_WGSL;
+use crate::probe::{probe_pipeline, read_back};
 use quadtune::gpu::test_context;
 
 const PROBE: &str = r#"
@@ -35,24 +35,7 @@ fn guards_hold_on_the_device() {
         return;
     };
     let device = &ctx.device;
-    let source = format!("{EVALUATE_WGSL}\n{PROBE}");
-    let scope = device.push_error_scope(wgpu::ErrorFilter::Validation);
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("guards"),
-        source: wgpu::ShaderSource::Wgsl(source.into()),
-    });
-    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("guards"),
-        layout: None,
-        module: &module,
-        entry_point: Some("guards"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
-    assert!(
-        pollster::block_on(scope.pop()).is_none(),
-        "probe kernel does not compile"
-    );
+    let pipeline = probe_pipeline(device, "guards", PROBE, "guards");
     let mut input = [0f32; 32];
     input[0] = -2.0;
     input[1] = 2.0;
@@ -77,12 +60,6 @@ fn guards_hold_on_the_device() {
             | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
-    let staging = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("probe staging"),
-        size: bytes.len() as u64,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
-        mapped_at_creation: false,
-    });
     ctx.queue.write_buffer(&buf, 0, bytes);
     let bg = device.create_bind_group(&wgpu::BindGroupDescriptor {
         label: Some("probe"),
@@ -99,14 +76,7 @@ fn guards_hold_on_the_device() {
         pass.set_bind_group(0, &bg, &[]);
         pass.dispatch_workgroups(1, 1, 1);
     }
-    enc.copy_buffer_to_buffer(&buf, 0, &staging, 0, bytes.len() as u64);
-    ctx.queue.submit([enc.finish()]);
-    let slice = staging.slice(..);
-    slice.map_async(wgpu::MapMode::Read, |r| r.expect("map"));
-    device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .expect("poll");
-    let out: Vec<f32> = bytemuck::cast_slice(&slice.get_mapped_range().unwrap()).to_vec();
+    let out: Vec<f32> = read_back(&ctx, enc, &buf, bytes.len() as u64);
     let r = &out[16..];
     let close = |a: f32, b: f64, tol: f64| ((a as f64) - b).abs() <= tol * b.abs().max(1.0);
     eprintln!("probe results: {:?}", &r[..12]);

@@ -7,6 +7,7 @@
 //! Without an adapter these tests skip with a printed reason; with `CI` set they fail.
 
 use crate::parity::*;
+use crate::probe::{probe_pipeline, read_back};
 use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions, LanesEvaluator};
 use quadtune::gpu::test_context;
 use quadtune::instances::{Gust, Instance, Turbulence};
@@ -46,22 +47,7 @@ fn shader_philox(
 ) -> Vec<([u32; 4], [f32; 4])> {
     use wgpu::util::DeviceExt;
     let device = &ctx.device;
-    let source = format!(
-        "{}\n{PHILOX_TEST_WGSL}",
-        quadtune::gpu::kernel::EVALUATE_WGSL
-    );
-    let module = device.create_shader_module(wgpu::ShaderModuleDescriptor {
-        label: Some("philox test"),
-        source: wgpu::ShaderSource::Wgsl(source.into()),
-    });
-    let pipeline = device.create_compute_pipeline(&wgpu::ComputePipelineDescriptor {
-        label: Some("philox test"),
-        layout: None,
-        module: &module,
-        entry_point: Some("philox_test"),
-        compilation_options: Default::default(),
-        cache: None,
-    });
+    let pipeline = probe_pipeline(device, "philox test", PHILOX_TEST_WGSL, "philox_test");
     let input: Vec<u32> = cases
         .iter()
         .flat_map(|(c, k)| [c[0], c[1], c[2], c[3], k[0], k[1], 0, 0])
@@ -76,12 +62,6 @@ fn shader_philox(
         label: Some("philox out"),
         size: bytes,
         usage: wgpu::BufferUsages::STORAGE | wgpu::BufferUsages::COPY_SRC,
-        mapped_at_creation: false,
-    });
-    let staging = device.create_buffer(&wgpu::BufferDescriptor {
-        label: Some("philox staging"),
-        size: bytes,
-        usage: wgpu::BufferUsages::MAP_READ | wgpu::BufferUsages::COPY_DST,
         mapped_at_creation: false,
     });
     let bind = device.create_bind_group(&wgpu::BindGroupDescriptor {
@@ -105,14 +85,7 @@ fn shader_philox(
         pass.set_bind_group(0, &bind, &[]);
         pass.dispatch_workgroups(cases.len() as u32, 1, 1);
     }
-    enc.copy_buffer_to_buffer(&out, 0, &staging, 0, bytes);
-    ctx.queue.submit([enc.finish()]);
-    let slice = staging.slice(..);
-    slice.map_async(wgpu::MapMode::Read, |r| r.expect("map"));
-    device
-        .poll(wgpu::PollType::wait_indefinitely())
-        .expect("poll");
-    let words: Vec<u32> = bytemuck::cast_slice(&slice.get_mapped_range().expect("range")).to_vec();
+    let words: Vec<u32> = read_back(ctx, enc, &out, bytes);
     words
         .chunks(8)
         .map(|w| {

@@ -25,6 +25,7 @@ mod lanes_parity;
 mod model;
 mod nsga2;
 mod parity;
+mod probe;
 mod report_cli;
 mod report_steady_state;
 mod robust_cli;
