@@ -1,5 +1,6 @@
 """Shared fixtures: the CLI binary the results are compared with, and small cases."""
 
+import csv
 import json
 import os
 import pathlib
@@ -12,6 +13,15 @@ DEFAULT_TOML = REPO / "configs" / "default.toml"
 PAPER_TOML = REPO / "configs" / "paper-nlpid.toml"
 # A short tuning case: the default configuration's step, 1 s.
 SHORT = ["sim.horizon=1.0"]
+
+
+def history_without_timing(d):
+    """A run directory's history.csv rows without their timing columns."""
+    with open(os.path.join(d, "history.csv")) as f:
+        rows = list(csv.DictReader(f))
+    for r in rows:
+        del r["evals_per_s"], r["elapsed_s"]
+    return rows
 
 
 def _binary() -> pathlib.Path:

@@ -2,7 +2,6 @@
 actors lose no rows, a tune through Ray writes the in-process run directory, and a head
 killed mid-run resumes to the uninterrupted result. One local Ray instance for the module."""
 
-import csv
 import json
 import os
 import signal
@@ -15,7 +14,7 @@ import numpy as np
 import pytest
 
 import quadtune as qt
-from conftest import DEFAULT_TOML, REPO
+from conftest import DEFAULT_TOML, REPO, history_without_timing
 
 ray = pytest.importorskip("ray")
 from quadtune.ray import RayEvaluationError, RayEvaluator, split_rows  # noqa: E402
@@ -63,19 +62,11 @@ def _same(a, b):
         assert u.tobytes() == v.tobytes(), f
 
 
-def _history(d):
-    with open(os.path.join(d, "history.csv")) as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:
-        del r["evals_per_s"], r["elapsed_s"]
-    return rows
-
-
 def _same_run(a, b):
     for name in ("best-gains.toml", "genes.csv", "population.csv", "config.toml"):
         with open(os.path.join(a, name)) as fa, open(os.path.join(b, name)) as fb:
             assert fa.read() == fb.read(), name
-    assert _history(a) == _history(b)
+    assert history_without_timing(a) == history_without_timing(b)
     sa, sb = (
         {k: v for k, v in json.load(open(os.path.join(d, "summary.json"))).items()
          if k not in TIMINGS}
@@ -239,7 +230,7 @@ def test_an_evaluation_error_stops_the_run_with_its_checkpoint(cluster, tmp_path
             qt.tune(DEFAULT_TOML, out=tmp_path / "r", set=TUNE_SET, generations=4,
                     quiet=True, evaluate=failing, **TUNE_ARGS)
         assert os.path.isfile(tmp_path / "r" / "checkpoint.bin")
-        assert len(_history(tmp_path / "r")) == 2  # generations 0 and 1
+        assert len(history_without_timing(tmp_path / "r")) == 2  # generations 0 and 1
         qt.tune(resume=tmp_path / "r", quiet=True, evaluate=ev)
     _same_run(tmp_path / "in", tmp_path / "r")
 
@@ -276,7 +267,7 @@ def test_a_head_killed_mid_run_resumes_to_the_same_result(cluster, tmp_path):
             head.wait()
     # Killed mid-run: no summary, fewer generations than asked.
     assert not (out / "summary.json").exists()
-    assert len(_history(out)) < gens + 1
+    assert len(history_without_timing(out)) < gens + 1
     cmd, env = _cli("tune", "--ray", cluster, "--num-actors", 2, "--quiet", "--resume", out)
     r = subprocess.run(cmd, env=env, cwd=REPO, capture_output=True, text=True, timeout=120)
     assert r.returncode == 0, r.stderr

@@ -1,7 +1,6 @@
 """tune: the run directory equals the CLI's for the same seed, resume included; the
 Python-callable seam; Ctrl-C; errors."""
 
-import csv
 import json
 import os
 import signal
@@ -11,7 +10,7 @@ import numpy as np
 import pytest
 
 import quadtune as qt
-from conftest import DEFAULT_TOML
+from conftest import DEFAULT_TOML, history_without_timing
 
 SET = "sim.horizon=0.5"
 ARGS = dict(population=8, seed=4, time_budget=0, backend="cpu", checkpoint_every=1)
@@ -19,14 +18,6 @@ CLI_ARGS = ["--population", 8, "--seed", 4, "--time-budget", 0, "--backend", "cp
             "--checkpoint-every", 1]
 TIMINGS = {"elapsed_s", "invocation_wall_s", "evaluation_s", "host_s", "host_fraction",
            "host_s_per_generation"}
-
-
-def _history(d):
-    with open(os.path.join(d, "history.csv")) as f:
-        rows = list(csv.DictReader(f))
-    for r in rows:
-        del r["evals_per_s"], r["elapsed_s"]
-    return rows
 
 
 def _summary(d):
@@ -39,7 +30,7 @@ def _same_run(a, b, evaluator=True):
     for name in ("best-gains.toml", "genes.csv", "population.csv", "config.toml"):
         with open(os.path.join(a, name)) as fa, open(os.path.join(b, name)) as fb:
             assert fa.read() == fb.read(), name
-    assert _history(a) == _history(b)
+    assert history_without_timing(a) == history_without_timing(b)
     sa, sb = _summary(a), _summary(b)
     if not evaluator:
         sa.pop("evaluator"), sb.pop("evaluator")
@@ -135,7 +126,7 @@ def test_keyboard_interrupt_stops_after_the_generation_and_saves(tmp_path):
         timer.cancel()
     assert r.reason == "interrupted" and r.interrupted
     assert 0 <= r.generation < 100000
-    assert len(_history(out)) == r.generation + 1
+    assert len(history_without_timing(out)) == r.generation + 1
     # The checkpoint holds that generation: the run goes on from it.
     r2 = qt.tune(resume=out, generations=r.generation + 1, quiet=True)
     assert r2.reason == "max-generations" and r2.generation == r.generation + 1
