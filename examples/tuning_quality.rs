@@ -2,14 +2,22 @@
 //! the default case (`configs/default.toml`, CPU lane evaluator) to the largest budget; the
 //! best OPI reached by each budget is read from the run's history (best so far over the
 //! generations whose running total of simulations is within the budget), so budgets share
-//! one run. Prints a Markdown table: median and range over the seeds, and wall time.
+//! one run; the best by wall time likewise. Prints two Markdown tables: per budget the median
+//! and range over the seeds and the time taken, then one row per optimiser with the best at
+//! each budget and at each wall time.
 //!
 //! `cargo run --release --example tuning_quality`. Environment:
 //! - `QT_TQ_SEEDS`: `N` (seeds 1..=N, default 5), `A-B` or `A,B,C`.
 //! - `QT_TQ_BUDGETS`: evaluations, default `2000,10000,50000`.
 //! - `QT_TQ_OPTIMIZERS`: default `ga,cmaes,nsga2`; also `cmaes-4096` (CMA-ES, first
 //!   population 4096, IPOP restarts) and `ga-4096` (GA, population 4096), the GPU user's
-//!   comparison. `NAME@B1,B2` is not supported: budgets are shared.
+//!   comparison; a `-known` suffix (`cmaes-known`, `ga-4096-known`) starts from the
+//!   config's gains (`tune.include_config_gains`) instead of a blank start.
+//!   `NAME@B1,B2` is not supported: budgets are shared.
+//! - `QT_TQ_TIMES`: wall times in seconds at which the best so far is also read, default
+//!   `2,5,10` (the second table's columns), from a second run per seed with
+//!   `tune.time_budget_s` = the longest and no evaluation budget; `*`: some run had already
+//!   stopped by then (its optimiser's own stop). Empty (`QT_TQ_TIMES=`): no timed runs.
 //! - `QT_TQ_THREADS`: evaluator threads (0 = every core, the default).
 //! - `QT_TQ_BACKEND`: `cpu` (the lane evaluator, the default), `gpu` (any adapter, lavapipe
 //!   included) or `reference`.
@@ -24,7 +32,7 @@
 use quadtune::config::tune_section::{Objective, OptimizerKind, NO_GENERATION_LIMIT};
 use quadtune::config::Config;
 use quadtune::evaluator::{make_evaluator, Backend};
-use quadtune::optim::GenerationStats;
+use quadtune::optim::{GenerationStats, TerminationReason};
 use std::time::Instant;
 
 /// One optimiser setting of the benchmark.
@@ -34,35 +42,50 @@ struct Setting {
     kind: OptimizerKind,
     /// GA / NSGA-II population or CMA-ES's first population (None: the config's default).
     population: Option<usize>,
+    /// Start from the config's gains (`tune.include_config_gains`) instead of a blank start.
+    known: bool,
 }
 
+/// `NAME[-POPULATION][-known]`: `cmaes`, `ga-4096`, `cmaes-known`, `cmaes-32-known`.
 fn parse_setting(s: &str) -> anyhow::Result<Setting> {
-    let (base, pop) = match s.split_once('-') {
-        Some((b, p)) => (
-            b,
-            Some(p.parse::<usize>().map_err(|_| {
-                anyhow::anyhow!("QT_TQ_OPTIMIZERS: population in {s:?} must be a positive integer")
-            })?),
-        ),
-        None => (s, None),
-    };
+    let mut parts = s.split('-');
+    let base = parts.next().unwrap_or_default();
     let kind = match base {
         "ga" => OptimizerKind::Ga,
         "cmaes" => OptimizerKind::Cmaes,
         "nsga2" => OptimizerKind::Nsga2,
         _ => anyhow::bail!(
             "QT_TQ_OPTIMIZERS: unknown optimiser {s:?} (allowed: ga, cmaes, nsga2, optionally \
-             with -POPULATION, e.g. cmaes-4096)"
+             with -POPULATION and -known, e.g. cmaes-4096, cmaes-known)"
         ),
     };
-    anyhow::ensure!(
-        pop != Some(0),
-        "QT_TQ_OPTIMIZERS: population in {s:?} must be at least 1"
-    );
+    let (mut population, mut known) = (None, false);
+    for p in parts {
+        if p == "known" && !known {
+            known = true;
+        } else if population.is_none() && !known {
+            let v = p.parse::<usize>().map_err(|_| {
+                anyhow::anyhow!(
+                    "QT_TQ_OPTIMIZERS: {p:?} in {s:?} is neither a population (a positive \
+                     integer) nor \"known\""
+                )
+            })?;
+            anyhow::ensure!(
+                v >= 1,
+                "QT_TQ_OPTIMIZERS: population in {s:?} must be at least 1"
+            );
+            population = Some(v);
+        } else {
+            anyhow::bail!(
+                "QT_TQ_OPTIMIZERS: {s:?} is not NAME[-POPULATION][-known] (e.g. cmaes-32-known)"
+            );
+        }
+    }
     Ok(Setting {
         name: s.to_string(),
         kind,
-        population: pop,
+        population,
+        known,
     })
 }
 
@@ -100,6 +123,35 @@ fn reading(history: &[GenerationStats], budget: u64) -> Option<(f64, f64)> {
     Some((best, last.elapsed_s))
 }
 
+/// Best score of the generations finished within `seconds` of the run's elapsed time, and
+/// whether the run was still going then (false: it had stopped earlier, by its optimiser's
+/// own stop, so the reading is the run's final best). `to_time_budget`: the run stopped at
+/// its time budget, so it was going until then.
+fn reading_at_time(
+    history: &[GenerationStats],
+    seconds: f64,
+    to_time_budget: bool,
+) -> Option<(f64, bool)> {
+    let best = history
+        .iter()
+        .filter(|h| h.elapsed_s <= seconds)
+        .map(|h| h.best)
+        .fold(f64::INFINITY, f64::min);
+    let running = to_time_budget || history.last().is_some_and(|h| h.elapsed_s > seconds);
+    best.is_finite().then_some((best, running))
+}
+
+/// `median [min-max]` of the values, or `-` when there are none.
+fn summary(values: &[f64]) -> String {
+    if values.is_empty() {
+        return "-".into();
+    }
+    let mut v = values.to_vec();
+    let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
+    let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+    format!("{:.3} [{lo:.3}-{hi:.3}]", median(&mut v))
+}
+
 fn median(v: &mut [f64]) -> f64 {
     v.sort_by(f64::total_cmp);
     let n = v.len();
@@ -114,6 +166,8 @@ struct RunResult {
     seed: u64,
     /// Per budget: (best OPI, evaluator+host seconds to that point, evaluations used).
     readings: Vec<Option<(f64, f64, u64)>>,
+    /// Per wall time: (best OPI, the run was still going then).
+    timed: Vec<Option<(f64, bool)>>,
     wall_s: f64,
     evaluations: u64,
     reason: String,
@@ -139,6 +193,20 @@ fn main() -> anyhow::Result<()> {
         .collect::<Result<_, _>>()?;
     budgets.sort_unstable();
     budgets.dedup();
+    let times: Vec<f64> = std::env::var("QT_TQ_TIMES")
+        .unwrap_or_else(|_| "2,5,10".into())
+        .split(',')
+        .filter(|s| !s.trim().is_empty())
+        .map(|s| {
+            s.trim()
+                .parse::<f64>()
+                .ok()
+                .filter(|&t| t.is_finite() && t > 0.0)
+                .ok_or_else(|| {
+                    anyhow::anyhow!("QT_TQ_TIMES: {s:?} must be a positive number of seconds")
+                })
+        })
+        .collect::<Result<_, _>>()?;
     let settings: Vec<Setting> = std::env::var("QT_TQ_OPTIMIZERS")
         .unwrap_or_else(|_| "ga,cmaes,nsga2".into())
         .split(',')
@@ -175,8 +243,8 @@ fn main() -> anyhow::Result<()> {
             t.time_budget_s = 0.0;
             t.checkpoint_every = 0;
             t.backend = backend;
-            // Every optimiser from a blank start, as the pycma peer: CMA-ES takes no seed.
-            t.include_config_gains = false;
+            // A blank start, as the pycma peer, unless the setting names "known".
+            t.include_config_gains = set.known;
             t.cpu_threads = threads;
             if let Some(p) = set.population {
                 t.set_optimizer_population(p);
@@ -207,6 +275,28 @@ fn main() -> anyhow::Result<()> {
                     })
                 })
                 .collect();
+            // The wall-time readings come from a run of their own with only a time budget
+            // (as a user's `tune.time_budget_s`): the optimiser is not told an evaluation
+            // budget there.
+            let timed = match times.iter().copied().reduce(f64::max) {
+                None => Vec::new(),
+                Some(longest) => {
+                    let mut tc = cfg.clone();
+                    tc.tune.max_evaluations = 0;
+                    tc.tune.time_budget_s = longest;
+                    let evaluator =
+                        make_evaluator(backend, threads).map_err(|e| anyhow::anyhow!("{e}"))?;
+                    let tdir = dir.with_extension("timed");
+                    let out = quadtune::tuning::run_with(&tc, &tdir, None, None, Vec::new(), evaluator);
+                    let _ = std::fs::remove_dir_all(&tdir);
+                    let out = out?;
+                    let full = out.reason == TerminationReason::TimeBudget;
+                    times
+                        .iter()
+                        .map(|&t| reading_at_time(&out.state.history, t, full))
+                        .collect()
+                }
+            };
             let front_best = (set.kind == OptimizerKind::Nsga2).then(|| {
                 out.state
                     .fitness()
@@ -217,6 +307,7 @@ fn main() -> anyhow::Result<()> {
             let r = RunResult {
                 seed,
                 readings,
+                timed,
                 wall_s,
                 evaluations: out.state.evaluations,
                 reason: out.reason.to_string(),
@@ -230,6 +321,10 @@ fn main() -> anyhow::Result<()> {
                     Some((v, t, _)) => format!("{b}: {v:.4} at {t:.1} s"),
                     None => format!("{b}: -"),
                 })
+                .chain(times.iter().zip(&r.timed).map(|(t, x)| match x {
+                    Some((v, _)) => format!("{t} s: {v:.4}"),
+                    None => format!("{t} s: -"),
+                }))
                 .collect();
             eprintln!(
                 "{} seed {seed}: best {:.4} after {} evaluations, {:.1} s ({}){}; {}",
@@ -289,8 +384,37 @@ fn main() -> anyhow::Result<()> {
         );
     }
 
+    // One row per optimiser: the best OPI by evaluations and by wall time, median
+    // [min-max] over the seeds; "*": some run had ended (budget or own stop) before that time.
+    println!("\nBest OPI, median [min-max] over the seeds, by evaluations and by wall time:\n");
+    let mut head = String::from("| optimiser |");
+    let mut rule = String::from("|---|");
+    for b in &budgets {
+        head += &format!(" {b} |");
+        rule += "---:|";
+    }
+    for t in &times {
+        head += &format!(" {t} s |");
+        rule += "---:|";
+    }
+    println!("{head}\n{rule}");
+    for (set, runs) in &all {
+        let mut line = format!("| {} |", set.name);
+        for k in 0..budgets.len() {
+            let v: Vec<f64> = runs.iter().filter_map(|r| r.readings[k].map(|x| x.0)).collect();
+            line += &format!(" {} |", summary(&v));
+        }
+        for k in 0..times.len() {
+            let v: Vec<f64> = runs.iter().filter_map(|r| r.timed[k].map(|x| x.0)).collect();
+            let ended = runs.iter().any(|r| r.timed[k].is_some_and(|x| !x.1));
+            line += &format!(" {}{} |", summary(&v), if ended { " *" } else { "" });
+        }
+        println!("{line}");
+    }
+
     if let Ok(path) = std::env::var("QT_TQ_JSON") {
         let budgets = &budgets;
+        let times = &times;
         let j: Vec<serde_json::Value> = all
             .iter()
             .flat_map(|(set, runs)| {
@@ -308,6 +432,13 @@ fn main() -> anyhow::Result<()> {
                                 "best_opi": x.map(|v| v.0),
                                 "time_s": x.map(|v| v.1),
                                 "evaluations_used": x.map(|v| v.2),
+                            })
+                        }).collect::<Vec<_>>(),
+                        "timed": times.iter().zip(&r.timed).map(|(t, x)| {
+                            serde_json::json!({
+                                "seconds": t,
+                                "best_opi": x.map(|v| v.0),
+                                "running": x.map(|v| v.1),
                             })
                         }).collect::<Vec<_>>(),
                     })
@@ -348,6 +479,21 @@ mod tests {
     }
 
     #[test]
+    fn reading_at_time_is_the_best_within_the_seconds() {
+        // elapsed_s = generation in `row`.
+        let h = [row(1, 3.0, 100), row(2, 1.0, 200), row(4, 2.0, 300)];
+        assert_eq!(reading_at_time(&h, 0.5, false), None);
+        assert_eq!(reading_at_time(&h, 1.0, false), Some((3.0, true)));
+        assert_eq!(reading_at_time(&h, 3.0, false), Some((1.0, true)));
+        // After the last generation the run had stopped: its final best, flagged, unless it
+        // stopped at its time budget.
+        assert_eq!(reading_at_time(&h, 10.0, false), Some((1.0, false)));
+        assert_eq!(reading_at_time(&h, 10.0, true), Some((1.0, true)));
+        assert_eq!(summary(&[]), "-");
+        assert_eq!(summary(&[0.3, 0.1, 0.2]), "0.200 [0.100-0.300]");
+    }
+
+    #[test]
     fn seeds_and_settings_parse_or_name_the_variable() {
         assert_eq!(parse_seeds("3").unwrap(), vec![1, 2, 3]);
         assert_eq!(parse_seeds("4-6").unwrap(), vec![4, 5, 6]);
@@ -357,6 +503,20 @@ mod tests {
             .to_string()
             .contains("QT_TQ_SEEDS"));
         assert_eq!(parse_setting("cmaes-4096").unwrap().population, Some(4096));
+        let k = parse_setting("cmaes-known").unwrap();
+        assert!(k.known && k.population.is_none() && k.kind == OptimizerKind::Cmaes);
+        let k = parse_setting("cmaes-32-known").unwrap();
+        assert!(k.known && k.population == Some(32));
+        assert!(!parse_setting("ga").unwrap().known);
+        for bad in ["cmaes-0", "cmaes-known-32", "cmaes-x", "cmaes-known-known"] {
+            assert!(
+                parse_setting(bad)
+                    .unwrap_err()
+                    .to_string()
+                    .contains("QT_TQ_OPTIMIZERS"),
+                "{bad}"
+            );
+        }
         assert!(parse_setting("pso")
             .unwrap_err()
             .to_string()

@@ -175,6 +175,10 @@ pub struct TuneConfig {
     pub nsga2_population: usize,
     /// CMA-ES initial step size as a fraction of each gene's bound width.
     pub cmaes_sigma0: f64,
+    /// CMA-ES initial step size, as a fraction of each gene's bound width, when
+    /// `include_config_gains` puts the first mean at `[gains]` (a local search around a known
+    /// controller; `cmaes_sigma0` is the blank start's).
+    pub cmaes_gains_sigma0: f64,
     /// CMA-ES restarts after the first run (0: none).
     pub cmaes_restarts: u32,
     /// CMA-ES active covariance update (negative weights for the worst half; pycma's
@@ -185,7 +189,7 @@ pub struct TuneConfig {
     /// `z = { k31 = [0.0, 40.0] }` (`--set tune.bounds.z.k31=[0,40]`).
     pub bounds: BTreeMap<String, BoundSpec>,
     /// Put the configuration's `[gains]` (clamped to the bounds) into the initial population
-    /// (GA and NSGA-II). On by default: a known, settled controller (the paper's, unless the
+    /// (GA and NSGA-II), or make them CMA-ES's first mean (with step `cmaes_gains_sigma0`). On by default: a known, settled controller (the paper's, unless the
     /// config or `--gains` says otherwise) is what a flyable search needs to start from, and
     /// elitism keeps the result no worse than it. The paper's method starts from random
     /// individuals (`configs/paper-*.toml` turn it off).
@@ -236,6 +240,7 @@ impl Default for TuneConfig {
             cmaes_population: 0,
             nsga2_population: 64,
             cmaes_sigma0: 0.25,
+            cmaes_gains_sigma0: 0.1,
             cmaes_restarts: 9,
             cmaes_active: true,
             bounds: BTreeMap::new(),
@@ -421,6 +426,14 @@ impl TuneConfig {
         if !(s0.is_finite() && s0 > 0.0 && s0 <= 1.0) {
             return Err(range_err(
                 "cmaes_sigma0",
+                s0,
+                "(0, 1] (fraction of the width)",
+            ));
+        }
+        let s0 = self.cmaes_gains_sigma0;
+        if !(s0.is_finite() && s0 > 0.0 && s0 <= 1.0) {
+            return Err(range_err(
+                "cmaes_gains_sigma0",
                 s0,
                 "(0, 1] (fraction of the width)",
             ));

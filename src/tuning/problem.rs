@@ -10,7 +10,7 @@ use crate::instances::Instance;
 use crate::model::controller::{Gains, LpidLoop, PerLoop, LOOPS};
 use crate::model::Vehicle;
 use crate::optim::any::ConfiguredGa;
-use crate::optim::cmaes::Cmaes;
+use crate::optim::cmaes::{Cmaes, Start};
 use crate::optim::nsga2::Nsga2;
 use crate::optim::{
     AnyCrossover, AnyMutation, AnyOptimizer, AnyState, BlxAlpha, Bounds, Elitism, Fitness,
@@ -326,7 +326,7 @@ pub type State = crate::optim::State<AnyState>;
 pub fn optimizer(cfg: &Config, map: &GenomeMap) -> AnyOptimizer {
     match cfg.tune.optimizer {
         OptimizerKind::Ga => AnyOptimizer::Ga(ga(cfg, map)),
-        OptimizerKind::Cmaes => AnyOptimizer::Cmaes(cmaes(cfg)),
+        OptimizerKind::Cmaes => AnyOptimizer::Cmaes(cmaes(cfg, map)),
         OptimizerKind::Nsga2 => AnyOptimizer::Nsga2(nsga2(cfg, map)),
     }
 }
@@ -366,13 +366,66 @@ pub fn optimizer_population(t: &TuneConfig) -> usize {
 }
 
 /// The CMA-ES the configuration describes.
-pub fn cmaes(cfg: &Config) -> Cmaes {
+pub fn cmaes(cfg: &Config, map: &GenomeMap) -> Cmaes {
     let t = &cfg.tune;
+    let specs = t.genes();
+    let exp = std::env::var("QT_CMAES_EXP").unwrap_or_default();
+    let has = |k: &str| exp.split(',').any(|x| x == k);
+    let num = |k: &str| {
+        exp.split(',')
+            .find_map(|x| x.strip_prefix(k).and_then(|v| v.parse::<f64>().ok()))
+    };
+    // A known start: the config's gains (clamped to the bounds) are the first mean.
+    let bounds = map.bounds();
+    let start = t.include_config_gains.then(|| Start {
+        mean: map
+            .genes_of(&cfg.gains)
+            .iter()
+            .enumerate()
+            .map(|(i, &g)| {
+                let w = bounds.width(i);
+                if w > 0.0 {
+                    ((g - bounds.lo(i)) / w).clamp(0.0, 1.0)
+                } else {
+                    0.5
+                }
+            })
+            .collect(),
+        sigma: num("gsigma=").unwrap_or(t.cmaes_gains_sigma0),
+    });
+    let blocks = if has("loops") {
+        specs.iter().map(|g| g.loop_index).collect()
+    } else if has("coupled") {
+        // x with theta, y with phi, z, psi.
+        specs
+            .iter()
+            .map(|g| [0, 1, 2, 1, 0, 3][g.loop_index])
+            .collect()
+    } else {
+        Vec::new()
+    };
+    let runs = {
+        let mut r = cfg.instances();
+        if t.objective == Objective::Flyable {
+            oscillation_probes(&mut r);
+        }
+        r.len().max(1) as u64
+    };
+    let budget = (t.max_evaluations > 0).then_some(t.max_evaluations / runs);
     Cmaes {
         population: t.cmaes_population,
-        sigma0: t.cmaes_sigma0,
+        sigma0: num("s0=").unwrap_or(t.cmaes_sigma0),
+        start,
         max_restarts: t.cmaes_restarts,
         active: t.cmaes_active,
+        blocks,
+        blocks_evaluations: num("bfor=").map(|v| v as u64),
+        orthogonal: has("orth"),
+        budget,
+        final_fraction: num("final=").unwrap_or(0.0),
+        final_sigma: num("fsigma=").unwrap_or(0.02),
+        tol_improvement: num("timp=").unwrap_or(0.0),
+        min_restart_budget: num("minrb=").unwrap_or(0.0) as u64,
         ..Cmaes::default()
     }
 }

@@ -49,6 +49,33 @@ pub struct Cmaes {
     pub tolx: f64,
     pub tolconditioncov: f64,
     pub tolupsigma: f64,
+    /// The covariance block of each coordinate (empty: one full covariance). Coordinates of
+    /// different blocks stay uncorrelated: each block learns its own covariance with the
+    /// learning rates of its dimension (Hansen's Table 1 for n = the block's size), while the
+    /// mean and the step size are shared.
+    pub blocks: Vec<usize>,
+    /// Individuals of each restart for which `blocks` holds (None: the whole restart); then
+    /// the covariance goes on as one full matrix from the blocks it learnt.
+    pub blocks_evaluations: Option<u64>,
+    /// Orthogonal sampling (Wang, Emmerich & Bäck 2019): the standard normal draws of a
+    /// generation are made orthogonal (Gram-Schmidt, in groups of n) and keep their own
+    /// lengths, so the steps of a population spread over distinct directions.
+    pub orthogonal: bool,
+    /// A known start for the first run (None: the centre of the box with step `sigma0`);
+    /// the restarts start blank.
+    pub start: Option<Start>,
+    /// The run's budget in individuals, when it has one (`tune.max_evaluations`).
+    pub budget: Option<u64>,
+    /// With a budget: when this fraction of it is left, the search moves its mean to the best
+    /// point found and caps its step size at `final_sigma` (0: never).
+    pub final_fraction: f64,
+    pub final_sigma: f64,
+    /// A restart ends when its best improved by less than this fraction over the last
+    /// 10 + ceil(30 n / lambda) generations (pycma's history length; 0: never).
+    pub tol_improvement: f64,
+    /// With a budget: no restart starts with fewer individuals than this left; the current
+    /// one goes on instead.
+    pub min_restart_budget: u64,
 }
 
 impl Default for Cmaes {
@@ -65,8 +92,27 @@ impl Default for Cmaes {
             tolx: 1e-11,
             tolconditioncov: 1e14,
             tolupsigma: 1e20,
+            blocks: Vec::new(),
+            blocks_evaluations: None,
+            orthogonal: false,
+            start: None,
+            budget: None,
+            final_fraction: 0.0,
+            final_sigma: 0.02,
+            tol_improvement: 0.0,
+            min_restart_budget: 0,
         }
     }
+}
+
+/// A first mean and step size, in the unit box (a known controller and the radius of the
+/// search around it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    /// Each coordinate in [0, 1] of its bounds.
+    pub mean: Vec<f64>,
+    /// A fraction of each bound's width, in (0, 1].
+    pub sigma: f64,
 }
 
 /// Why a restart ended (pycma's names).
@@ -89,6 +135,9 @@ pub enum StopReason {
     TolUpSigma,
     /// The median of the recent best values is no better than that of earlier ones.
     TolStagnation,
+    /// The restart's best improved by less than `tol_improvement` (relative) over the last
+    /// 10 + ceil(30 n / lambda) generations.
+    TolImprovement,
     /// The eigendecomposition or the update gave non-finite numbers.
     Numerical,
 }
@@ -104,6 +153,7 @@ impl StopReason {
             StopReason::NoEffectCoord => "noeffectcoord",
             StopReason::TolUpSigma => "tolupsigma",
             StopReason::TolStagnation => "tolstagnation",
+            StopReason::TolImprovement => "tolimprovement",
             StopReason::Numerical => "numerical",
         }
     }
@@ -142,6 +192,9 @@ pub struct CmaesState {
     /// Best and median value of each generation of this restart.
     pub best_history: Vec<f64>,
     pub median_history: Vec<f64>,
+    /// The best so far of this restart after each generation.
+    #[serde(default)]
+    pub running_best: Vec<f64>,
     pub best_value: f64,
     /// The genotypes of the batch asked last (empty once told).
     pub asked: Vec<Vec<f64>>,
@@ -151,6 +204,21 @@ pub struct CmaesState {
     /// The current restart has stopped; the next ask restarts.
     pub pending: Option<StopReason>,
     pub restarts: Vec<RestartRecord>,
+    /// Individuals evaluated over every restart.
+    #[serde(default)]
+    pub run_evaluations: u64,
+    /// The genotype of the best point so far (every restart) and its score.
+    #[serde(default)]
+    pub best_x: Vec<f64>,
+    #[serde(default = "infinity")]
+    pub best_x_value: f64,
+    /// The final phase of a budgeted run has begun.
+    #[serde(default)]
+    pub final_phase: bool,
+}
+
+fn infinity() -> f64 {
+    f64::INFINITY
 }
 
 impl PopulationView for CmaesState {
@@ -291,13 +359,39 @@ impl Cmaes {
             evaluations: 0,
             best_history: Vec::new(),
             median_history: Vec::new(),
+            running_best: Vec::new(),
             best_value: f64::INFINITY,
             asked: Vec::new(),
             last_genes: Vec::new(),
             last_fitness: Vec::new(),
             pending: None,
             restarts: Vec::new(),
+            run_evaluations: 0,
+            best_x: Vec::new(),
+            best_x_value: f64::INFINITY,
+            final_phase: false,
         }
+    }
+
+    /// The coordinates of each covariance block, blocks in order of their first coordinate.
+    fn groups(&self, st: &CmaesState) -> Vec<Vec<usize>> {
+        let n = st.n;
+        let over = self.blocks_evaluations.is_some_and(|e| st.evaluations >= e);
+        if self.blocks.len() != n || over {
+            return vec![(0..n).collect()];
+        }
+        let mut ids: Vec<usize> = Vec::new();
+        let mut out: Vec<Vec<usize>> = Vec::new();
+        for (i, &b) in self.blocks.iter().enumerate() {
+            match ids.iter().position(|&x| x == b) {
+                Some(k) => out[k].push(i),
+                None => {
+                    ids.push(b);
+                    out.push(vec![i]);
+                }
+            }
+        }
+        out
     }
 
     /// The population of restart `r`.
@@ -312,22 +406,66 @@ impl Cmaes {
         let mean: Vec<f64> = (0..st.n).map(|_| rng.random::<f64>()).collect();
         let lambda = self.lambda_of(st.n, r);
         let history = std::mem::take(&mut st.restarts);
+        let best_x = std::mem::take(&mut st.best_x);
+        let (best_x_value, used, final_phase) =
+            (st.best_x_value, st.run_evaluations, st.final_phase);
         *st = self.fresh(st.n, lambda, mean, r);
         st.restarts = history;
+        st.best_x = best_x;
+        st.best_x_value = best_x_value;
+        st.run_evaluations = used;
+        st.final_phase = final_phase;
+    }
+
+    /// With a budget, once `final_fraction` of it is left: the mean moves to the best point
+    /// found, the step size is capped at `final_sigma` and the step-size path restarts; the
+    /// covariance keeps the shape it has learnt.
+    fn enter_final_phase(&self, st: &mut CmaesState) {
+        let Some(budget) = self.budget else { return };
+        if st.final_phase || self.final_fraction <= 0.0 || st.best_x.len() != st.n {
+            return;
+        }
+        let left = budget.saturating_sub(st.run_evaluations) as f64;
+        if left > self.final_fraction * budget as f64 {
+            return;
+        }
+        st.final_phase = true;
+        st.mean = st.best_x.clone();
+        st.sigma = st.sigma.min(self.final_sigma);
+        st.ps.iter_mut().for_each(|v| *v = 0.0);
+    }
+
+    /// A generation's standard normal vectors; with `orthogonal`, each group of n made
+    /// orthogonal by Gram-Schmidt, every vector keeping the length it was drawn with.
+    fn draw_normals(&self, n: usize, lambda: usize, rng: &mut OptRng) -> Vec<Vec<f64>> {
+        let mut out: Vec<Vec<f64>> = (0..lambda)
+            .map(|_| (0..n).map(|_| StandardNormal.sample(rng)).collect())
+            .collect();
+        if self.orthogonal {
+            for group in out.chunks_mut(n) {
+                orthogonalise(group);
+            }
+        }
+        out
     }
 
     fn decompose(&self, st: &mut CmaesState) -> bool {
         let n = st.n;
-        let m = DMatrix::from_row_slice(n, n, &st.cov);
-        let sym = (&m + m.transpose()) * 0.5;
-        let e = SymmetricEigen::new(sym);
-        if e.eigenvalues.iter().any(|v| !v.is_finite()) {
-            return false;
-        }
-        for i in 0..n {
-            st.eig_sqrt[i] = e.eigenvalues[i].max(1e-300).sqrt();
-            for j in 0..n {
-                st.eig_vectors[i * n + j] = e.eigenvectors[(i, j)];
+        for g in self.groups(st) {
+            let k = g.len();
+            let m = DMatrix::from_fn(k, k, |a, b| {
+                0.5 * (st.cov[g[a] * n + g[b]] + st.cov[g[b] * n + g[a]])
+            });
+            let e = SymmetricEigen::new(m);
+            if e.eigenvalues.iter().any(|v| !v.is_finite()) {
+                return false;
+            }
+            // Block k's eigenvectors fill the columns of its own coordinates.
+            for (a, &i) in g.iter().enumerate() {
+                st.eig_sqrt[i] = e.eigenvalues[a].max(1e-300).sqrt();
+                for (b, &j) in g.iter().enumerate() {
+                    st.eig_vectors[j * n + i] = e.eigenvectors[(b, a)];
+                }
             }
         }
         true
@@ -348,6 +486,15 @@ impl Cmaes {
             let (lo, hi) = range(recent.iter().copied());
             if hi - lo < self.tolfunhist {
                 return Some(StopReason::TolFunHist);
+            }
+            if self.tol_improvement > 0.0 && st.running_best.len() == g {
+                let (then, now) = (st.running_best[g - hist_len], st.running_best[g - 1]);
+                let room = self
+                    .budget
+                    .is_none_or(|b| b.saturating_sub(st.run_evaluations) >= self.min_restart_budget);
+                if room && then - now < self.tol_improvement * then.abs() {
+                    return Some(StopReason::TolImprovement);
+                }
             }
         }
         let diag = |i: usize| st.cov[i * n + i].max(0.0).sqrt();
@@ -404,6 +551,29 @@ fn median(v: &[f64]) -> f64 {
     }
 }
 
+/// Gram-Schmidt on `v` (at most as many vectors as coordinates), each result scaled to its
+/// input's length.
+fn orthogonalise(v: &mut [Vec<f64>]) {
+    let norm = |x: &[f64]| x.iter().map(|a| a * a).sum::<f64>().sqrt();
+    let lengths: Vec<f64> = v.iter().map(|x| norm(x)).collect();
+    for k in 0..v.len() {
+        let (done, rest) = v.split_at_mut(k);
+        let x = &mut rest[0];
+        for u in done.iter() {
+            let d: f64 = x.iter().zip(u).map(|(a, b)| a * b).sum();
+            x.iter_mut().zip(u).for_each(|(a, b)| *a -= d * b);
+        }
+        let l = norm(x);
+        if l > 0.0 {
+            x.iter_mut().for_each(|a| *a /= l);
+        }
+    }
+    // The directions are unit now; give each its drawn length back.
+    for (x, l) in v.iter_mut().zip(lengths) {
+        x.iter_mut().for_each(|a| *a *= l);
+    }
+}
+
 /// Gene coordinates of a genotype.
 fn to_genes(x: &[f64], bounds: &Bounds) -> Vec<f64> {
     x.iter()
@@ -429,7 +599,31 @@ impl Optimizer for Cmaes {
         );
         let lambda = self.first_lambda(n);
         anyhow::ensure!(lambda >= 2, "CMA-ES needs a population of at least 2");
-        Ok(self.fresh(n, lambda, vec![0.5; n], 0))
+        anyhow::ensure!(
+            self.blocks.is_empty() || self.blocks.len() == n,
+            "CMA-ES has covariance blocks for {} coordinates, the problem {n}",
+            self.blocks.len()
+        );
+        match &self.start {
+            None => Ok(self.fresh(n, lambda, vec![0.5; n], 0)),
+            Some(s) => {
+                anyhow::ensure!(
+                    s.mean.len() == n && s.mean.iter().all(|v| (0.0..=1.0).contains(v)),
+                    "CMA-ES start point: {} coordinates given, {n} expected, each in [0, 1] \
+                     of its bounds",
+                    s.mean.len()
+                );
+                anyhow::ensure!(
+                    s.sigma.is_finite() && s.sigma > 0.0 && s.sigma <= 1.0,
+                    "CMA-ES start step size = {} must be in (0, 1] (fraction of the width)",
+                    s.sigma
+                );
+                let mean = s.mean.iter().map(|&u| transform::genotype(u)).collect();
+                let mut st = self.fresh(n, lambda, mean, 0);
+                st.sigma = s.sigma;
+                Ok(st)
+            }
+        }
     }
 
     fn ask(&self, st: &mut CmaesState, bounds: &Bounds, rng: &mut OptRng) -> Ask {
@@ -439,11 +633,11 @@ impl Optimizer for Cmaes {
         let n = st.n;
         let mut asked = Vec::with_capacity(st.lambda);
         let mut genes = Vec::with_capacity(st.lambda);
+        let draws = self.draw_normals(n, st.lambda, rng);
         let mut z = vec![0.0; n];
-        for _ in 0..st.lambda {
+        for d in &draws {
             for (i, zi) in z.iter_mut().enumerate() {
-                let v: f64 = StandardNormal.sample(rng);
-                *zi = st.eig_sqrt[i] * v;
+                *zi = st.eig_sqrt[i] * d[i];
             }
             let x: Vec<f64> = (0..n)
                 .map(|i| {
@@ -504,36 +698,77 @@ impl Optimizer for Cmaes {
         let hsig = ps_norm / (1.0 - (1.0 - p.cs).powf(2.0 * g1)).sqrt() / p.chi_n
             < 1.4 + 2.0 / (n as f64 + 1.0);
         let h = if hsig { 1.0 } else { 0.0 };
-        let ccn = (p.cc * (2.0 - p.cc) * p.mueff).sqrt();
-        for (pc, y) in st.pc.iter_mut().zip(&yw) {
-            *pc = (1.0 - p.cc) * *pc + h * ccn * y;
+        // The covariance's learning rates per block (one block of n: Table 1 as it stands).
+        let groups = self.groups(st);
+        let mut block_of = vec![0usize; n];
+        for (k, g) in groups.iter().enumerate() {
+            for &i in g {
+                block_of[i] = k;
+            }
+        }
+        let rates: Vec<Params> = groups
+            .iter()
+            .map(|g| {
+                if g.len() == n {
+                    p.clone()
+                } else {
+                    Params::new(g.len(), st.lambda, self.active)
+                }
+            })
+            .collect();
+        for (i, (pc, y)) in st.pc.iter_mut().zip(&yw).enumerate() {
+            let r = &rates[block_of[i]];
+            let ccn = (r.cc * (2.0 - r.cc) * r.mueff).sqrt();
+            *pc = (1.0 - r.cc) * *pc + h * ccn * y;
         }
         // The active update's steps (ranks mu+1..): each scaled to the Mahalanobis length
         // sqrt(n) (eq. 46's w_i n / |C^{-1/2} y_i|^2), so a long failed step cannot shrink
-        // C by more than a short one.
-        let negs: Vec<(f64, Vec<f64>)> = order[p.mu..]
+        // C by more than a short one; per block, its own length and dimension.
+        let nb = groups.len();
+        let negs: Vec<(Vec<f64>, Vec<f64>)> = order[p.mu..]
             .iter()
-            .zip(&p.negative_weights)
-            .filter(|(_, &w)| w < 0.0)
-            .map(|(&k, &w)| {
+            .enumerate()
+            .filter(|(r, _)| rates[0].negative_weights.get(*r).is_some_and(|&w| w < 0.0))
+            .map(|(r, &k)| {
                 let y = step(k);
-                let z2: f64 = whiten(b, &st.eig_sqrt, &y).iter().map(|v| v * v).sum();
-                (w * n as f64 / z2.max(f64::MIN_POSITIVE), y)
+                let zw = whiten(b, &st.eig_sqrt, &y);
+                let mut z2 = vec![0.0; nb];
+                for (j, v) in zw.iter().enumerate() {
+                    z2[block_of[j]] += v * v;
+                }
+                let coef = (0..nb)
+                    .map(|q| {
+                        rates[q].negative_weights.get(r).copied().unwrap_or(0.0)
+                            * groups[q].len() as f64
+                            / z2[q].max(f64::MIN_POSITIVE)
+                    })
+                    .collect();
+                (coef, y)
             })
             .collect();
-        let weight_sum = 1.0 + p.negative_weights.iter().sum::<f64>();
-        // Rank-one and rank-mu updates (eq. 47).
-        let keep = 1.0 - p.c1 - p.cmu * weight_sum + (1.0 - h) * p.c1 * p.cc * (2.0 - p.cc);
+        // Rank-one and rank-mu updates (eq. 47), within each block.
+        let keeps: Vec<f64> = rates
+            .iter()
+            .map(|r| {
+                let weight_sum = 1.0 + r.negative_weights.iter().sum::<f64>();
+                1.0 - r.c1 - r.cmu * weight_sum + (1.0 - h) * r.c1 * r.cc * (2.0 - r.cc)
+            })
+            .collect();
         for i in 0..n {
+            let q = block_of[i];
+            let r = &rates[q];
             for j in 0..=i {
+                if block_of[j] != q {
+                    continue;
+                }
                 let mut rank_mu = 0.0;
-                for (w, y) in p.weights.iter().zip(&ys) {
+                for (w, y) in r.weights.iter().zip(&ys) {
                     rank_mu += w * y[i] * y[j];
                 }
                 for (w, y) in &negs {
-                    rank_mu += w * y[i] * y[j];
+                    rank_mu += w[q] * y[i] * y[j];
                 }
-                let v = keep * st.cov[i * n + j] + p.c1 * st.pc[i] * st.pc[j] + p.cmu * rank_mu;
+                let v = keeps[q] * st.cov[i * n + j] + r.c1 * st.pc[i] * st.pc[j] + r.cmu * rank_mu;
                 st.cov[i * n + j] = v;
                 st.cov[j * n + i] = v;
             }
@@ -548,9 +783,20 @@ impl Optimizer for Cmaes {
         let sorted: Vec<f64> = order.iter().map(|&k| fitness[k].value).collect();
         let best = sorted[0];
         st.best_value = st.best_value.min(best);
+        st.run_evaluations += fitness.len() as u64;
+        if best < st.best_x_value {
+            st.best_x_value = best;
+            st.best_x = asked[order[0]].clone();
+        }
         st.best_history.push(best);
+        st.running_best.push(st.best_value);
         st.median_history.push(median(&sorted));
-        let every = (1.0 / ((p.c1 + p.cmu) * n as f64 * 10.0)).max(1.0) as u64;
+        let every = rates
+            .iter()
+            .zip(&groups)
+            .map(|(r, g)| (1.0 / ((r.c1 + r.cmu) * g.len() as f64 * 10.0)).max(1.0) as u64)
+            .min()
+            .unwrap_or(1);
         let mut reason = None;
         if st.generation - st.eigen_generation >= every {
             if !self.decompose(st) {
@@ -565,6 +811,9 @@ impl Optimizer for Cmaes {
             reason = Some(StopReason::Numerical);
         }
         let reason = reason.or_else(|| self.check_stop(st, &p, &sorted));
+        if reason.is_none() {
+            self.enter_final_phase(st);
+        }
         st.last_genes = genes;
         st.last_fitness = fitness;
         if let Some(r) = reason {
@@ -646,5 +895,200 @@ impl Optimizer for Cmaes {
             .into());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::optim::rng_from_seed;
+
+    /// A rotated ellipsoid on the unit box whose coordinates 0 and 1 are coupled (and 2, 3
+    /// with each other): the full covariance learns both correlations.
+    fn coupled(x: &[f64]) -> f64 {
+        let a = x[0] - 0.3 + (x[1] - 0.6);
+        let b = x[0] - 0.3 - (x[1] - 0.6);
+        let c = x[2] - 0.4 + (x[3] - 0.5);
+        let d = x[2] - 0.4 - (x[3] - 0.5);
+        100.0 * a * a + b * b + 100.0 * c * c + d * d
+    }
+
+    fn generations(cm: &Cmaes, bounds: &Bounds, g: usize, seed: u64) -> CmaesState {
+        let mut rng = rng_from_seed(seed);
+        let mut st = cm.init(bounds).unwrap();
+        for _ in 0..g {
+            let ask = cm.ask(&mut st, bounds, &mut rng);
+            let fit = ask
+                .genes
+                .iter()
+                .map(|x| Fitness::new(coupled(x), false))
+                .collect();
+            cm.tell(&mut st, ask.genes, fit, bounds).unwrap();
+        }
+        st
+    }
+
+    #[test]
+    fn blocks_keep_their_coordinates_uncorrelated_then_go_full() {
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
+        let blocked = Cmaes {
+            blocks: vec![0, 0, 1, 1],
+            ..Cmaes::default()
+        };
+        let st = generations(&blocked, &bounds, 60, 1);
+        let c = |i: usize, j: usize| st.cov[i * 4 + j];
+        // Across blocks exactly zero; within them the coupling is learnt (negative: the
+        // valley runs along x0 - x1).
+        for (i, j) in [(0, 2), (0, 3), (1, 2), (1, 3)] {
+            assert_eq!((c(i, j), c(j, i)), (0.0, 0.0), "({i}, {j})");
+        }
+        assert!(c(0, 1) < -0.3 * (c(0, 0) * c(1, 1)).sqrt(), "{:?}", st.cov);
+        assert!(c(2, 3) < -0.3 * (c(2, 2) * c(3, 3)).sqrt(), "{:?}", st.cov);
+        // The eigenvectors stay inside their blocks too.
+        for i in 0..2 {
+            for j in 2..4 {
+                assert_eq!(st.eig_vectors[i * 4 + j], 0.0);
+                assert_eq!(st.eig_vectors[j * 4 + i], 0.0);
+            }
+        }
+        // A block of its own dimension learns faster than the full 4 x 4 covariance.
+        let rates = Params::new(2, 8, true);
+        let full = Params::new(4, 8, true);
+        assert!(rates.c1 > full.c1 && rates.cmu > full.cmu);
+        // Limited to the first 80 individuals, the blocks then give way to one matrix.
+        let switched = Cmaes {
+            blocks_evaluations: Some(80),
+            ..blocked
+        };
+        let st = generations(&switched, &bounds, 200, 1);
+        assert!(st.evaluations > 80);
+        assert!((0..2).any(|i| (2..4).any(|j| st.cov[i * 4 + j] != 0.0)));
+        // Without blocks the run is the plain full CMA-ES.
+        let a = generations(&Cmaes::default(), &bounds, 20, 2);
+        let b = generations(
+            &Cmaes {
+                blocks: vec![0; 4],
+                ..Cmaes::default()
+            },
+            &bounds,
+            20,
+            2,
+        );
+        assert_eq!(a.cov, b.cov);
+        assert_eq!(a.mean, b.mean);
+    }
+
+    #[test]
+    fn blocks_must_cover_every_gene() {
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
+        let cm = Cmaes {
+            blocks: vec![0, 1],
+            ..Cmaes::default()
+        };
+        let e = cm.init(&bounds).unwrap_err().to_string();
+        assert!(e.contains("blocks for 2 coordinates") && e.contains('4'), "{e}");
+    }
+
+    #[test]
+    fn orthogonal_draws_are_orthogonal_and_keep_their_lengths() {
+        let cm = Cmaes {
+            orthogonal: true,
+            ..Cmaes::default()
+        };
+        let plain = Cmaes::default();
+        let (n, lambda) = (6, 9);
+        let z = cm.draw_normals(n, lambda, &mut rng_from_seed(5));
+        let raw = plain.draw_normals(n, lambda, &mut rng_from_seed(5));
+        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
+        for k in 0..lambda {
+            assert!((dot(&z[k], &z[k]) - dot(&raw[k], &raw[k])).abs() < 1e-9);
+        }
+        // Orthogonal within each group of n (the first 6, then the last 3).
+        for group in [0..6, 6..9] {
+            for a in group.clone() {
+                for b in group.clone().filter(|&b| b != a) {
+                    assert!(dot(&z[a], &z[b]).abs() < 1e-9, "{a} {b}");
+                }
+            }
+        }
+        assert!(dot(&raw[0], &raw[1]).abs() > 1e-6);
+    }
+
+    #[test]
+    fn a_known_start_sets_the_first_mean_and_step_only() {
+        let bounds = Bounds::new(vec![0.0; 3], vec![1.0; 3]).unwrap();
+        let cm = Cmaes {
+            start: Some(Start {
+                mean: vec![0.2, 0.99, 0.0],
+                sigma: 0.05,
+            }),
+            max_restarts: 2,
+            ..Cmaes::default()
+        };
+        let mut st = cm.init(&bounds).unwrap();
+        assert_eq!(st.sigma, 0.05);
+        // Genotypes that the boundary map takes onto the start.
+        for (m, u) in st.mean.iter().zip([0.2, 0.99, 0.0]) {
+            assert!((transform::unit(*m) - u).abs() < 1e-12);
+        }
+        // The restarts start blank, with sigma0.
+        st.pending = Some(StopReason::TolFun);
+        let mut rng = rng_from_seed(1);
+        cm.ask(&mut st, &bounds, &mut rng);
+        assert_eq!((st.restart, st.sigma), (1, cm.sigma0));
+        for (mean, sigma, what) in [(vec![0.5; 2], 0.1, "2 coordinates given, 3 expected")] {
+            let bad = Cmaes {
+                start: Some(Start { mean, sigma }),
+                ..Cmaes::default()
+            };
+            let e = bad.init(&bounds).unwrap_err().to_string();
+            assert!(e.contains(what), "{e}");
+        }
+        let bad = Cmaes {
+            start: Some(Start {
+                mean: vec![0.5; 3],
+                sigma: 0.0,
+            }),
+            ..Cmaes::default()
+        };
+        let e = bad.init(&bounds).unwrap_err().to_string();
+        assert!(e.contains("(0, 1]"), "{e}");
+    }
+
+    #[test]
+    fn the_final_phase_moves_to_the_best_point_with_a_small_step() {
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
+        let cm = Cmaes {
+            budget: Some(400),
+            final_fraction: 0.25,
+            final_sigma: 0.01,
+            ..Cmaes::default()
+        };
+        let lambda = default_population(4) as u64;
+        // Before the last quarter nothing changes; once in it, the mean jumps to the best.
+        let early = generations(&cm, &bounds, (250 / lambda) as usize, 3);
+        assert!(!early.final_phase);
+        let mut rng = rng_from_seed(3);
+        let mut st = cm.init(&bounds).unwrap();
+        let mut seen_best = (f64::INFINITY, Vec::new());
+        while !st.final_phase {
+            let ask = cm.ask(&mut st, &bounds, &mut rng);
+            let asked = st.asked.clone();
+            let fit: Vec<Fitness> = ask
+                .genes
+                .iter()
+                .map(|x| Fitness::new(coupled(x), false))
+                .collect();
+            for (x, f) in asked.iter().zip(&fit) {
+                if f.value < seen_best.0 {
+                    seen_best = (f.value, x.clone());
+                }
+            }
+            cm.tell(&mut st, ask.genes, fit, &bounds).unwrap();
+        }
+        assert!(st.run_evaluations >= 300 && st.run_evaluations < 300 + lambda);
+        assert_eq!(st.mean, seen_best.1);
+        assert!(st.sigma <= 0.01);
+        assert_eq!(st.best_x_value, seen_best.0);
     }
 }

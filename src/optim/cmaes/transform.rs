@@ -36,6 +36,19 @@ pub fn unit(x: f64) -> f64 {
     y.clamp(lb, ub)
 }
 
+/// A genotype coordinate that [`unit`] maps onto `u` in [0, 1]: `u` itself on the linear
+/// part, the inverse of the quadratic in the margins (the one inside [-al, 1 + au]).
+pub fn genotype(u: f64) -> f64 {
+    let u = u.clamp(0.0, 1.0);
+    if u < AL {
+        (4.0 * AL * u).sqrt() - AL
+    } else if u > 1.0 - AU {
+        1.0 + AU - (4.0 * AU * (1.0 - u)).sqrt()
+    } else {
+        u
+    }
+}
+
 #[cfg(test)]
 mod tests {
     use super::*;
@@ -63,5 +76,18 @@ mod tests {
             assert!((y - prev).abs() < 2e-3, "jump at {x}");
             prev = y;
         }
+    }
+
+    #[test]
+    fn genotype_inverts_unit_on_the_box() {
+        for k in 0..=1000 {
+            let u = k as f64 / 1000.0;
+            let x = genotype(u);
+            assert!((-AL..=1.0 + AU).contains(&x), "{u} -> {x}");
+            assert!((unit(x) - u).abs() < 1e-12, "{u} -> {x} -> {}", unit(x));
+        }
+        assert_eq!(genotype(0.0), -AL);
+        assert_eq!(genotype(1.0), 1.0 + AU);
+        assert_eq!(genotype(0.5), 0.5);
     }
 }
