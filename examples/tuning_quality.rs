@@ -287,7 +287,8 @@ fn main() -> anyhow::Result<()> {
                     let evaluator =
                         make_evaluator(backend, threads).map_err(|e| anyhow::anyhow!("{e}"))?;
                     let tdir = dir.with_extension("timed");
-                    let out = quadtune::tuning::run_with(&tc, &tdir, None, None, Vec::new(), evaluator);
+                    let out =
+                        quadtune::tuning::run_with(&tc, &tdir, None, None, Vec::new(), evaluator);
                     let _ = std::fs::remove_dir_all(&tdir);
                     let out = out?;
                     let full = out.reason == TerminationReason::TimeBudget;
@@ -401,11 +402,17 @@ fn main() -> anyhow::Result<()> {
     for (set, runs) in &all {
         let mut line = format!("| {} |", set.name);
         for k in 0..budgets.len() {
-            let v: Vec<f64> = runs.iter().filter_map(|r| r.readings[k].map(|x| x.0)).collect();
+            let v: Vec<f64> = runs
+                .iter()
+                .filter_map(|r| r.readings[k].map(|x| x.0))
+                .collect();
             line += &format!(" {} |", summary(&v));
         }
         for k in 0..times.len() {
-            let v: Vec<f64> = runs.iter().filter_map(|r| r.timed[k].map(|x| x.0)).collect();
+            let v: Vec<f64> = runs
+                .iter()
+                .filter_map(|r| r.timed[k].map(|x| x.0))
+                .collect();
             let ended = runs.iter().any(|r| r.timed[k].is_some_and(|x| !x.1));
             line += &format!(" {}{} |", summary(&v), if ended { " *" } else { "" });
         }

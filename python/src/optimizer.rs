@@ -108,7 +108,8 @@ pub struct Optimizer {
 }
 
 /// The optimiser of a configuration: that of a tuning run over the problem's genes, or
-/// (custom bounds) the same without the config's gains as a starting individual.
+/// (custom bounds) the same without the config's gains as a starting point and, for
+/// CMA-ES, with one full covariance (the per-loop blocks belong to the controller's genes).
 fn build(cfg: &Config, from_problem: bool) -> AnyOptimizer {
     let map = GenomeMap::new(cfg);
     let mut opt = optimizer(cfg, &map);
@@ -116,7 +117,10 @@ fn build(cfg: &Config, from_problem: bool) -> AnyOptimizer {
         match &mut opt {
             AnyOptimizer::Ga(g) => g.seeds.clear(),
             AnyOptimizer::Nsga2(g) => g.seeds.clear(),
-            AnyOptimizer::Cmaes(_) => {}
+            AnyOptimizer::Cmaes(c) => {
+                c.start = None;
+                c.blocks.clear();
+            }
         }
     }
     opt

@@ -109,6 +109,22 @@ pub enum Objective {
 
 choice!(Objective, "objective", { Flyable => "flyable", Paper => "paper" });
 
+/// The shape of CMA-ES's covariance (`tune.cmaes_covariance`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CmaesCovariance {
+    /// One block per controller loop: the genes of a loop learn their correlations, genes of
+    /// different loops stay uncorrelated, and each block adapts at the rates of its own
+    /// dimension (12, not 72), so it learns about six times faster. The loops of the cascade
+    /// tune nearly apart (docs/design/tuning-quality.md has the measurement).
+    #[default]
+    PerLoop,
+    /// One full covariance over every gene (Hansen's CMA-ES as it stands; pycma's default).
+    Full,
+}
+
+choice!(CmaesCovariance, "cmaes_covariance", { PerLoop => "per-loop", Full => "full" });
+
 /// The `[tune]` section of the configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -179,6 +195,8 @@ pub struct TuneConfig {
     /// `include_config_gains` puts the first mean at `[gains]` (a local search around a known
     /// controller; `cmaes_sigma0` is the blank start's).
     pub cmaes_gains_sigma0: f64,
+    /// CMA-ES's covariance: per loop (the default) or full.
+    pub cmaes_covariance: CmaesCovariance,
     /// CMA-ES restarts after the first run (0: none).
     pub cmaes_restarts: u32,
     /// CMA-ES active covariance update (negative weights for the worst half; pycma's
@@ -189,9 +207,10 @@ pub struct TuneConfig {
     /// `z = { k31 = [0.0, 40.0] }` (`--set tune.bounds.z.k31=[0,40]`).
     pub bounds: BTreeMap<String, BoundSpec>,
     /// Put the configuration's `[gains]` (clamped to the bounds) into the initial population
-    /// (GA and NSGA-II), or make them CMA-ES's first mean (with step `cmaes_gains_sigma0`). On by default: a known, settled controller (the paper's, unless the
-    /// config or `--gains` says otherwise) is what a flyable search needs to start from, and
-    /// elitism keeps the result no worse than it. The paper's method starts from random
+    /// (GA and NSGA-II), or make them CMA-ES's first mean (with step `cmaes_gains_sigma0`).
+    /// On by default: a known, settled controller (the paper's, unless the config or
+    /// `--gains` says otherwise) is what a flyable search needs to start from, and elitism
+    /// keeps the result no worse than it (CMA-ES keeps its best so far). The paper's method starts from random
     /// individuals (`configs/paper-*.toml` turn it off).
     pub include_config_gains: bool,
     /// Give individuals whose tuned loops fail Theorem 1 (Routh-Hurwitz on the linearised
@@ -241,6 +260,7 @@ impl Default for TuneConfig {
             nsga2_population: 64,
             cmaes_sigma0: 0.25,
             cmaes_gains_sigma0: 0.1,
+            cmaes_covariance: CmaesCovariance::PerLoop,
             cmaes_restarts: 9,
             cmaes_active: true,
             bounds: BTreeMap::new(),

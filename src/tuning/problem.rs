@@ -2,7 +2,8 @@
 //! optimisers and stop criteria built from `[tune]`.
 
 use crate::config::tune_section::{
-    CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind, TargetController, TuneConfig,
+    CmaesCovariance, CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind,
+    TargetController, TuneConfig,
 };
 use crate::config::Config;
 use crate::evaluator::{Evaluator, Genome};
@@ -368,13 +369,6 @@ pub fn optimizer_population(t: &TuneConfig) -> usize {
 /// The CMA-ES the configuration describes.
 pub fn cmaes(cfg: &Config, map: &GenomeMap) -> Cmaes {
     let t = &cfg.tune;
-    let specs = t.genes();
-    let exp = std::env::var("QT_CMAES_EXP").unwrap_or_default();
-    let has = |k: &str| exp.split(',').any(|x| x == k);
-    let num = |k: &str| {
-        exp.split(',')
-            .find_map(|x| x.strip_prefix(k).and_then(|v| v.parse::<f64>().ok()))
-    };
     // A known start: the config's gains (clamped to the bounds) are the first mean.
     let bounds = map.bounds();
     let start = t.include_config_gains.then(|| Start {
@@ -391,41 +385,19 @@ pub fn cmaes(cfg: &Config, map: &GenomeMap) -> Cmaes {
                 }
             })
             .collect(),
-        sigma: num("gsigma=").unwrap_or(t.cmaes_gains_sigma0),
+        sigma: t.cmaes_gains_sigma0,
     });
-    let blocks = if has("loops") {
-        specs.iter().map(|g| g.loop_index).collect()
-    } else if has("coupled") {
-        // x with theta, y with phi, z, psi.
-        specs
-            .iter()
-            .map(|g| [0, 1, 2, 1, 0, 3][g.loop_index])
-            .collect()
-    } else {
-        Vec::new()
+    let blocks = match t.cmaes_covariance {
+        CmaesCovariance::PerLoop => t.genes().iter().map(|g| g.loop_index).collect(),
+        CmaesCovariance::Full => Vec::new(),
     };
-    let runs = {
-        let mut r = cfg.instances();
-        if t.objective == Objective::Flyable {
-            oscillation_probes(&mut r);
-        }
-        r.len().max(1) as u64
-    };
-    let budget = (t.max_evaluations > 0).then_some(t.max_evaluations / runs);
     Cmaes {
         population: t.cmaes_population,
-        sigma0: num("s0=").unwrap_or(t.cmaes_sigma0),
+        sigma0: t.cmaes_sigma0,
         start,
         max_restarts: t.cmaes_restarts,
         active: t.cmaes_active,
         blocks,
-        blocks_evaluations: num("bfor=").map(|v| v as u64),
-        orthogonal: has("orth"),
-        budget,
-        final_fraction: num("final=").unwrap_or(0.0),
-        final_sigma: num("fsigma=").unwrap_or(0.02),
-        tol_improvement: num("timp=").unwrap_or(0.0),
-        min_restart_budget: num("minrb=").unwrap_or(0.0) as u64,
         ..Cmaes::default()
     }
 }

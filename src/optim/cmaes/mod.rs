@@ -54,28 +54,9 @@ pub struct Cmaes {
     /// learning rates of its dimension (Hansen's Table 1 for n = the block's size), while the
     /// mean and the step size are shared.
     pub blocks: Vec<usize>,
-    /// Individuals of each restart for which `blocks` holds (None: the whole restart); then
-    /// the covariance goes on as one full matrix from the blocks it learnt.
-    pub blocks_evaluations: Option<u64>,
-    /// Orthogonal sampling (Wang, Emmerich & Bäck 2019): the standard normal draws of a
-    /// generation are made orthogonal (Gram-Schmidt, in groups of n) and keep their own
-    /// lengths, so the steps of a population spread over distinct directions.
-    pub orthogonal: bool,
     /// A known start for the first run (None: the centre of the box with step `sigma0`);
     /// the restarts start blank.
     pub start: Option<Start>,
-    /// The run's budget in individuals, when it has one (`tune.max_evaluations`).
-    pub budget: Option<u64>,
-    /// With a budget: when this fraction of it is left, the search moves its mean to the best
-    /// point found and caps its step size at `final_sigma` (0: never).
-    pub final_fraction: f64,
-    pub final_sigma: f64,
-    /// A restart ends when its best improved by less than this fraction over the last
-    /// 10 + ceil(30 n / lambda) generations (pycma's history length; 0: never).
-    pub tol_improvement: f64,
-    /// With a budget: no restart starts with fewer individuals than this left; the current
-    /// one goes on instead.
-    pub min_restart_budget: u64,
 }
 
 impl Default for Cmaes {
@@ -93,14 +74,7 @@ impl Default for Cmaes {
             tolconditioncov: 1e14,
             tolupsigma: 1e20,
             blocks: Vec::new(),
-            blocks_evaluations: None,
-            orthogonal: false,
             start: None,
-            budget: None,
-            final_fraction: 0.0,
-            final_sigma: 0.02,
-            tol_improvement: 0.0,
-            min_restart_budget: 0,
         }
     }
 }
@@ -135,9 +109,6 @@ pub enum StopReason {
     TolUpSigma,
     /// The median of the recent best values is no better than that of earlier ones.
     TolStagnation,
-    /// The restart's best improved by less than `tol_improvement` (relative) over the last
-    /// 10 + ceil(30 n / lambda) generations.
-    TolImprovement,
     /// The eigendecomposition or the update gave non-finite numbers.
     Numerical,
 }
@@ -153,7 +124,6 @@ impl StopReason {
             StopReason::NoEffectCoord => "noeffectcoord",
             StopReason::TolUpSigma => "tolupsigma",
             StopReason::TolStagnation => "tolstagnation",
-            StopReason::TolImprovement => "tolimprovement",
             StopReason::Numerical => "numerical",
         }
     }
@@ -192,9 +162,6 @@ pub struct CmaesState {
     /// Best and median value of each generation of this restart.
     pub best_history: Vec<f64>,
     pub median_history: Vec<f64>,
-    /// The best so far of this restart after each generation.
-    #[serde(default)]
-    pub running_best: Vec<f64>,
     pub best_value: f64,
     /// The genotypes of the batch asked last (empty once told).
     pub asked: Vec<Vec<f64>>,
@@ -204,21 +171,6 @@ pub struct CmaesState {
     /// The current restart has stopped; the next ask restarts.
     pub pending: Option<StopReason>,
     pub restarts: Vec<RestartRecord>,
-    /// Individuals evaluated over every restart.
-    #[serde(default)]
-    pub run_evaluations: u64,
-    /// The genotype of the best point so far (every restart) and its score.
-    #[serde(default)]
-    pub best_x: Vec<f64>,
-    #[serde(default = "infinity")]
-    pub best_x_value: f64,
-    /// The final phase of a budgeted run has begun.
-    #[serde(default)]
-    pub final_phase: bool,
-}
-
-fn infinity() -> f64 {
-    f64::INFINITY
 }
 
 impl PopulationView for CmaesState {
@@ -359,25 +311,19 @@ impl Cmaes {
             evaluations: 0,
             best_history: Vec::new(),
             median_history: Vec::new(),
-            running_best: Vec::new(),
             best_value: f64::INFINITY,
             asked: Vec::new(),
             last_genes: Vec::new(),
             last_fitness: Vec::new(),
             pending: None,
             restarts: Vec::new(),
-            run_evaluations: 0,
-            best_x: Vec::new(),
-            best_x_value: f64::INFINITY,
-            final_phase: false,
         }
     }
 
     /// The coordinates of each covariance block, blocks in order of their first coordinate.
     fn groups(&self, st: &CmaesState) -> Vec<Vec<usize>> {
         let n = st.n;
-        let over = self.blocks_evaluations.is_some_and(|e| st.evaluations >= e);
-        if self.blocks.len() != n || over {
+        if self.blocks.len() != n {
             return vec![(0..n).collect()];
         }
         let mut ids: Vec<usize> = Vec::new();
@@ -406,47 +352,8 @@ impl Cmaes {
         let mean: Vec<f64> = (0..st.n).map(|_| rng.random::<f64>()).collect();
         let lambda = self.lambda_of(st.n, r);
         let history = std::mem::take(&mut st.restarts);
-        let best_x = std::mem::take(&mut st.best_x);
-        let (best_x_value, used, final_phase) =
-            (st.best_x_value, st.run_evaluations, st.final_phase);
         *st = self.fresh(st.n, lambda, mean, r);
         st.restarts = history;
-        st.best_x = best_x;
-        st.best_x_value = best_x_value;
-        st.run_evaluations = used;
-        st.final_phase = final_phase;
-    }
-
-    /// With a budget, once `final_fraction` of it is left: the mean moves to the best point
-    /// found, the step size is capped at `final_sigma` and the step-size path restarts; the
-    /// covariance keeps the shape it has learnt.
-    fn enter_final_phase(&self, st: &mut CmaesState) {
-        let Some(budget) = self.budget else { return };
-        if st.final_phase || self.final_fraction <= 0.0 || st.best_x.len() != st.n {
-            return;
-        }
-        let left = budget.saturating_sub(st.run_evaluations) as f64;
-        if left > self.final_fraction * budget as f64 {
-            return;
-        }
-        st.final_phase = true;
-        st.mean = st.best_x.clone();
-        st.sigma = st.sigma.min(self.final_sigma);
-        st.ps.iter_mut().for_each(|v| *v = 0.0);
-    }
-
-    /// A generation's standard normal vectors; with `orthogonal`, each group of n made
-    /// orthogonal by Gram-Schmidt, every vector keeping the length it was drawn with.
-    fn draw_normals(&self, n: usize, lambda: usize, rng: &mut OptRng) -> Vec<Vec<f64>> {
-        let mut out: Vec<Vec<f64>> = (0..lambda)
-            .map(|_| (0..n).map(|_| StandardNormal.sample(rng)).collect())
-            .collect();
-        if self.orthogonal {
-            for group in out.chunks_mut(n) {
-                orthogonalise(group);
-            }
-        }
-        out
     }
 
     fn decompose(&self, st: &mut CmaesState) -> bool {
@@ -486,15 +393,6 @@ impl Cmaes {
             let (lo, hi) = range(recent.iter().copied());
             if hi - lo < self.tolfunhist {
                 return Some(StopReason::TolFunHist);
-            }
-            if self.tol_improvement > 0.0 && st.running_best.len() == g {
-                let (then, now) = (st.running_best[g - hist_len], st.running_best[g - 1]);
-                let room = self
-                    .budget
-                    .is_none_or(|b| b.saturating_sub(st.run_evaluations) >= self.min_restart_budget);
-                if room && then - now < self.tol_improvement * then.abs() {
-                    return Some(StopReason::TolImprovement);
-                }
             }
         }
         let diag = |i: usize| st.cov[i * n + i].max(0.0).sqrt();
@@ -548,29 +446,6 @@ fn median(v: &[f64]) -> f64 {
         s[k / 2]
     } else {
         0.5 * (s[k / 2 - 1] + s[k / 2])
-    }
-}
-
-/// Gram-Schmidt on `v` (at most as many vectors as coordinates), each result scaled to its
-/// input's length.
-fn orthogonalise(v: &mut [Vec<f64>]) {
-    let norm = |x: &[f64]| x.iter().map(|a| a * a).sum::<f64>().sqrt();
-    let lengths: Vec<f64> = v.iter().map(|x| norm(x)).collect();
-    for k in 0..v.len() {
-        let (done, rest) = v.split_at_mut(k);
-        let x = &mut rest[0];
-        for u in done.iter() {
-            let d: f64 = x.iter().zip(u).map(|(a, b)| a * b).sum();
-            x.iter_mut().zip(u).for_each(|(a, b)| *a -= d * b);
-        }
-        let l = norm(x);
-        if l > 0.0 {
-            x.iter_mut().for_each(|a| *a /= l);
-        }
-    }
-    // The directions are unit now; give each its drawn length back.
-    for (x, l) in v.iter_mut().zip(lengths) {
-        x.iter_mut().for_each(|a| *a *= l);
     }
 }
 
@@ -633,11 +508,11 @@ impl Optimizer for Cmaes {
         let n = st.n;
         let mut asked = Vec::with_capacity(st.lambda);
         let mut genes = Vec::with_capacity(st.lambda);
-        let draws = self.draw_normals(n, st.lambda, rng);
         let mut z = vec![0.0; n];
-        for d in &draws {
+        for _ in 0..st.lambda {
             for (i, zi) in z.iter_mut().enumerate() {
-                *zi = st.eig_sqrt[i] * d[i];
+                let v: f64 = StandardNormal.sample(rng);
+                *zi = st.eig_sqrt[i] * v;
             }
             let x: Vec<f64> = (0..n)
                 .map(|i| {
@@ -783,13 +658,7 @@ impl Optimizer for Cmaes {
         let sorted: Vec<f64> = order.iter().map(|&k| fitness[k].value).collect();
         let best = sorted[0];
         st.best_value = st.best_value.min(best);
-        st.run_evaluations += fitness.len() as u64;
-        if best < st.best_x_value {
-            st.best_x_value = best;
-            st.best_x = asked[order[0]].clone();
-        }
         st.best_history.push(best);
-        st.running_best.push(st.best_value);
         st.median_history.push(median(&sorted));
         let every = rates
             .iter()
@@ -811,9 +680,6 @@ impl Optimizer for Cmaes {
             reason = Some(StopReason::Numerical);
         }
         let reason = reason.or_else(|| self.check_stop(st, &p, &sorted));
-        if reason.is_none() {
-            self.enter_final_phase(st);
-        }
         st.last_genes = genes;
         st.last_fitness = fitness;
         if let Some(r) = reason {
@@ -929,7 +795,7 @@ mod tests {
     }
 
     #[test]
-    fn blocks_keep_their_coordinates_uncorrelated_then_go_full() {
+    fn blocks_keep_their_coordinates_uncorrelated() {
         let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
         let blocked = Cmaes {
             blocks: vec![0, 0, 1, 1],
@@ -955,14 +821,6 @@ mod tests {
         let rates = Params::new(2, 8, true);
         let full = Params::new(4, 8, true);
         assert!(rates.c1 > full.c1 && rates.cmu > full.cmu);
-        // Limited to the first 80 individuals, the blocks then give way to one matrix.
-        let switched = Cmaes {
-            blocks_evaluations: Some(80),
-            ..blocked
-        };
-        let st = generations(&switched, &bounds, 200, 1);
-        assert!(st.evaluations > 80);
-        assert!((0..2).any(|i| (2..4).any(|j| st.cov[i * 4 + j] != 0.0)));
         // Without blocks the run is the plain full CMA-ES.
         let a = generations(&Cmaes::default(), &bounds, 20, 2);
         let b = generations(
@@ -986,32 +844,10 @@ mod tests {
             ..Cmaes::default()
         };
         let e = cm.init(&bounds).unwrap_err().to_string();
-        assert!(e.contains("blocks for 2 coordinates") && e.contains('4'), "{e}");
-    }
-
-    #[test]
-    fn orthogonal_draws_are_orthogonal_and_keep_their_lengths() {
-        let cm = Cmaes {
-            orthogonal: true,
-            ..Cmaes::default()
-        };
-        let plain = Cmaes::default();
-        let (n, lambda) = (6, 9);
-        let z = cm.draw_normals(n, lambda, &mut rng_from_seed(5));
-        let raw = plain.draw_normals(n, lambda, &mut rng_from_seed(5));
-        let dot = |a: &[f64], b: &[f64]| a.iter().zip(b).map(|(x, y)| x * y).sum::<f64>();
-        for k in 0..lambda {
-            assert!((dot(&z[k], &z[k]) - dot(&raw[k], &raw[k])).abs() < 1e-9);
-        }
-        // Orthogonal within each group of n (the first 6, then the last 3).
-        for group in [0..6, 6..9] {
-            for a in group.clone() {
-                for b in group.clone().filter(|&b| b != a) {
-                    assert!(dot(&z[a], &z[b]).abs() < 1e-9, "{a} {b}");
-                }
-            }
-        }
-        assert!(dot(&raw[0], &raw[1]).abs() > 1e-6);
+        assert!(
+            e.contains("blocks for 2 coordinates") && e.contains('4'),
+            "{e}"
+        );
     }
 
     #[test]
@@ -1053,42 +889,5 @@ mod tests {
         };
         let e = bad.init(&bounds).unwrap_err().to_string();
         assert!(e.contains("(0, 1]"), "{e}");
-    }
-
-    #[test]
-    fn the_final_phase_moves_to_the_best_point_with_a_small_step() {
-        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
-        let cm = Cmaes {
-            budget: Some(400),
-            final_fraction: 0.25,
-            final_sigma: 0.01,
-            ..Cmaes::default()
-        };
-        let lambda = default_population(4) as u64;
-        // Before the last quarter nothing changes; once in it, the mean jumps to the best.
-        let early = generations(&cm, &bounds, (250 / lambda) as usize, 3);
-        assert!(!early.final_phase);
-        let mut rng = rng_from_seed(3);
-        let mut st = cm.init(&bounds).unwrap();
-        let mut seen_best = (f64::INFINITY, Vec::new());
-        while !st.final_phase {
-            let ask = cm.ask(&mut st, &bounds, &mut rng);
-            let asked = st.asked.clone();
-            let fit: Vec<Fitness> = ask
-                .genes
-                .iter()
-                .map(|x| Fitness::new(coupled(x), false))
-                .collect();
-            for (x, f) in asked.iter().zip(&fit) {
-                if f.value < seen_best.0 {
-                    seen_best = (f.value, x.clone());
-                }
-            }
-            cm.tell(&mut st, ask.genes, fit, &bounds).unwrap();
-        }
-        assert!(st.run_evaluations >= 300 && st.run_evaluations < 300 + lambda);
-        assert_eq!(st.mean, seen_best.1);
-        assert!(st.sigma <= 0.01);
-        assert_eq!(st.best_x_value, seen_best.0);
     }
 }
