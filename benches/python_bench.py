@@ -12,8 +12,8 @@
    work (checking and copying the genes, building the result arrays) is what remains:
    binding = python_1step - bench_1step, reported against the full evaluation.
 2. pycma driving `Problem.evaluate` to --evals evaluations on the default case against the
-   in-process CMA-ES (`quadtune-gpu tune --optimizer cmaes --max-evaluations N`), wall time
-   of each (pycma: [0, 1]^n mapped onto the bounds, sigma0 0.25, its default population 16,
+   in-process CMA-ES (`quadtune-gpu tune --optimizer cmaes --max-evaluations N`, both from
+   a blank start), wall time of each (pycma: [0, 1]^n mapped onto the bounds, sigma0 0.25, its default population 16,
    as the Rust CMA-ES).
 
 Run it on a quiet machine (nothing else building):
@@ -134,6 +134,7 @@ def part2(exe, evals, seed, backend):
         subprocess.run(
             [exe, "tune", "--config", CONFIG, "--optimizer", "cmaes", "--max-evaluations",
              str(evals), "--time-budget", "0", "--seed", str(seed), "--backend", backend,
+             "--set", "tune.include_config_gains=false",
              "--out", os.path.join(d, "run")],
             check=True, capture_output=True, text=True,
         )

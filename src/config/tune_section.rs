@@ -192,8 +192,10 @@ pub struct TuneConfig {
     /// CMA-ES initial step size as a fraction of each gene's bound width.
     pub cmaes_sigma0: f64,
     /// CMA-ES initial step size, as a fraction of each gene's bound width, when
-    /// `include_config_gains` puts the first mean at `[gains]` (a local search around a known
-    /// controller; `cmaes_sigma0` is the blank start's).
+    /// `include_config_gains` puts the first mean at `[gains]` (`cmaes_sigma0` is the blank
+    /// start's). The default 0.25 searches as widely as a blank start; smaller values search
+    /// near the known controller, and on the default case reach a higher OPI
+    /// (docs/design/tuning-quality.md).
     pub cmaes_gains_sigma0: f64,
     /// CMA-ES's covariance: per loop (the default) or full.
     pub cmaes_covariance: CmaesCovariance,
@@ -259,7 +261,7 @@ impl Default for TuneConfig {
             cmaes_population: 0,
             nsga2_population: 64,
             cmaes_sigma0: 0.25,
-            cmaes_gains_sigma0: 0.1,
+            cmaes_gains_sigma0: 0.25,
             cmaes_covariance: CmaesCovariance::PerLoop,
             cmaes_restarts: 9,
             cmaes_active: true,
