@@ -2,7 +2,8 @@
 //! optimisers and stop criteria built from `[tune]`.
 
 use crate::config::tune_section::{
-    CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind, TargetController, TuneConfig,
+    CmaesCovariance, CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind,
+    TargetController, TuneConfig,
 };
 use crate::config::Config;
 use crate::evaluator::{Evaluator, Genome};
@@ -10,7 +11,7 @@ use crate::instances::Instance;
 use crate::model::controller::{Gains, LpidLoop, PerLoop, LOOPS};
 use crate::model::Vehicle;
 use crate::optim::any::ConfiguredGa;
-use crate::optim::cmaes::Cmaes;
+use crate::optim::cmaes::{Cmaes, Start};
 use crate::optim::nsga2::Nsga2;
 use crate::optim::{
     AnyCrossover, AnyMutation, AnyOptimizer, AnyState, BlxAlpha, Bounds, Elitism, Fitness,
@@ -326,7 +327,7 @@ pub type State = crate::optim::State<AnyState>;
 pub fn optimizer(cfg: &Config, map: &GenomeMap) -> AnyOptimizer {
     match cfg.tune.optimizer {
         OptimizerKind::Ga => AnyOptimizer::Ga(ga(cfg, map)),
-        OptimizerKind::Cmaes => AnyOptimizer::Cmaes(cmaes(cfg)),
+        OptimizerKind::Cmaes => AnyOptimizer::Cmaes(cmaes(cfg, map)),
         OptimizerKind::Nsga2 => AnyOptimizer::Nsga2(nsga2(cfg, map)),
     }
 }
@@ -366,13 +367,37 @@ pub fn optimizer_population(t: &TuneConfig) -> usize {
 }
 
 /// The CMA-ES the configuration describes.
-pub fn cmaes(cfg: &Config) -> Cmaes {
+pub fn cmaes(cfg: &Config, map: &GenomeMap) -> Cmaes {
     let t = &cfg.tune;
+    // A known start: the config's gains (clamped to the bounds) are the first mean.
+    let bounds = map.bounds();
+    let start = t.include_config_gains.then(|| Start {
+        mean: map
+            .genes_of(&cfg.gains)
+            .iter()
+            .enumerate()
+            .map(|(i, &g)| {
+                let w = bounds.width(i);
+                if w > 0.0 {
+                    ((g - bounds.lo(i)) / w).clamp(0.0, 1.0)
+                } else {
+                    0.5
+                }
+            })
+            .collect(),
+        sigma: t.cmaes_gains_sigma0,
+    });
+    let blocks = match t.cmaes_covariance {
+        CmaesCovariance::PerLoop => t.genes().iter().map(|g| g.loop_index).collect(),
+        CmaesCovariance::Full => Vec::new(),
+    };
     Cmaes {
         population: t.cmaes_population,
         sigma0: t.cmaes_sigma0,
+        start,
         max_restarts: t.cmaes_restarts,
         active: t.cmaes_active,
+        blocks,
         ..Cmaes::default()
     }
 }

@@ -49,6 +49,14 @@ pub struct Cmaes {
     pub tolx: f64,
     pub tolconditioncov: f64,
     pub tolupsigma: f64,
+    /// The covariance block of each coordinate (empty: one full covariance). Coordinates of
+    /// different blocks stay uncorrelated: each block learns its own covariance with the
+    /// learning rates of its dimension (Hansen's Table 1 for n = the block's size), while the
+    /// mean and the step size are shared.
+    pub blocks: Vec<usize>,
+    /// A known start for the first run (None: the centre of the box with step `sigma0`);
+    /// the restarts start blank.
+    pub start: Option<Start>,
 }
 
 impl Default for Cmaes {
@@ -65,8 +73,20 @@ impl Default for Cmaes {
             tolx: 1e-11,
             tolconditioncov: 1e14,
             tolupsigma: 1e20,
+            blocks: Vec::new(),
+            start: None,
         }
     }
+}
+
+/// A first mean and step size, in the unit box (a known controller and the radius of the
+/// search around it).
+#[derive(Debug, Clone, PartialEq)]
+pub struct Start {
+    /// Each coordinate in [0, 1] of its bounds.
+    pub mean: Vec<f64>,
+    /// A fraction of each bound's width, in (0, 1].
+    pub sigma: f64,
 }
 
 /// Why a restart ended (pycma's names).
@@ -300,6 +320,26 @@ impl Cmaes {
         }
     }
 
+    /// The coordinates of each covariance block, blocks in order of their first coordinate.
+    fn groups(&self, st: &CmaesState) -> Vec<Vec<usize>> {
+        let n = st.n;
+        if self.blocks.len() != n {
+            return vec![(0..n).collect()];
+        }
+        let mut ids: Vec<usize> = Vec::new();
+        let mut out: Vec<Vec<usize>> = Vec::new();
+        for (i, &b) in self.blocks.iter().enumerate() {
+            match ids.iter().position(|&x| x == b) {
+                Some(k) => out[k].push(i),
+                None => {
+                    ids.push(b);
+                    out.push(vec![i]);
+                }
+            }
+        }
+        out
+    }
+
     /// The population of restart `r`.
     fn lambda_of(&self, n: usize, r: u32) -> usize {
         let l = self.first_lambda(n) as f64 * self.increase_popsize.powi(r as i32);
@@ -318,16 +358,21 @@ impl Cmaes {
 
     fn decompose(&self, st: &mut CmaesState) -> bool {
         let n = st.n;
-        let m = DMatrix::from_row_slice(n, n, &st.cov);
-        let sym = (&m + m.transpose()) * 0.5;
-        let e = SymmetricEigen::new(sym);
-        if e.eigenvalues.iter().any(|v| !v.is_finite()) {
-            return false;
-        }
-        for i in 0..n {
-            st.eig_sqrt[i] = e.eigenvalues[i].max(1e-300).sqrt();
-            for j in 0..n {
-                st.eig_vectors[i * n + j] = e.eigenvectors[(i, j)];
+        for g in self.groups(st) {
+            let k = g.len();
+            let m = DMatrix::from_fn(k, k, |a, b| {
+                0.5 * (st.cov[g[a] * n + g[b]] + st.cov[g[b] * n + g[a]])
+            });
+            let e = SymmetricEigen::new(m);
+            if e.eigenvalues.iter().any(|v| !v.is_finite()) {
+                return false;
+            }
+            // Block k's eigenvectors fill the columns of its own coordinates.
+            for (a, &i) in g.iter().enumerate() {
+                st.eig_sqrt[i] = e.eigenvalues[a].max(1e-300).sqrt();
+                for (b, &j) in g.iter().enumerate() {
+                    st.eig_vectors[j * n + i] = e.eigenvectors[(b, a)];
+                }
             }
         }
         true
@@ -429,7 +474,31 @@ impl Optimizer for Cmaes {
         );
         let lambda = self.first_lambda(n);
         anyhow::ensure!(lambda >= 2, "CMA-ES needs a population of at least 2");
-        Ok(self.fresh(n, lambda, vec![0.5; n], 0))
+        anyhow::ensure!(
+            self.blocks.is_empty() || self.blocks.len() == n,
+            "CMA-ES has covariance blocks for {} coordinates, the problem {n}",
+            self.blocks.len()
+        );
+        match &self.start {
+            None => Ok(self.fresh(n, lambda, vec![0.5; n], 0)),
+            Some(s) => {
+                anyhow::ensure!(
+                    s.mean.len() == n && s.mean.iter().all(|v| (0.0..=1.0).contains(v)),
+                    "CMA-ES start point: {} coordinates given, {n} expected, each in [0, 1] \
+                     of its bounds",
+                    s.mean.len()
+                );
+                anyhow::ensure!(
+                    s.sigma.is_finite() && s.sigma > 0.0 && s.sigma <= 1.0,
+                    "CMA-ES start step size = {} must be in (0, 1] (fraction of the width)",
+                    s.sigma
+                );
+                let mean = s.mean.iter().map(|&u| transform::genotype(u)).collect();
+                let mut st = self.fresh(n, lambda, mean, 0);
+                st.sigma = s.sigma;
+                Ok(st)
+            }
+        }
     }
 
     fn ask(&self, st: &mut CmaesState, bounds: &Bounds, rng: &mut OptRng) -> Ask {
@@ -504,36 +573,77 @@ impl Optimizer for Cmaes {
         let hsig = ps_norm / (1.0 - (1.0 - p.cs).powf(2.0 * g1)).sqrt() / p.chi_n
             < 1.4 + 2.0 / (n as f64 + 1.0);
         let h = if hsig { 1.0 } else { 0.0 };
-        let ccn = (p.cc * (2.0 - p.cc) * p.mueff).sqrt();
-        for (pc, y) in st.pc.iter_mut().zip(&yw) {
-            *pc = (1.0 - p.cc) * *pc + h * ccn * y;
+        // The covariance's learning rates per block (one block of n: Table 1 as it stands).
+        let groups = self.groups(st);
+        let mut block_of = vec![0usize; n];
+        for (k, g) in groups.iter().enumerate() {
+            for &i in g {
+                block_of[i] = k;
+            }
+        }
+        let rates: Vec<Params> = groups
+            .iter()
+            .map(|g| {
+                if g.len() == n {
+                    p.clone()
+                } else {
+                    Params::new(g.len(), st.lambda, self.active)
+                }
+            })
+            .collect();
+        for (i, (pc, y)) in st.pc.iter_mut().zip(&yw).enumerate() {
+            let r = &rates[block_of[i]];
+            let ccn = (r.cc * (2.0 - r.cc) * r.mueff).sqrt();
+            *pc = (1.0 - r.cc) * *pc + h * ccn * y;
         }
         // The active update's steps (ranks mu+1..): each scaled to the Mahalanobis length
         // sqrt(n) (eq. 46's w_i n / |C^{-1/2} y_i|^2), so a long failed step cannot shrink
-        // C by more than a short one.
-        let negs: Vec<(f64, Vec<f64>)> = order[p.mu..]
+        // C by more than a short one; per block, its own length and dimension.
+        let nb = groups.len();
+        let negs: Vec<(Vec<f64>, Vec<f64>)> = order[p.mu..]
             .iter()
-            .zip(&p.negative_weights)
-            .filter(|(_, &w)| w < 0.0)
-            .map(|(&k, &w)| {
+            .enumerate()
+            .filter(|(r, _)| rates[0].negative_weights.get(*r).is_some_and(|&w| w < 0.0))
+            .map(|(r, &k)| {
                 let y = step(k);
-                let z2: f64 = whiten(b, &st.eig_sqrt, &y).iter().map(|v| v * v).sum();
-                (w * n as f64 / z2.max(f64::MIN_POSITIVE), y)
+                let zw = whiten(b, &st.eig_sqrt, &y);
+                let mut z2 = vec![0.0; nb];
+                for (j, v) in zw.iter().enumerate() {
+                    z2[block_of[j]] += v * v;
+                }
+                let coef = (0..nb)
+                    .map(|q| {
+                        rates[q].negative_weights.get(r).copied().unwrap_or(0.0)
+                            * groups[q].len() as f64
+                            / z2[q].max(f64::MIN_POSITIVE)
+                    })
+                    .collect();
+                (coef, y)
             })
             .collect();
-        let weight_sum = 1.0 + p.negative_weights.iter().sum::<f64>();
-        // Rank-one and rank-mu updates (eq. 47).
-        let keep = 1.0 - p.c1 - p.cmu * weight_sum + (1.0 - h) * p.c1 * p.cc * (2.0 - p.cc);
+        // Rank-one and rank-mu updates (eq. 47), within each block.
+        let keeps: Vec<f64> = rates
+            .iter()
+            .map(|r| {
+                let weight_sum = 1.0 + r.negative_weights.iter().sum::<f64>();
+                1.0 - r.c1 - r.cmu * weight_sum + (1.0 - h) * r.c1 * r.cc * (2.0 - r.cc)
+            })
+            .collect();
         for i in 0..n {
+            let q = block_of[i];
+            let r = &rates[q];
             for j in 0..=i {
+                if block_of[j] != q {
+                    continue;
+                }
                 let mut rank_mu = 0.0;
-                for (w, y) in p.weights.iter().zip(&ys) {
+                for (w, y) in r.weights.iter().zip(&ys) {
                     rank_mu += w * y[i] * y[j];
                 }
                 for (w, y) in &negs {
-                    rank_mu += w * y[i] * y[j];
+                    rank_mu += w[q] * y[i] * y[j];
                 }
-                let v = keep * st.cov[i * n + j] + p.c1 * st.pc[i] * st.pc[j] + p.cmu * rank_mu;
+                let v = keeps[q] * st.cov[i * n + j] + r.c1 * st.pc[i] * st.pc[j] + r.cmu * rank_mu;
                 st.cov[i * n + j] = v;
                 st.cov[j * n + i] = v;
             }
@@ -550,7 +660,12 @@ impl Optimizer for Cmaes {
         st.best_value = st.best_value.min(best);
         st.best_history.push(best);
         st.median_history.push(median(&sorted));
-        let every = (1.0 / ((p.c1 + p.cmu) * n as f64 * 10.0)).max(1.0) as u64;
+        let every = rates
+            .iter()
+            .zip(&groups)
+            .map(|(r, g)| (1.0 / ((r.c1 + r.cmu) * g.len() as f64 * 10.0)).max(1.0) as u64)
+            .min()
+            .unwrap_or(1);
         let mut reason = None;
         if st.generation - st.eigen_generation >= every {
             if !self.decompose(st) {
@@ -646,5 +761,133 @@ impl Optimizer for Cmaes {
             .into());
         }
         Ok(())
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::optim::rng_from_seed;
+
+    /// A rotated ellipsoid on the unit box whose coordinates 0 and 1 are coupled (and 2, 3
+    /// with each other): the full covariance learns both correlations.
+    fn coupled(x: &[f64]) -> f64 {
+        let a = x[0] - 0.3 + (x[1] - 0.6);
+        let b = x[0] - 0.3 - (x[1] - 0.6);
+        let c = x[2] - 0.4 + (x[3] - 0.5);
+        let d = x[2] - 0.4 - (x[3] - 0.5);
+        100.0 * a * a + b * b + 100.0 * c * c + d * d
+    }
+
+    fn generations(cm: &Cmaes, bounds: &Bounds, g: usize, seed: u64) -> CmaesState {
+        let mut rng = rng_from_seed(seed);
+        let mut st = cm.init(bounds).unwrap();
+        for _ in 0..g {
+            let ask = cm.ask(&mut st, bounds, &mut rng);
+            let fit = ask
+                .genes
+                .iter()
+                .map(|x| Fitness::new(coupled(x), false))
+                .collect();
+            cm.tell(&mut st, ask.genes, fit, bounds).unwrap();
+        }
+        st
+    }
+
+    #[test]
+    fn blocks_keep_their_coordinates_uncorrelated() {
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
+        let blocked = Cmaes {
+            blocks: vec![0, 0, 1, 1],
+            ..Cmaes::default()
+        };
+        let st = generations(&blocked, &bounds, 60, 1);
+        let c = |i: usize, j: usize| st.cov[i * 4 + j];
+        // Across blocks exactly zero; within them the coupling is learnt (negative: the
+        // valley runs along x0 - x1).
+        for (i, j) in [(0, 2), (0, 3), (1, 2), (1, 3)] {
+            assert_eq!((c(i, j), c(j, i)), (0.0, 0.0), "({i}, {j})");
+        }
+        assert!(c(0, 1) < -0.3 * (c(0, 0) * c(1, 1)).sqrt(), "{:?}", st.cov);
+        assert!(c(2, 3) < -0.3 * (c(2, 2) * c(3, 3)).sqrt(), "{:?}", st.cov);
+        // The eigenvectors stay inside their blocks too.
+        for i in 0..2 {
+            for j in 2..4 {
+                assert_eq!(st.eig_vectors[i * 4 + j], 0.0);
+                assert_eq!(st.eig_vectors[j * 4 + i], 0.0);
+            }
+        }
+        // A block of its own dimension learns faster than the full 4 x 4 covariance.
+        let rates = Params::new(2, 8, true);
+        let full = Params::new(4, 8, true);
+        assert!(rates.c1 > full.c1 && rates.cmu > full.cmu);
+        // Without blocks the run is the plain full CMA-ES.
+        let a = generations(&Cmaes::default(), &bounds, 20, 2);
+        let b = generations(
+            &Cmaes {
+                blocks: vec![0; 4],
+                ..Cmaes::default()
+            },
+            &bounds,
+            20,
+            2,
+        );
+        assert_eq!(a.cov, b.cov);
+        assert_eq!(a.mean, b.mean);
+    }
+
+    #[test]
+    fn blocks_must_cover_every_gene() {
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
+        let cm = Cmaes {
+            blocks: vec![0, 1],
+            ..Cmaes::default()
+        };
+        let e = cm.init(&bounds).unwrap_err().to_string();
+        assert!(
+            e.contains("blocks for 2 coordinates") && e.contains('4'),
+            "{e}"
+        );
+    }
+
+    #[test]
+    fn a_known_start_sets_the_first_mean_and_step_only() {
+        let bounds = Bounds::new(vec![0.0; 3], vec![1.0; 3]).unwrap();
+        let cm = Cmaes {
+            start: Some(Start {
+                mean: vec![0.2, 0.99, 0.0],
+                sigma: 0.05,
+            }),
+            max_restarts: 2,
+            ..Cmaes::default()
+        };
+        let mut st = cm.init(&bounds).unwrap();
+        assert_eq!(st.sigma, 0.05);
+        // Genotypes that the boundary map takes onto the start.
+        for (m, u) in st.mean.iter().zip([0.2, 0.99, 0.0]) {
+            assert!((transform::unit(*m) - u).abs() < 1e-12);
+        }
+        // The restarts start blank, with sigma0.
+        st.pending = Some(StopReason::TolFun);
+        let mut rng = rng_from_seed(1);
+        cm.ask(&mut st, &bounds, &mut rng);
+        assert_eq!((st.restart, st.sigma), (1, cm.sigma0));
+        for (mean, sigma, what) in [(vec![0.5; 2], 0.1, "2 coordinates given, 3 expected")] {
+            let bad = Cmaes {
+                start: Some(Start { mean, sigma }),
+                ..Cmaes::default()
+            };
+            let e = bad.init(&bounds).unwrap_err().to_string();
+            assert!(e.contains(what), "{e}");
+        }
+        let bad = Cmaes {
+            start: Some(Start {
+                mean: vec![0.5; 3],
+                sigma: 0.0,
+            }),
+            ..Cmaes::default()
+        };
+        let e = bad.init(&bounds).unwrap_err().to_string();
+        assert!(e.contains("(0, 1]"), "{e}");
     }
 }
