@@ -115,8 +115,8 @@ choice!(Objective, "objective", { Flyable => "flyable", Paper => "paper" });
 pub enum CmaesCovariance {
     /// One block per controller loop: the genes of a loop learn their correlations, genes of
     /// different loops stay uncorrelated, and each block adapts at the rates of its own
-    /// dimension (12, not 72), so it learns about six times faster. The loops of the cascade
-    /// tune nearly apart (docs/design/tuning-quality.md has the measurement).
+    /// dimension (12, not 72: a rank-one rate about 30 times higher). The loops of the
+    /// cascade tune nearly apart (docs/design/tuning-quality.md has the measurement).
     #[default]
     PerLoop,
     /// One full covariance over every gene (Hansen's CMA-ES as it stands; pycma's default).
