@@ -27,10 +27,18 @@ pub enum ConfigError {
     },
     #[error("invalid config {origin}: {message}")]
     Parse { origin: String, message: String },
+    /// The field's message is the whole story, so it is not also a source (an error chain
+    /// would print it twice).
     #[error("invalid config: {0}")]
-    Invalid(#[from] FieldError),
+    Invalid(FieldError),
     #[error("invalid override '{0}': {1}")]
     Override(String, String),
+}
+
+impl From<FieldError> for ConfigError {
+    fn from(e: FieldError) -> Self {
+        ConfigError::Invalid(e)
+    }
 }
 
 /// The whole configuration file.

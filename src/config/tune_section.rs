@@ -444,21 +444,13 @@ impl TuneConfig {
                 "0 (4 + floor(3 ln genes)) or [2, inf)",
             ));
         }
-        let s0 = self.cmaes_sigma0;
-        if !(s0.is_finite() && s0 > 0.0 && s0 <= 1.0) {
-            return Err(range_err(
-                "cmaes_sigma0",
-                s0,
-                "(0, 1] (fraction of the width)",
-            ));
-        }
-        let s0 = self.cmaes_gains_sigma0;
-        if !(s0.is_finite() && s0 > 0.0 && s0 <= 1.0) {
-            return Err(range_err(
-                "cmaes_gains_sigma0",
-                s0,
-                "(0, 1] (fraction of the width)",
-            ));
+        for (field, s0) in [
+            ("cmaes_sigma0", self.cmaes_sigma0),
+            ("cmaes_gains_sigma0", self.cmaes_gains_sigma0),
+        ] {
+            if !(s0.is_finite() && s0 > 0.0 && s0 <= 1.0) {
+                return Err(range_err(field, s0, "(0, 1] (fraction of the width)"));
+            }
         }
         if self.cmaes_restarts > 30 {
             return Err(range_err("cmaes_restarts", self.cmaes_restarts, "[0, 30]"));

@@ -331,7 +331,13 @@ fn bad_input_names_the_field() {
     let err = |set: &str| -> String {
         match base.with_overrides(&[set.to_string()]) {
             Ok(_) => panic!("{set} was accepted"),
-            Err(e) => e.to_string(),
+            Err(e) => {
+                // The message is said once: an error chain (the CLI prints `{:#}`) adds
+                // nothing to it.
+                let shown = e.to_string();
+                assert_eq!(format!("{:#}", anyhow::Error::new(e)), shown, "{set}");
+                shown
+            }
         }
     };
     for (set, want) in [
@@ -361,6 +367,9 @@ fn bad_input_names_the_field() {
         ("tune.time_budget_s=-5.0", "tune.time_budget_s = -5"),
         ("tune.stall_tolerance=-0.5", "tune.stall_tolerance"),
         ("tune.popsize=10", "popsize"),
+        ("tune.cmaes_gains_sigma0=0.0", "tune.cmaes_gains_sigma0 = 0"),
+        ("tune.cmaes_gains_sigma0=1.5", "(0, 1]"),
+        ("tune.cmaes_covariance=\"diagonal\"", "cmaes_covariance"),
     ] {
         let e = err(set);
         assert!(
@@ -613,4 +622,41 @@ fn the_default_search_starts_from_the_config_gains() {
         r.state.history[0].best
     );
     remove_dirs([d, e]);
+}
+
+#[test]
+fn the_cmaes_of_a_config_has_one_block_per_loop_and_starts_at_its_gains() {
+    let c = cfg(&["tune.optimizer=\"cmaes\""]);
+    let map = GenomeMap::new(&c);
+    let cm = tuning::problem::cmaes(&c, &map);
+    // One block id per gene, the loop's: 6 blocks of 12.
+    assert_eq!(cm.blocks.len(), 72);
+    for l in 0..6 {
+        assert_eq!(
+            cm.blocks.iter().filter(|&&b| b == l).count(),
+            12,
+            "loop {l}"
+        );
+    }
+    for (i, name) in map.names().iter().enumerate() {
+        let lp = LOOPS[cm.blocks[i]];
+        assert!(name.starts_with(&format!("{lp}.")), "{name} in block {lp}");
+    }
+    // include_config_gains (on in configs/default.toml): the first mean is [gains] in the
+    // unit box, with the configured step.
+    let start = cm.start.expect("a known start");
+    assert_eq!(start.sigma, c.tune.cmaes_gains_sigma0);
+    let b = map.bounds();
+    for (i, (&u, &g)) in start.mean.iter().zip(&map.genes_of(&c.gains)).enumerate() {
+        let want = ((g - b.lo(i)) / b.width(i)).clamp(0.0, 1.0);
+        assert!((u - want).abs() < 1e-12, "gene {i}: {u} vs {want}");
+    }
+    // "full" and a blank start.
+    let full = cfg(&[
+        "tune.optimizer=\"cmaes\"",
+        "tune.cmaes_covariance=\"full\"",
+        "tune.include_config_gains=false",
+    ]);
+    let cm = tuning::problem::cmaes(&full, &GenomeMap::new(&full));
+    assert!(cm.blocks.is_empty() && cm.start.is_none());
 }

@@ -872,7 +872,13 @@ mod tests {
         let mut rng = rng_from_seed(1);
         cm.ask(&mut st, &bounds, &mut rng);
         assert_eq!((st.restart, st.sigma), (1, cm.sigma0));
-        for (mean, sigma, what) in [(vec![0.5; 2], 0.1, "2 coordinates given, 3 expected")] {
+        // A start of the wrong length, outside the box, or with a step outside (0, 1].
+        for (mean, sigma, what) in [
+            (vec![0.5; 2], 0.1, "2 coordinates given, 3 expected"),
+            (vec![0.5, 1.5, 0.5], 0.1, "each in [0, 1]"),
+            (vec![0.5; 3], 0.0, "(0, 1]"),
+            (vec![0.5; 3], f64::NAN, "(0, 1]"),
+        ] {
             let bad = Cmaes {
                 start: Some(Start { mean, sigma }),
                 ..Cmaes::default()
@@ -880,14 +886,5 @@ mod tests {
             let e = bad.init(&bounds).unwrap_err().to_string();
             assert!(e.contains(what), "{e}");
         }
-        let bad = Cmaes {
-            start: Some(Start {
-                mean: vec![0.5; 3],
-                sigma: 0.0,
-            }),
-            ..Cmaes::default()
-        };
-        let e = bad.init(&bounds).unwrap_err().to_string();
-        assert!(e.contains("(0, 1]"), "{e}");
     }
 }
