@@ -36,7 +36,7 @@ pub fn unit(x: f64) -> f64 {
     y.clamp(lb, ub)
 }
 
-/// A genotype coordinate that [`unit`] maps onto `u` in [0, 1]: `u` itself on the linear
+/// A genotype coordinate that [`unit()`] maps onto `u` in [0, 1]: `u` itself on the linear
 /// part, the inverse of the quadratic in the margins (the one inside [-al, 1 + au]).
 pub fn genotype(u: f64) -> f64 {
     let u = u.clamp(0.0, 1.0);
