@@ -320,6 +320,12 @@ impl Cmaes {
         }
     }
 
+    /// Whether the batch asked now (or told now) also holds the known start's own point: the
+    /// first generation of the first run of a known start.
+    fn scores_start(&self, st: &CmaesState) -> bool {
+        self.start.is_some() && st.restart == 0 && st.generation == 0
+    }
+
     /// The coordinates of each covariance block, blocks in order of their first coordinate.
     fn groups(&self, st: &CmaesState) -> Vec<Vec<usize>> {
         let n = st.n;
@@ -524,6 +530,13 @@ impl Optimizer for Cmaes {
             genes.push(to_genes(&x, bounds));
             asked.push(x);
         }
+        // The first batch of a known start also scores the start itself, after the lambda
+        // samples, so the run's best is never worse than the controller it started from (as
+        // the GA's seeded individual guarantees). It takes no part in the update: in the
+        // recombination a zero step would pull the mean back to the start.
+        if self.scores_start(st) {
+            genes.push(to_genes(&st.mean, bounds));
+        }
         st.asked = asked;
         Ask::fresh(genes)
     }
@@ -536,12 +549,17 @@ impl Optimizer for Cmaes {
         _bounds: &Bounds,
     ) -> anyhow::Result<()> {
         let n = st.n;
+        let (mut genes, mut fitness) = (genes, fitness);
+        let asked_len = st.asked.len() + usize::from(self.scores_start(st));
         anyhow::ensure!(
-            fitness.len() == st.asked.len() && genes.len() == st.asked.len(),
+            fitness.len() == asked_len && genes.len() == asked_len,
             "CMA-ES was told {} scores for {} points asked",
             fitness.len(),
-            st.asked.len()
+            asked_len
         );
+        // The known start's own score went to the run's best; the update sees the samples.
+        genes.truncate(st.asked.len());
+        fitness.truncate(st.asked.len());
         let p = Params::new(n, st.lambda, self.active);
         let mut order: Vec<usize> = (0..fitness.len()).collect();
         order.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
@@ -611,11 +629,15 @@ impl Optimizer for Cmaes {
                 for (j, v) in zw.iter().enumerate() {
                     z2[block_of[j]] += v * v;
                 }
+                // A zero step says nothing about the shape (and would divide by zero).
                 let coef = (0..nb)
                     .map(|q| {
+                        if z2[q] == 0.0 {
+                            return 0.0;
+                        }
                         rates[q].negative_weights.get(r).copied().unwrap_or(0.0)
                             * groups[q].len() as f64
-                            / z2[q].max(f64::MIN_POSITIVE)
+                            / z2[q]
                     })
                     .collect();
                 (coef, y)
@@ -867,9 +889,48 @@ mod tests {
         for (m, u) in st.mean.iter().zip([0.2, 0.99, 0.0]) {
             assert!((transform::unit(*m) - u).abs() < 1e-12);
         }
+        // The first batch also scores the start itself (one point after the lambda
+        // samples); the next one samples only. The samples and the update are those of a
+        // run that does not score the start.
+        let mut rng = rng_from_seed(1);
+        let ask = cm.ask(&mut st, &bounds, &mut rng);
+        assert_eq!(ask.genes.len(), st.lambda + 1);
+        let last = ask.genes.last().unwrap().clone();
+        for (g, u) in last.iter().zip([0.2, 0.99, 0.0]) {
+            assert!((g - u).abs() < 1e-12, "{last:?}");
+        }
+        let (mut twin, mut twin_rng) = (cm.init(&bounds).unwrap(), rng_from_seed(1));
+        let twin_ask = {
+            let plain = Cmaes {
+                start: None,
+                ..cm.clone()
+            };
+            let a = plain.ask(&mut twin, &bounds, &mut twin_rng);
+            let fit = a
+                .genes
+                .iter()
+                .map(|x| Fitness::new(x.iter().map(|v| (v - 0.3).powi(2)).sum(), false))
+                .collect();
+            plain
+                .tell(&mut twin, a.genes.clone(), fit, &bounds)
+                .unwrap();
+            a
+        };
+        assert_eq!(&ask.genes[..st.lambda], &twin_ask.genes[..]);
+        let score = |x: &Vec<f64>| Fitness::new(x.iter().map(|v| (v - 0.3).powi(2)).sum(), false);
+        let fit: Vec<Fitness> = ask.genes.iter().map(score).collect();
+        cm.tell(&mut st, ask.genes, fit, &bounds).unwrap();
+        assert_eq!(
+            (&st.mean, &st.cov, st.sigma),
+            (&twin.mean, &twin.cov, twin.sigma)
+        );
+        let again = cm.ask(&mut st, &bounds, &mut rng);
+        assert_eq!(again.genes.len(), st.lambda);
+        assert!(again.genes.iter().all(|g| *g != last));
+        let fit: Vec<Fitness> = again.genes.iter().map(score).collect();
+        cm.tell(&mut st, again.genes, fit, &bounds).unwrap();
         // The restarts start blank, with sigma0.
         st.pending = Some(StopReason::TolFun);
-        let mut rng = rng_from_seed(1);
         cm.ask(&mut st, &bounds, &mut rng);
         assert_eq!((st.restart, st.sigma), (1, cm.sigma0));
         // A start of the wrong length, outside the box, or with a step outside (0, 1].
