@@ -212,7 +212,7 @@ pub struct TuneConfig {
     /// (GA and NSGA-II), or make them CMA-ES's first mean (with step `cmaes_gains_sigma0`).
     /// On by default: a known, settled controller (the paper's, unless the config or
     /// `--gains` says otherwise) is what a flyable search needs to start from, and elitism
-    /// keeps the result no worse than it (CMA-ES keeps its best so far). The paper's method starts from random
+    /// keeps the result no worse than it (CMA-ES scores the start point in its first batch). The paper's method starts from random
     /// individuals (`configs/paper-*.toml` turn it off).
     pub include_config_gains: bool,
     /// Give individuals whose tuned loops fail Theorem 1 (Routh-Hurwitz on the linearised

@@ -305,7 +305,9 @@ fn cmaes_with_an_evaluation_budget_runs_end_to_end() {
     let j: serde_json::Value =
         serde_json::from_str(&std::fs::read_to_string(d.join("summary.json")).unwrap()).unwrap();
     assert_eq!(j["optimizer"], "cmaes");
-    assert_eq!(j["evaluations"], 32);
+    // 17 (16 samples and the config's gains, include_config_gains) + 16; a third batch
+    // would pass 40.
+    assert_eq!(j["evaluations"], 33);
     let _ = std::fs::remove_dir_all(d);
 }
 

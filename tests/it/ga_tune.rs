@@ -450,7 +450,8 @@ fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
     assert_eq!(r.reason, TerminationReason::MaxEvaluations);
     assert_eq!(r.state.generation, 2);
     assert!(r.state.evaluations <= 70 && r.state.evaluations + 22 > 70);
-    // CMA-ES, population 16: six batches (96), the seventh would pass 100.
+    // CMA-ES, population 16: six batches, the first also scoring the config's gains
+    // (include_config_gains): 17 + 5 x 16 = 97; the seventh would pass 100.
     let c = cfg(&[
         "tune.optimizer=\"cmaes\"",
         "tune.generations=100",
@@ -460,13 +461,13 @@ fn max_evaluations_stops_before_a_batch_that_could_pass_it() {
     let e = tmp("maxev-cm");
     let r = tune(&c, &e);
     assert_eq!(r.reason, TerminationReason::MaxEvaluations);
-    assert_eq!(r.state.evaluations, 96);
+    assert_eq!(r.state.evaluations, 97);
     let summary: serde_json::Value = serde_json::from_str(&read(&e, files::SUMMARY)).unwrap();
     assert_eq!(summary["termination"], "max-evaluations");
     assert_eq!(summary["optimizer"], "cmaes");
     assert_eq!(summary["optimizer_state"]["population"], 16);
     let hist = read(&e, files::HISTORY);
-    assert!(hist.lines().last().unwrap().ends_with(",96"), "{hist}");
+    assert!(hist.lines().last().unwrap().ends_with(",97"), "{hist}");
     remove_dirs([d, e]);
 }
 
