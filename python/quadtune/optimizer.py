@@ -120,7 +120,12 @@ class Optimizer:
         return json.loads(self._o.summary_json())
 
     def ask(self) -> np.ndarray:
-        """The next batch, an (N, n) float64 array."""
+        """The next batch, an (N, n) float64 array.
+
+        N is the population, except CMA-ES's first batch from a problem whose configuration
+        sets ``tune.include_config_gains``: it also holds the configuration's gains (its last
+        row), as the CLI's run does.
+        """
         return self._o.ask()
 
     def known(self) -> Tuple[np.ndarray, np.ndarray]:
