@@ -141,15 +141,35 @@ fn reading_at_time(
     best.is_finite().then_some((best, running))
 }
 
-/// `median [min-max]` of the values, or `-` when there are none.
-fn summary(values: &[f64]) -> String {
+/// One tuning run in `dir` on a fresh evaluator; the run files are removed afterwards.
+fn tune_in(
+    cfg: &Config,
+    dir: &std::path::Path,
+    backend: Backend,
+    threads: usize,
+) -> anyhow::Result<quadtune::tuning::Outcome> {
+    let evaluator = make_evaluator(backend, threads)?;
+    let out = quadtune::tuning::run_with(cfg, dir, None, None, Vec::new(), evaluator);
+    let _ = std::fs::remove_dir_all(dir);
+    out
+}
+
+/// (median, min, max) of the values, None when there are none.
+fn spread(values: &[f64]) -> Option<(f64, f64, f64)> {
     if values.is_empty() {
-        return "-".into();
+        return None;
     }
     let mut v = values.to_vec();
     let lo = v.iter().cloned().fold(f64::INFINITY, f64::min);
     let hi = v.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
-    format!("{:.3} [{lo:.3}-{hi:.3}]", median(&mut v))
+    Some((median(&mut v), lo, hi))
+}
+
+/// `median [min-max]` of the values, or `-` when there are none.
+fn summary(values: &[f64]) -> String {
+    spread(values).map_or("-".into(), |(m, lo, hi)| {
+        format!("{m:.3} [{lo:.3}-{hi:.3}]")
+    })
 }
 
 fn median(v: &mut [f64]) -> f64 {
@@ -254,12 +274,9 @@ fn main() -> anyhow::Result<()> {
                 std::process::id(),
                 set.name
             ));
-            let evaluator = make_evaluator(backend, threads).map_err(|e| anyhow::anyhow!("{e}"))?;
             let t0 = Instant::now();
-            let out = quadtune::tuning::run_with(&cfg, &dir, None, None, Vec::new(), evaluator);
+            let out = tune_in(&cfg, &dir, backend, threads)?;
             let wall_s = t0.elapsed().as_secs_f64();
-            let _ = std::fs::remove_dir_all(&dir);
-            let out = out?;
             let h = &out.state.history;
             let readings = budgets
                 .iter()
@@ -284,13 +301,7 @@ fn main() -> anyhow::Result<()> {
                     let mut tc = cfg.clone();
                     tc.tune.max_evaluations = 0;
                     tc.tune.time_budget_s = longest;
-                    let evaluator =
-                        make_evaluator(backend, threads).map_err(|e| anyhow::anyhow!("{e}"))?;
-                    let tdir = dir.with_extension("timed");
-                    let out =
-                        quadtune::tuning::run_with(&tc, &tdir, None, None, Vec::new(), evaluator);
-                    let _ = std::fs::remove_dir_all(&tdir);
-                    let out = out?;
+                    let out = tune_in(&tc, &dir.with_extension("timed"), backend, threads)?;
                     let full = out.reason == TerminationReason::TimeBudget;
                     times
                         .iter()
@@ -357,10 +368,9 @@ fn main() -> anyhow::Result<()> {
                 println!("| {} | {b} | 0 | - | - | - |", set.name);
                 continue;
             }
-            let mut opi: Vec<f64> = got.iter().map(|g| g.0).collect();
+            let opi: Vec<f64> = got.iter().map(|g| g.0).collect();
             let mut tm: Vec<f64> = got.iter().map(|g| g.1).collect();
-            let lo = opi.iter().cloned().fold(f64::INFINITY, f64::min);
-            let hi = opi.iter().cloned().fold(f64::NEG_INFINITY, f64::max);
+            let (mid, lo, hi) = spread(&opi).expect("got is not empty");
             let used = got.iter().map(|g| g.2).min().unwrap_or(0);
             println!(
                 "| {} | {b}{} | {} | {:.4} | {:.4}-{:.4} | {:.1} |",
@@ -371,7 +381,7 @@ fn main() -> anyhow::Result<()> {
                     String::new()
                 },
                 got.len(),
-                median(&mut opi),
+                mid,
                 lo,
                 hi,
                 median(&mut tm)
