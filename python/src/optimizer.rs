@@ -109,7 +109,8 @@ pub struct Optimizer {
 
 /// The optimiser of a configuration: that of a tuning run over the problem's genes, or
 /// (custom bounds) the same without the config's gains as a starting point and, for
-/// CMA-ES, with one full covariance (the per-loop blocks belong to the controller's genes).
+/// CMA-ES, with one full covariance and so one step size (the per-loop blocks belong to the
+/// controller's genes).
 fn build(cfg: &Config, from_problem: bool) -> AnyOptimizer {
     let map = GenomeMap::new(cfg);
     let mut opt = optimizer(cfg, &map);

@@ -9,7 +9,8 @@
 //! edge) and checks that the error names the key exactly when the table says it should.
 
 use super::tune_section::{
-    CmaesCovariance, CrossoverKind, MutationKind, Objective, OptimizerKind, TargetController,
+    CmaesCovariance, CmaesStepSize, CrossoverKind, MutationKind, Objective, OptimizerKind,
+    TargetController,
 };
 use super::Config;
 use crate::choice::Choice;
@@ -380,6 +381,7 @@ pub const SECTIONS: &[Section] = &[
             key("cmaes_sigma0", num(iv(Open(0.0), Closed(1.0), "")), "CMA-ES initial step size as a fraction of each gene's bound width."),
             key("cmaes_gains_sigma0", num(iv(Open(0.0), Closed(1.0), "")), "CMA-ES initial step size (fraction of each gene's bound width) when include_config_gains puts the first mean at [gains]."),
             key("cmaes_covariance", Allowed::OneOf(names::<CmaesCovariance>), "CMA-ES covariance: per-loop (one block per controller loop, each learning at its own dimension's rates) or full (one matrix over every gene)."),
+            key("cmaes_step_size", Allowed::OneOf(names::<CmaesStepSize>), "CMA-ES step sizes: per-block (one per covariance block, each adapted at its block's dimension) or shared (one over every gene)."),
             key("cmaes_restarts", Allowed::Integer(iv(Closed(0.0), Closed(30.0), "")), "CMA-ES restarts after the first run."),
             key("cmaes_active", Allowed::Bool, "CMA-ES active covariance update (negative weights for the worst half); false: positive weights only."),
             key("bounds", Allowed::Rule { text: "a table of `gene = [lo, hi]` (every tuned loop) or `loop = { gene = [lo, hi] }` (one loop); lo <= hi, finite, gains >= 0, mu and alpha > 0", breaking: &["{k11=[-1.0, 1.0]}", "{k11=[2.0, 1.0]}", "{z={k11=[-1.0, 0.0]}}", "{mu1=[0.0, 1.0]}", "{no_such_gene=[0.0, 1.0]}", "{no_such_loop={k11=[0.0, 1.0]}}"] }, "Bounds replacing the built-in ones (which bracket the paper's Tables 4-5); genes.csv in a run directory lists them all."),

@@ -125,6 +125,22 @@ pub enum CmaesCovariance {
 
 choice!(CmaesCovariance, "cmaes_covariance", { PerLoop => "per-loop", Full => "full" });
 
+/// CMA-ES's step sizes (`tune.cmaes_step_size`).
+#[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
+#[serde(rename_all = "kebab-case")]
+pub enum CmaesStepSize {
+    /// One step size per covariance block, each adapted by its own cumulative step-size
+    /// adaptation at its block's dimension: a loop that has converged shrinks its step while
+    /// another keeps searching. With `cmaes_covariance = "full"` there is one block, so one
+    /// step size.
+    #[default]
+    PerBlock,
+    /// One step size over every gene (Hansen's CMA-ES as it stands).
+    Shared,
+}
+
+choice!(CmaesStepSize, "cmaes_step_size", { PerBlock => "per-block", Shared => "shared" });
+
 /// The `[tune]` section of the configuration.
 #[derive(Debug, Clone, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
@@ -199,6 +215,8 @@ pub struct TuneConfig {
     pub cmaes_gains_sigma0: f64,
     /// CMA-ES's covariance: per loop (the default) or full.
     pub cmaes_covariance: CmaesCovariance,
+    /// CMA-ES's step sizes: one per covariance block (the default) or one shared.
+    pub cmaes_step_size: CmaesStepSize,
     /// CMA-ES restarts after the first run (0: none).
     pub cmaes_restarts: u32,
     /// CMA-ES active covariance update (negative weights for the worst half; pycma's
@@ -263,6 +281,7 @@ impl Default for TuneConfig {
             cmaes_sigma0: 0.25,
             cmaes_gains_sigma0: 0.25,
             cmaes_covariance: CmaesCovariance::PerLoop,
+            cmaes_step_size: CmaesStepSize::PerBlock,
             cmaes_restarts: 9,
             cmaes_active: true,
             bounds: BTreeMap::new(),

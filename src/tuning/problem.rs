@@ -2,8 +2,8 @@
 //! optimisers and stop criteria built from `[tune]`.
 
 use crate::config::tune_section::{
-    CmaesCovariance, CrossoverKind, GeneSpec, MutationKind, Objective, OptimizerKind,
-    TargetController, TuneConfig,
+    CmaesCovariance, CmaesStepSize, CrossoverKind, GeneSpec, MutationKind, Objective,
+    OptimizerKind, TargetController, TuneConfig,
 };
 use crate::config::Config;
 use crate::evaluator::{Evaluator, Genome};
@@ -398,6 +398,7 @@ pub fn cmaes(cfg: &Config, map: &GenomeMap) -> Cmaes {
         max_restarts: t.cmaes_restarts,
         active: t.cmaes_active,
         blocks,
+        per_block_sigma: t.cmaes_step_size == CmaesStepSize::PerBlock,
         ..Cmaes::default()
     }
 }

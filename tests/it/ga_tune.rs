@@ -370,6 +370,7 @@ fn bad_input_names_the_field() {
         ("tune.cmaes_gains_sigma0=0.0", "tune.cmaes_gains_sigma0 = 0"),
         ("tune.cmaes_gains_sigma0=1.5", "(0, 1]"),
         ("tune.cmaes_covariance=\"diagonal\"", "cmaes_covariance"),
+        ("tune.cmaes_step_size=\"per-gene\"", "cmaes_step_size"),
     ] {
         let e = err(set);
         assert!(
@@ -626,10 +627,17 @@ fn the_default_search_starts_from_the_config_gains() {
 }
 
 #[test]
-fn the_cmaes_of_a_config_has_one_block_per_loop_and_starts_at_its_gains() {
+fn the_cmaes_of_a_config_has_a_block_and_a_step_size_per_loop_and_starts_at_its_gains() {
     let c = cfg(&["tune.optimizer=\"cmaes\""]);
     let map = GenomeMap::new(&c);
     let cm = tuning::problem::cmaes(&c, &map);
+    // A step size per block by default; "shared" gives one.
+    assert!(cm.per_block_sigma);
+    let shared = cfg(&[
+        "tune.optimizer=\"cmaes\"",
+        "tune.cmaes_step_size=\"shared\"",
+    ]);
+    assert!(!tuning::problem::cmaes(&shared, &GenomeMap::new(&shared)).per_block_sigma);
     // One block id per gene, the loop's: 6 blocks of 12.
     assert_eq!(cm.blocks.len(), 72);
     for l in 0..6 {

@@ -14,6 +14,12 @@
 //! `SymmetricEigen`) every `1 / ((c1 + cmu) n 10)` generations. pycma's stop criteria end a
 //! restart ([`StopReason`]); the next restart doubles the population and draws its mean
 //! uniformly in the box, until `max_restarts` are spent.
+//!
+//! Two departures from the tutorial, both off by default here and on in the tuner's
+//! configuration (docs/design/tuning-quality.md measures them): a block-diagonal covariance
+//! ([`Cmaes::blocks`], one block per controller loop), and a step size per block
+//! ([`Cmaes::per_block_sigma`]), each adapted by cumulative step-size adaptation on its own
+//! part of the evolution path at its block's dimension.
 
 pub mod transform;
 
@@ -54,6 +60,9 @@ pub struct Cmaes {
     /// learning rates of its dimension (Hansen's Table 1 for n = the block's size), while the
     /// mean and the step size are shared.
     pub blocks: Vec<usize>,
+    /// One step size per covariance block, each adapted by its own cumulative step-size
+    /// adaptation at its block's dimension (false: one shared step size).
+    pub per_block_sigma: bool,
     /// A known start for the first run (None: the centre of the box with step `sigma0`);
     /// the restarts start blank.
     pub start: Option<Start>,
@@ -74,6 +83,7 @@ impl Default for Cmaes {
             tolconditioncov: 1e14,
             tolupsigma: 1e20,
             blocks: Vec::new(),
+            per_block_sigma: false,
             start: None,
         }
     }
@@ -149,6 +159,10 @@ pub struct CmaesState {
     pub lambda: usize,
     pub mean: Vec<f64>,
     pub sigma: f64,
+    /// Each coordinate's factor on `sigma` (empty: 1 everywhere): with a step size per
+    /// covariance block, block q's coordinates step by sigma * block_scale[i].
+    #[serde(default)]
+    pub block_scale: Vec<f64>,
     pub cov: Vec<f64>,
     /// Eigenvectors (columns) and square roots of the eigenvalues of `cov`.
     pub eig_vectors: Vec<f64>,
@@ -257,11 +271,34 @@ pub const MAX_STD: f64 = 1.0 / 3.0;
 /// (3.6 by generation 40) and the cap kept shrinking C under it, generation after generation.
 /// Capping sigma keeps the shape C has learnt and stops the growth where the box ends: median
 /// best OPI 0.46 against 0.55 after 163,840 evaluations (seeds 1-3, default case; README).
-fn cap_sigma(st: &mut CmaesState) {
+fn cap_sigma(st: &mut CmaesState, groups: &[Vec<usize>]) {
     let n = st.n;
-    let widest = (0..n).map(|i| st.cov[i * n + i].sqrt()).fold(0.0, f64::max);
-    if st.sigma * widest > MAX_STD {
-        st.sigma = MAX_STD / widest;
+    let widest = |g: &[usize]| {
+        g.iter()
+            .map(|&i| st.cov[i * n + i].sqrt())
+            .fold(0.0, f64::max)
+    };
+    if st.block_scale.is_empty() {
+        let w = widest(&(0..n).collect::<Vec<_>>());
+        if st.sigma * w > MAX_STD {
+            st.sigma = MAX_STD / w;
+        }
+        return;
+    }
+    for g in groups {
+        let w = st.sigma * st.block_scale[g[0]] * widest(g);
+        if w > MAX_STD {
+            for &i in g {
+                st.block_scale[i] *= MAX_STD / w;
+            }
+        }
+    }
+}
+
+impl CmaesState {
+    /// Coordinate i's step size.
+    fn step(&self, i: usize) -> f64 {
+        self.sigma * self.block_scale.get(i).copied().unwrap_or(1.0)
     }
 }
 
@@ -301,6 +338,11 @@ impl Cmaes {
             lambda,
             mean,
             sigma: self.sigma0,
+            block_scale: if self.block_steps() {
+                vec![1.0; n]
+            } else {
+                Vec::new()
+            },
             cov,
             eig_vectors: ev,
             eig_sqrt: vec![1.0; n],
@@ -318,6 +360,10 @@ impl Cmaes {
             pending: None,
             restarts: Vec::new(),
         }
+    }
+
+    fn block_steps(&self) -> bool {
+        self.per_block_sigma && !self.blocks.is_empty()
     }
 
     /// Whether the batch asked now (or told now) also holds the known start's own point: the
@@ -402,7 +448,7 @@ impl Cmaes {
             }
         }
         let diag = |i: usize| st.cov[i * n + i].max(0.0).sqrt();
-        if (0..n).all(|i| st.sigma * st.pc[i].abs().max(diag(i)) < self.tolx) {
+        if (0..n).all(|i| st.step(i) * st.pc[i].abs().max(diag(i)) < self.tolx) {
             return Some(StopReason::TolX);
         }
         let (dmin, dmax) = range(st.eig_sqrt.iter().copied());
@@ -410,11 +456,13 @@ impl Cmaes {
             return Some(StopReason::ConditionCov);
         }
         let axis = g % n;
-        let shift = 0.1 * st.sigma * st.eig_sqrt[axis];
-        if (0..n).all(|i| st.mean[i] == st.mean[i] + shift * st.eig_vectors[i * n + axis]) {
+        let shift = 0.1 * st.eig_sqrt[axis];
+        if (0..n)
+            .all(|i| st.mean[i] == st.mean[i] + shift * st.step(i) * st.eig_vectors[i * n + axis])
+        {
             return Some(StopReason::NoEffectAxis);
         }
-        if (0..n).any(|i| st.mean[i] == st.mean[i] + 0.2 * st.sigma * diag(i)) {
+        if (0..n).any(|i| st.mean[i] == st.mean[i] + 0.2 * st.step(i) * diag(i)) {
             return Some(StopReason::NoEffectCoord);
         }
         if st.sigma / self.sigma0 > self.tolupsigma * dmax {
@@ -524,7 +572,7 @@ impl Optimizer for Cmaes {
                 .map(|i| {
                     let row = &st.eig_vectors[i * n..(i + 1) * n];
                     let y: f64 = row.iter().zip(&z).map(|(b, d)| b * d).sum();
-                    st.mean[i] + st.sigma * y
+                    st.mean[i] + st.step(i) * y
                 })
                 .collect();
             genes.push(to_genes(&x, bounds));
@@ -566,15 +614,15 @@ impl Optimizer for Cmaes {
         let asked = std::mem::take(&mut st.asked);
         let old = st.mean.clone();
         // Recombination: the new mean and the weighted steps y_i = (x_i - m) / sigma.
-        let sigma = st.sigma;
+        let scale: Vec<f64> = (0..n).map(|i| st.step(i)).collect();
         let step =
-            |k: usize| -> Vec<f64> { (0..n).map(|i| (asked[k][i] - old[i]) / sigma).collect() };
+            |k: usize| -> Vec<f64> { (0..n).map(|i| (asked[k][i] - old[i]) / scale[i]).collect() };
         let ys: Vec<Vec<f64>> = order[..p.mu].iter().map(|&k| step(k)).collect();
         let yw: Vec<f64> = (0..n)
             .map(|i| p.weights.iter().zip(&ys).map(|(w, y)| w * y[i]).sum())
             .collect();
         for i in 0..n {
-            st.mean[i] = old[i] + st.sigma * yw[i];
+            st.mean[i] = old[i] + scale[i] * yw[i];
         }
         // C^{-1/2} y_w = B D^{-1} B^T y_w.
         let b = &st.eig_vectors;
@@ -582,15 +630,6 @@ impl Optimizer for Cmaes {
         let cinv_y: Vec<f64> = (0..n)
             .map(|i| (0..n).map(|j| b[i * n + j] * bt_y[j]).sum())
             .collect();
-        let csn = (p.cs * (2.0 - p.cs) * p.mueff).sqrt();
-        for (ps, c) in st.ps.iter_mut().zip(&cinv_y) {
-            *ps = (1.0 - p.cs) * *ps + csn * c;
-        }
-        let ps_norm = st.ps.iter().map(|v| v * v).sum::<f64>().sqrt();
-        let g1 = (st.generation + 1) as f64;
-        let hsig = ps_norm / (1.0 - (1.0 - p.cs).powf(2.0 * g1)).sqrt() / p.chi_n
-            < 1.4 + 2.0 / (n as f64 + 1.0);
-        let h = if hsig { 1.0 } else { 0.0 };
         // The covariance's learning rates per block (one block of n: Table 1 as it stands).
         let groups = self.groups(st);
         let mut block_of = vec![0usize; n];
@@ -609,10 +648,33 @@ impl Optimizer for Cmaes {
                 }
             })
             .collect();
+        let g1 = (st.generation + 1) as f64;
+        // Cumulation for the step size: one path over every coordinate, or with a step size
+        // per block, each block's part of the path at its block's rates; h_sig per path.
+        let paths: Vec<(Vec<usize>, &Params)> = if st.block_scale.is_empty() {
+            vec![((0..n).collect(), &p)]
+        } else {
+            groups.iter().cloned().zip(rates.iter()).collect()
+        };
+        let mut h_of = vec![0.0; n];
+        let mut path_norms = Vec::with_capacity(paths.len());
+        for (g, r) in &paths {
+            let csn = (r.cs * (2.0 - r.cs) * r.mueff).sqrt();
+            for &i in g {
+                st.ps[i] = (1.0 - r.cs) * st.ps[i] + csn * cinv_y[i];
+            }
+            let norm = g.iter().map(|&i| st.ps[i] * st.ps[i]).sum::<f64>().sqrt();
+            let hsig = norm / (1.0 - (1.0 - r.cs).powf(2.0 * g1)).sqrt() / r.chi_n
+                < 1.4 + 2.0 / (g.len() as f64 + 1.0);
+            for &i in g {
+                h_of[i] = if hsig { 1.0 } else { 0.0 };
+            }
+            path_norms.push(norm);
+        }
         for (i, (pc, y)) in st.pc.iter_mut().zip(&yw).enumerate() {
             let r = &rates[block_of[i]];
             let ccn = (r.cc * (2.0 - r.cc) * r.mueff).sqrt();
-            *pc = (1.0 - r.cc) * *pc + h * ccn * y;
+            *pc = (1.0 - r.cc) * *pc + h_of[i] * ccn * y;
         }
         // The active update's steps (ranks mu+1..): each scaled to the Mahalanobis length
         // sqrt(n) (eq. 46's w_i n / |C^{-1/2} y_i|^2), so a long failed step cannot shrink
@@ -646,7 +708,9 @@ impl Optimizer for Cmaes {
         // Rank-one and rank-mu updates (eq. 47), within each block.
         let keeps: Vec<f64> = rates
             .iter()
-            .map(|r| {
+            .zip(&groups)
+            .map(|(r, g)| {
+                let h = h_of[g[0]];
                 let weight_sum = 1.0 + r.negative_weights.iter().sum::<f64>();
                 1.0 - r.c1 - r.cmu * weight_sum + (1.0 - h) * r.c1 * r.cc * (2.0 - r.cc)
             })
@@ -671,10 +735,17 @@ impl Optimizer for Cmaes {
             }
         }
         // Cumulative step-size adaptation (the exponent capped at 1, as pycma does).
-        st.sigma *= ((p.cs / p.damps) * (ps_norm / p.chi_n - 1.0))
-            .min(1.0)
-            .exp();
-        cap_sigma(st);
+        for ((g, r), norm) in paths.iter().zip(&path_norms) {
+            let factor = ((r.cs / r.damps) * (norm / r.chi_n - 1.0)).min(1.0).exp();
+            if st.block_scale.is_empty() {
+                st.sigma *= factor;
+            } else {
+                for &i in g {
+                    st.block_scale[i] *= factor;
+                }
+            }
+        }
+        cap_sigma(st, &groups);
         st.generation += 1;
         st.evaluations += fitness.len() as u64;
         let sorted: Vec<f64> = order.iter().map(|&k| fitness[k].value).collect();
@@ -751,6 +822,11 @@ impl Optimizer for Cmaes {
             "restart": st.restart,
             "population": st.lambda,
             "sigma": st.sigma,
+            "block_sigmas": self
+                .groups(st)
+                .iter()
+                .map(|g| st.step(g[0]))
+                .collect::<Vec<f64>>(),
             "generation_in_restart": st.generation,
             "condition": (range(st.eig_sqrt.iter().copied()).1
                 / range(st.eig_sqrt.iter().copied()).0).powi(2),
@@ -768,11 +844,24 @@ impl Optimizer for Cmaes {
             && st.eig_sqrt.len() == n
             && st.pc.len() == n
             && st.ps.len() == n
-            && st.last_genes.len() == st.last_fitness.len();
+            && st.last_genes.len() == st.last_fitness.len()
+            && (st.block_scale.is_empty() || st.block_scale.len() == n);
         if !ok {
             return Err(
                 format!("the CMA-ES state does not have the configuration's {n} genes").into(),
             );
+        }
+        if st.block_scale.is_empty() == self.block_steps() {
+            let (state, config) = if self.block_steps() {
+                ("one shared", "one per covariance block")
+            } else {
+                ("one per covariance block", "one shared")
+            };
+            return Err(format!(
+                "the CMA-ES state has {state} step size, the configuration {config} \
+                 (tune.cmaes_step_size)"
+            )
+            .into());
         }
         if st.restart == 0 && st.lambda != self.first_lambda(n) {
             return Err(format!(
@@ -856,6 +945,88 @@ mod tests {
         );
         assert_eq!(a.cov, b.cov);
         assert_eq!(a.mean, b.mean);
+    }
+
+    /// Runs `g` generations of `cm` on `f`, or fewer if the first run stops.
+    fn run_on(cm: &Cmaes, f: impl Fn(&[f64]) -> f64, g: usize, seed: u64) -> CmaesState {
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
+        let mut rng = rng_from_seed(seed);
+        let mut st = cm.init(&bounds).unwrap();
+        for _ in 0..g {
+            let ask = cm.ask(&mut st, &bounds, &mut rng);
+            let fit = ask
+                .genes
+                .iter()
+                .map(|x| Fitness::new(f(x), false))
+                .collect();
+            cm.tell(&mut st, ask.genes, fit, &bounds).unwrap();
+            if st.pending.is_some() {
+                break;
+            }
+        }
+        st
+    }
+
+    #[test]
+    fn each_block_adapts_its_own_step_size() {
+        // Block 0 (x0, x1) decides the value; block 1 (x2, x3) is flat. Its own step size
+        // lets block 0 converge while block 1's step does not shrink with it.
+        let sphere01 = |x: &[f64]| (x[0] - 0.3).powi(2) + (x[1] - 0.6).powi(2);
+        let per_block = Cmaes {
+            blocks: vec![0, 0, 1, 1],
+            per_block_sigma: true,
+            max_restarts: 0,
+            ..Cmaes::default()
+        };
+        let st = run_on(&per_block, sphere01, 200, 3);
+        let (s0, s2) = (st.step(0), st.step(2));
+        assert_eq!(st.step(0), st.step(1));
+        assert_eq!(st.step(2), st.step(3));
+        assert_eq!(st.pending, Some(StopReason::TolFun));
+        assert!(s0 < 1e-4 && s2 > 100.0 * s0, "block steps {s0} and {s2}");
+        // A shared step size shrinks both blocks together.
+        let shared = Cmaes {
+            per_block_sigma: false,
+            ..per_block.clone()
+        };
+        let st = run_on(&shared, sphere01, 200, 3);
+        assert!(st.block_scale.is_empty());
+        assert_eq!(st.step(0), st.step(2));
+        // Each block's widest deviation stays within MAX_STD (a flat function grows the steps).
+        let st = run_on(&per_block, |_| 1.0, 40, 4);
+        for i in 0..4 {
+            let sd = st.step(i) * st.cov[i * 4 + i].sqrt();
+            assert!(sd <= MAX_STD * (1.0 + 1e-12), "coordinate {i}: {sd}");
+        }
+        // Without blocks there is one block, and the run is the shared-step CMA-ES's.
+        let plain = Cmaes::default();
+        let one = Cmaes {
+            per_block_sigma: true,
+            ..Cmaes::default()
+        };
+        let (a, b) = (run_on(&plain, coupled, 30, 5), run_on(&one, coupled, 30, 5));
+        assert_eq!((a.mean, a.cov, a.sigma), (b.mean, b.cov, b.sigma));
+    }
+
+    #[test]
+    fn a_state_must_match_the_configured_step_sizes() {
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
+        let per_block = Cmaes {
+            blocks: vec![0, 0, 1, 1],
+            per_block_sigma: true,
+            ..Cmaes::default()
+        };
+        let shared = Cmaes {
+            per_block_sigma: false,
+            ..per_block.clone()
+        };
+        let st = per_block.init(&bounds).unwrap();
+        assert!(per_block.check_state(&st, &bounds).is_ok());
+        let e = shared.check_state(&st, &bounds).unwrap_err().to_string();
+        assert!(e.contains("tune.cmaes_step_size"), "{e}");
+        let st = shared.init(&bounds).unwrap();
+        let e = per_block.check_state(&st, &bounds).unwrap_err().to_string();
+        assert!(e.contains("one shared step size"), "{e}");
     }
 
     #[test]
