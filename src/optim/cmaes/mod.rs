@@ -160,7 +160,7 @@ pub struct CmaesState {
     pub mean: Vec<f64>,
     pub sigma: f64,
     /// Each coordinate's factor on `sigma` (empty: 1 everywhere): with a step size per
-    /// covariance block, block q's coordinates step by sigma * block_scale[i].
+    /// covariance block, block q's coordinates step by `sigma * block_scale[i]`.
     #[serde(default)]
     pub block_scale: Vec<f64>,
     pub cov: Vec<f64>,
