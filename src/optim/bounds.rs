@@ -82,6 +82,23 @@ impl Bounds {
                 .all(|(i, &g)| g >= self.lo[i] && g <= self.hi[i])
     }
 
+    /// Each gene's place in its interval, in [0, 1] (clamped; 0.5 where the interval is one
+    /// point): the unit-box coordinates that CMA-ES searches in.
+    pub fn to_unit(&self, genes: &[f64]) -> Vec<f64> {
+        genes
+            .iter()
+            .enumerate()
+            .map(|(i, &g)| {
+                let w = self.width(i);
+                if w > 0.0 {
+                    ((g - self.lo[i]) / w).clamp(0.0, 1.0)
+                } else {
+                    0.5
+                }
+            })
+            .collect()
+    }
+
     /// A uniform draw inside the box.
     pub fn sample(&self, rng: &mut impl Rng) -> Vec<f64> {
         (0..self.len())
@@ -90,5 +107,25 @@ impl Bounds {
                 self.clamp(i, self.lo[i] + u * self.width(i))
             })
             .collect()
+    }
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+
+    #[test]
+    fn to_unit_places_each_gene_in_its_interval() {
+        let b = Bounds::new(vec![0.0, -2.0, 1.0, 3.0], vec![4.0, 2.0, 1.0, 5.0]).unwrap();
+        // Inside, at the ends, outside on either side (clamped), and a one-point interval.
+        assert_eq!(b.to_unit(&[1.0, -2.0, 1.0, 7.0]), vec![0.25, 0.0, 0.5, 1.0]);
+        assert_eq!(b.to_unit(&[4.0, 2.0, 0.0, -1.0]), vec![1.0, 1.0, 0.5, 0.0]);
+        // The inverse of lo + width * u inside the box.
+        let u = [0.1, 0.7, 0.3, 0.9];
+        let genes: Vec<f64> = (0..4).map(|i| b.lo(i) + b.width(i) * u[i]).collect();
+        for (i, v) in b.to_unit(&genes).iter().enumerate() {
+            let want = if b.width(i) > 0.0 { u[i] } else { 0.5 };
+            assert!((v - want).abs() < 1e-12, "gene {i}: {v} vs {want}");
+        }
     }
 }

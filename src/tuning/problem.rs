@@ -370,21 +370,8 @@ pub fn optimizer_population(t: &TuneConfig) -> usize {
 pub fn cmaes(cfg: &Config, map: &GenomeMap) -> Cmaes {
     let t = &cfg.tune;
     // A known start: the config's gains (clamped to the bounds) are the first mean.
-    let bounds = map.bounds();
     let start = t.include_config_gains.then(|| Start {
-        mean: map
-            .genes_of(&cfg.gains)
-            .iter()
-            .enumerate()
-            .map(|(i, &g)| {
-                let w = bounds.width(i);
-                if w > 0.0 {
-                    ((g - bounds.lo(i)) / w).clamp(0.0, 1.0)
-                } else {
-                    0.5
-                }
-            })
-            .collect(),
+        mean: map.bounds().to_unit(&map.genes_of(&cfg.gains)),
         sigma: t.cmaes_gains_sigma0,
     });
     let blocks = match t.cmaes_covariance {
