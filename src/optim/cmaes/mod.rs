@@ -465,7 +465,9 @@ impl Cmaes {
         if (0..n).any(|i| st.mean[i] == st.mean[i] + 0.2 * st.step(i) * diag(i)) {
             return Some(StopReason::NoEffectCoord);
         }
-        if st.sigma / self.sigma0 > self.tolupsigma * dmax {
+        // With a step size per block, the largest block's step.
+        let widest_step = (0..n).map(|i| st.step(i)).fold(0.0, f64::max);
+        if widest_step / self.sigma0 > self.tolupsigma * dmax {
             return Some(StopReason::TolUpSigma);
         }
         // pycma's tolstagnation: medians of the first and last 20 % of the last
@@ -1006,6 +1008,24 @@ mod tests {
         };
         let (a, b) = (run_on(&plain, coupled, 30, 5), run_on(&one, coupled, 30, 5));
         assert_eq!((a.mean, a.cov, a.sigma), (b.mean, b.cov, b.sigma));
+    }
+
+    #[test]
+    fn tolupsigma_sees_a_block_step_that_grew() {
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
+        let cm = Cmaes {
+            blocks: vec![0, 0, 1, 1],
+            per_block_sigma: true,
+            tolupsigma: 100.0,
+            ..Cmaes::default()
+        };
+        let p = Params::new(4, 8, true);
+        let mut st = cm.init(&bounds).unwrap();
+        assert_eq!(cm.check_stop(&st, &p, &[1.0]), None);
+        // Block 1's step 1000 times sigma0, the global sigma unchanged.
+        st.block_scale[2] = 1000.0;
+        st.block_scale[3] = 1000.0;
+        assert_eq!(cm.check_stop(&st, &p, &[1.0]), Some(StopReason::TolUpSigma));
     }
 
     #[test]
