@@ -949,6 +949,15 @@ mod tests {
         assert_eq!(a.mean, b.mean);
     }
 
+    /// Four coordinates in two covariance blocks, a step size each.
+    fn two_blocks_two_steps() -> Cmaes {
+        Cmaes {
+            blocks: vec![0, 0, 1, 1],
+            per_block_sigma: true,
+            ..Cmaes::default()
+        }
+    }
+
     /// Runs `g` generations of `cm` on `f`, or fewer if the first run stops.
     fn run_on(cm: &Cmaes, f: impl Fn(&[f64]) -> f64, g: usize, seed: u64) -> CmaesState {
         let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
@@ -975,10 +984,8 @@ mod tests {
         // lets block 0 converge while block 1's step does not shrink with it.
         let sphere01 = |x: &[f64]| (x[0] - 0.3).powi(2) + (x[1] - 0.6).powi(2);
         let per_block = Cmaes {
-            blocks: vec![0, 0, 1, 1],
-            per_block_sigma: true,
             max_restarts: 0,
-            ..Cmaes::default()
+            ..two_blocks_two_steps()
         };
         let st = run_on(&per_block, sphere01, 200, 3);
         let (s0, s2) = (st.step(0), st.step(2));
@@ -1014,10 +1021,8 @@ mod tests {
     fn tolupsigma_sees_a_block_step_that_grew() {
         let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
         let cm = Cmaes {
-            blocks: vec![0, 0, 1, 1],
-            per_block_sigma: true,
             tolupsigma: 100.0,
-            ..Cmaes::default()
+            ..two_blocks_two_steps()
         };
         let p = Params::new(4, 8, true);
         let mut st = cm.init(&bounds).unwrap();
@@ -1031,11 +1036,7 @@ mod tests {
     #[test]
     fn a_state_must_match_the_configured_step_sizes() {
         let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
-        let per_block = Cmaes {
-            blocks: vec![0, 0, 1, 1],
-            per_block_sigma: true,
-            ..Cmaes::default()
-        };
+        let per_block = two_blocks_two_steps();
         let shared = Cmaes {
             per_block_sigma: false,
             ..per_block.clone()
