@@ -35,18 +35,24 @@ def _sorted(x, s, d):
 
 
 @pytest.mark.parametrize(
-    "kind,population,extra",
-    [("ga", 10, []), ("cmaes", 6, []), ("nsga2", 8, [])],
+    "kind,population,settings",
+    [
+        ("ga", 10, {}),
+        ("cmaes", 6, {}),
+        ("cmaes", 6, {"cmaes_step_size": "shared"}),
+        ("nsga2", 8, {}),
+    ],
 )
-def test_points_equal_the_cli_run(cli, problem, tmp_path, kind, population, extra):
+def test_points_equal_the_cli_run(cli, problem, tmp_path, kind, population, settings):
     gens = 3
     out = tmp_path / "run"
+    extra = [a for k, v in settings.items() for a in ("--set", f'tune.{k}="{v}"')]
     cli(
         "tune", "--config", DEFAULT_TOML, "--set", SET[0], "--optimizer", kind,
         "--population", population, "--generations", gens, "--seed", 7,
         "--time-budget", 0, "--backend", "cpu", "--out", out, *extra,
     )
-    o = qt.Optimizer(kind, problem, seed=7, population=population)
+    o = qt.Optimizer(kind, problem, seed=7, population=population, **settings)
     for _ in range(gens + 1):
         o.tell(problem.evaluate(o.ask()))
     x, s, d = _sorted(*o.population())
@@ -150,6 +156,24 @@ def test_unknown_kind(problem):
 def test_unknown_setting_named(problem):
     with pytest.raises(ValueError, match="mutaton_rate"):
         qt.Optimizer("ga", problem, mutaton_rate=0.1)
+
+
+def test_cmaes_step_size_reaches_the_optimizer(problem):
+    # The same seed, one step size per loop against one shared: the same first batch,
+    # different points once the step sizes have adapted.
+    runs = []
+    for step_size in ("per-block", "shared"):
+        o = qt.Optimizer("cmaes", problem, seed=3, population=6, cmaes_step_size=step_size)
+        batches = []
+        for _ in range(3):
+            x = o.ask()
+            batches.append(x)
+            o.tell(problem.evaluate(x))
+        runs.append(batches)
+    assert np.array_equal(runs[0][0], runs[1][0])
+    assert not np.array_equal(runs[0][2], runs[1][2])
+    with pytest.raises(ValueError, match="cmaes_step_size"):
+        qt.Optimizer("cmaes", problem, cmaes_step_size="per-gene")
 
 
 def test_setting_out_of_range_named(problem):
