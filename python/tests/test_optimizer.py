@@ -39,7 +39,7 @@ def _sorted(x, s, d):
     [
         ("ga", 10, {}),
         ("cmaes", 6, {}),
-        ("cmaes", 6, {"cmaes_step_size": "shared"}),
+        ("cmaes", 6, {"cmaes_step_size": "per-block"}),
         ("nsga2", 8, {}),
     ],
 )
@@ -159,10 +159,10 @@ def test_unknown_setting_named(problem):
 
 
 def test_cmaes_step_size_reaches_the_optimizer(problem):
-    # The same seed, one step size per loop against one shared: the same first batch,
+    # The same seed, one step size per block against one shared: the same first batch,
     # different points once the step sizes have adapted.
     runs = []
-    for step_size in ("per-block", "shared"):
+    for step_size in ("shared", "per-block"):
         o = qt.Optimizer("cmaes", problem, seed=3, population=6, cmaes_step_size=step_size)
         batches = []
         for _ in range(3):

@@ -129,14 +129,14 @@ choice!(CmaesCovariance, "cmaes_covariance", { PerLoop => "per-loop", Full => "f
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, Serialize, Deserialize)]
 #[serde(rename_all = "kebab-case")]
 pub enum CmaesStepSize {
-    /// One step size per covariance block, each adapted by its own cumulative step-size
-    /// adaptation at its block's dimension: a loop that has converged shrinks its step while
-    /// another keeps searching. With `cmaes_covariance = "full"` there is one block, so one
-    /// step size.
-    #[default]
-    PerBlock,
     /// One step size over every gene (Hansen's CMA-ES as it stands).
+    #[default]
     Shared,
+    /// One step size per covariance block, each adapted by its own cumulative step-size
+    /// adaptation at its block's dimension. On the default case it pays at population 16 and
+    /// loses at 24 (docs/design/tuning-quality.md), so it is not the default. With
+    /// `cmaes_covariance = "full"` there is one block, so one step size.
+    PerBlock,
 }
 
 choice!(CmaesStepSize, "cmaes_step_size", { PerBlock => "per-block", Shared => "shared" });
@@ -215,7 +215,7 @@ pub struct TuneConfig {
     pub cmaes_gains_sigma0: f64,
     /// CMA-ES's covariance: per loop (the default) or full.
     pub cmaes_covariance: CmaesCovariance,
-    /// CMA-ES's step sizes: one per covariance block (the default) or one shared.
+    /// CMA-ES's step sizes: one shared (the default) or one per covariance block.
     pub cmaes_step_size: CmaesStepSize,
     /// CMA-ES restarts after the first run (0: none).
     pub cmaes_restarts: u32,
@@ -281,7 +281,7 @@ impl Default for TuneConfig {
             cmaes_sigma0: 0.25,
             cmaes_gains_sigma0: 0.25,
             cmaes_covariance: CmaesCovariance::PerLoop,
-            cmaes_step_size: CmaesStepSize::PerBlock,
+            cmaes_step_size: CmaesStepSize::Shared,
             cmaes_restarts: 9,
             cmaes_active: true,
             bounds: BTreeMap::new(),

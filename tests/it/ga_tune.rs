@@ -627,17 +627,17 @@ fn the_default_search_starts_from_the_config_gains() {
 }
 
 #[test]
-fn the_cmaes_of_a_config_has_a_block_and_a_step_size_per_loop_and_starts_at_its_gains() {
+fn the_cmaes_of_a_config_has_one_block_per_loop_and_starts_at_its_gains() {
     let c = cfg(&["tune.optimizer=\"cmaes\""]);
     let map = GenomeMap::new(&c);
     let cm = tuning::problem::cmaes(&c, &map);
-    // A step size per block by default; "shared" gives one.
-    assert!(cm.per_block_sigma);
-    let shared = cfg(&[
+    // One shared step size by default; "per-block" gives one per block.
+    assert!(!cm.per_block_sigma);
+    let per_block = cfg(&[
         "tune.optimizer=\"cmaes\"",
-        "tune.cmaes_step_size=\"shared\"",
+        "tune.cmaes_step_size=\"per-block\"",
     ]);
-    assert!(!tuning::problem::cmaes(&shared, &GenomeMap::new(&shared)).per_block_sigma);
+    assert!(tuning::problem::cmaes(&per_block, &GenomeMap::new(&per_block)).per_block_sigma);
     // One block id per gene, the loop's: 6 blocks of 12.
     assert_eq!(cm.blocks.len(), 72);
     for l in 0..6 {
