@@ -15,11 +15,11 @@
 //! restart ([`StopReason`]); the next restart doubles the population and draws its mean
 //! uniformly in the box, until `max_restarts` are spent.
 //!
-//! Two departures from the tutorial, both off by default here and on in the tuner's
-//! configuration (docs/design/tuning-quality.md measures them): a block-diagonal covariance
-//! ([`Cmaes::blocks`], one block per controller loop), and a step size per block
-//! ([`Cmaes::per_block_sigma`]), each adapted by cumulative step-size adaptation on its own
-//! part of the evolution path at its block's dimension.
+//! Two departures from the tutorial, both off by default here (docs/design/tuning-quality.md
+//! measures them): a block-diagonal covariance ([`Cmaes::blocks`]; the tuner's default, one
+//! block per controller loop), and a step size per block ([`Cmaes::per_block_sigma`]; an
+//! option of the tuner), each adapted by cumulative step-size adaptation on its own part of
+//! the evolution path at its block's dimension.
 
 pub mod transform;
 
