@@ -273,20 +273,24 @@ pub const MAX_STD: f64 = 1.0 / 3.0;
 /// best OPI 0.46 against 0.55 after 163,840 evaluations (seeds 1-3, default case; README).
 fn cap_sigma(st: &mut CmaesState, groups: &[Vec<usize>]) {
     let n = st.n;
-    let widest = |g: &[usize]| {
-        g.iter()
-            .map(|&i| st.cov[i * n + i].sqrt())
-            .fold(0.0, f64::max)
-    };
+    // Each block's widest sqrt(C_ii).
+    let widest: Vec<f64> = groups
+        .iter()
+        .map(|g| {
+            g.iter()
+                .map(|&i| st.cov[i * n + i].sqrt())
+                .fold(0.0, f64::max)
+        })
+        .collect();
     if st.block_scale.is_empty() {
-        let w = widest(&(0..n).collect::<Vec<_>>());
+        let w = widest.iter().copied().fold(0.0, f64::max);
         if st.sigma * w > MAX_STD {
             st.sigma = MAX_STD / w;
         }
         return;
     }
-    for g in groups {
-        let w = st.sigma * st.block_scale[g[0]] * widest(g);
+    for (g, wd) in groups.iter().zip(widest) {
+        let w = st.sigma * st.block_scale[g[0]] * wd;
         if w > MAX_STD {
             for &i in g {
                 st.block_scale[i] *= MAX_STD / w;
@@ -653,14 +657,15 @@ impl Optimizer for Cmaes {
         let g1 = (st.generation + 1) as f64;
         // Cumulation for the step size: one path over every coordinate, or with a step size
         // per block, each block's part of the path at its block's rates; h_sig per path.
-        let paths: Vec<(Vec<usize>, &Params)> = if st.block_scale.is_empty() {
-            vec![((0..n).collect(), &p)]
+        let every: Vec<usize> = (0..n).collect();
+        let paths: Vec<(&[usize], &Params)> = if st.block_scale.is_empty() {
+            vec![(&every, &p)]
         } else {
-            groups.iter().cloned().zip(rates.iter()).collect()
+            groups.iter().map(Vec::as_slice).zip(&rates).collect()
         };
         let mut h_of = vec![0.0; n];
         let mut path_norms = Vec::with_capacity(paths.len());
-        for (g, r) in &paths {
+        for &(g, r) in &paths {
             let csn = (r.cs * (2.0 - r.cs) * r.mueff).sqrt();
             for &i in g {
                 st.ps[i] = (1.0 - r.cs) * st.ps[i] + csn * cinv_y[i];
@@ -737,7 +742,7 @@ impl Optimizer for Cmaes {
             }
         }
         // Cumulative step-size adaptation (the exponent capped at 1, as pycma does).
-        for ((g, r), norm) in paths.iter().zip(&path_norms) {
+        for (&(g, r), norm) in paths.iter().zip(&path_norms) {
             let factor = ((r.cs / r.damps) * (norm / r.chi_n - 1.0)).min(1.0).exp();
             if st.block_scale.is_empty() {
                 st.sigma *= factor;
@@ -892,7 +897,14 @@ mod tests {
         100.0 * a * a + b * b + 100.0 * c * c + d * d
     }
 
-    fn generations(cm: &Cmaes, bounds: &Bounds, g: usize, seed: u64) -> CmaesState {
+    /// Runs `g` generations of `cm` on `f`, or fewer if its restarts are spent.
+    fn generations(
+        cm: &Cmaes,
+        bounds: &Bounds,
+        f: impl Fn(&[f64]) -> f64,
+        g: usize,
+        seed: u64,
+    ) -> CmaesState {
         let mut rng = rng_from_seed(seed);
         let mut st = cm.init(bounds).unwrap();
         for _ in 0..g {
@@ -900,9 +912,12 @@ mod tests {
             let fit = ask
                 .genes
                 .iter()
-                .map(|x| Fitness::new(coupled(x), false))
+                .map(|x| Fitness::new(f(x), false))
                 .collect();
             cm.tell(&mut st, ask.genes, fit, bounds).unwrap();
+            if cm.stop(&st).is_some() {
+                break;
+            }
         }
         st
     }
@@ -914,7 +929,7 @@ mod tests {
             blocks: vec![0, 0, 1, 1],
             ..Cmaes::default()
         };
-        let st = generations(&blocked, &bounds, 60, 1);
+        let st = generations(&blocked, &bounds, coupled, 60, 1);
         let c = |i: usize, j: usize| st.cov[i * 4 + j];
         // Across blocks exactly zero; within them the coupling is learnt (negative: the
         // valley runs along x0 - x1).
@@ -935,13 +950,14 @@ mod tests {
         let full = Params::new(4, 8, true);
         assert!(rates.c1 > full.c1 && rates.cmu > full.cmu);
         // Without blocks the run is the plain full CMA-ES.
-        let a = generations(&Cmaes::default(), &bounds, 20, 2);
+        let a = generations(&Cmaes::default(), &bounds, coupled, 20, 2);
         let b = generations(
             &Cmaes {
                 blocks: vec![0; 4],
                 ..Cmaes::default()
             },
             &bounds,
+            coupled,
             20,
             2,
         );
@@ -958,36 +974,17 @@ mod tests {
         }
     }
 
-    /// Runs `g` generations of `cm` on `f`, or fewer if the first run stops.
-    fn run_on(cm: &Cmaes, f: impl Fn(&[f64]) -> f64, g: usize, seed: u64) -> CmaesState {
-        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
-        let mut rng = rng_from_seed(seed);
-        let mut st = cm.init(&bounds).unwrap();
-        for _ in 0..g {
-            let ask = cm.ask(&mut st, &bounds, &mut rng);
-            let fit = ask
-                .genes
-                .iter()
-                .map(|x| Fitness::new(f(x), false))
-                .collect();
-            cm.tell(&mut st, ask.genes, fit, &bounds).unwrap();
-            if st.pending.is_some() {
-                break;
-            }
-        }
-        st
-    }
-
     #[test]
     fn each_block_adapts_its_own_step_size() {
         // Block 0 (x0, x1) decides the value; block 1 (x2, x3) is flat. Its own step size
         // lets block 0 converge while block 1's step does not shrink with it.
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
         let sphere01 = |x: &[f64]| (x[0] - 0.3).powi(2) + (x[1] - 0.6).powi(2);
         let per_block = Cmaes {
             max_restarts: 0,
             ..two_blocks_two_steps()
         };
-        let st = run_on(&per_block, sphere01, 200, 3);
+        let st = generations(&per_block, &bounds, sphere01, 200, 3);
         let (s0, s2) = (st.step(0), st.step(2));
         assert_eq!(st.step(0), st.step(1));
         assert_eq!(st.step(2), st.step(3));
@@ -998,11 +995,11 @@ mod tests {
             per_block_sigma: false,
             ..per_block.clone()
         };
-        let st = run_on(&shared, sphere01, 200, 3);
+        let st = generations(&shared, &bounds, sphere01, 200, 3);
         assert!(st.block_scale.is_empty());
         assert_eq!(st.step(0), st.step(2));
         // Each block's widest deviation stays within MAX_STD (a flat function grows the steps).
-        let st = run_on(&per_block, |_| 1.0, 40, 4);
+        let st = generations(&per_block, &bounds, |_| 1.0, 40, 4);
         for i in 0..4 {
             let sd = st.step(i) * st.cov[i * 4 + i].sqrt();
             assert!(sd <= MAX_STD * (1.0 + 1e-12), "coordinate {i}: {sd}");
@@ -1013,7 +1010,10 @@ mod tests {
             per_block_sigma: true,
             ..Cmaes::default()
         };
-        let (a, b) = (run_on(&plain, coupled, 30, 5), run_on(&one, coupled, 30, 5));
+        let (a, b) = (
+            generations(&plain, &bounds, coupled, 30, 5),
+            generations(&one, &bounds, coupled, 30, 5),
+        );
         assert_eq!((a.mean, a.cov, a.sigma), (b.mean, b.cov, b.sigma));
     }
 
