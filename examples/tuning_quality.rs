@@ -24,6 +24,9 @@
 //! - `QT_TQ_OBJECTIVE`: `paper` (eq. 19 alone, the default: the optimisers are compared on
 //!   the OPI, as the pycma peer is) or `flyable` (the tuner's default objective).
 //! - `QT_TQ_JSON`: also write every run's readings to this file.
+//! - `QT_TQ_SET`: configuration overrides for every run, `;`-separated `key=value` as the
+//!   CLI's `--set` (`QT_TQ_SET='tune.cmaes_step_size="per-block"'`); the benchmark's own
+//!   settings (optimiser, objective, seed, budgets, start) are applied after them.
 //!
 //! NSGA-II's figure is its best OPI so far, which is the lowest-OPI member of a front it
 //! evaluated (the OPI = J1 + J2 minimiser of a population is non-dominated); the run's
@@ -194,11 +197,24 @@ struct RunResult {
     front_best: Option<f64>,
 }
 
-fn main() -> anyhow::Result<()> {
-    let base = Config::from_toml_str(
+/// The default case with `QT_TQ_SET`'s `;`-separated `key=value` overrides (as `--set`).
+fn base_config(overrides: &str) -> anyhow::Result<Config> {
+    let overrides: Vec<String> = overrides
+        .split(';')
+        .map(str::trim)
+        .filter(|s| !s.is_empty())
+        .map(String::from)
+        .collect();
+    Config::from_toml_str(
         include_str!("../configs/default.toml"),
         "configs/default.toml",
-    )?;
+    )?
+    .with_overrides(&overrides)
+    .map_err(|e| anyhow::anyhow!("QT_TQ_SET: {e}"))
+}
+
+fn main() -> anyhow::Result<()> {
+    let base = base_config(&std::env::var("QT_TQ_SET").unwrap_or_default())?;
     let seeds = parse_seeds(&std::env::var("QT_TQ_SEEDS").unwrap_or_else(|_| "5".into()))?;
     let mut budgets: Vec<u64> = std::env::var("QT_TQ_BUDGETS")
         .unwrap_or_else(|_| "2000,10000,50000".into())
@@ -540,5 +556,19 @@ mod tests {
             .contains("QT_TQ_OPTIMIZERS"));
         let mut v = [3.0, 1.0, 2.0, 4.0];
         assert_eq!(median(&mut v), 2.5);
+    }
+
+    #[test]
+    fn overrides_apply_in_order_or_name_the_variable_and_field() {
+        let c =
+            base_config(" tune.cmaes_sigma0=0.3 ; tune.cmaes_step_size=\"per-block\";").unwrap();
+        assert_eq!(c.tune.cmaes_sigma0, 0.3);
+        assert_eq!(
+            c.tune.cmaes_step_size,
+            quadtune::config::tune_section::CmaesStepSize::PerBlock
+        );
+        assert_eq!(base_config("").unwrap().tune.cmaes_sigma0, 0.25);
+        let e = base_config("tune.cmaes_sigma0=7").unwrap_err().to_string();
+        assert!(e.contains("QT_TQ_SET") && e.contains("cmaes_sigma0"), "{e}");
     }
 }

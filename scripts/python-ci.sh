@@ -50,6 +50,7 @@ fi
 step "examples (small budgets)"
 "$PY" examples/python/pycma_ask_tell.py --evals 64 --horizon 1 --gains "$WORK/gains.toml"
 "$QUADTUNE_BIN" simulate --gains "$WORK/gains.toml" --horizon 1 --json > /dev/null
+"$PY" examples/python/loop_swap.py "$WORK/gains.toml" "$WORK/gains.toml" --horizon 1 --top 3
 "$PY" examples/python/optuna_batch.py --trials 32 --batch 16 --horizon 1
 "$PY" examples/python/plot_trace.py --horizon 2 --out "$WORK/trace.png"
 "$PY" - "$WORK/trace.png" <<'PYEOF'
