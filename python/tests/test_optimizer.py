@@ -176,6 +176,13 @@ def test_cmaes_step_size_reaches_the_optimizer(problem):
         qt.Optimizer("cmaes", problem, cmaes_step_size="per-gene")
 
 
+def test_cmaes_stall_restart_range_named(problem):
+    o = qt.Optimizer("cmaes", problem, seed=3, population=6, cmaes_stall_restart=0.07)
+    o.tell(problem.evaluate(o.ask()))
+    with pytest.raises(ValueError, match=r"tune\.cmaes_stall_restart = 1.5 .*\[0, 1\)"):
+        qt.Optimizer("cmaes", problem, cmaes_stall_restart=1.5)
+
+
 def test_setting_out_of_range_named(problem):
     with pytest.raises(ValueError, match=r"tune\.mutation_rate = 2 is outside the allowed range"):
         qt.Optimizer("ga", problem, mutation_rate=2.0)

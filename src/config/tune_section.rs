@@ -222,6 +222,12 @@ pub struct TuneConfig {
     /// CMA-ES active covariance update (negative weights for the worst half; pycma's
     /// default). `false` gives the positive-weights-only update of Hansen & Ostermeier 2001.
     pub cmaes_active: bool,
+    /// CMA-ES early restart: early in each restart (its first 2.5 of pycma's history lengths,
+    /// 10 + 30 n / lambda generations), a best that improved by less than this fraction over
+    /// the last history length ends the restart, and the next keeps its population (0: off,
+    /// the default). At 0.07 on the default case, fewer runs end near OPI 0.45 over seeds
+    /// 1-28 (docs/design/tuning-quality.md, "Two basins").
+    pub cmaes_stall_restart: f64,
     /// Bounds overriding the built-in ones: `param = [lo, hi]` for every tuned loop, or
     /// `loop = { param = [lo, hi] }` for one loop, e.g. `k11 = [0.0, 3.0]`,
     /// `z = { k31 = [0.0, 40.0] }` (`--set tune.bounds.z.k31=[0,40]`).
@@ -284,6 +290,7 @@ impl Default for TuneConfig {
             cmaes_step_size: CmaesStepSize::Shared,
             cmaes_restarts: 9,
             cmaes_active: true,
+            cmaes_stall_restart: 0.0,
             bounds: BTreeMap::new(),
             include_config_gains: true,
             require_hurwitz: false,
@@ -470,6 +477,14 @@ impl TuneConfig {
             if !(s0.is_finite() && s0 > 0.0 && s0 <= 1.0) {
                 return Err(range_err(field, s0, "(0, 1] (fraction of the width)"));
             }
+        }
+        if !(self.cmaes_stall_restart.is_finite() && (0.0..1.0).contains(&self.cmaes_stall_restart))
+        {
+            return Err(range_err(
+                "cmaes_stall_restart",
+                self.cmaes_stall_restart,
+                "[0, 1) (0: off)",
+            ));
         }
         if self.cmaes_restarts > 30 {
             return Err(range_err("cmaes_restarts", self.cmaes_restarts, "[0, 30]"));

@@ -386,6 +386,7 @@ pub fn cmaes(cfg: &Config, map: &GenomeMap) -> Cmaes {
         active: t.cmaes_active,
         blocks,
         per_block_sigma: t.cmaes_step_size == CmaesStepSize::PerBlock,
+        stall_restart: t.cmaes_stall_restart,
         ..Cmaes::default()
     }
 }

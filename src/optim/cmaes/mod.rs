@@ -66,6 +66,12 @@ pub struct Cmaes {
     /// A known start for the first run (None: the centre of the box with step `sigma0`);
     /// the restarts start blank.
     pub start: Option<Start>,
+    /// The early restart ([`StopReason::Stall`]; 0: off): within the first
+    /// [`STALL_PHASE`] history lengths of a restart (pycma's 10 + 30 n / lambda
+    /// generations), a best that improved by less than this fraction over the last history
+    /// length ends the restart, and the next one keeps its population. For positive
+    /// objectives only (the fraction needs a zero).
+    pub stall_restart: f64,
 }
 
 impl Default for Cmaes {
@@ -85,6 +91,7 @@ impl Default for Cmaes {
             blocks: Vec::new(),
             per_block_sigma: false,
             start: None,
+            stall_restart: 0.0,
         }
     }
 }
@@ -119,6 +126,9 @@ pub enum StopReason {
     TolUpSigma,
     /// The median of the recent best values is no better than that of earlier ones.
     TolStagnation,
+    /// Early in the restart, the best improved by less than `stall_restart` over the last
+    /// history length: the run creeps in a basin it will not leave within a budget.
+    Stall,
     /// The eigendecomposition or the update gave non-finite numbers.
     Numerical,
 }
@@ -134,6 +144,7 @@ impl StopReason {
             StopReason::NoEffectCoord => "noeffectcoord",
             StopReason::TolUpSigma => "tolupsigma",
             StopReason::TolStagnation => "tolstagnation",
+            StopReason::Stall => "stall",
             StopReason::Numerical => "numerical",
         }
     }
@@ -315,6 +326,11 @@ fn whiten(b: &[f64], d: &[f64], y: &[f64]) -> Vec<f64> {
         .collect()
 }
 
+/// How long the early restart watches a restart, in pycma's history lengths
+/// (10 + 30 n / lambda generations): 5,800 evaluations at n = 72 and population 16, so that a
+/// restart it calls still has most of a 10,000-evaluation budget.
+pub const STALL_PHASE: f64 = 2.5;
+
 /// The default population 4 + floor(3 ln n).
 pub fn default_population(n: usize) -> usize {
     4 + (3.0 * (n.max(1) as f64).ln()).floor() as usize
@@ -396,17 +412,24 @@ impl Cmaes {
         out
     }
 
-    /// The population of restart `r`.
-    fn lambda_of(&self, n: usize, r: u32) -> usize {
-        let l = self.first_lambda(n) as f64 * self.increase_popsize.powi(r as i32);
-        l.round().clamp(2.0, usize::MAX as f64) as usize
+    /// The population of the restart after `st`'s: IPOP's larger one, or the same after an
+    /// early restart (a run that stalled early in its basin needs another start, not a
+    /// slower search; doubling left more of the restarted runs gentle, 9 against 7 of 28
+    /// seeds at population 24, docs/design/tuning-quality.md).
+    fn next_lambda(&self, st: &CmaesState) -> usize {
+        if st.pending == Some(StopReason::Stall) {
+            st.lambda
+        } else {
+            let l = st.lambda as f64 * self.increase_popsize;
+            l.round().clamp(2.0, usize::MAX as f64) as usize
+        }
     }
 
     /// Starts the next restart: larger population, mean uniform in the box.
     fn restart(&self, st: &mut CmaesState, rng: &mut OptRng) {
         let r = st.restart + 1;
         let mean: Vec<f64> = (0..st.n).map(|_| rng.random::<f64>()).collect();
-        let lambda = self.lambda_of(st.n, r);
+        let lambda = self.next_lambda(st);
         let history = std::mem::take(&mut st.restarts);
         *st = self.fresh(st.n, lambda, mean, r);
         st.restarts = history;
@@ -486,6 +509,20 @@ impl Cmaes {
             }
         }
         let _ = p;
+        // The early restart: on the default case about one run in three settles in a basin
+        // near 0.45 that it creeps down for the rest of any budget; there the best improves
+        // by 2-5 % per 2,000 evaluations where a run in the better basin improves by 10-30 %
+        // (docs/design/tuning-quality.md, "Two basins").
+        if self.stall_restart > 0.0 && g > hist_len && g as f64 <= STALL_PHASE * hist_len as f64 {
+            let then = st.best_history[..g - hist_len]
+                .iter()
+                .copied()
+                .fold(f64::INFINITY, f64::min);
+            let now = st.best_value;
+            if now > 0.0 && then.is_finite() && then / now - 1.0 < self.stall_restart {
+                return Some(StopReason::Stall);
+            }
+        }
         None
     }
 }
@@ -798,7 +835,7 @@ impl Optimizer for Cmaes {
 
     fn next_batch_evaluations(&self, st: &CmaesState) -> usize {
         if st.pending.is_some() {
-            self.lambda_of(st.n, st.restart + 1)
+            self.next_lambda(st)
         } else {
             st.lambda
         }
@@ -812,7 +849,7 @@ impl Optimizer for Cmaes {
                 r.name(),
                 st.restart
             ))
-        } else if self.lambda_of(st.n, st.restart + 1) > self.max_population {
+        } else if self.next_lambda(st) > self.max_population {
             Some(format!(
                 "CMA-ES: {} after restart {}; the next population would pass {}",
                 r.name(),
@@ -1031,6 +1068,56 @@ mod tests {
         st.block_scale[2] = 1000.0;
         st.block_scale[3] = 1000.0;
         assert_eq!(cm.check_stop(&st, &p, &[1.0]), Some(StopReason::TolUpSigma));
+    }
+
+    #[test]
+    fn the_early_restart_ends_a_creeping_run_early_only() {
+        let bounds = Bounds::new(vec![0.0; 4], vec![1.0; 4]).unwrap();
+        let cm = Cmaes {
+            population: 8,
+            stall_restart: 0.07,
+            ..Cmaes::default()
+        };
+        let p = Params::new(4, 8, true);
+        // History length 10 + 30 * 4 / 8 = 25 generations; the rule watches 2.5 of them.
+        let with = |start: f64, end: f64, g: usize| {
+            let mut st = cm.init(&bounds).unwrap();
+            st.best_history = (0..g)
+                .map(|k| start + (end - start) * k as f64 / (g - 1) as f64)
+                .collect();
+            st.median_history = st.best_history.clone();
+            st.generation = g as u64;
+            st.best_value = end;
+            st
+        };
+        let stop = |st: &CmaesState| cm.check_stop(st, &p, &[st.best_value]);
+        // The best 25 generations ago 1.05, now 1.0: 5 % over the history length, below 7 %.
+        assert_eq!(stop(&with(1.06, 1.0, 31)), Some(StopReason::Stall));
+        // 1.3 -> 1.0: a run still improving by more than 7 % goes on.
+        assert_eq!(stop(&with(1.3, 1.0, 31)), None);
+        // Not before one history length, nor after 2.5 of them.
+        assert_eq!(stop(&with(1.06, 1.0, 25)), None);
+        assert_eq!(stop(&with(1.06, 1.0, 63)), None);
+        // A fraction needs a zero: no stall on a negative objective.
+        assert_eq!(stop(&with(-0.94, -1.0, 31)), None);
+        // Off.
+        let off = Cmaes {
+            stall_restart: 0.0,
+            ..cm.clone()
+        };
+        let st = with(1.06, 1.0, 31);
+        assert_eq!(off.check_stop(&st, &p, &[1.0]), None);
+        assert_eq!(StopReason::Stall.name(), "stall");
+        // After a stall the next restart keeps the population; after pycma's criteria IPOP
+        // doubles it.
+        let mut st = with(1.06, 1.0, 31);
+        st.pending = Some(StopReason::Stall);
+        assert_eq!(cm.next_batch_evaluations(&st), 8);
+        let mut rng = rng_from_seed(1);
+        cm.ask(&mut st, &bounds, &mut rng);
+        assert_eq!((st.restart, st.lambda), (1, 8));
+        st.pending = Some(StopReason::TolStagnation);
+        assert_eq!(cm.next_batch_evaluations(&st), 16);
     }
 
     #[test]
