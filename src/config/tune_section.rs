@@ -224,9 +224,9 @@ pub struct TuneConfig {
     pub cmaes_active: bool,
     /// CMA-ES early restart: early in each restart (its first 2.5 of pycma's history lengths,
     /// 10 + 30 n / lambda generations), a best that improved by less than this fraction over
-    /// the last history length ends the restart, and the next keeps its population (0: off,
-    /// the default). At 0.07 on the default case, fewer runs end near OPI 0.45 over seeds
-    /// 1-28 (docs/design/tuning-quality.md, "Two basins").
+    /// the last history length ends the restart, and the next keeps its population (0: off).
+    /// The default 0.07 leaves fewer runs near OPI 0.45 on the default case
+    /// (docs/design/tuning-quality.md, "Two basins").
     pub cmaes_stall_restart: f64,
     /// Bounds overriding the built-in ones: `param = [lo, hi]` for every tuned loop, or
     /// `loop = { param = [lo, hi] }` for one loop, e.g. `k11 = [0.0, 3.0]`,
@@ -290,7 +290,7 @@ impl Default for TuneConfig {
             cmaes_step_size: CmaesStepSize::Shared,
             cmaes_restarts: 9,
             cmaes_active: true,
-            cmaes_stall_restart: 0.0,
+            cmaes_stall_restart: 0.07,
             bounds: BTreeMap::new(),
             include_config_gains: true,
             require_hurwitz: false,
