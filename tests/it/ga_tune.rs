@@ -638,6 +638,13 @@ fn the_cmaes_of_a_config_has_one_block_per_loop_and_starts_at_its_gains() {
         "tune.cmaes_step_size=\"per-block\"",
     ]);
     assert!(tuning::problem::cmaes(&per_block, &GenomeMap::new(&per_block)).per_block_sigma);
+    // The early restart's threshold reaches the optimiser (0.07 by default, 0 turns it off).
+    assert_eq!(cm.stall_restart, 0.07);
+    let off = cfg(&["tune.optimizer=\"cmaes\"", "tune.cmaes_stall_restart=0"]);
+    assert_eq!(
+        tuning::problem::cmaes(&off, &GenomeMap::new(&off)).stall_restart,
+        0.0
+    );
     // One block id per gene, the loop's: 6 blocks of 12.
     assert_eq!(cm.blocks.len(), 72);
     for l in 0..6 {

@@ -458,7 +458,7 @@ impl Cmaes {
     }
 
     /// The stop criterion met after a generation, if any (pycma's defaults).
-    fn check_stop(&self, st: &CmaesState, p: &Params, current: &[f64]) -> Option<StopReason> {
+    fn check_stop(&self, st: &CmaesState, current: &[f64]) -> Option<StopReason> {
         let n = st.n;
         let nf = n as f64;
         let g = st.generation as usize;
@@ -508,7 +508,6 @@ impl Cmaes {
                 return Some(StopReason::TolStagnation);
             }
         }
-        let _ = p;
         // The early restart: on the default case about one run in three settles in a basin
         // near 0.45 that it creeps down for the rest of any budget; there the best improves
         // by 2-5 % per 2,000 evaluations where a run in the better basin improves by 10-30 %
@@ -816,7 +815,7 @@ impl Optimizer for Cmaes {
         if !finite {
             reason = Some(StopReason::Numerical);
         }
-        let reason = reason.or_else(|| self.check_stop(st, &p, &sorted));
+        let reason = reason.or_else(|| self.check_stop(st, &sorted));
         st.last_genes = genes;
         st.last_fitness = fitness;
         if let Some(r) = reason {
@@ -1061,13 +1060,12 @@ mod tests {
             tolupsigma: 100.0,
             ..two_blocks_two_steps()
         };
-        let p = Params::new(4, 8, true);
         let mut st = cm.init(&bounds).unwrap();
-        assert_eq!(cm.check_stop(&st, &p, &[1.0]), None);
+        assert_eq!(cm.check_stop(&st, &[1.0]), None);
         // Block 1's step 1000 times sigma0, the global sigma unchanged.
         st.block_scale[2] = 1000.0;
         st.block_scale[3] = 1000.0;
-        assert_eq!(cm.check_stop(&st, &p, &[1.0]), Some(StopReason::TolUpSigma));
+        assert_eq!(cm.check_stop(&st, &[1.0]), Some(StopReason::TolUpSigma));
     }
 
     #[test]
@@ -1078,7 +1076,6 @@ mod tests {
             stall_restart: 0.07,
             ..Cmaes::default()
         };
-        let p = Params::new(4, 8, true);
         // History length 10 + 30 * 4 / 8 = 25 generations; the rule watches 2.5 of them.
         let with = |start: f64, end: f64, g: usize| {
             let mut st = cm.init(&bounds).unwrap();
@@ -1090,7 +1087,7 @@ mod tests {
             st.best_value = end;
             st
         };
-        let stop = |st: &CmaesState| cm.check_stop(st, &p, &[st.best_value]);
+        let stop = |st: &CmaesState| cm.check_stop(st, &[st.best_value]);
         // The best 25 generations ago 1.05, now 1.0: 5 % over the history length, below 7 %.
         assert_eq!(stop(&with(1.06, 1.0, 31)), Some(StopReason::Stall));
         // 1.3 -> 1.0: a run still improving by more than 7 % goes on.
@@ -1106,7 +1103,7 @@ mod tests {
             ..cm.clone()
         };
         let st = with(1.06, 1.0, 31);
-        assert_eq!(off.check_stop(&st, &p, &[1.0]), None);
+        assert_eq!(off.check_stop(&st, &[1.0]), None);
         assert_eq!(StopReason::Stall.name(), "stall");
         // After a stall the next restart keeps the population; after pycma's criteria IPOP
         // doubles it.
