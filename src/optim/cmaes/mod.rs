@@ -188,8 +188,6 @@ pub struct CmaesState {
     pub best_history: Vec<f64>,
     pub median_history: Vec<f64>,
     pub best_value: f64,
-    #[serde(default)]
-    pub best_x: Vec<f64>,
     /// The genotypes of the batch asked last (empty once told).
     pub asked: Vec<Vec<f64>>,
     /// The last batch told (in gene coordinates) and its scores.
@@ -376,7 +374,6 @@ impl Cmaes {
             best_history: Vec::new(),
             median_history: Vec::new(),
             best_value: f64::INFINITY,
-            best_x: Vec::new(),
             asked: Vec::new(),
             last_genes: Vec::new(),
             last_fitness: Vec::new(),
@@ -431,55 +428,10 @@ impl Cmaes {
     /// Starts the next restart: larger population, mean uniform in the box.
     fn restart(&self, st: &mut CmaesState, rng: &mut OptRng) {
         let r = st.restart + 1;
-        let mut mean: Vec<f64> = (0..st.n).map(|_| rng.random::<f64>()).collect();
-        let ex = exp();
-        let stalled = st.pending == Some(StopReason::Stall) && !st.best_x.is_empty();
-        if stalled && ex.contains("frombest") {
-            mean = st.best_x.clone();
-        }
-        if stalled && ex.contains("opp") {
-            mean = st.best_x.iter().map(|v| 1.0 - transform::unit(*v)).collect();
-        }
-        let keep: Vec<usize> = ex
-            .split(',')
-            .find_map(|t| t.strip_prefix("keep="))
-            .map(|v| v.split(':').map(|x| x.parse().unwrap()).collect())
-            .unwrap_or_default();
-        let kept: Vec<usize> = if stalled && !keep.is_empty() && self.blocks.len() == st.n {
-            (0..st.n).filter(|&i| keep.contains(&self.blocks[i])).collect()
-        } else {
-            Vec::new()
-        };
-        let old = st.clone();
-        for &i in &kept {
-            mean[i] = if ex.contains("keepbest") { old.best_x[i] } else { old.mean[i] };
-        }
+        let mean: Vec<f64> = (0..st.n).map(|_| rng.random::<f64>()).collect();
         let lambda = self.next_lambda(st);
         let history = std::mem::take(&mut st.restarts);
         *st = self.fresh(st.n, lambda, mean, r);
-        if stalled && ex.contains("keepcov") {
-            let n = st.n;
-            let tr = (0..n).map(|i| old.cov[i * n + i]).sum::<f64>() / n as f64;
-            for k in 0..n * n {
-                st.cov[k] = old.cov[k] / tr;
-            }
-            self.decompose(st);
-        }
-        if !kept.is_empty() {
-            let n = st.n;
-            for &i in &kept {
-                for &j in &kept {
-                    st.cov[i * n + j] =
-                        old.cov[i * n + j] * old.step(i) * old.step(j) / (st.sigma * st.sigma);
-                }
-            }
-            self.decompose(st);
-        }
-        if stalled {
-            if let Some(v) = ex.split(',').find_map(|t| t.strip_prefix("rsig=")) {
-                st.sigma = v.parse().unwrap();
-            }
-        }
         st.restarts = history;
     }
 
@@ -574,15 +526,6 @@ impl Cmaes {
     }
 }
 
-/// Experiment switches of docs/design/tuning-quality.md ("Restart variants"), `QT_EXP`,
-/// comma-separated: `randfirst` (the first mean uniform in the box), and for the restart
-/// after an early stop: `frombest` (mean at the stalled run's best), `opp` (mean at 1 - that
-/// best), `keepcov` (the stalled run's covariance, normalised), `keep=B:B` (blocks B keep
-/// their mean and distribution; `keepbest`: their best point), `rsig=S` (step size S).
-fn exp() -> String {
-    std::env::var("QT_EXP").unwrap_or_default()
-}
-
 fn range(it: impl Iterator<Item = f64>) -> (f64, f64) {
     it.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
@@ -633,13 +576,7 @@ impl Optimizer for Cmaes {
             self.blocks.len()
         );
         match &self.start {
-            None => {
-                let mut st = self.fresh(n, lambda, vec![0.5; n], 0);
-                if exp().contains("randfirst") {
-                    st.pending = Some(StopReason::Stall);
-                }
-                Ok(st)
-            }
+            None => Ok(self.fresh(n, lambda, vec![0.5; n], 0)),
             Some(s) => {
                 anyhow::ensure!(
                     s.mean.len() == n && s.mean.iter().all(|v| (0.0..=1.0).contains(v)),
@@ -856,9 +793,6 @@ impl Optimizer for Cmaes {
         st.evaluations += fitness.len() as u64;
         let sorted: Vec<f64> = order.iter().map(|&k| fitness[k].value).collect();
         let best = sorted[0];
-        if best < st.best_value {
-            st.best_x = asked[order[0]].clone();
-        }
         st.best_value = st.best_value.min(best);
         st.best_history.push(best);
         st.median_history.push(median(&sorted));
