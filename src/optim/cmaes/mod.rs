@@ -526,13 +526,6 @@ impl Cmaes {
     }
 }
 
-/// Experiment switch of docs/design/tuning-quality.md ("Restart variants"): `QT_EXP=clip`
-/// projects the genotype onto the box instead of pycma's transform; `QT_PEN=C` adds C times
-/// the squared distance outside the box to the ranking.
-fn exp_clip() -> bool {
-    std::env::var("QT_EXP").map(|v| v.contains("clip")).unwrap_or(false)
-}
-
 fn range(it: impl Iterator<Item = f64>) -> (f64, f64) {
     it.fold((f64::INFINITY, f64::NEG_INFINITY), |(a, b), v| {
         (a.min(v), b.max(v))
@@ -556,10 +549,7 @@ fn median(v: &[f64]) -> f64 {
 fn to_genes(x: &[f64], bounds: &Bounds) -> Vec<f64> {
     x.iter()
         .enumerate()
-        .map(|(i, &v)| {
-            let u = if exp_clip() { v.clamp(0.0, 1.0) } else { transform::unit(v) };
-            bounds.clamp(i, bounds.lo(i) + bounds.width(i) * u)
-        })
+        .map(|(i, &v)| bounds.clamp(i, bounds.lo(i) + bounds.width(i) * transform::unit(v)))
         .collect()
 }
 
@@ -662,22 +652,7 @@ impl Optimizer for Cmaes {
         fitness.truncate(st.asked.len());
         let p = Params::new(n, st.lambda, self.active);
         let mut order: Vec<usize> = (0..fitness.len()).collect();
-        let pen: f64 = std::env::var("QT_PEN").ok().map(|v| v.parse().unwrap()).unwrap_or(0.0);
-        if pen > 0.0 {
-            let ranked: Vec<Fitness> = fitness
-                .iter()
-                .zip(&st.asked)
-                .map(|(f, x)| {
-                    let d: f64 = x.iter().map(|v| (v - v.clamp(0.0, 1.0)).powi(2)).sum();
-                    let mut g = f.clone();
-                    g.value += pen * d;
-                    g
-                })
-                .collect();
-            order.sort_by(|&a, &b| ranked[a].total_cmp(&ranked[b]));
-        } else {
-            order.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
-        }
+        order.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
         let asked = std::mem::take(&mut st.asked);
         let old = st.mean.clone();
         // Recombination: the new mean and the weighted steps y_i = (x_i - m) / sigma.
