@@ -512,23 +512,6 @@ impl Cmaes {
         // near 0.45 that it creeps down for the rest of any budget; there the best improves
         // by 2-5 % per 2,000 evaluations where a run in the better basin improves by 10-30 %
         // (docs/design/tuning-quality.md, "Two basins").
-        // Experiment switch (docs/design/tuning-quality.md, "Restart variants"):
-        // QT_SW=W,S,R, the early restart over W history lengths, from S of them on, below R.
-        let sw: Vec<f64> = std::env::var("QT_SW")
-            .ok()
-            .map(|v| v.split(',').map(|x| x.parse().unwrap()).collect())
-            .unwrap_or_default();
-        if sw.len() == 3 {
-            let win = (sw[0] * hist_len as f64).ceil() as usize;
-            if g > win && g as f64 >= sw[1] * hist_len as f64 && g as f64 <= STALL_PHASE * hist_len as f64 {
-                let then = st.best_history[..g - win].iter().copied().fold(f64::INFINITY, f64::min);
-                let now = st.best_value;
-                if now > 0.0 && then.is_finite() && then / now - 1.0 < sw[2] {
-                    return Some(StopReason::Stall);
-                }
-            }
-            return None;
-        }
         if self.stall_restart > 0.0 && g > hist_len && g as f64 <= STALL_PHASE * hist_len as f64 {
             let then = st.best_history[..g - hist_len]
                 .iter()
