@@ -680,23 +680,14 @@ impl Optimizer for Cmaes {
                 block_of[i] = k;
             }
         }
-        // Experiment switch (docs/design/tuning-quality.md, "Restart variants"): QT_CM=F
-        // scales c1 and cmu of every block by F (their sum capped at 0.95).
-        let cmf: f64 = std::env::var("QT_CM").ok().map(|v| v.parse().unwrap()).unwrap_or(1.0);
         let rates: Vec<Params> = groups
             .iter()
             .map(|g| {
-                let mut r = if g.len() == n {
+                if g.len() == n {
                     p.clone()
                 } else {
                     Params::new(g.len(), st.lambda, self.active)
-                };
-                let s = (r.c1 + r.cmu) * cmf;
-                let lim = 0.95;
-                let f = if s > lim { lim / (r.c1 + r.cmu) } else { cmf };
-                r.c1 *= f;
-                r.cmu *= f;
-                r
+                }
             })
             .collect();
         let g1 = (st.generation + 1) as f64;
