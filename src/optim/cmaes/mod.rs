@@ -418,10 +418,7 @@ impl Cmaes {
     /// seeds at population 24, docs/design/tuning-quality.md).
     fn next_lambda(&self, st: &CmaesState) -> usize {
         if st.pending == Some(StopReason::Stall) {
-            // Experiment switch (docs/design/tuning-quality.md, "Restart variants"):
-            // QT_SL=F, the restart after an early stop has F times the population (at least 4).
-            let f: f64 = std::env::var("QT_SL").ok().map(|v| v.parse().unwrap()).unwrap_or(1.0);
-            ((st.lambda as f64 * f).round() as usize).max(4)
+            st.lambda
         } else {
             let l = st.lambda as f64 * self.increase_popsize;
             l.round().clamp(2.0, usize::MAX as f64) as usize
