@@ -425,7 +425,8 @@ impl Cmaes {
         }
     }
 
-    /// Starts the next restart: larger population, mean uniform in the box.
+    /// Starts the next restart: the population of [`Cmaes::next_lambda`], mean uniform in
+    /// the box.
     fn restart(&self, st: &mut CmaesState, rng: &mut OptRng) {
         let r = st.restart + 1;
         let mean: Vec<f64> = (0..st.n).map(|_| rng.random::<f64>()).collect();
