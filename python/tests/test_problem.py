@@ -282,7 +282,12 @@ def test_evaluate_releases_the_gil():
     import time
 
     p = qt.Problem(DEFAULT_TOML, set=["sim.horizon=3.0"], backend="cpu")
-    x = np.tile(p.x0, (512, 1))
+    # A batch that takes 0.2-0.3 s on this machine, so that the gap below measures the GIL
+    # and not the scheduler (a fixed 512 rows can take under 0.05 s).
+    t1 = time.perf_counter()
+    p.evaluate(np.tile(p.x0, (64, 1)))
+    per_row = (time.perf_counter() - t1) / 64
+    x = np.tile(p.x0, (min(20000, max(512, int(0.3 / max(per_row, 1e-7)))), 1))
     done = threading.Event()
     t = threading.Thread(target=lambda: (p.evaluate(x), done.set()))
     t0 = last = time.perf_counter()
