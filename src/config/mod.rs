@@ -107,6 +107,7 @@ impl Config {
             divergence: self.divergence,
             rotors: self.rotors,
             oscillation: self.oscillation,
+            response: Default::default(),
         }
     }
 

@@ -401,16 +401,24 @@ impl<T: Real> RotorStage<T> {
         }
     }
 
+    /// Lanes where some squared speed is outside [0, omega_max^2].
+    #[inline(always)]
+    pub fn outside(&self, o: &[T; 4]) -> T::Mask {
+        let zero = T::zero();
+        let mut out = o[0].lt(zero) | self.max_sq.lt(o[0]);
+        for s in &o[1..] {
+            out = out | s.lt(zero) | self.max_sq.lt(*s);
+        }
+        out
+    }
+
     /// The actuation the rotors deliver: unchanged when every speed is within its limits
     /// (exactly, lane by lane), else eq. 2 of the clamped speeds.
     #[inline(always)]
     pub fn limit(&self, a: &Actuation<T>) -> Actuation<T> {
         let o = self.squared_speeds(a);
         let zero = T::zero();
-        let mut out = o[0].lt(zero) | self.max_sq.lt(o[0]);
-        for s in &o[1..] {
-            out = out | s.lt(zero) | self.max_sq.lt(*s);
-        }
+        let out = self.outside(&o);
         if !out.any() {
             return *a;
         }

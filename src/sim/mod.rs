@@ -24,6 +24,7 @@
 mod cascade;
 pub mod cost;
 pub mod physics;
+pub mod response;
 mod setup;
 mod stage;
 mod step;
@@ -33,5 +34,6 @@ pub use cascade::{
 };
 pub(crate) use cost::oscillation_measure;
 pub use cost::RunCosts;
+pub use response::Response;
 pub use setup::RunSetup;
 pub use step::{run, run_with, RunState};

@@ -5,6 +5,7 @@
 //! their [`FieldError`]s; the simulation and the evaluators read them without knowing the file.
 
 use super::cost::{CostWeights, Oscillation};
+use super::response::ResponseDefinition;
 use crate::choice::choice;
 use crate::field::FieldError;
 use crate::model::scenario::Scenario;
@@ -204,6 +205,8 @@ pub struct Physics {
     pub divergence: Divergence,
     pub rotors: RotorLimits,
     pub oscillation: Oscillation,
+    /// How the step-response characteristics are measured.
+    pub response: ResponseDefinition,
 }
 
 fn check(ok: bool, field: &str, value: f64, range: &str) -> Result<(), FieldError> {
@@ -325,6 +328,7 @@ impl Physics {
             )));
         }
         self.oscillation.validate()?;
+        self.response.validate("requirements")?;
         Ok(())
     }
 }

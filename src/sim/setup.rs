@@ -7,6 +7,7 @@ use crate::model::controller::{mu_scale, LoopParams, GENOME_LEN, MU};
 use crate::model::scenario::{Reference, Scenario};
 use crate::model::{idx, Actuation, MotorLag, Plant, RotorStage, N_STATES};
 use crate::num::Real;
+use crate::sim::response::ResponseLevels;
 use crate::sim::physics::{
     ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
 };
@@ -53,6 +54,8 @@ pub struct RunSetup<T> {
     pub(crate) motor_lag: Option<MotorLag<T>>,
     /// The first sample of the oscillation window.
     pub(crate) osc_from: u32,
+    /// The step-response definition's levels.
+    pub(crate) response: ResponseLevels<T>,
 }
 
 impl<T: Real> RunSetup<T> {
@@ -127,6 +130,7 @@ impl<T: Real> RunSetup<T> {
             motor_lag: (physics.rotors.enabled && physics.rotors.time_constant > 0.0)
                 .then(|| MotorLag::new(physics.rotors.time_constant, physics.sim.dt)),
             osc_from: steps.saturating_sub(window).max(1),
+            response: ResponseLevels::new(&physics.response),
         }
     }
 
