@@ -19,10 +19,11 @@ import os
 import sys
 from typing import List, Optional
 
+from . import _quadtune
 from .tune import resolve_config, tune
 
-_OPTIMIZERS = ("ga", "cmaes", "nsga2")
-_BACKENDS = ("auto", "gpu", "cpu", "reference")
+_OPTIMIZERS = tuple(_quadtune.CHOICES["optimizer"])
+_BACKENDS = tuple(_quadtune.CHOICES["backend"])
 
 
 def _int_at_least(flag: str, lo: int):
@@ -134,9 +135,6 @@ def _default_out() -> str:
 
 
 def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
-    if a.resume and (a.config or a.out):
-        p.error("--resume continues the run in its directory with its config.toml: "
-                "give neither --config nor --out")
     if a.ray is None:
         given = [f"--{n.replace('_', '-')}" for n in _RAY_ONLY if getattr(a, n) is not None]
         if given:
@@ -144,11 +142,11 @@ def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
     if a.ray is not None and not a.ray.strip():
         p.error("--ray: expected auto, local or a cluster address (host:port)")
     kw = _flags(a)
-    out = None if a.resume else (a.out or _default_out())
+    out = a.out or (None if a.resume else _default_out())
     evaluate = None
     try:
         if a.ray is not None:
-            evaluate = _ray_evaluator(a, kw)
+            evaluate = _ray_evaluator(a, kw, out)
         r = tune(
             a.config,
             out=out,
@@ -193,7 +191,7 @@ def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
     return 130 if r.interrupted else 0
 
 
-def _ray_evaluator(a: argparse.Namespace, kw: dict):
+def _ray_evaluator(a: argparse.Namespace, kw: dict, out: Optional[str]):
     try:
         import ray
     except ImportError:
@@ -201,10 +199,7 @@ def _ray_evaluator(a: argparse.Namespace, kw: dict):
     from .ray import RayEvaluator
 
     # The configuration the run will have (a resumed run's config.toml with the flags).
-    config = os.path.join(a.resume, "config.toml") if a.resume else a.config
-    if a.resume and not os.path.isfile(config):
-        raise ValueError(f"--resume {a.resume}: no run there (no config.toml)")
-    toml = resolve_config(config, set=a.set, **kw)
+    toml = resolve_config(a.config, set=a.set, out=out, resume=a.resume, **kw)
     if not ray.is_initialized():
         target = a.ray.strip()
         try:

@@ -1,6 +1,6 @@
 """The compiled extension behind `quadtune` (use the package's classes instead)."""
 
-from typing import Callable, Optional, Sequence, Tuple
+from typing import Any, Callable, Mapping, Optional, Sequence, Tuple
 
 import numpy as np
 import numpy.typing as npt
@@ -8,6 +8,11 @@ import numpy.typing as npt
 __version__: str
 TUNE_CONFIG: str
 SIMULATE_CONFIG: str
+# The names each choice of the configuration takes, by what it is ("backend", "optimizer",
+# "scenario", ...), as the library lists them.
+CHOICES: dict[str, list[str]]
+
+def toml_literal(value: Any, key: str = "value") -> str: ...
 
 class Problem:
     def __init__(
@@ -46,7 +51,7 @@ class Optimizer:
         names: Optional[Sequence[str]] = None,
         seed: Optional[int] = None,
         population: Optional[int] = None,
-        settings: Optional[Sequence[str]] = None,
+        settings: Optional[Mapping[str, Any]] = None,
     ) -> None: ...
     @property
     def kind(self) -> str: ...
@@ -97,19 +102,24 @@ def simulate(
     horizon: Optional[float] = None,
     backend: str = "reference",
 ) -> dict: ...
+class RunSpec:
+    """A tuning run's settings; every rule is applied when it is resolved."""
+
+    def __init__(
+        self,
+        path: Optional[str] = None,
+        text: Optional[str] = None,
+        set: Optional[Sequence[str]] = None,
+        flags: Optional[Mapping[str, Any]] = None,
+        out: Optional[str] = None,
+        resume: Optional[str] = None,
+    ) -> None: ...
+    def config_toml(self) -> str: ...
+
 def tune(
-    path: Optional[str] = None,
-    text: Optional[str] = None,
-    set: Optional[Sequence[str]] = None,
-    extra: Optional[Sequence[str]] = None,
-    tune_sets: Optional[Sequence[str]] = None,
-    population: Optional[int] = None,
-    generations_given: bool = False,
-    gains: Optional[str] = None,
-    out: Optional[str] = None,
-    resume: Optional[str] = None,
+    spec: RunSpec,
     evaluate: Optional[Callable[[npt.NDArray[np.float64]], tuple]] = None,
     evaluator_name: Optional[str] = None,
     progress: Optional[Callable[[dict], None]] = None,
-    dump_config: bool = False,
+    note: Optional[Callable[[str], None]] = None,
 ) -> dict: ...

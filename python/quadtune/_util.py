@@ -2,11 +2,12 @@
 
 from __future__ import annotations
 
-import math
 import os
 from typing import Any, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
+
+from . import _quadtune
 
 ConfigLike = Union[str, "os.PathLike[str]", None]
 SetLike = Union[Sequence[str], Mapping[str, Any], None]
@@ -29,28 +30,8 @@ def config_source(config: ConfigLike) -> Tuple[Optional[str], Optional[str]]:
 
 
 def toml_literal(value: Any, key: str = "value") -> str:
-    """A Python value as a TOML literal (bool, int, float, str, or a list of them)."""
-    if isinstance(value, bool):
-        return "true" if value else "false"
-    if isinstance(value, (int, np.integer)):
-        return str(int(value))
-    if isinstance(value, (float, np.floating)):
-        v = float(value)
-        if math.isnan(v):
-            return "nan"
-        if math.isinf(v):
-            return "inf" if v > 0 else "-inf"
-        return repr(v)
-    if isinstance(value, str):
-        return '"' + value.replace("\\", "\\\\").replace('"', '\\"') + '"'
-    if isinstance(value, (list, tuple)):
-        return "[" + ", ".join(toml_literal(v, key) for v in value) + "]"
-    if isinstance(value, os.PathLike):
-        return toml_literal(os.fspath(value), key)
-    raise ValueError(
-        f"{key} = {value!r}: expected a bool, number, string or list, "
-        f"not {type(value).__name__}"
-    )
+    """A Python value as a TOML literal (bool, int, float, str, path, or a list of them)."""
+    return _quadtune.toml_literal(value, key)
 
 
 def overrides(set: SetLike) -> list:
@@ -70,11 +51,6 @@ def overrides(set: SetLike) -> list:
             raise ValueError(f'set: {s!r} is not a "key=value" string')
         out.append(s)
     return out
-
-
-def tune_settings(settings: Mapping[str, Any]) -> list:
-    """``tune.KEY=VALUE`` overrides of keyword settings (``[tune]`` field names)."""
-    return [f"tune.{k}={toml_literal(v, k)}" for k, v in settings.items()]
 
 
 def as_scores(result: Any, n: Optional[int] = None):

@@ -9,12 +9,8 @@ import json
 import numpy as np
 
 from . import _quadtune
-from ._util import as_scores, tune_settings
+from ._util import as_scores
 from .problem import Problem
-
-
-# The [tune] key each optimiser's population is (what `population=` sets).
-_POPULATION_KEYS = {"ga": "population", "nsga2": "nsga2_population", "cmaes": "cmaes_population"}
 
 
 class Optimizer:
@@ -50,16 +46,9 @@ class Optimizer:
         for k in ("optimizer", "seed"):
             if k in settings:
                 raise ValueError(f"{k}: give it as the {'kind' if k == 'optimizer' else k} argument")
-        key = _POPULATION_KEYS.get(kind)
-        if population is not None and key in settings:
-            raise ValueError(
-                f"population = {population} and {key} = {settings[key]!r} both set "
-                f"tune.{key}; give one"
-            )
-        sets = tune_settings(settings)
         if isinstance(problem_or_bounds, Problem):
             self._o = _quadtune.Optimizer(
-                kind, problem_or_bounds._p, None, None, seed, population, sets
+                kind, problem_or_bounds._p, None, None, seed, population, settings
             )
         else:
             b = np.ascontiguousarray(np.asarray(problem_or_bounds, dtype=np.float64))
@@ -67,7 +56,7 @@ class Optimizer:
                 raise ValueError(
                     f"bounds has shape {b.shape}: expected (n, 2) rows of [lo, hi]"
                 )
-            self._o = _quadtune.Optimizer(kind, None, b, names, seed, population, sets)
+            self._o = _quadtune.Optimizer(kind, None, b, names, seed, population, settings)
 
     @classmethod
     def from_state(cls, data: bytes) -> "Optimizer":

@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from dataclasses import dataclass
 from typing import Any, Optional, Union
 
@@ -95,6 +96,7 @@ def simulate(
         set: dotted overrides like ``--set``.
         backend: where the costs come from (``reference``: this f64 run; ``cpu``, ``gpu``
             or ``auto`` as ``simulate --backend``). The trace is always the f64 run's.
+            ``auto`` on the CPU warns (RuntimeWarning) with the reason.
     """
     path, text = config_source(config)
     gains_file = None
@@ -118,6 +120,9 @@ def simulate(
         None if horizon is None else float(horizon),
         backend,
     )
+    if d["note"] is not None:
+        # As the CLI's note: auto runs on the CPU, and why.
+        warnings.warn(d["note"], RuntimeWarning, stacklevel=2)
     return Trace(
         time=d["time"],
         state=d["state"],

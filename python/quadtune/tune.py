@@ -10,10 +10,7 @@ from typing import Any, Callable, Optional
 import numpy as np
 
 from . import _quadtune
-from ._util import ConfigLike, SetLike, as_scores, config_source, overrides, toml_literal
-
-# Keywords that are the CLI's flags rather than [tune] fields.
-_FLAGS = {"time_budget": "time_budget_s"}
+from ._util import ConfigLike, SetLike, as_scores, config_source, overrides
 
 
 @dataclass(frozen=True)
@@ -89,23 +86,23 @@ def tune(
             :class:`Evaluation` or a dict of its fields (the seam for remote evaluators).
         resume: a run directory to continue from its checkpoint (stop criteria, the
             checkpoint interval and the backend may change; config and out not given).
-        quiet: no progress lines on stderr.
+        quiet: no progress lines, and no note that `auto` runs on the CPU, on stderr.
         set: dotted overrides like ``--set``.
         progress: called with each generation's history row (a dict) instead of the
             progress lines.
         **overrides_: the flags of ``tune``: any ``[tune]`` field (``population``,
             ``generations``, ``seed``, ``optimizer``, ``max_evaluations``,
             ``time_budget`` or ``time_budget_s``, ``target_opi``, ...), plus ``dt``,
-            ``horizon`` (``sim.dt``, ``sim.horizon``) and ``gains`` (a gains file for the
-            config's [gains]).
+            ``horizon`` (``sim.dt``, ``sim.horizon``), ``gains`` (a gains file for the
+            config's [gains]) and ``adapters`` (``gpu.adapters``: ``"all"``, a count, or
+            indices / names).
 
     A KeyboardInterrupt (Ctrl-C) during the run stops it after the current generation and
     saves the run directory, as Ctrl-C does in the CLI; the result's ``reason`` is then
     ``interrupted``. One raised inside ``evaluate`` ends the run at once (the directory
     holds the last checkpoint) and is raised again.
     """
-    path, text = config_source(config)
-    extra, tune_sets, population, generations_given, gains = _flags(overrides_)
+    spec = _spec(config, set, overrides_, out=out, resume=resume)
     wrapped = None
     name = None
     if evaluate is not None:
@@ -118,54 +115,37 @@ def tune(
         name = "python callable " + getattr(evaluate, "__qualname__", type(evaluate).__name__)
     if progress is None and not quiet:
         progress = _progress_printer(sys.stderr)
-    d = _quadtune.tune(
-        path,
-        text,
-        overrides(set),
-        extra,
-        tune_sets,
-        population,
-        generations_given,
-        gains,
-        None if out is None else os.fspath(out),
-        None if resume is None else os.fspath(resume),
-        wrapped,
-        name,
-        progress,
-        False,
-    )
+    d = _quadtune.tune(spec, wrapped, name, progress, None if quiet else _print_note)
     fields = {k: d[k] for k in _RESULT_FIELDS}
     fields["best"] = np.asarray(d["best"], dtype=np.float64)
     return TuneResult(**fields)
 
 
-def _flags(kw: dict):
-    """The keyword flags of ``tune`` as (sim overrides, tune overrides, population,
-    whether generations was given, gains file)."""
-    kw = dict(kw)
-    extra = []
-    for k in ("dt", "horizon"):
-        if k in kw:
-            extra.append(f"sim.{k}={toml_literal(float(kw.pop(k)), k)}")
-    gains = kw.pop("gains", None)
-    population = kw.pop("population", None)
-    generations_given = "generations" in kw
-    tune_sets = [f"tune.{_FLAGS.get(k, k)}={toml_literal(v, k)}" for k, v in kw.items()]
-    return (
-        extra,
-        tune_sets,
-        None if population is None else int(population),
-        generations_given,
-        None if gains is None else os.fspath(gains),
-    )
+def _print_note(text: str) -> None:
+    print(f"note: {text}", file=sys.stderr, flush=True)
 
 
-def resolve_config(config: ConfigLike = None, *, set: SetLike = None, **overrides_: Any) -> str:
-    """The configuration ``tune`` would run, as TOML (``tune --dump-config``)."""
+def _spec(config: ConfigLike, set: SetLike, flags: dict, out=None, resume=None):
+    """The library's run spec: the keywords are resolved there, as the CLI's flags are."""
     path, text = config_source(config)
-    extra, tune_sets, population, generations_given, gains = _flags(overrides_)
-    d = _quadtune.tune(
-        path, text, overrides(set), extra, tune_sets, population, generations_given, gains,
-        None, None, None, None, None, True,
+    return _quadtune.RunSpec(
+        path,
+        text,
+        overrides(set),
+        dict(flags),
+        None if out is None else os.fspath(out),
+        None if resume is None else os.fspath(resume),
     )
-    return d["config_toml"]
+
+
+def resolve_config(
+    config: ConfigLike = None,
+    *,
+    set: SetLike = None,
+    out: Optional[os.PathLike] = None,
+    resume: Optional[os.PathLike] = None,
+    **overrides_: Any,
+) -> str:
+    """The configuration ``tune`` would run, as TOML (``tune --dump-config``): for
+    ``resume``, the run's config.toml with the changes a resume allows."""
+    return _spec(config, set, overrides_, out=out, resume=resume).config_toml()

@@ -3,25 +3,24 @@
 //! a starting individual).
 
 use crate::problem::{bounds_array, Problem};
-use crate::{anyhow_error, value_error, TUNE_CONFIG};
+use crate::{anyhow_error, choice, toml_value, value_error, TUNE_DEFAULT};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::PyBytes;
+use pyo3::types::{PyBytes, PyDict};
+use quadtune::config::tune_section::OptimizerKind;
 use quadtune::config::Config;
 use quadtune::optim::{
     statistics, AnyOptimizer, Ask, Bounds, Fitness, Optimizer as _, PopulationView,
 };
 use quadtune::tuning::problem::{optimizer, GenomeMap, State};
 use quadtune::tuning::rundir::{checkpoint_bytes, state_from_checkpoint_bytes};
+use quadtune::tuning::spec::TuneSettings;
 use serde::{Deserialize, Serialize};
 
 /// The first bytes of `Optimizer.state()`.
 const STATE_MAGIC: &[u8; 8] = b"QTPYOPT1";
-
-/// The optimiser names `kind` takes.
-const KINDS: [&str; 3] = ["ga", "cmaes", "nsga2"];
 
 /// Scores given from Python as arrays, one row per individual.
 pub(crate) fn fitness_rows(
@@ -139,34 +138,31 @@ impl Optimizer {
         names: Option<Vec<String>>,
         seed: Option<u64>,
         population: Option<usize>,
-        settings: Option<Vec<String>>,
+        settings: Option<Bound<'_, PyDict>>,
     ) -> PyResult<Self> {
-        if !KINDS.contains(&kind) {
-            return Err(PyValueError::new_err(format!(
-                "kind = {kind:?}: expected one of {}",
-                KINDS.join(", ")
-            )));
-        }
+        let kind: OptimizerKind = choice(kind, "kind")?;
         let from_problem = problem.is_some();
         let base = match &problem {
             Some(p) => p.cfg.clone(),
             None => {
-                Config::from_toml_str(TUNE_CONFIG, "(built-in default)").map_err(value_error)?
+                Config::from_toml_str(TUNE_DEFAULT, "(built-in default)").map_err(value_error)?
             }
         };
-        // The optimiser first, so that its population key is known.
-        let mut cfg = base
-            .with_overrides(&[format!("tune.optimizer=\"{kind}\"")])
-            .map_err(value_error)?;
-        let mut sets = Vec::new();
+        let mut tune = TuneSettings {
+            population,
+            ..Default::default()
+        };
+        tune.set_value("optimizer", &kind).map_err(anyhow_error)?;
         if let Some(s) = seed {
-            sets.push(format!("tune.seed={s}"));
+            tune.set_value("seed", &s).map_err(anyhow_error)?;
         }
-        if let Some(p) = population {
-            sets.push(format!("{}={p}", cfg.tune.population_field().0));
+        for (k, v) in settings.iter().flat_map(|d| d.iter()) {
+            let k: String = k.extract()?;
+            let value = toml_value(&v, &k)?;
+            tune.set(&k, value);
         }
-        sets.extend(settings.unwrap_or_default());
-        cfg = cfg.with_overrides(&sets).map_err(value_error)?;
+        let cfg = tune.apply(&base).map_err(anyhow_error)?;
+        cfg.validate().map_err(value_error)?;
         let (bounds, names) = match (&problem, bounds) {
             (Some(p), None) => {
                 let map = GenomeMap::new(&cfg);

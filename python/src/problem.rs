@@ -1,78 +1,32 @@
 //! `Problem`: the tuner's scored problem over numpy arrays.
 
-use crate::{anyhow_error, value_error, ConfigSource, TUNE_CONFIG};
+use crate::{anyhow_error, choice, config_spec, value_error, TUNE_DEFAULT};
 use numpy::ndarray::{Array2, Array3, ArrayView2};
 use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use quadtune::config::Config;
-use quadtune::evaluator::{
-    auto_context, make_evaluator, Backend, Evaluator, GpuEvaluator, GpuOptions, LanesEvaluator,
-};
+use quadtune::evaluator::{choose_evaluator, Backend, Evaluator};
 use quadtune::optim::{Bounds, Problem as _};
 use quadtune::tuning::problem::{GenomeMap, QuadProblem};
 use std::path::PathBuf;
-use std::sync::{Arc, Mutex};
+use std::sync::Mutex;
 
-/// The backend names `backend=` takes.
-pub(crate) const BACKENDS: [&str; 4] = ["auto", "gpu", "cpu", "reference"];
-
-pub(crate) fn parse_backend(name: &str) -> PyResult<Backend> {
-    Ok(match name {
-        "auto" => Backend::Auto,
-        "gpu" => Backend::Gpu,
-        "cpu" => Backend::Cpu,
-        "reference" => Backend::Reference,
-        _ => {
-            return Err(PyValueError::new_err(format!(
-                "backend = {name:?}: expected one of {}",
-                BACKENDS.join(", ")
-            )))
-        }
-    })
-}
-
-/// The evaluator of a backend and why it was chosen (for `auto`, the words of
-/// `quadtune-gpu info`: the hardware adapter, or the lanes and the reason there is none).
+/// The evaluator of a backend on the configuration's adapters and why it was chosen (for
+/// `auto`, the words of `quadtune-gpu info`: the hardware adapter, or the lanes and the
+/// reason there is none).
 pub(crate) fn evaluator_for(
     backend: Backend,
-    threads: usize,
+    cfg: &Config,
 ) -> PyResult<(Box<dyn Evaluator + Send>, String)> {
-    if backend != Backend::Auto {
-        let ev = make_evaluator(backend, threads).map_err(value_error)?;
-        let why = format!("backend ({}): {}", backend_name(backend), ev.name());
-        return Ok((ev, why));
-    }
-    // As make_evaluator(Auto): bad GPU options are the caller's error; no usable hardware
-    // adapter falls back to the CPU lanes.
-    let options = GpuOptions::from_env().map_err(value_error)?;
-    let gpu = auto_context().map_err(|e| e.to_string()).and_then(|ctx| {
-        let summary = ctx.summary.to_string();
-        GpuEvaluator::new(Arc::new(ctx), options)
-            .map(|g| (g, summary))
-            .map_err(|e| e.to_string())
-    });
-    match gpu {
-        Ok((g, summary)) => Ok((
-            Box::new(g),
-            format!("backend (auto): gpu (f32) on {summary}"),
-        )),
-        Err(e) => {
-            let cpu = LanesEvaluator::new(threads).map_err(value_error)?;
-            let why = format!("backend (auto): {} -- {e}", cpu.name());
-            Ok((Box::new(cpu), why))
-        }
-    }
-}
-
-pub(crate) fn backend_name(b: Backend) -> &'static str {
-    match b {
-        Backend::Auto => "auto",
-        Backend::Gpu => "gpu",
-        Backend::Cpu => "cpu",
-        Backend::Reference => "reference",
-    }
+    let chosen =
+        choose_evaluator(backend, cfg.tune.cpu_threads, &cfg.gpu.adapters).map_err(anyhow_error)?;
+    let why = match &chosen.fallback {
+        None => format!("backend ({}): {}", backend.name(), chosen.evaluator.name()),
+        Some(f) => format!("backend ({}): {} -- {}", backend.name(), f.cpu, f.reason),
+    };
+    Ok((chosen.evaluator, why))
 }
 
 /// Checks a batch of genes against the bounds: the shape, finiteness and range of every
@@ -148,12 +102,14 @@ impl Problem {
         set: Option<Vec<String>>,
         backend: Option<&str>,
     ) -> PyResult<Self> {
-        let cfg = ConfigSource::new(path, text, set).resolve(TUNE_CONFIG, &[])?;
+        let cfg = config_spec(path, text, set)?
+            .resolve(TUNE_DEFAULT)
+            .map_err(anyhow_error)?;
         let backend = match backend {
-            Some(b) => parse_backend(b)?,
+            Some(b) => choice(b, "backend")?,
             None => cfg.tune.backend,
         };
-        let (ev, reason) = evaluator_for(backend, cfg.tune.cpu_threads)?;
+        let (ev, reason) = evaluator_for(backend, &cfg)?;
         let evaluator = ev.name();
         let problem = QuadProblem::new(&cfg, ev);
         let map = problem.map().clone();
@@ -221,7 +177,7 @@ impl Problem {
 
     /// The genes of a gains file (e.g. a run's best-gains.toml) for this problem.
     fn genes_of_file(&self, path: PathBuf) -> PyResult<Vec<f64>> {
-        let g = crate::simulate::load_gains(&path)?;
+        let g = quadtune::config::load_gains(&path).map_err(anyhow_error)?;
         Ok(self.map.genes_of(&g))
     }
 
@@ -241,17 +197,18 @@ impl Problem {
     ) -> PyResult<Bound<'py, PyDict>> {
         let rows = check_genes(x.as_array(), &self.bounds, &self.names)?;
         drop(x);
-        let detailed = py
+        let (detailed, set_costs) = py
             .detach(|| {
                 let mut p = self
                     .inner
                     .lock()
                     .map_err(|_| anyhow::anyhow!("an earlier evaluation panicked"))?;
-                p.evaluate_detailed(&rows)
+                let d = p.evaluate_detailed(&rows)?;
+                let set = p.set_costs(&d);
+                Ok::<_, anyhow::Error>((d, set))
             })
             .map_err(anyhow_error)?;
-        let t = &self.cfg.tune;
-        let (n, s, runs) = (rows.len(), self.set_len, self.runs);
+        let (n, s) = (rows.len(), self.set_len);
         let mut score = vec![f64::NAN; n];
         let mut diverged = vec![true; n];
         let mut obj = Array2::<f64>::from_elem((n, 2), f64::NAN);
@@ -272,26 +229,18 @@ impl Problem {
                 obj[[i, 1]] = j[1];
             }
         }
-        // One buffer for the aggregates (no allocation per row).
-        let mut buf: Vec<f64> = Vec::with_capacity(s);
-        let mut agg = |v: &mut dyn Iterator<Item = f64>| {
-            buf.clear();
-            buf.extend(v);
-            t.aggregate.of(&buf, t.cvar_alpha)
-        };
-        for (k, &i) in detailed.simulated.iter().enumerate() {
-            let set = &detailed.costs[k * runs..k * runs + s];
-            opi[i] = agg(&mut set.iter().map(|c| c.opi));
-            for a in 0..6 {
-                itae[[i, a]] = agg(&mut set.iter().map(|c| c.itae[a]));
-                usqr[[i, a]] = agg(&mut set.iter().map(|c| c.usqr[a]));
+        for (k, (&i, a)) in detailed.simulated.iter().zip(&set_costs).enumerate() {
+            opi[i] = a.opi;
+            for x in 0..6 {
+                itae[[i, x]] = a.itae[x];
+                usqr[[i, x]] = a.usqr[x];
             }
-            for (r, c) in set.iter().enumerate() {
+            for (r, c) in detailed.set_runs(k).iter().enumerate() {
                 inst_opi[[i, r]] = c.opi;
                 inst_div[[i, r]] = c.diverged;
-                for a in 0..6 {
-                    inst_itae[[i, r, a]] = c.itae[a];
-                    inst_usqr[[i, r, a]] = c.usqr[a];
+                for x in 0..6 {
+                    inst_itae[[i, r, x]] = c.itae[x];
+                    inst_usqr[[i, r, x]] = c.usqr[x];
                 }
             }
         }

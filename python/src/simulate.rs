@@ -1,37 +1,21 @@
 //! `simulate`: one f64 reference run, its trace and its costs (what `quadtune-gpu simulate
 //! --json` and `--csv` give).
 
-use crate::problem::{check_genes, parse_backend};
-use crate::{anyhow_error, value_error, ConfigSource, SIMULATE_CONFIG};
+use crate::problem::check_genes;
+use crate::{anyhow_error, choice, config_spec, value_error, SIMULATE_DEFAULT};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyArray1, PyReadonlyArray1};
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
 use quadtune::analysis::{analyse, trace_stride, Analysis};
+use quadtune::config::spec::ConfigSpec;
 use quadtune::config::Config;
 use quadtune::evaluator::Backend;
-use quadtune::gpu::AdapterSelection;
-use quadtune::model::controller::Gains;
-use quadtune::model::scenario::Scenario;
 use quadtune::model::N_STATES;
 use quadtune::report::summary;
 use quadtune::tuning::problem::GenomeMap;
-use std::path::{Path, PathBuf};
-
-/// Loads a gains file, naming the file and the field at fault (as `simulate --gains`).
-pub(crate) fn load_gains(path: &Path) -> PyResult<Gains> {
-    let text = std::fs::read_to_string(path).map_err(|e| {
-        PyValueError::new_err(format!("cannot read gains file {}: {e}", path.display()))
-    })?;
-    let g: Gains = toml::from_str(&text).map_err(|e| {
-        PyValueError::new_err(format!("invalid gains file {}: {e}", path.display()))
-    })?;
-    g.validate().map_err(|e| {
-        PyValueError::new_err(format!("invalid gains file {}: {e}", path.display()))
-    })?;
-    Ok(g)
-}
+use std::path::PathBuf;
 
 /// `simulate(...)` of the package; returns the JSON text of `simulate --json` and the trace.
 #[pyfunction]
@@ -49,19 +33,15 @@ pub fn simulate<'py>(
     horizon: Option<f64>,
     backend: &str,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let backend = parse_backend(backend)?;
-    let mut extra = Vec::new();
-    if let Some(dt) = dt {
-        extra.push(format!("sim.dt={dt:?}"));
-    }
-    if let Some(h) = horizon {
-        extra.push(format!("sim.horizon={h:?}"));
-    }
-    let src = ConfigSource::new(path, text, set);
-    let mut cfg = src.resolve(SIMULATE_CONFIG, &extra)?;
-    if let Some(p) = &gains_file {
-        cfg.gains = load_gains(p)?;
-    }
+    let backend = choice::<Backend>(backend, "backend")?;
+    let spec = ConfigSpec {
+        dt,
+        horizon,
+        gains: gains_file,
+        scenario: scenario.map(|s| choice(&s, "scenario")).transpose()?,
+        ..config_spec(path, text, set)?
+    };
+    let mut cfg = spec.resolve(SIMULATE_DEFAULT).map_err(anyhow_error)?;
     if let Some(g) = genes {
         let map = GenomeMap::new(&cfg);
         let view = g.as_array();
@@ -71,20 +51,18 @@ pub fn simulate<'py>(
             PyValueError::new_err(format!("gains (a gene vector of the config's [tune]): {e}"))
         })?;
         cfg.gains = map.gains(&rows[0]);
+        cfg.validate().map_err(value_error)?;
     }
-    if let Some(s) = scenario {
-        cfg.sim.scenario = parse_scenario(&s)?;
-    }
-    cfg.validate().map_err(value_error)?;
     if cfg.scenarios.is_some() {
         return Err(PyValueError::new_err(
             "simulate runs one scenario: this configuration has a [scenarios] set (score the \
              set with Problem.evaluate, or use a config without [scenarios])",
         ));
     }
-    let (json, a) = py.detach(|| run(&cfg, backend)).map_err(anyhow_error)?;
+    let (json, a, note) = py.detach(|| run(&cfg, backend)).map_err(anyhow_error)?;
     let d = PyDict::new(py);
     d.set_item("json", json)?;
+    d.set_item("note", note)?;
     let n = a.trace.len();
     let t: Vec<f64> = a.trace.iter().map(|p| p.t).collect();
     let state = Array2::from_shape_fn((n, N_STATES), |(i, k)| a.trace[i].state[k]);
@@ -101,8 +79,9 @@ pub fn simulate<'py>(
     Ok(d)
 }
 
-/// The run, its costs from `backend` and the JSON object of `simulate --json`.
-fn run(cfg: &Config, backend: Backend) -> anyhow::Result<(String, Analysis)> {
+/// The run, its costs from `backend`, the JSON object of `simulate --json`, and why `auto`
+/// runs on the CPU where it does.
+fn run(cfg: &Config, backend: Backend) -> anyhow::Result<(String, Analysis, Option<String>)> {
     let physics = cfg.physics();
     let mut a = analyse(
         &physics,
@@ -110,22 +89,13 @@ fn run(cfg: &Config, backend: Backend) -> anyhow::Result<(String, Analysis)> {
         cfg.sim.scenario,
         trace_stride(&physics, cfg.sim.scenario),
     );
-    let from = summary::apply_backend_costs(
-        &mut a,
-        &physics,
-        &cfg.gains,
-        backend,
-        &AdapterSelection::default(),
-    )
-    .map_err(|e| anyhow::anyhow!("{e}"))?;
+    let (from, fallback) =
+        summary::apply_backend_costs(&mut a, &physics, &cfg.gains, backend, &cfg.gpu.adapters)?;
     let saturation = summary::rotor_saturation(&physics, &cfg.gains, a.scenario);
     let j = summary::summary_json(&a, cfg, &from, saturation.as_ref());
-    Ok((serde_json::to_string(&j)?, a))
-}
-
-/// A scenario by name (`step`, `circle`, ...), as `--scenario` takes it.
-pub(crate) fn parse_scenario(name: &str) -> PyResult<Scenario> {
-    toml::Value::String(name.to_string())
-        .try_into::<Scenario>()
-        .map_err(|e| PyValueError::new_err(format!("scenario = {name:?}: {e}")))
+    Ok((
+        serde_json::to_string(&j)?,
+        a,
+        fallback.map(|f| f.to_string()),
+    ))
 }

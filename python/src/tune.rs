@@ -2,19 +2,18 @@
 //! by a Python callable.
 
 use crate::optimizer::fitness_rows;
-use crate::{anyhow_error, value_error, ConfigSource, TUNE_CONFIG};
+use crate::{anyhow_error, config_spec, toml_value, value_error, TUNE_DEFAULT};
 use numpy::ndarray::Array2;
 use numpy::{IntoPyArray, PyReadonlyArray1, PyReadonlyArray2};
 use pyo3::exceptions::{PyKeyboardInterrupt, PyValueError};
 use pyo3::prelude::*;
 use pyo3::types::{PyDict, PyTuple};
-use quadtune::config::tune_section::{Objective, OptimizerKind, NO_GENERATION_LIMIT};
-use quadtune::config::Config;
-use quadtune::evaluator::make_evaluator;
+use quadtune::config::tune_section::Objective;
+use quadtune::evaluator::choose_evaluator;
 use quadtune::optim::{AnyState, Bounds, Event, Fitness, Observer, Problem};
 use quadtune::tuning;
 use quadtune::tuning::problem::{oscillation_probes, GenomeMap, State};
-use quadtune::tuning::rundir::files;
+use quadtune::tuning::spec::RunSpec;
 use std::path::PathBuf;
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::{Arc, Mutex};
@@ -123,127 +122,77 @@ fn progress_row<'py>(py: Python<'py>, state: &State) -> PyResult<Bound<'py, PyDi
     Ok(d)
 }
 
-/// The run's configuration as `tune`'s flags make it: the tune settings (`tune.KEY=VALUE`)
-/// with `population` on the chosen optimiser's key, `generations` lifted when only
-/// `max_evaluations` limits the run, and a gains file for the config's [gains].
-fn apply(
-    base: Config,
-    tune_sets: &[String],
-    population: Option<usize>,
-    generations_given: bool,
-    gains: Option<&PathBuf>,
-) -> PyResult<Config> {
-    // The optimiser first, so that `population` lands on its key.
-    let (opt_sets, rest): (Vec<String>, Vec<String>) = tune_sets
-        .iter()
-        .cloned()
-        .partition(|s| s.split('=').next().map(str::trim) == Some("tune.optimizer"));
-    let mut cfg = base.with_overrides(&opt_sets).map_err(value_error)?;
-    let mut sets = rest;
-    if let Some(p) = population {
-        let key = cfg.tune.population_field().0;
-        if let Some(other) = sets
-            .iter()
-            .find(|s| s.split('=').next().map(str::trim) == Some(key))
-        {
-            if cfg.tune.optimizer == OptimizerKind::Cmaes {
-                return Err(PyValueError::new_err(format!(
-                    "population = {p} and {other} both set {key}; give one"
-                )));
-            }
-        }
-        sets.push(format!("{key}={p}"));
-    }
-    cfg = cfg.with_overrides(&sets).map_err(value_error)?;
-    if cfg.tune.max_evaluations > 0
-        && !generations_given
-        && sets.iter().any(|s| s.starts_with("tune.max_evaluations"))
-    {
-        cfg.tune.generations = NO_GENERATION_LIMIT;
-    }
-    if let Some(p) = gains {
-        cfg.gains = crate::simulate::load_gains(p)?;
-    }
-    cfg.validate().map_err(value_error)?;
-    Ok(cfg)
+/// A tuning run's settings, the library's [`RunSpec`]: the configuration (a path, a TOML
+/// text or the built-in one), `set` overrides, `tune`'s keywords as `flags`
+/// ([`RunSpec::set_keyword`]: the command line's flags by name), and the run directory or
+/// the one to resume. Every rule is applied when it is resolved, as `quadtune-gpu tune` does.
+#[pyclass(name = "RunSpec", module = "quadtune._quadtune", frozen)]
+pub struct PyRunSpec {
+    spec: RunSpec,
 }
 
-/// `tune(...)` of the package; returns a dict (see `quadtune.TuneResult`).
+#[pymethods]
+impl PyRunSpec {
+    #[new]
+    #[pyo3(signature = (path=None, text=None, set=None, flags=None, out=None, resume=None))]
+    fn new(
+        path: Option<PathBuf>,
+        text: Option<String>,
+        set: Option<Vec<String>>,
+        flags: Option<&Bound<'_, PyDict>>,
+        out: Option<PathBuf>,
+        resume: Option<PathBuf>,
+    ) -> PyResult<Self> {
+        let mut spec = RunSpec {
+            config: config_spec(path, text, set)?,
+            out,
+            resume,
+            ..Default::default()
+        };
+        for (k, v) in flags.iter().flat_map(|d| d.iter()) {
+            let k: String = k.extract()?;
+            let value = toml_value(&v, &k)?;
+            spec.set_keyword(&k, value).map_err(anyhow_error)?;
+        }
+        Ok(PyRunSpec { spec })
+    }
+
+    /// The configuration the run has, as TOML (what `tune --dump-config` prints).
+    fn config_toml(&self) -> PyResult<String> {
+        let run = self.spec.resolve(TUNE_DEFAULT).map_err(anyhow_error)?;
+        Ok(run.config.to_toml())
+    }
+
+    fn __repr__(&self) -> String {
+        format!("{:?}", self.spec)
+    }
+}
+
+/// `tune(spec, ...)` of the package; returns a dict (see `quadtune.TuneResult`). `note` is
+/// called with the reason when the `auto` backend runs on the CPU.
 #[pyfunction]
-#[pyo3(signature = (path=None, text=None, set=None, extra=None, tune_sets=None, population=None, generations_given=false, gains=None, out=None, resume=None, evaluate=None, evaluator_name=None, progress=None, dump_config=false))]
-#[allow(clippy::too_many_arguments)]
+#[pyo3(signature = (spec, evaluate=None, evaluator_name=None, progress=None, note=None))]
 pub fn tune<'py>(
     py: Python<'py>,
-    path: Option<PathBuf>,
-    text: Option<String>,
-    set: Option<Vec<String>>,
-    extra: Option<Vec<String>>,
-    tune_sets: Option<Vec<String>>,
-    population: Option<usize>,
-    generations_given: bool,
-    gains: Option<PathBuf>,
-    out: Option<PathBuf>,
-    resume: Option<PathBuf>,
+    spec: &Bound<'py, PyRunSpec>,
     evaluate: Option<Py<PyAny>>,
     evaluator_name: Option<String>,
     progress: Option<Py<PyAny>>,
-    dump_config: bool,
+    note: Option<Py<PyAny>>,
 ) -> PyResult<Bound<'py, PyDict>> {
-    let tune_sets = tune_sets.unwrap_or_default();
-    let extra = extra.unwrap_or_default();
-    // The configuration from `src`, with the flags of `tune` applied.
-    let resolve = |src: ConfigSource| {
-        let base = src.resolve(TUNE_CONFIG, &extra)?;
-        apply(
-            base,
-            &tune_sets,
-            population,
-            generations_given,
-            gains.as_ref(),
-        )
-    };
-    let (cfg, dir, state) = match resume {
-        Some(dir) => {
-            if path.is_some() || text.is_some() || out.is_some() {
-                return Err(PyValueError::new_err(
-                    "resume continues the run in its directory with its config.toml: give \
-                     neither config nor out",
-                ));
-            }
-            let p = dir.join(files::CONFIG);
-            let saved = Config::load(&p).map_err(|e| {
-                PyValueError::new_err(format!("resume = {}: no run there ({e})", dir.display()))
-            })?;
-            let cfg = resolve(ConfigSource::new(Some(p), None, set))?;
-            tuning::rundir::check_resume_compatible(&saved, &cfg).map_err(anyhow_error)?;
-            let state = if dump_config {
-                None
-            } else {
-                Some(tuning::rundir::load_checkpoint(&dir).map_err(anyhow_error)?)
-            };
-            (cfg, dir, state)
-        }
-        None => {
-            let cfg = resolve(ConfigSource::new(path, text, set))?;
-            let dir = match out {
-                Some(d) => d,
-                None if dump_config => PathBuf::new(),
-                None => return Err(PyValueError::new_err("out: the run directory is needed")),
-            };
-            (cfg, dir, None)
-        }
-    };
+    let resolved = spec
+        .get()
+        .spec
+        .resolve(TUNE_DEFAULT)
+        .map_err(anyhow_error)?;
+    let cfg = resolved.config.clone();
     let d = PyDict::new(py);
     d.set_item("config_toml", cfg.to_toml())?;
-    if dump_config {
-        return Ok(d);
-    }
-    if state.is_none() && dir.join(files::CHECKPOINT).exists() {
-        return Err(PyValueError::new_err(format!(
-            "{} already holds a run: continue it with resume={0:?} or pick another out",
-            dir.display()
-        )));
-    }
+    let dir = resolved
+        .dir
+        .clone()
+        .ok_or_else(|| PyValueError::new_err("out: the run directory is needed"))?;
+    let state = resolved.start_state(&dir).map_err(anyhow_error)?;
     tuning::check_memory(&cfg, tuning::available_memory()).map_err(anyhow_error)?;
     let stop = Arc::new(AtomicBool::new(false));
     let interrupted = Arc::new(AtomicBool::new(false));
@@ -256,8 +205,13 @@ pub fn tune<'py>(
     };
     let result = match evaluate {
         None => {
-            let evaluator =
-                make_evaluator(cfg.tune.backend, cfg.tune.cpu_threads).map_err(value_error)?;
+            let chosen =
+                choose_evaluator(cfg.tune.backend, cfg.tune.cpu_threads, &cfg.gpu.adapters)
+                    .map_err(anyhow_error)?;
+            if let (Some(f), Some(cb)) = (&chosen.fallback, &note) {
+                cb.call1(py, (f.to_string(),))?;
+            }
+            let evaluator = chosen.evaluator;
             py.detach(|| {
                 tuning::run_with(
                     &cfg,

@@ -285,7 +285,6 @@ def test_a_head_killed_mid_run_resumes_to_the_same_result(cluster, tmp_path):
         (["--timeout", "0", "--ray", "auto"], "--timeout '0': expected a number > 0"),
         (["--population", "x"], "--population 'x': expected an integer >= 1"),
         (["--optimizer", "pso"], "--optimizer: invalid choice: 'pso'"),
-        (["--resume", "d", "--out", "e"], "give neither --config nor --out"),
     ],
 )
 def test_cli_errors_name_the_flag(capsys, args, message):
@@ -295,6 +294,13 @@ def test_cli_errors_name_the_flag(capsys, args, message):
         main(["tune", *args])
     assert e.value.code == 2
     assert message in capsys.readouterr().err
+
+
+def test_cli_resume_takes_neither_config_nor_out(capsys):
+    from quadtune.__main__ import main
+
+    assert main(["tune", "--resume", "d", "--out", "e", "--quiet"]) == 2
+    assert "give neither config nor out" in capsys.readouterr().err
 
 
 def test_cli_config_errors_name_the_field(capsys, tmp_path):

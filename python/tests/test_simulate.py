@@ -60,7 +60,7 @@ def test_cpu_backend_costs_equal_cli(cli_json):
 
 
 def test_unknown_scenario():
-    with pytest.raises(ValueError, match=r"scenario = \"spiral\": unknown variant"):
+    with pytest.raises(ValueError, match=r"scenario = \"spiral\": expected one of step, "):
         qt.simulate(scenario="spiral")
 
 

@@ -21,8 +21,7 @@ use quadtune::sim::physics::{ControlUpdate, Physics};
 use serde::Serialize;
 use std::time::Instant;
 
-const DEFAULT_CONFIG: &str = include_str!("../../configs/paper-nlpid.toml");
-const TUNE_CONFIG: &str = include_str!("../../configs/default.toml");
+use quadtune::config::{SIMULATE_DEFAULT as DEFAULT_CONFIG, TUNE_DEFAULT as TUNE_CONFIG};
 
 #[derive(Debug, Args, Clone)]
 pub struct BenchArgs {

@@ -4,9 +4,10 @@
 //! (the verdict is still printed in full), 2 on an error (unreadable gains or config).
 
 use super::common::ConfigArgs;
-use super::simulate::{load_gains, resolve};
+use super::simulate::resolve;
 use clap::Args;
 use quadtune::analysis::hurwitz::{check, HurwitzReport};
+use quadtune::config::load_gains;
 use quadtune::model::controller::Gains;
 use quadtune::model::paper;
 use quadtune::report::markdown::g;

@@ -1,8 +1,8 @@
 //! Flags shared by the commands that load a configuration.
 
-use anyhow::Context;
 use clap::Args;
 use quadtune::choice::Choice;
+use quadtune::config::spec::{ConfigSpec, Source};
 use quadtune::config::Config;
 use std::path::PathBuf;
 
@@ -25,23 +25,26 @@ pub struct ConfigArgs {
 }
 
 impl ConfigArgs {
+    /// The configuration these flags describe (with a gains file and a scenario where the
+    /// command has those flags).
+    pub fn spec(
+        &self,
+        gains: Option<&std::path::Path>,
+        scenario: Option<quadtune::model::scenario::Scenario>,
+    ) -> ConfigSpec {
+        ConfigSpec {
+            source: self.config.clone().map_or(Source::Builtin, Source::File),
+            dt: self.dt,
+            horizon: self.horizon,
+            set: self.set.clone(),
+            gains: gains.map(Into::into),
+            scenario,
+        }
+    }
+
     /// Loads the file (or the built-in default), then applies the flags and `--set`s in order.
     pub fn resolve(&self, builtin: &str) -> anyhow::Result<Config> {
-        let base = match &self.config {
-            Some(p) => Config::load(p)?,
-            None => {
-                Config::from_toml_str(builtin, "(built-in default)").context("built-in config")?
-            }
-        };
-        let mut sets = Vec::new();
-        if let Some(dt) = self.dt {
-            sets.push(format!("sim.dt={dt:?}"));
-        }
-        if let Some(h) = self.horizon {
-            sets.push(format!("sim.horizon={h:?}"));
-        }
-        sets.extend(self.set.iter().cloned());
-        Ok(base.with_overrides(&sets)?)
+        Ok(self.spec(None, None).resolve(builtin)?)
     }
 }
 
@@ -59,17 +62,11 @@ pub fn adapters(s: &str) -> Result<quadtune::gpu::AdapterSelection, String> {
     s.parse().map_err(|e: quadtune::field::FieldError| e.0)
 }
 
-/// Refuses `--adapters` with a backend that does not read it.
-pub fn check_adapters_backend(
-    adapters: Option<&quadtune::gpu::AdapterSelection>,
-    backend: quadtune::evaluator::Backend,
-) -> anyhow::Result<()> {
-    use quadtune::evaluator::Backend;
-    if let (Some(a), Backend::Cpu | Backend::Reference) = (adapters, backend) {
-        anyhow::bail!(
-            "--adapters {a} applies to --backend gpu or auto, not {}",
-            backend.name()
-        );
+/// Prints the note of an `auto` backend that runs on the CPU, once per process however many
+/// evaluators a command builds.
+pub fn say_fallback(fallback: Option<&quadtune::evaluator::AutoFallback>) {
+    static NOTE: std::sync::Once = std::sync::Once::new();
+    if let Some(f) = fallback {
+        NOTE.call_once(|| eprintln!("note: {f}"));
     }
-    Ok(())
 }

@@ -8,7 +8,7 @@ use quadtune::config::{reference, Config};
 pub struct ConfigReferenceArgs {}
 
 pub fn run(_args: ConfigReferenceArgs) -> anyhow::Result<()> {
-    let builtin = Config::from_toml_str(super::tune::DEFAULT_CONFIG, "configs/default.toml")?;
+    let builtin = Config::from_toml_str(quadtune::config::TUNE_DEFAULT, "configs/default.toml")?;
     print!("{}", reference::markdown("configs/default.toml", &builtin));
     Ok(())
 }

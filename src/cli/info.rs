@@ -32,7 +32,9 @@ pub fn run(args: InfoArgs) -> anyhow::Result<()> {
     for (i, a) in adapters.iter().enumerate() {
         println!("  [{i}] {a}");
     }
-    common::check_adapters_backend(args.adapters.as_ref(), args.backend)?;
+    if let Some(a) = &args.adapters {
+        quadtune::tuning::spec::check_adapters_backend(a, args.backend)?;
+    }
     let cpu = LanesEvaluator::new(0)?;
     let policy = match args.backend {
         Backend::Cpu => {

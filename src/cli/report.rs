@@ -8,11 +8,12 @@
 //! same run).
 
 use super::common::ConfigArgs;
-use super::simulate::{load_gains, resolve};
+use super::simulate::resolve;
 use anyhow::Context;
 use clap::Args;
 use quadtune::analysis::analyse;
 use quadtune::analysis::hurwitz;
+use quadtune::config::load_gains;
 use quadtune::config::Config;
 use quadtune::instances::stats::{summarise, REPORT_ALPHA};
 use quadtune::model::controller::Gains;

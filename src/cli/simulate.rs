@@ -4,20 +4,17 @@ use super::common::{self, ConfigArgs};
 use anyhow::Context;
 use clap::Args;
 use quadtune::analysis::{analyse, Analysis};
-use quadtune::config::Config;
+use quadtune::config::{Config, SIMULATE_DEFAULT};
 use quadtune::instances::stats::{summarise, Summary, REPORT_ALPHA};
-use quadtune::model::controller::Gains;
 use quadtune::model::paper;
 use quadtune::model::scenario::Scenario;
 use quadtune::model::STATE_NAMES;
 use quadtune::report::robust::{run_set, InstanceRun, Saturation};
 use quadtune::report::summary::{self, per_axis, unsettled_axes};
 use quadtune::sim::cost::AXES;
+use quadtune::tuning::spec::check_adapters_backend;
 use std::io::Write;
 use std::path::{Path, PathBuf};
-
-/// The configuration `simulate` uses when no --config is given.
-pub const DEFAULT_CONFIG: &str = include_str!("../../configs/paper-nlpid.toml");
 
 #[derive(Debug, Args)]
 pub struct SimulateArgs {
@@ -49,38 +46,19 @@ pub struct SimulateArgs {
     pub adapters: Option<quadtune::gpu::AdapterSelection>,
 }
 
-/// Loads a gains file, naming the file and the field at fault.
-pub fn load_gains(path: &Path) -> anyhow::Result<Gains> {
-    let text = std::fs::read_to_string(path)
-        .with_context(|| format!("cannot read gains file {}", path.display()))?;
-    let g: Gains =
-        toml::from_str(&text).with_context(|| format!("invalid gains file {}", path.display()))?;
-    g.validate()
-        .with_context(|| format!("invalid gains file {}", path.display()))?;
-    Ok(g)
-}
-
 /// The resolved configuration of a `simulate`-like command.
 pub fn resolve(
     config: &ConfigArgs,
     gains: Option<&Path>,
     scenario: Option<Scenario>,
 ) -> anyhow::Result<Config> {
-    let mut cfg = config.resolve(DEFAULT_CONFIG)?;
-    if let Some(p) = gains {
-        cfg.gains = load_gains(p)?;
-    }
-    if let Some(s) = scenario {
-        cfg.sim.scenario = s;
-    }
-    cfg.validate()?;
-    Ok(cfg)
+    Ok(config.spec(gains, scenario).resolve(SIMULATE_DEFAULT)?)
 }
 
 pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     let mut cfg = resolve(&args.config, args.gains.as_deref(), args.scenario)?;
-    common::check_adapters_backend(args.adapters.as_ref(), args.backend)?;
     if let Some(a) = &args.adapters {
+        check_adapters_backend(a, args.backend)?;
         cfg.gpu.adapters = a.clone();
     }
     if cfg.scenarios.is_some() {
@@ -108,13 +86,14 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     if let Some(p) = &args.csv {
         write_csv(p, &a).with_context(|| format!("cannot write {}", p.display()))?;
     }
-    let evaluator = summary::apply_backend_costs(
+    let (evaluator, fallback) = summary::apply_backend_costs(
         &mut a,
         &physics,
         &cfg.gains,
         args.backend,
         &cfg.gpu.adapters,
     )?;
+    common::say_fallback(fallback.as_ref());
     let saturation = summary::rotor_saturation(&physics, &cfg.gains, a.scenario);
     if args.json {
         let j = summary::summary_json(&a, &cfg, &evaluator, saturation.as_ref());
@@ -282,14 +261,16 @@ fn run_scenario_set(
     backend: quadtune::evaluator::Backend,
     json: bool,
 ) -> anyhow::Result<()> {
-    use quadtune::evaluator::{make_evaluator_with, Backend};
+    use quadtune::evaluator::{choose_evaluator, Backend};
     let physics = cfg.physics();
     let instances = cfg.instances();
     let mut runs = run_set(&physics, &cfg.gains, &instances, 0);
     let from = if backend == Backend::Reference {
         summary::REFERENCE_COSTS.to_string()
     } else {
-        let mut ev = make_evaluator_with(backend, 0, &cfg.gpu.adapters)?;
+        let chosen = choose_evaluator(backend, 0, &cfg.gpu.adapters)?;
+        common::say_fallback(chosen.fallback.as_ref());
+        let mut ev = chosen.evaluator;
         let costs = ev.evaluate(&physics, &[cfg.gains.genome()], &instances)?;
         for (r, c) in runs.iter_mut().zip(costs) {
             r.costs = c;

@@ -2,26 +2,23 @@
 //! --population 4096` is `quadtune-gpu tune --population 4096`.
 
 use super::common::{self, ConfigArgs};
-use anyhow::Context;
 use clap::Args;
 use indicatif::{ProgressBar, ProgressDrawTarget, ProgressStyle};
 use quadtune::config::tune_section::{
     CrossoverKind, MutationKind, OptimizerKind, TargetController, NO_GENERATION_LIMIT,
 };
-use quadtune::config::Config;
-use quadtune::evaluator::{make_evaluator_with, Backend};
+use quadtune::config::TUNE_DEFAULT;
+use quadtune::evaluator::{choose_evaluator, Backend};
 use quadtune::model::scenario::Scenario;
 use quadtune::optim::{AnyState, Event, Observer};
 use quadtune::tuning;
 use quadtune::tuning::problem::{optimizer_population, State};
 use quadtune::tuning::rundir::files;
+use quadtune::tuning::spec::{ResolvedRun, RunSpec, TuneSettings};
 use std::io::IsTerminal;
 use std::path::{Path, PathBuf};
 use std::sync::atomic::{AtomicBool, Ordering};
 use std::sync::Arc;
-
-/// The configuration `tune` uses when no --config is given.
-pub const DEFAULT_CONFIG: &str = include_str!("../../configs/default.toml");
 
 /// Flags of `tune` (each overrides the `[tune]` field of the same name).
 #[derive(Debug, Args, Clone, Default)]
@@ -123,11 +120,16 @@ pub struct TuneArgs {
 }
 
 impl TuneArgs {
-    /// Applies the tune flags over a configuration.
-    fn apply(&self, mut cfg: Config) -> anyhow::Result<Config> {
-        let t = &mut cfg.tune;
+    /// The run these flags describe: each tune flag sets the `[tune]` field of its name.
+    pub fn spec(&self) -> anyhow::Result<RunSpec> {
+        let mut tune = TuneSettings {
+            population: self.population,
+            ..Default::default()
+        };
         macro_rules! set {
-            ($($f:ident),*) => { $( if let Some(v) = self.$f.clone() { t.$f = v; } )* };
+            ($($f:ident),*) => {
+                $( if let Some(v) = &self.$f { tune.set_value(stringify!($f), v)?; } )*
+            };
         }
         set!(
             optimizer,
@@ -135,7 +137,9 @@ impl TuneArgs {
             cmaes_population,
             generations,
             seed,
+            time_budget,
             stall_generations,
+            target_opi,
             elitism,
             tournament_size,
             crossover,
@@ -151,62 +155,20 @@ impl TuneArgs {
             require_hurwitz,
             include_config_gains
         );
-        if let Some(p) = self.population {
-            if let (OptimizerKind::Cmaes, Some(c)) = (t.optimizer, self.cmaes_population) {
-                anyhow::ensure!(
-                    c == p,
-                    "--population {p} and --cmaes-population {c} both set tune.cmaes_population; \
-                     give one"
-                );
-            }
-            t.set_optimizer_population(p);
-        }
-        if self.max_evaluations.is_some_and(|m| m > 0) && self.generations.is_none() {
-            t.generations = NO_GENERATION_LIMIT;
-        }
-        if let Some(b) = self.time_budget {
-            t.time_budget_s = b;
-        }
-        if let Some(v) = self.target_opi {
-            t.target_opi = Some(v);
-        }
-        if let Some(path) = &self.gains {
-            cfg.gains = super::simulate::load_gains(path)?;
-        }
-        if let Some(a) = &self.adapters {
-            common::check_adapters_backend(Some(a), cfg.tune.backend)?;
-            cfg.gpu.adapters = a.clone();
-        }
-        cfg.validate()?;
-        Ok(cfg)
+        Ok(RunSpec {
+            config: self.config.spec(self.gains.as_deref(), None),
+            tune,
+            adapters: self.adapters.clone(),
+            out: self.out.clone(),
+            resume: self.resume.clone(),
+        })
     }
 
-    /// The resolved configuration, run directory and (for --resume) the saved state.
-    pub fn resolve(&self) -> anyhow::Result<(Config, PathBuf, Option<State>)> {
-        match &self.resume {
-            Some(dir) => {
-                let path = dir.join(files::CONFIG);
-                let saved = Config::load(&path)
-                    .with_context(|| format!("--resume {}: no run there", dir.display()))?;
-                let ca = ConfigArgs {
-                    config: Some(path),
-                    ..self.config.clone()
-                };
-                let cfg = self.apply(ca.resolve(DEFAULT_CONFIG)?)?;
-                tuning::rundir::check_resume_compatible(&saved, &cfg)?;
-                let state = if self.dump_config {
-                    None
-                } else {
-                    Some(tuning::rundir::load_checkpoint(dir)?)
-                };
-                Ok((cfg, dir.clone(), state))
-            }
-            None => {
-                let cfg = self.apply(self.config.resolve(DEFAULT_CONFIG)?)?;
-                let dir = self.out.clone().unwrap_or_else(default_run_dir);
-                Ok((cfg, dir, None))
-            }
-        }
+    /// The resolved configuration and run directory.
+    pub fn resolve(&self) -> anyhow::Result<(ResolvedRun, PathBuf)> {
+        let run = self.spec()?.resolve(TUNE_DEFAULT)?;
+        let dir = run.dir.clone().unwrap_or_else(default_run_dir);
+        Ok((run, dir))
     }
 }
 
@@ -343,17 +305,13 @@ impl Observer<AnyState> for Progress {
 }
 
 pub fn run(args: TuneArgs) -> anyhow::Result<()> {
-    let (cfg, dir, state) = args.resolve()?;
+    let (run, dir) = args.resolve()?;
+    let cfg = run.config.clone();
     if args.dump_config {
         print!("{}", cfg.to_toml());
         return Ok(());
     }
-    if state.is_none() && dir.join(files::CHECKPOINT).exists() {
-        anyhow::bail!(
-            "{} already holds a run: continue it with --resume {0} or pick another --out",
-            dir.display()
-        );
-    }
+    let state = run.start_state(&dir)?;
     // Before anything is allocated or printed.
     tuning::check_memory(&cfg, tuning::available_memory())?;
     let stop = Arc::new(AtomicBool::new(false));
@@ -369,7 +327,9 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
             eprintln!("warning: cannot catch Ctrl-C: {e}");
         }
     }
-    let evaluator = make_evaluator_with(cfg.tune.backend, cfg.tune.cpu_threads, &cfg.gpu.adapters)?;
+    let chosen = choose_evaluator(cfg.tune.backend, cfg.tune.cpu_threads, &cfg.gpu.adapters)?;
+    common::say_fallback(chosen.fallback.as_ref());
+    let evaluator = chosen.evaluator;
     let t = &cfg.tune;
     let scen = [quadtune::tuning::problem::scored_on(&cfg)];
     eprintln!(

@@ -5,6 +5,7 @@
 
 pub mod gpu_section;
 pub mod reference;
+pub mod spec;
 pub mod tune_section;
 
 use crate::field::FieldError;
@@ -16,6 +17,12 @@ use crate::sim::cost::{CostWeights, Oscillation};
 use crate::sim::physics::{Divergence, Physics, Reading, SimSettings};
 use serde::{Deserialize, Serialize};
 use std::path::Path;
+
+/// The configuration `tune` uses when none is given (`configs/default.toml`).
+pub const TUNE_DEFAULT: &str = include_str!("../../configs/default.toml");
+/// The configuration `simulate` and `report` use when none is given
+/// (`configs/paper-nlpid.toml`).
+pub const SIMULATE_DEFAULT: &str = include_str!("../../configs/paper-nlpid.toml");
 
 /// A configuration problem, naming the field at fault.
 #[derive(Debug, thiserror::Error)]
@@ -33,6 +40,13 @@ pub enum ConfigError {
     Invalid(FieldError),
     #[error("invalid override '{0}': {1}")]
     Override(String, String),
+    #[error("cannot read gains file {path}")]
+    GainsIo {
+        path: String,
+        source: std::io::Error,
+    },
+    #[error("invalid gains file {path}: {message}")]
+    Gains { path: String, message: String },
 }
 
 impl From<FieldError> for ConfigError {
@@ -175,30 +189,66 @@ impl Config {
         if overrides.is_empty() {
             return Ok(self.clone());
         }
-        let mut root = toml::Value::try_from(self).expect("config serialises");
-        for ov in overrides {
-            let (key, raw) = ov
-                .split_once('=')
-                .ok_or_else(|| ConfigError::Override(ov.clone(), "expected key=value".into()))?;
-            let key = key.trim();
-            if key.is_empty() || key.split('.').any(str::is_empty) {
-                return Err(ConfigError::Override(
-                    ov.clone(),
-                    "empty key (expected section.field=value)".into(),
-                ));
-            }
-            let value = parse_value(raw.trim());
-            set_path(&mut root, key, value).map_err(|m| ConfigError::Override(ov.clone(), m))?;
-        }
-        let cfg: Config = root
-            .try_into()
-            .map_err(|e: toml::de::Error| ConfigError::Parse {
-                origin: "after --set".into(),
-                message: e.to_string(),
-            })?;
+        let cfg = self.overridden(&parse_overrides(overrides)?)?;
         cfg.validate()?;
         Ok(cfg)
     }
+
+    /// Sets dotted keys to values, in order, without validating: a caller with more settings
+    /// to apply validates once they are all in. An unknown key or a value of the wrong type
+    /// is an error naming it.
+    pub fn overridden(&self, values: &[(String, toml::Value)]) -> Result<Config, ConfigError> {
+        let mut root = toml::Value::try_from(self).expect("config serialises");
+        for (key, value) in values {
+            let key = key.trim();
+            let shown = || format!("{key}={value}");
+            if key.is_empty() || key.split('.').any(str::is_empty) {
+                return Err(ConfigError::Override(
+                    shown(),
+                    "empty key (expected section.field=value)".into(),
+                ));
+            }
+            set_path(&mut root, key, value.clone())
+                .map_err(|m| ConfigError::Override(shown(), m))?;
+        }
+        root.try_into()
+            .map_err(|e: toml::de::Error| ConfigError::Parse {
+                origin: "after --set".into(),
+                message: e.to_string(),
+            })
+    }
+}
+
+/// `key=value` overrides as (key, value) pairs: the value is TOML, a bare word a string.
+pub fn parse_overrides(overrides: &[String]) -> Result<Vec<(String, toml::Value)>, ConfigError> {
+    overrides
+        .iter()
+        .map(|ov| {
+            let (key, raw) = ov
+                .split_once('=')
+                .ok_or_else(|| ConfigError::Override(ov.clone(), "expected key=value".into()))?;
+            Ok((key.trim().to_string(), parse_value(raw.trim())))
+        })
+        .collect()
+}
+
+/// Reads and validates a gains file (TOML with `controller` and one table per loop, e.g. a
+/// run's best-gains.toml), naming the file and the field at fault.
+pub fn load_gains(path: &Path) -> Result<Gains, ConfigError> {
+    let shown = || path.display().to_string();
+    let text = std::fs::read_to_string(path).map_err(|e| ConfigError::GainsIo {
+        path: shown(),
+        source: e,
+    })?;
+    let g: Gains = toml::from_str(&text).map_err(|e| ConfigError::Gains {
+        path: shown(),
+        message: e.to_string(),
+    })?;
+    g.validate().map_err(|e| ConfigError::Gains {
+        path: shown(),
+        message: e.to_string(),
+    })?;
+    Ok(g)
 }
 
 fn parse_value(raw: &str) -> toml::Value {

@@ -201,8 +201,8 @@ pub fn check_f32_steps(
 #[derive(Debug, Clone, Copy, PartialEq, Eq, Default, serde::Serialize, serde::Deserialize)]
 #[serde(rename_all = "lowercase")]
 pub enum Backend {
-    /// A hardware GPU adapter when one exists, else the f32 CPU lanes (said once on stderr,
-    /// with the reason).
+    /// A hardware GPU adapter when one exists, else the f32 CPU lanes (with the reason, which
+    /// the command line prints once).
     #[default]
     Auto,
     /// The wgpu/WGSL evaluator; an error if no adapter exists.
@@ -238,26 +238,66 @@ pub fn make_evaluator(
     make_evaluator_with(backend, cpu_threads, &AdapterSelection::default())
 }
 
-/// Builds the evaluator for a backend, on the adapters `adapters` picks (`gpu.adapters`,
-/// which the CPU backends do not read, as the GPU ones do not read `cpu_threads`).
-/// `cpu_threads = 0` means every core.
-///
-/// `Auto` runs on [`auto_context`]'s hardware adapter, else the lane-parallel CPU evaluator,
-/// which it says once on stderr, with the reason. `Gpu` uses any adapter,
-/// software included, and is an error listing what was found when there is none. When the
-/// selection picks more than one adapter, the evaluator is a [`SplitEvaluator`] with one
-/// context and queue per adapter.
+/// [`choose_evaluator`]'s evaluator alone (an `auto` fallback to the CPU goes unsaid).
 pub fn make_evaluator_with(
     backend: Backend,
     cpu_threads: usize,
     adapters: &AdapterSelection,
 ) -> Result<Box<dyn Evaluator + Send>, EvalError> {
+    Ok(choose_evaluator(backend, cpu_threads, adapters)?.evaluator)
+}
+
+/// Why `auto` runs on the CPU lanes: no hardware GPU is usable. Its text is the note a
+/// command prints.
+#[derive(Debug, Clone, PartialEq, Eq)]
+pub struct AutoFallback {
+    /// The CPU evaluator's name.
+    pub cpu: String,
+    /// What failed on the way to a hardware GPU, with its causes.
+    pub reason: String,
+}
+
+impl std::fmt::Display for AutoFallback {
+    fn fmt(&self, f: &mut std::fmt::Formatter<'_>) -> std::fmt::Result {
+        write!(
+            f,
+            "--backend auto is using the CPU evaluator ({}) because no hardware GPU is \
+             usable: {}; --backend gpu uses a software adapter if there is one",
+            self.cpu, self.reason
+        )
+    }
+}
+
+/// An evaluator, and for `auto` on the CPU the reason (for the caller to tell its user: the
+/// library prints nothing).
+pub struct Chosen {
+    pub evaluator: Box<dyn Evaluator + Send>,
+    pub fallback: Option<AutoFallback>,
+}
+
+/// Builds the evaluator for a backend, on the adapters `adapters` picks (`gpu.adapters`,
+/// which the CPU backends do not read, as the GPU ones do not read `cpu_threads`).
+/// `cpu_threads = 0` means every core.
+///
+/// `Auto` runs on [`auto_context`]'s hardware adapter, else the lane-parallel CPU evaluator,
+/// with the reason in [`Chosen::fallback`]. `Gpu` uses any adapter, software included, and is
+/// an error listing what was found when there is none. When the selection picks more than
+/// one adapter, the evaluator is a [`SplitEvaluator`] with one context and queue per adapter.
+pub fn choose_evaluator(
+    backend: Backend,
+    cpu_threads: usize,
+    adapters: &AdapterSelection,
+) -> Result<Chosen, EvalError> {
     use crate::gpu::AdapterPolicy;
     adapters.validate().map_err(EvalError::Option)?;
     let single = adapters.is_single_best();
+    let plain = |evaluator: Box<dyn Evaluator + Send>| Chosen {
+        evaluator,
+        fallback: None,
+    };
     match backend {
-        Backend::Reference => Ok(Box::new(ReferenceEvaluator::new(cpu_threads)?)),
-        Backend::Cpu => Ok(Box::new(LanesEvaluator::new(cpu_threads)?)),
+        Backend::Reference => Ok(plain(Box::new(ReferenceEvaluator::new(cpu_threads)?))),
+        Backend::Cpu => Ok(plain(Box::new(LanesEvaluator::new(cpu_threads)?))),
         Backend::Auto => {
             let options = GpuOptions::from_env()?;
             let gpu: Result<Box<dyn Evaluator + Send>, EvalError> = if single {
@@ -268,32 +308,31 @@ pub fn make_evaluator_with(
             } else {
                 on_adapters(adapters, AdapterPolicy::HardwareOnly, options)
             };
-            // Said once per process, however many evaluators a command builds.
-            static NOTE: std::sync::Once = std::sync::Once::new();
             match gpu {
-                Ok(g) => Ok(g),
+                Ok(g) => Ok(plain(g)),
                 // Bad options are the caller's error, not a reason to fall back.
                 Err(e) if e.is_input_error() => Err(e),
                 Err(e) => {
                     let cpu = LanesEvaluator::new(cpu_threads)?;
-                    NOTE.call_once(|| {
-                        eprintln!(
-                            "note: --backend auto is using the CPU evaluator ({}) because no \
-                             hardware GPU is usable: {}; --backend gpu uses a software \
-                             adapter if there is one",
-                            cpu.name(),
-                            crate::gpu::error::WithSources(&e)
-                        )
-                    });
-                    Ok(Box::new(cpu))
+                    Ok(Chosen {
+                        fallback: Some(AutoFallback {
+                            cpu: cpu.name(),
+                            reason: crate::gpu::error::WithSources(&e).to_string(),
+                        }),
+                        evaluator: Box::new(cpu),
+                    })
                 }
             }
         }
-        Backend::Gpu if single => Ok(Box::new(GpuEvaluator::with_policy(
+        Backend::Gpu if single => Ok(plain(Box::new(GpuEvaluator::with_policy(
+            AdapterPolicy::Any,
+            GpuOptions::from_env()?,
+        )?))),
+        Backend::Gpu => Ok(plain(on_adapters(
+            adapters,
             AdapterPolicy::Any,
             GpuOptions::from_env()?,
         )?)),
-        Backend::Gpu => on_adapters(adapters, AdapterPolicy::Any, GpuOptions::from_env()?),
     }
 }
 

@@ -7,7 +7,7 @@
 use super::robust::{run_instance, Saturation};
 use crate::analysis::Analysis;
 use crate::config::Config;
-use crate::evaluator::{make_evaluator_with, Backend, EvalError};
+use crate::evaluator::{choose_evaluator, AutoFallback, Backend, EvalError};
 use crate::gpu::AdapterSelection;
 use crate::instances::Instance;
 use crate::model::controller::Gains;
@@ -23,19 +23,21 @@ pub const REFERENCE_COSTS: &str = "reference (cpu f64)";
 pub const TRACE_METRICS_FROM: &str = "cpu f64 trace";
 
 /// Replaces the analysis' costs (the run's, and ITAE, USQR and OPI per axis) with those
-/// `backend` computes for the same run; returns the evaluator's name. The reference runs the
-/// same f64 code as the trace, so [`Backend::Reference`] keeps them as they are.
+/// `backend` computes for the same run; returns the evaluator's name and, for `auto` on the
+/// CPU, why. The reference runs the same f64 code as the trace, so [`Backend::Reference`]
+/// keeps them as they are.
 pub fn apply_backend_costs(
     a: &mut Analysis,
     physics: &Physics,
     gains: &Gains,
     backend: Backend,
     adapters: &AdapterSelection,
-) -> Result<String, EvalError> {
+) -> Result<(String, Option<AutoFallback>), EvalError> {
     if backend == Backend::Reference {
-        return Ok(REFERENCE_COSTS.into());
+        return Ok((REFERENCE_COSTS.into(), None));
     }
-    let mut ev = make_evaluator_with(backend, 0, adapters)?;
+    let chosen = choose_evaluator(backend, 0, adapters)?;
+    let mut ev = chosen.evaluator;
     let c = ev.evaluate(
         physics,
         &[gains.genome()],
@@ -48,7 +50,7 @@ pub fn apply_backend_costs(
         ax.opi = axis_opi[i];
     }
     a.costs = c;
-    Ok(ev.name())
+    Ok((ev.name(), chosen.fallback))
 }
 
 /// The rotor limits' share of saturated samples on the nominal `scenario`, from one more f64

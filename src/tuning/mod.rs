@@ -15,10 +15,12 @@
 //!   evaluation and host seconds, and the optimiser's own summary.
 //!
 //! The problem and the optimisers built from `[tune]` are in [`problem`], the run directory's
-//! files, checkpoints and resume check in [`rundir`]; this module runs them.
+//! files, checkpoints and resume check in [`rundir`], a run's settings as a command gives
+//! them in [`spec`]; this module runs them.
 
 pub mod problem;
 pub mod rundir;
+pub mod spec;
 
 use crate::config::tune_section::Objective;
 use crate::config::Config;

@@ -238,6 +238,19 @@ pub struct Detailed {
     /// first [`QuadProblem::set_len`] runs of each are the scored set, the rest the flyable
     /// objective's still-air probe.
     pub costs: Vec<RunCosts>,
+    /// Runs per simulated individual (the set, then the probes).
+    pub runs_per_individual: usize,
+    /// How many of those are the scored set.
+    pub set_len: usize,
+}
+
+impl Detailed {
+    /// The scored set's runs of the `k`-th simulated individual (`simulated[k]`), the probes
+    /// left out.
+    pub fn set_runs(&self, k: usize) -> &[RunCosts] {
+        let n = self.runs_per_individual;
+        &self.costs[k * n..k * n + self.set_len]
+    }
 }
 
 impl QuadProblem {
@@ -265,6 +278,8 @@ impl QuadProblem {
         if todo.is_empty() {
             return Ok(Detailed {
                 fitness: out,
+                runs_per_individual: self.runs.len(),
+                set_len: self.set_len,
                 ..Detailed::default()
             });
         }
@@ -316,7 +331,42 @@ impl QuadProblem {
             fitness: out,
             simulated: todo,
             costs,
+            runs_per_individual: n,
+            set_len: self.set_len,
         })
+    }
+}
+
+/// One simulated individual's costs aggregated over the scored set (`tune.aggregate`, as its
+/// score aggregates the OPIs).
+#[derive(Debug, Clone, Copy, PartialEq)]
+pub struct SetCosts {
+    pub opi: f64,
+    /// Per axis (x, y, z, phi, theta, psi).
+    pub itae: [f64; 6],
+    pub usqr: [f64; 6],
+}
+
+impl QuadProblem {
+    /// [`SetCosts`] of every simulated individual of `d`, in `d.simulated`'s order.
+    pub fn set_costs(&self, d: &Detailed) -> Vec<SetCosts> {
+        let t = &self.tune;
+        let mut buf: Vec<f64> = Vec::with_capacity(self.set_len);
+        let mut agg = |v: &mut dyn Iterator<Item = f64>| {
+            buf.clear();
+            buf.extend(v);
+            t.aggregate.of(&buf, t.cvar_alpha)
+        };
+        (0..d.simulated.len())
+            .map(|k| {
+                let set = d.set_runs(k);
+                SetCosts {
+                    opi: agg(&mut set.iter().map(|c| c.opi)),
+                    itae: std::array::from_fn(|a| agg(&mut set.iter().map(|c| c.itae[a]))),
+                    usqr: std::array::from_fn(|a| agg(&mut set.iter().map(|c| c.usqr[a]))),
+                }
+            })
+            .collect()
     }
 }
 
@@ -472,4 +522,58 @@ pub fn oscillation_probes(runs: &mut Vec<Instance>) -> Vec<usize> {
     };
     runs.push(probe);
     vec![runs.len() - 1]
+}
+
+#[cfg(test)]
+mod tests {
+    use super::*;
+    use crate::evaluator::ReferenceEvaluator;
+
+    fn problem(aggregate: &str) -> (QuadProblem, Vec<Vec<f64>>) {
+        let cfg = Config::default()
+            .with_overrides(&[
+                "sim.horizon=0.5".into(),
+                "tune.scenarios=[\"step\", \"circle\"]".into(),
+                "tune.objective=\"paper\"".into(),
+                format!("tune.aggregate=\"{aggregate}\""),
+            ])
+            .unwrap();
+        let p = QuadProblem::new(&cfg, Box::new(ReferenceEvaluator::new(1).unwrap()));
+        let x0 = p.map().genes_of(&cfg.gains);
+        let x1: Vec<f64> = x0.iter().map(|v| v * 0.9).collect();
+        (p, vec![x0, x1])
+    }
+
+    #[test]
+    fn set_costs_aggregate_each_cost_over_the_set_as_the_score() {
+        for (name, of) in [
+            (
+                "mean",
+                (|v: &[f64]| v.iter().sum::<f64>() / v.len() as f64) as fn(&[f64]) -> f64,
+            ),
+            ("worst", |v: &[f64]| {
+                v.iter().copied().fold(f64::MIN, f64::max)
+            }),
+        ] {
+            let (mut p, x) = problem(name);
+            let d = p.evaluate_detailed(&x).unwrap();
+            assert_eq!(d.simulated, vec![0, 1]);
+            let agg = p.set_costs(&d);
+            for (k, a) in agg.iter().enumerate() {
+                let set = d.set_runs(k);
+                assert_eq!(set.len(), 2);
+                // The paper objective has no penalty: the score is the aggregate OPI.
+                assert_eq!(a.opi, d.fitness[k].value, "{name}");
+                let opi: Vec<f64> = set.iter().map(|c| c.opi).collect();
+                assert!((a.opi - of(&opi)).abs() <= 1e-12 * a.opi.abs(), "{name}");
+                for axis in 0..6 {
+                    let itae: Vec<f64> = set.iter().map(|c| c.itae[axis]).collect();
+                    let usqr: Vec<f64> = set.iter().map(|c| c.usqr[axis]).collect();
+                    assert!((a.itae[axis] - of(&itae)).abs() <= 1e-12 * of(&itae).abs());
+                    assert!((a.usqr[axis] - of(&usqr)).abs() <= 1e-12 * of(&usqr).abs());
+                }
+            }
+            assert_ne!(agg[0], agg[1]);
+        }
+    }
 }

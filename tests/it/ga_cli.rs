@@ -123,7 +123,7 @@ fn population_sets_the_chosen_optimizers_own() {
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
-        e.contains("--cmaes-population 50") && e.contains("give one"),
+        e.contains("population 40 and cmaes_population 50") && e.contains("give one"),
         "{e}"
     );
 }
@@ -182,7 +182,11 @@ fn run_directory_loads_back_and_resumes() {
     // A second fresh run into the same directory is refused.
     let o = run(&args);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("already holds a run: continue it with resume"),
+        "{e}"
+    );
 
     // Resume with more generations; other settings may not change.
     let o = run(&["--resume", s(&d), "-g", "4"]);

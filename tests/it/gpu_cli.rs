@@ -1,5 +1,6 @@
 //! The command line's GPU path: `simulate --backend gpu` gives the CPU's numbers for the
-//! paper's gains, `auto` says once why it fell back, `info` lists the adapters.
+//! paper's gains, `auto` says once why it fell back (the library returns the reason, the
+//! command prints it), `info` lists the adapters.
 //! Skips without an adapter (fails with `CI` set).
 
 use quadtune::gpu::{list_adapters, test_context};
@@ -73,6 +74,27 @@ fn auto_falls_back_once_with_a_reason() {
         assert!(stderr.contains(want), "{want:?} expected:\n{stderr}");
     } else {
         assert_eq!(notes, 0, "a hardware adapter exists, yet:\n{stderr}");
+    }
+}
+
+#[test]
+fn auto_returns_why_it_runs_on_the_cpu() {
+    use quadtune::evaluator::{choose_evaluator, Backend};
+    let all = quadtune::gpu::AdapterSelection::default();
+    let chosen = choose_evaluator(Backend::Auto, 1, &all).expect("auto");
+    let name = chosen.evaluator.name();
+    match chosen.fallback {
+        Some(f) => {
+            assert!(list_adapters().iter().all(|a| a.software), "fell back: {f}");
+            assert_eq!(f.cpu, name);
+            assert!(!f.reason.is_empty());
+            let note = f.to_string();
+            assert!(note.contains("is using the CPU evaluator") && note.contains(&f.reason));
+        }
+        None => assert!(list_adapters().iter().any(|a| !a.software), "{name}"),
+    }
+    for b in [Backend::Cpu, Backend::Reference] {
+        assert!(choose_evaluator(b, 1, &all).unwrap().fallback.is_none());
     }
 }
 
