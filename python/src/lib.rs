@@ -10,7 +10,7 @@ mod tune;
 
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
-use pyo3::types::{PyBool, PyDict, PyInt, PyList, PyTuple};
+use pyo3::types::{PyDict, PyInt, PyList, PyTuple};
 use quadtune::choice::Choice;
 use quadtune::config::spec::{ConfigSpec, Source};
 use std::path::PathBuf;
@@ -64,8 +64,9 @@ pub(crate) fn config_spec(
 /// names it in the error.
 pub(crate) fn toml_value(v: &Bound<'_, PyAny>, key: &str) -> PyResult<toml::Value> {
     use toml::Value;
-    if v.is_instance_of::<PyBool>() || v.get_type().name()?.to_string() == "bool_" {
-        return Ok(Value::Boolean(v.extract()?));
+    // A bool (numpy's too) before the integers, which would take it.
+    if let Ok(b) = v.extract::<bool>() {
+        return Ok(Value::Boolean(b));
     }
     if let Ok(i) = v.extract::<i64>() {
         return Ok(Value::Integer(i));

@@ -129,3 +129,16 @@ def test_auto_on_the_cpu_is_said_as_the_cli_says_it(cli, capsys, tmp_path):
             time_budget=0, seed=1)
     err = capsys.readouterr().err
     assert [l for l in err.splitlines() if "is using the CPU evaluator" in l] == cli_notes
+
+
+def test_keyword_values_become_toml_values():
+    lit = qt._quadtune.toml_literal
+    assert lit(True, "k") == "true" and lit(np.bool_(False), "k") == "false"
+    assert lit(np.int64(3), "k") == "3" and lit(1.5, "k") == "1.5"
+    assert lit(float("nan"), "k") == "nan" and lit(float("-inf"), "k") == "-inf"
+    assert lit("ab", "k") == '"ab"' and lit('a"b', "k") == "'a\"b'"  # a literal string
+    assert lit([1, "x", 2.5], "k") == '[1, "x", 2.5]'
+    with pytest.raises(ValueError, match=r"k = 10{30}: outside TOML's integer range"):
+        lit(10**30, "k")
+    with pytest.raises(ValueError, match=r"^k = .*: expected a bool, number, string or list"):
+        lit(object(), "k")
