@@ -142,3 +142,20 @@ def test_keyword_values_become_toml_values():
         lit(10**30, "k")
     with pytest.raises(ValueError, match=r"^k = .*: expected a bool, number, string or list"):
         lit(object(), "k")
+
+
+def test_gpu_adapters_are_honoured_as_the_cli_does(cli, tmp_path):
+    # More adapters than any machine has: each front end refuses with the library's words.
+    r = cli("tune", "--set", SET, "--backend", "gpu", "--adapters", 64, "--population", 4,
+            "--generations", 0, "--out", tmp_path / "cli", check=False)
+    assert r.returncode != 0
+    sets = [SET, 'gpu.adapters="64"']
+    for run in [
+        lambda: qt.Problem(set=sets, backend="gpu"),
+        lambda: qt.simulate(set=sets[1:], backend="gpu", horizon=0.5),
+        lambda: qt.tune(set=[SET], backend="gpu", adapters=64, population=4, generations=0,
+                        out=tmp_path / "py", quiet=True),
+    ]:
+        with pytest.raises(ValueError) as e:
+            run()
+        assert "gpu.adapters" in str(e.value) and str(e.value) in r.stderr, (e.value, r.stderr)

@@ -43,7 +43,9 @@ pub struct Outcome {
 }
 
 /// Tunes: a fresh run (`resume = None`) or the continuation of a checkpointed one, writing the
-/// run directory `dir`. `observers` see every event after the run files are written.
+/// run directory `dir`. `observers` see every event after the run files are written. An
+/// `auto` backend on the CPU shows in [`Outcome::evaluator`]; a caller that tells its user
+/// why builds the evaluator with [`crate::evaluator::choose_evaluator`] and calls [`run_with`].
 pub fn run<'a>(
     cfg: &Config,
     dir: &Path,
