@@ -1,5 +1,5 @@
-// cascade.wgsl: twin of src/sim/mod.rs control, zoh_sample and held_sample: the six NLPID
-// loops of the cascade at one sample.
+// cascade.wgsl: twin of src/sim/cascade.rs control and of src/sim/step.rs zoh_sample and
+// held_sample: the six NLPID loops of the cascade at one sample.
 
 // Working copies of the integrator memory (private: the cascade updates them under zoh).
 var<private> ei_a: vec3<f32>;
@@ -23,7 +23,7 @@ struct Inputs {
     ei: vec3<f32>,
 }
 
-// src/sim/mod.rs zoh_sample's closure for loops in half `h` (0: a, 1: b): trapezoid-updates
+// src/sim/step.rs zoh_sample's closure for loops in half `h` (0: a, 1: b): trapezoid-updates
 // the integral (Kahan-compensated) with the new error, forms e', remembers e.
 fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
     var prev = ep_a;
@@ -73,7 +73,7 @@ fn outer_errors(rf: vec4<f32>, pos: vec3<f32>) -> vec3<f32> {
     );
 }
 
-// src/sim/mod.rs control(): `zoh` = the zoh sample (updates the private integrator memory),
+// src/sim/cascade.rs control(): `zoh` = the zoh sample (updates the private integrator memory),
 // else every-stage (e' = measured rate, integrals given in ia, ib).
 fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: vec3<f32>) -> Sample {
     let trig = k.trig;
@@ -127,7 +127,7 @@ var<private> held_a: vec3<f32>;
 var<private> held_b: vec3<f32>;
 var<private> held_sp: vec2<f32>;
 
-// src/sim/mod.rs held_sample: the held outputs, and the true errors against the held set-points.
+// src/sim/step.rs held_sample: the held outputs, and the true errors against the held set-points.
 fn held_sample(t: f32) -> Sample {
     let rf = reference(t);
     let e_a = outer_errors(rf.value, x.pos);

@@ -12,7 +12,7 @@ var<private> n_pos: vec3<f32>;
 var<private> n_eul: vec3<f32>;
 var<private> n_vel: vec3<f32>;
 var<private> n_rate: vec3<f32>;
-// Per loop, true error - measured error (src/sim/mod.rs noise_in_errors).
+// Per loop, true error - measured error (src/sim/setup.rs noise_in_errors).
 var<private> off_a: vec3<f32>;
 var<private> off_b: vec3<f32>;
 

@@ -1,16 +1,16 @@
 // evaluate.wgsl: the entry point and bindings of the evaluation kernel; twin of
-// src/sim/mod.rs RunState::new / RunState::advance (the sample loop) on the host side of
+// src/sim/step.rs RunState::new / RunState::advance (the sample loop) on the host side of
 // src/evaluator/gpu.rs (the dispatches) and src/gpu/kernel.rs (`Variant`, the overrides).
 //
 // src/gpu/kernel.rs joins this file and its siblings into one source (`EVALUATE_WGSL`), each
 // the twin of a Rust module: layout.wgsl (src/gpu/layout.rs), numerics.wgsl (src/num/mod.rs,
 // src/model/integrator.rs), controller.wgsl (src/model/controller.rs), plant.wgsl
 // (src/model/mod.rs), philox.wgsl (src/num/philox.rs), disturbance.wgsl
-// (src/instances/disturbance.rs), scenario.wgsl (src/model/scenario.rs), cascade.wgsl and
-// step.wgsl (src/sim/mod.rs).
+// (src/instances/disturbance.rs), scenario.wgsl (src/model/scenario.rs), cascade.wgsl
+// (src/sim/cascade.rs) and step.wgsl (src/sim/step.rs, src/sim/stage.rs, src/sim/cost.rs).
 //
 // One invocation per (individual, scenario instance) pair runs the closed loop of
-// src/sim/mod.rs in f32: the eq. 3 quadrotor, the six NLPID loops of the cascade (x, y, z, then
+// src/sim/ in f32: the eq. 3 quadrotor, the six NLPID loops of the cascade (x, y, z, then
 // the eq. 15 mixing into phi_de / theta_de, then phi, theta, psi), RK4, and the trapezoid
 // ITAE / USQR integrals with Kahan compensation. Every line mirrors the CPU reference.
 //
@@ -211,7 +211,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             usqr_b = qb.s;
             usqr_cb = qb.c;
         }
-        // src/sim/mod.rs accumulate_oscillation: squared control differences inside the window.
+        // src/sim/cost.rs accumulate_oscillation: squared control differences inside the window.
         if (k >= inst.osc_from) {
             let da = u_a - up_a;
             let db = u_b - up_b;

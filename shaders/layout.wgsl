@@ -52,7 +52,7 @@ struct Params {
     _pad1: u32,
 }
 
-// One scenario instance: its plant (src/sim/mod.rs RunSetup::for_lanes, in f32), reference,
+// One scenario instance: its plant (src/sim/setup.rs RunSetup::for_lanes, in f32), reference,
 // initial state, disturbances and controller period. `flags` says which disturbance paths
 // run; with none set the arithmetic is the nominal run's.
 struct InstanceEntry {

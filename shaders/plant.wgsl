@@ -151,7 +151,7 @@ fn actuate(thrust: f32, torque: vec3<f32>) -> Act {
     return from_squared(min(max(o, vec4<f32>(0.0)), mx));
 }
 
-// src/sim/mod.rs held_actuation (src/model/mod.rs MotorLag::step): under a motor lag the
+// src/sim/step.rs held_actuation (src/model/mod.rs MotorLag::step): under a motor lag the
 // rotors' squared speeds move toward the clamped command held over the step, and they deliver
 // their exact mean over it. They start at the first command.
 var<private> motor: vec4<f32>;

@@ -1,4 +1,4 @@
-// step.wgsl: twin of src/sim/mod.rs's step (RunState::advance): RK4 under zoh or with the
+// step.wgsl: twin of src/sim/step.rs's RunState::advance: RK4 under zoh or with the
 // controller at every stage (src/model/integrator.rs), the cost integrals' increments and the
 // divergence test.
 
@@ -92,8 +92,8 @@ var<private> inc_tb: vec3<f32>;
 var<private> inc_qa: vec3<f32>;
 var<private> inc_qb: vec3<f32>;
 
-// src/sim/mod.rs itae_across_a_crossing: where e changes sign between the step's ends (a, b), t |e|
-// integrated exactly for e linear in between (two triangles) instead of the RK4 increment.
+// src/sim/cost.rs itae_across_a_crossing: where e changes sign between the step's ends (a, b),
+// t |e| integrated exactly for e linear in between (two triangles) instead of the RK4 increment.
 fn itae_crossing(t: f32, dt: f32, a: vec3<f32>, b: vec3<f32>, rk4: vec3<f32>) -> vec3<f32> {
     let crossing = (a < vec3<f32>(0.0)) != (b < vec3<f32>(0.0));
     let aa = abs(a);
@@ -106,7 +106,7 @@ fn itae_crossing(t: f32, dt: f32, a: vec3<f32>, b: vec3<f32>, rk4: vec3<f32>) ->
     return select(rk4, before + after, crossing);
 }
 
-// src/sim/mod.rs every_stage_step: the first stage is the sample already taken (k0, cs).
+// src/sim/stage.rs every_stage_step: the first stage is the sample already taken (k0, cs).
 fn every_stage_step(t: f32, k0: Kin, cs: Sample) {
     let half = P.half_dt;
     let dt = P.dt;
@@ -128,7 +128,7 @@ fn every_stage_step(t: f32, k0: Kin, cs: Sample) {
     inc_qb = h * comb(k1.qb, k2.qb, k3.qb, k4.qb);
 }
 
-// src/sim/mod.rs within_bounds: finite and within the divergence bounds (psi is not bounded).
+// src/sim/step.rs within_bounds: finite and within the divergence bounds (psi is not bounded).
 fn within_bounds() -> bool {
     if (!(finite3(x.pos) && finite3(x.eul) && finite3(x.vel) && finite3(x.rate))) {
         return false;

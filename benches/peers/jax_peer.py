@@ -72,13 +72,13 @@ from jax.sharding import Mesh, NamedSharding, PartitionSpec  # noqa: E402
 
 F32 = np.float32
 
-# ---------------------------------------------------------------- constants (src/model.rs, paper.rs)
+# ---------------------------------------------------------------- constants (src/model/mod.rs, src/model/paper.rs)
 
-# Table 2 (src/model.rs `Vehicle::default`).
+# Table 2 (src/model/mod.rs `Vehicle::default`).
 MASS, GRAVITY = 0.964, 9.81
 IX, IY, IZ = 8.5532e-3, 8.5532e-3, 1.476e-2
 
-# Table 5 (src/paper.rs `nlpid_gains`), loops x, y, z, phi, theta, psi; per loop eq. 19's order
+# Table 5 (src/model/paper.rs `nlpid_gains`), loops x, y, z, phi, theta, psi; per loop eq. 19's order
 # k11, k12, k21, k22, k31, k32, mu1, mu2, mu3, alpha1, alpha2, alpha3.
 LOOPS = ["x", "y", "z", "phi", "theta", "psi"]
 PARAMS = ["k11", "k12", "k21", "k22", "k31", "k32",
@@ -92,14 +92,14 @@ PAPER_NLPID = np.array([
     [0.76, 0.16, 0.17, 0.11, 0.27, 0.08, 0.25, 0.46, 0.81, 0.98, 0.95, 0.92],
 ]).reshape(72)
 
-# src/cost.rs `CostWeights::default` (eq. 19): w1 = 0.6, w2 = 0.4, N1 = 1; per axis w_hat, N2.
+# src/sim/cost.rs `CostWeights::default` (eq. 19): w1 = 0.6, w2 = 0.4, N1 = 1; per axis w_hat, N2.
 ITAE_W, USQR_W = 0.6, 0.4
 AXIS_W = np.array([0.25, 0.25, 0.25, 0.0, 0.0, 0.25])
 USQR_NORM = np.array([1.0, 1.0, 4500.0, 1.0, 1.0, 1.0])
-# src/config.rs `Divergence::default`.
+# src/sim/physics.rs `Divergence::default`.
 MAX_POSITION, MAX_VELOCITY, MAX_TILT, MAX_RATE, PENALTY = 1e3, 1e3, 1.5, 1e3, 1e6
 MIN_THRUST_FRACTION = 0.1  # Reading::default().min_thrust_fraction
-EXP_ARG_MAX = 80.0  # src/controller.rs
+EXP_ARG_MAX = 80.0  # src/model/controller.rs
 
 # Constants in f32 as the Rust `T::c(f64 expression)` makes them: computed in f64, then rounded.
 INV_MASS = F32(1.0 / MASS)
@@ -120,7 +120,7 @@ BARRIER = jax.lax.optimization_barrier if USE_BARRIERS else (lambda v: v)
 
 
 def wrap_angle(a):
-    # src/real.rs: into [-pi, pi) before sin/cos.
+    # src/num/mod.rs `wrap_angle`: into [-pi, pi) before sin/cos.
     inside = (a >= -PI32) & (a < PI32)
     return jnp.where(inside, a, a - TAU32 * jnp.floor((a + PI32) / TAU32))
 
@@ -145,7 +145,7 @@ def output_rates(s, tr):
 
 
 def derivative(s, tr, rates, thrust, torque):
-    """Eq. 3 without wind (src/model.rs `derivative`); `rates` from `output_rates`."""
+    """Eq. 3 without wind (src/model/mod.rs `derivative`); `rates` from `output_rates`."""
     sphi, cphi, sth, cth, _, _ = tr
     vel, eul = rates
     u, v, w, p, q, r = s[6:12]
@@ -161,7 +161,7 @@ def derivative(s, tr, rates, thrust, torque):
 
 def nlpid_term(k1, k2, mu, alpha, b):
     """f(b) of eq. 6: (k1 + k2 / (1 + exp(min(mu b^2, 80)))) sign(b) |b|^alpha, the power as
-    exp(alpha ln|b|); k2 = 0 and alpha = 1 give the exact values, as in src/controller.rs."""
+    exp(alpha ln|b|); k2 = 0 and alpha = 1 give the exact values, as in src/model/controller.rs."""
     gain = jnp.where(k2 == 0, k1, k1 + k2 / (1 + jnp.exp(jnp.minimum(mu * b * b, EXP_ARG_MAX))))
     a = jnp.abs(b)
     safe = jnp.where(a == 0, F32(1), a)
@@ -201,7 +201,7 @@ def control(gains, x, carry, tr, rates, integral):
 
 
 def kahan(s, c, v):
-    """src/integrator.rs `compensated_add`: returns the new (sum, carry)."""
+    """src/model/integrator.rs `compensated_add`: returns the new (sum, carry)."""
     y = v - c
     t = s + y
     return t, (t - s) - y
@@ -304,7 +304,7 @@ def closed_loop(genome, steps, dt, mode, unroll=1):
         return d, err
 
     def add_costs(st, itae, usqr, alive):
-        """Kahan-adds the cost increments where the run is alive (src/integrator.rs
+        """Kahan-adds the cost increments where the run is alive (src/model/integrator.rs
         `KahanSum::add_where`: a frozen run keeps its sum and carry)."""
         cost = {}
         for name, terms in (("itae", itae), ("usqr", usqr)):

@@ -382,7 +382,7 @@ pub fn instance_entry(physics: &Physics, inst: &Instance) -> InstanceEntry {
         osc_from: su.osc_from,
         ..InstanceEntry::zeroed()
     };
-    // src/sim/mod.rs zoh_sample: the controller's period h = dt * stride, in f32.
+    // src/sim/step.rs zoh_sample: the controller's period h = dt * stride, in f32.
     let h = su.dt * su.stride as f32;
     e.ctrl_half_dt = 0.5f32 * h;
     e.ctrl_inv_dt = 1.0f32 / h;

@@ -1,7 +1,7 @@
 //! The lane-parallel CPU evaluator: f32, one genome per SIMD lane, every lane of a block on
 //! the same scenario in lock-step (time, references and reading branches are shared), blocks
 //! spread over a rayon pool. The closed loop is the same generic source as the f64 reference
-//! (`src/sim/mod.rs` over a lane type); it is compiled once per instruction set and the widest one
+//! (`src/sim/`, over a lane type); it is compiled once per instruction set and the widest one
 //! this CPU has is chosen at run time: 16 lanes on AVX-512 (32, two vectors interleaved,
 //! under `every-stage`), 8 on AVX2, 4 on the x86-64 baseline (SSE2) and (portable arrays)
 //! on other architectures.

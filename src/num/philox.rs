@@ -59,7 +59,7 @@ pub fn key_of(seed: u64) -> [u32; 2] {
 mod tests {
     use super::*;
 
-    /// Random123's published known-answer vectors (tests/kat_vectors).
+    /// Random123's published known-answer vectors (its test suite's `kat_vectors` file).
     #[test]
     fn known_answers() {
         assert_eq!(

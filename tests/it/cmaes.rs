@@ -153,8 +153,8 @@ fn sphere_72() {
 }
 
 /// The ellipsoid at n = 72 needs the covariance to learn 72 scales, roughly n^2 times the
-/// sphere's work: too slow for every test run (`cargo test --release --test cmaes --
-/// --ignored`).
+/// sphere's work: too slow for every test run (`cargo test --release --test it
+/// cmaes::ellipsoid_72 -- --ignored`).
 #[test]
 #[ignore]
 fn ellipsoid_72() {

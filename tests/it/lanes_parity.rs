@@ -1,5 +1,5 @@
 //! The lane-parallel f32 CPU evaluator against the f64 reference, with the GPU's tolerances
-//! (tests/parity), and lane by lane against the scalar f32 run of the same source.
+//! (tests/it/parity.rs), and lane by lane against the scalar f32 run of the same source.
 //!
 //! The random tests use a fixed seed (printed); `GPU_PARITY_SEED=<n>` picks another one and
 //! `GPU_PARITY_SEED=fresh` a new one each run.
@@ -160,7 +160,7 @@ fn lanes_refuse_what_they_cannot_do() {
     }
 }
 
-/// Perturbed scenario instances (tests/parity's `random_instances`: vehicle factors, wind,
+/// Perturbed scenario instances (tests/it/parity.rs's `random_instances`: vehicle factors, wind,
 /// gust, Dryden turbulence, sensor noise, a 4-dt controller period on every other
 /// instance) under zoh with rotor limits off and on, and under every-stage (no control
 /// period), at the parity tolerances; the oscillation measure agrees with the reference.

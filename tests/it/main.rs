@@ -7,6 +7,7 @@ mod config;
 mod config_reference;
 mod controller;
 mod cost;
+mod doc_paths;
 mod ga_cli;
 mod ga_operators;
 mod ga_tune;
