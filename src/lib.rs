@@ -1,6 +1,18 @@
 //! quadtune: NLPID tuning for the 6-DOF quadrotor of Najm & Ibraheem, with a CPU reference
 //! and a WGSL/wgpu evaluator.
 //!
+//! # Where to start
+//!
+//! The crate root re-exports the types a program starts from:
+//!
+//! | To ... | use |
+//! |---|---|
+//! | load, override and check the settings (TOML) | [`Config`] ([`Config::physics`], [`Config::instances`], [`Config::gains`]) |
+//! | score a batch of [`Genome`]s on scenario [`Instance`]s | [`Evaluator`], built by [`make_evaluator`] for a [`Backend`]; errors are [`EvalError`] |
+//! | simulate one run and read its trace and metrics | [`analyse`] on a [`Physics`] and [`Gains`] |
+//! | run an optimiser on any problem | [`Optimizer`] (ask/tell) driven by an [`Executor`] against a [`Problem`] inside [`Bounds`], scored by [`Fitness`], stopped by [`Termination`] |
+//! | tune the quadrotor | [`QuadProblem`] (the scored problem), [`tuning::run`] (a whole run and its run directory) |
+//!
 //! Data path: [`config`] -> [`instances`] (the scenario set, references in
 //! [`model::scenario`]) -> [`evaluator`] (reference | lanes | gpu) -> [`sim`] costs
 //! ([`sim::cost`]) -> [`optim`] (GA, CMA-ES, NSGA-II) -> [`tuning`] (run directory).
@@ -21,19 +33,21 @@
 //! - [`tuning`]: the quadrotor tuning problem ([`tuning::problem`]) and its run directory
 //!   ([`tuning::rundir`]).
 //!
+//! Cargo features: `cli` (default) builds the `quadtune-gpu` binary; without it the library
+//! needs no argument parser, progress bars or signal handler. `testing` exposes the fault
+//! hooks and internals the integration tests use (not part of the API).
+//!
 //! # Examples
 //!
 //! Score a population on the configured scenarios with the f64 reference (the lanes and the
-//! GPU evaluator take the same call: [`evaluator::make_evaluator`] picks one by
-//! [`evaluator::Backend`]):
+//! GPU evaluator take the same call: [`make_evaluator`] picks one by [`Backend`]):
 //!
 //! ```
-//! use quadtune::config::Config;
-//! use quadtune::evaluator::{Evaluator, ReferenceEvaluator};
+//! use quadtune::{make_evaluator, Backend, Config};
 //!
 //! let cfg = Config::default().with_overrides(&["sim.horizon=5".into()])?;
 //! let genome = cfg.gains.genome();
-//! let mut evaluator = ReferenceEvaluator::new(1)?;
+//! let mut evaluator = make_evaluator(Backend::Reference, 1)?;
 //! let costs = evaluator.evaluate(&cfg.physics(), &[genome, genome], &cfg.instances())?;
 //! assert_eq!(costs.len(), 2 * cfg.instances().len());
 //! assert!(costs[0].opi.is_finite() && !costs[0].diverged);
@@ -44,9 +58,8 @@
 //! Simulate one run and read its trace and costs:
 //!
 //! ```
-//! use quadtune::analysis::analyse;
-//! use quadtune::config::Config;
 //! use quadtune::model::scenario::Scenario;
+//! use quadtune::{analyse, Config};
 //!
 //! let cfg = Config::default().with_overrides(&["sim.horizon=5".into()])?;
 //! let run = analyse(&cfg.physics(), &cfg.gains, Scenario::Step, 100);
@@ -55,11 +68,11 @@
 //! # Ok::<(), Box<dyn std::error::Error>>(())
 //! ```
 //!
-//! Run an optimiser on any problem through the ask/tell [`optim::Executor`]:
+//! Run an optimiser on any problem through the ask/tell [`Executor`]:
 //!
 //! ```
 //! use quadtune::optim::cmaes::Cmaes;
-//! use quadtune::optim::{Bounds, Executor, Fitness, Problem, Termination};
+//! use quadtune::{Bounds, Executor, Fitness, Problem, Termination};
 //!
 //! struct Sphere(Bounds);
 //! impl Problem for Sphere {
@@ -107,3 +120,12 @@ pub mod optim;
 pub mod report;
 pub mod sim;
 pub mod tuning;
+
+pub use analysis::analyse;
+pub use config::Config;
+pub use evaluator::{make_evaluator, Backend, EvalError, Evaluator, Genome};
+pub use instances::Instance;
+pub use model::controller::Gains;
+pub use optim::{Bounds, Executor, Fitness, Optimizer, Problem, Termination};
+pub use sim::physics::Physics;
+pub use tuning::problem::QuadProblem;

@@ -119,7 +119,7 @@ fn run(cfg: &Config, backend: Backend) -> anyhow::Result<(String, Analysis)> {
     )
     .map_err(|e| anyhow::anyhow!("{e}"))?;
     let saturation = summary::rotor_saturation(&physics, &cfg.gains, a.scenario);
-    let j = summary::summary_json(&a, cfg, &from, saturation.as_ref());
+    let j = summary::summary_json(&a, &physics, &from, saturation.as_ref());
     Ok((serde_json::to_string(&j)?, a))
 }
 

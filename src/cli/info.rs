@@ -4,13 +4,12 @@
 use super::common;
 use clap::Args;
 use quadtune::evaluator::{auto_context, Backend, Evaluator, LanesEvaluator, ReferenceEvaluator};
-use quadtune::gpu::kernel::{
-    loop_iterations_per_dispatch, DEFAULT_SAMPLES_PER_DISPATCH, LAVAPIPE_LOOP_LIMIT,
-    MAX_SAMPLES_PER_DISPATCH,
-};
 use quadtune::gpu::layout::{Output, State, GENOME_FLOATS};
 use quadtune::gpu::select::SelectError;
-use quadtune::gpu::{list_adapters, open_adapters, AdapterPolicy, AdapterSelection, GpuContext};
+use quadtune::gpu::{
+    list_adapters, loop_iterations_per_dispatch, open_adapters, AdapterPolicy, AdapterSelection,
+    GpuContext, DEFAULT_SAMPLES_PER_DISPATCH, LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
+};
 
 #[derive(Debug, Args)]
 pub struct InfoArgs {

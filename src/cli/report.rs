@@ -187,7 +187,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             let saturation = summary::rotor_saturation(&physics, &s.gains, sc);
             // Provenance, as `simulate --json --backend reference` states it.
             let sim =
-                summary::summary_json(&a, &cfg, summary::REFERENCE_COSTS, saturation.as_ref());
+                summary::summary_json(&a, &physics, summary::REFERENCE_COSTS, saturation.as_ref());
             health.push(HealthRow {
                 label: s.label.clone(),
                 scenario: sc.name().into(),

@@ -117,7 +117,7 @@ pub fn run(args: SimulateArgs) -> anyhow::Result<()> {
     )?;
     let saturation = summary::rotor_saturation(&physics, &cfg.gains, a.scenario);
     if args.json {
-        let j = summary::summary_json(&a, &cfg, &evaluator, saturation.as_ref());
+        let j = summary::summary_json(&a, &physics, &evaluator, saturation.as_ref());
         println!("{}", serde_json::to_string_pretty(&j)?);
     } else {
         print!("{}", table(&a, &cfg));
@@ -328,7 +328,7 @@ pub fn set_json(
         .iter()
         .map(|r| {
             let i = &r.instance;
-            let unsettled = unsettled_axes(cfg, &r.costs.oscillation);
+            let unsettled = unsettled_axes(&cfg.oscillation, &r.costs.oscillation);
             serde_json::json!({
                 "index": r.index,
                 "scenario": i.scenario.name(),
@@ -404,7 +404,7 @@ pub fn set_table(cfg: &Config, runs: &[InstanceRun], summary: &Summary) -> Strin
     );
     for r in runs {
         let i = &r.instance;
-        let unsettled = unsettled_axes(cfg, &r.costs.oscillation);
+        let unsettled = unsettled_axes(&cfg.oscillation, &r.costs.oscillation);
         s += &format!(
             "{:>4} {:<7} {:>5.3} {:>17} {:>6.3} {:>6} {:>12.5} {:>6} {:<18} {}\n",
             r.index,

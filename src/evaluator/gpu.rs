@@ -35,19 +35,6 @@ pub struct GpuOptions {
     pub samples_per_dispatch: u32,
     /// Genomes per chunk (0: as many as the device's limits allow).
     pub max_genomes_per_chunk: usize,
-    /// Accept samples_per_dispatch above the safe maximum (only to show, in a test, that the
-    /// step check catches a run cut short). Never set this in production.
-    #[doc(hidden)]
-    pub unchecked_split: bool,
-    /// Run at most this many of the dispatches a run needs (tests of the output checks:
-    /// `Some(0)` leaves the outputs poisoned). Never set this in production.
-    #[doc(hidden)]
-    pub debug_max_dispatches: Option<u32>,
-    /// Compile every path in (disturbances, control period, each reference kind) whatever the
-    /// instances take (tests: one program for sets that would get different [`Variant`]s, so
-    /// their bits compare).
-    #[doc(hidden)]
-    pub all_paths: bool,
 }
 
 impl Default for GpuOptions {
@@ -55,10 +42,30 @@ impl Default for GpuOptions {
         GpuOptions {
             samples_per_dispatch: DEFAULT_SAMPLES_PER_DISPATCH,
             max_genomes_per_chunk: 0,
-            unchecked_split: false,
-            debug_max_dispatches: None,
-            all_paths: false,
         }
+    }
+}
+
+#[cfg(feature = "testing")]
+pub use hooks::GpuTestHooks;
+#[cfg(not(feature = "testing"))]
+use hooks::GpuTestHooks;
+
+mod hooks {
+    /// Faults and coverage the integration tests force on the GPU evaluator (the `testing`
+    /// feature's `GpuEvaluator::set_test_hooks`); all off otherwise.
+    #[derive(Debug, Clone, Copy, Default, PartialEq, Eq)]
+    pub struct GpuTestHooks {
+        /// Accept samples_per_dispatch above the safe maximum (shows that the step check
+        /// catches a run cut short).
+        pub unchecked_split: bool,
+        /// Run at most this many of the dispatches a run needs (`Some(0)` leaves the outputs
+        /// poisoned).
+        pub debug_max_dispatches: Option<u32>,
+        /// Compile every path in (disturbances, control period, each reference kind) whatever
+        /// the instances take: one program for sets that would get different variants, so
+        /// their bits compare.
+        pub all_paths: bool,
     }
 }
 
@@ -127,8 +134,10 @@ pub struct GpuEvaluator {
     ctx: Arc<GpuContext>,
     kernel: EvaluateKernel,
     options: GpuOptions,
+    hooks: GpuTestHooks,
     buffers: Option<Buffers>,
     stats: GpuRunStats,
+    #[cfg(feature = "testing")]
     buffer_builds: usize,
     /// Set while the staging buffer may be mapped (between map_async and unmap).
     readback_open: bool,
@@ -149,8 +158,10 @@ impl GpuEvaluator {
             ctx,
             kernel,
             options: GpuOptions::default(),
+            hooks: GpuTestHooks::default(),
             buffers: None,
             stats: GpuRunStats::default(),
+            #[cfg(feature = "testing")]
             buffer_builds: 0,
             readback_open: false,
         };
@@ -161,7 +172,7 @@ impl GpuEvaluator {
     /// Changes the options (checked: samples_per_dispatch in 1..=MAX_SAMPLES_PER_DISPATCH).
     pub fn set_options(&mut self, options: GpuOptions) -> Result<(), EvalError> {
         let s = options.samples_per_dispatch;
-        if s == 0 || (s > MAX_SAMPLES_PER_DISPATCH && !options.unchecked_split) {
+        if s == 0 || (s > MAX_SAMPLES_PER_DISPATCH && !self.hooks.unchecked_split) {
             return Err(EvalError::Option(FieldError(format!(
                 "samples_per_dispatch = {s} is outside 1..={MAX_SAMPLES_PER_DISPATCH}: a \
                  dispatch runs {} loop iterations per invocation and lavapipe silently stops \
@@ -174,6 +185,13 @@ impl GpuEvaluator {
         }
         self.options = options;
         Ok(())
+    }
+
+    /// Sets the test hooks; they apply from the next [`GpuEvaluator::set_options`] (the
+    /// split check) and the next batch.
+    #[cfg(feature = "testing")]
+    pub fn set_test_hooks(&mut self, hooks: GpuTestHooks) {
+        self.hooks = hooks;
     }
 
     pub fn options(&self) -> GpuOptions {
@@ -190,6 +208,7 @@ impl GpuEvaluator {
     }
 
     /// How many times the buffers were (re)built (once per population size).
+    #[cfg(feature = "testing")]
     pub fn buffer_builds(&self) -> usize {
         self.buffer_builds
     }
@@ -303,7 +322,10 @@ impl GpuEvaluator {
             bind_group,
             poison: vec![Output::poison(); n_inst as usize],
         });
-        self.buffer_builds += 1;
+        #[cfg(feature = "testing")]
+        {
+            self.buffer_builds += 1;
+        }
     }
 }
 
@@ -492,7 +514,7 @@ impl GpuEvaluator {
         let mut params = params_for(physics, spd);
         params.n_instances = ns as u32;
         let every_stage = physics.reading.control_update == ControlUpdate::EveryStage;
-        let variant = if self.options.all_paths {
+        let variant = if self.hooks.all_paths {
             Variant::all_paths(every_stage)
         } else {
             Variant::for_instances(every_stage, &entries)
@@ -524,7 +546,7 @@ impl GpuEvaluator {
             // x: genomes, y: instances (a workgroup flies one instance).
             let groups = (chunk.len() as u32).div_ceil(WORKGROUP_SIZE);
             let run = self
-                .options
+                .hooks
                 .debug_max_dispatches
                 .unwrap_or(dispatches)
                 .min(dispatches);

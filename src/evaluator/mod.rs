@@ -14,6 +14,8 @@ use crate::model::controller::GENOME_LEN;
 use crate::sim::physics::Physics;
 use crate::sim::RunCosts;
 
+#[cfg(feature = "testing")]
+pub use gpu::GpuTestHooks;
 pub use gpu::{GpuEvaluator, GpuOptions};
 pub use lanes::{Isa, LanesEvaluator};
 pub use reference::ReferenceEvaluator;

@@ -112,7 +112,7 @@ impl SplitEvaluator {
 
     /// Sets the throughputs the next batch is split by, as if measured (tests of the split
     /// without timings; `None`: not measured). Fails unless there is one entry per part.
-    #[doc(hidden)]
+    #[cfg(feature = "testing")]
     pub fn set_rates(&mut self, rates: &[Option<f64>]) -> Result<(), EvalError> {
         if rates.len() != self.parts.len() {
             return Err(EvalError::Option(FieldError(format!(

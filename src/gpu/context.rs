@@ -115,22 +115,6 @@ fn describe_found(
     s
 }
 
-/// Disables Mesa's device-select Vulkan layer unless the user chose otherwise: on a headless
-/// machine (no XDG_RUNTIME_DIR) it probes the windowing system while wgpu enumerates adapters
-/// and prints "XDG_RUNTIME_DIR is invalid or not set" to stderr, which reads as a failure. The
-/// layer only reorders devices (`GpuContext::new` ranks adapters itself), so nothing is lost;
-/// it stays on when `NODEVICE_SELECT` or `MESA_VK_DEVICE_SELECT` is set. The Vulkan loader
-/// reads the variable when an instance is created, so call this first thing in `main`, before
-/// any thread exists (setting the environment while another thread reads it is a data race):
-/// the binary does; the library never calls it by itself.
-pub fn quiet_device_select_layer() {
-    if std::env::var_os("NODEVICE_SELECT").is_none()
-        && std::env::var_os("MESA_VK_DEVICE_SELECT").is_none()
-    {
-        std::env::set_var("NODEVICE_SELECT", "1");
-    }
-}
-
 /// The instance used everywhere: Vulkan, Metal and DX12 (the backends with reliable compute);
 /// `WGPU_BACKEND` overrides it.
 pub fn new_instance() -> wgpu::Instance {
@@ -292,7 +276,7 @@ impl GpuContext {
     }
 
     /// Marks the device lost (tests of the error path).
-    #[doc(hidden)]
+    #[cfg(feature = "testing")]
     pub fn simulate_loss(&self, message: &str) {
         if let Ok(mut l) = self.lost.lock() {
             *l = Some(format!("simulated: {message}"));

@@ -17,6 +17,7 @@ macro_rules! kernel_sources {
             concat!($(include_str!(concat!("../../shaders/", $file))),*);
 
         /// The files joined into [`EVALUATE_WGSL`], in order: (name under `shaders/`, text).
+        #[cfg(feature = "testing")]
         pub const EVALUATE_WGSL_FILES: &[(&str, &str)] =
             &[$(($file, include_str!(concat!("../../shaders/", $file)))),*];
     };

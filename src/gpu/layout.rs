@@ -216,10 +216,12 @@ fn split6(a: [f32; 4], b: [f32; 4], ca: [f32; 4], cb: [f32; 4]) -> [f64; 6] {
 }
 
 /// (name, size, members as (name, offset)) of one struct.
+#[cfg(feature = "testing")]
 pub type StructLayout = (&'static str, usize, Vec<(&'static str, usize)>);
 
 /// (name, size) of every shared struct, and (struct, member, offset) of every member, as the
 /// host lays them out: the layout test compares these with the shader's.
+#[cfg(feature = "testing")]
 pub fn host_layout() -> Vec<StructLayout> {
     macro_rules! members {
         ($t:ty; $($f:ident),* $(,)?) => {

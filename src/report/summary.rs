@@ -6,13 +6,12 @@
 
 use super::robust::{run_instance, Saturation};
 use crate::analysis::Analysis;
-use crate::config::Config;
 use crate::evaluator::{make_evaluator_with, Backend, EvalError};
 use crate::gpu::AdapterSelection;
 use crate::instances::Instance;
 use crate::model::controller::Gains;
 use crate::model::scenario::Scenario;
-use crate::sim::cost::AXES;
+use crate::sim::cost::{Oscillation, AXES};
 use crate::sim::physics::Physics;
 use serde_json::{json, Map, Value};
 
@@ -67,7 +66,7 @@ pub fn rotor_saturation(
 
 /// The run's own figures: controller, scenario, step, horizon, OPI, divergence, steps and
 /// the per-axis metrics.
-pub fn run_json(a: &Analysis, cfg: &Config) -> Value {
+pub fn run_json(a: &Analysis, physics: &Physics) -> Value {
     let mut axes = Map::new();
     for (name, ax) in AXES.iter().zip(a.axes.iter()) {
         axes.insert(
@@ -78,8 +77,8 @@ pub fn run_json(a: &Analysis, cfg: &Config) -> Value {
     json!({
         "controller": a.controller,
         "scenario": a.scenario.name(),
-        "dt": cfg.sim.dt,
-        "horizon": cfg.sim.horizon_for(a.scenario),
+        "dt": physics.sim.dt,
+        "horizon": physics.sim.horizon_for(a.scenario),
         "opi": a.costs.opi,
         "diverged": a.costs.diverged,
         "steps": a.costs.steps,
@@ -98,8 +97,8 @@ pub fn per_axis(v: &[f64; 6]) -> Value {
 }
 
 /// The names of the loops whose oscillation measure is above its tolerance.
-pub fn unsettled_axes(cfg: &Config, measure: &[f64; 6]) -> Vec<&'static str> {
-    cfg.oscillation
+pub fn unsettled_axes(oscillation: &Oscillation, measure: &[f64; 6]) -> Vec<&'static str> {
+    oscillation
         .unsettled(measure)
         .into_iter()
         .map(|l| AXES[l])
@@ -107,12 +106,12 @@ pub fn unsettled_axes(cfg: &Config, measure: &[f64; 6]) -> Vec<&'static str> {
 }
 
 /// The oscillation measure per loop, its tolerance and the loops above it.
-pub fn oscillation_json(cfg: &Config, measure: &[f64; 6]) -> Value {
+pub fn oscillation_json(oscillation: &Oscillation, measure: &[f64; 6]) -> Value {
     json!({
-        "window_s": cfg.oscillation.window,
+        "window_s": oscillation.window,
         "measure": per_axis(measure),
-        "tolerance": per_axis(&cfg.oscillation.tolerance),
-        "unsettled": unsettled_axes(cfg, measure),
+        "tolerance": per_axis(&oscillation.tolerance),
+        "unsettled": unsettled_axes(oscillation, measure),
     })
 }
 
@@ -120,14 +119,14 @@ pub fn oscillation_json(cfg: &Config, measure: &[f64; 6]) -> Value {
 /// name), the oscillation measure and the rotor saturation.
 pub fn summary_json(
     a: &Analysis,
-    cfg: &Config,
+    physics: &Physics,
     costs_from: &str,
     saturation: Option<&Saturation>,
 ) -> Value {
-    let mut j = run_json(a, cfg);
+    let mut j = run_json(a, physics);
     j["costs_from"] = json!(costs_from);
     j["trace_metrics_from"] = json!(TRACE_METRICS_FROM);
-    j["oscillation"] = oscillation_json(cfg, &a.costs.oscillation);
+    j["oscillation"] = oscillation_json(&physics.oscillation, &a.costs.oscillation);
     j["rotor_saturation"] = json!(saturation);
     j
 }

@@ -2,7 +2,8 @@
 //! paper's gains, `auto` says once why it fell back, `info` lists the adapters.
 //! Skips without an adapter (fails with `CI` set).
 
-use quadtune::gpu::{list_adapters, test_context};
+use crate::support::test_context;
+use quadtune::gpu::list_adapters;
 use std::process::Command;
 
 fn bin() -> Command {

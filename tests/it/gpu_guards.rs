@@ -5,7 +5,7 @@
 //! inputs read from a buffer (so nothing is constant-folded).
 
 use crate::probe::{probe_pipeline, read_back};
-use quadtune::gpu::test_context;
+use crate::support::test_context;
 
 const PROBE: &str = r#"
 @group(0) @binding(5) var<storage, read_write> probe: array<f32>;

@@ -8,8 +8,10 @@
 
 use crate::parity::*;
 use crate::probe::{probe_pipeline, read_back};
-use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions, LanesEvaluator};
-use quadtune::gpu::test_context;
+use crate::support::test_context;
+use quadtune::evaluator::{
+    Evaluator, Genome, GpuEvaluator, GpuOptions, GpuTestHooks, LanesEvaluator,
+};
 use quadtune::instances::{Gust, Instance, Turbulence};
 use quadtune::model::scenario::ALL_SCENARIOS;
 use quadtune::num::philox::{normals4, philox4x32_10};
@@ -251,13 +253,14 @@ fn nominal_arithmetic_is_kept() {
     // One program for every set below (every path compiled in, whatever the set takes), so
     // that the bits compare; the lean nominal program is checked against it at the end of
     // each mode.
-    let all_paths = GpuOptions {
+    let all_paths = GpuTestHooks {
         all_paths: true,
         ..Default::default()
     };
-    let Some(mut g) = gpu("nominal_arithmetic_is_kept", all_paths) else {
+    let Some(mut g) = gpu("nominal_arithmetic_is_kept", GpuOptions::default()) else {
         return;
     };
+    g.set_test_hooks(all_paths);
     let mut rng = ChaCha8Rng::seed_from_u64(seed());
     let pop = population(&mut rng, 12);
     for update in [ControlUpdate::Zoh, ControlUpdate::EveryStage] {
@@ -321,11 +324,11 @@ fn nominal_arithmetic_is_kept() {
             .iter()
             .filter(|r| !r.diverged)
             .all(|r| r.oscillation.iter().all(|v| v.is_finite())));
-        g.set_options(GpuOptions::default()).unwrap();
+        g.set_test_hooks(GpuTestHooks::default());
         let lean = g
             .evaluate(&ph, &pop, &nominal)
             .expect("nominal, lean program");
-        g.set_options(all_paths).unwrap();
+        g.set_test_hooks(all_paths);
         // The lean program computes the same values in a different compiled order: under zoh
         // the same bits here, under every-stage within 5e-9 relative (f32 rounding; the
         // parity tolerances against f64 are 1e-4 and looser).

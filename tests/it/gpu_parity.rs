@@ -9,9 +9,10 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::parity::*;
-use quadtune::evaluator::{EvalError, Evaluator, Genome, GpuEvaluator, GpuOptions};
+use crate::support::test_context;
+use quadtune::evaluator::{EvalError, Evaluator, Genome, GpuEvaluator, GpuOptions, GpuTestHooks};
 use quadtune::gpu::error::WithSources;
-use quadtune::gpu::{test_context, GpuError};
+use quadtune::gpu::GpuError;
 use quadtune::instances::Instance;
 use quadtune::model::controller::GENOME_LEN;
 use quadtune::model::scenario::{Scenario, ALL_SCENARIOS};
@@ -295,11 +296,10 @@ fn output_poisoned_and_checked() {
         .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
         .expect("first run");
     let opts = g.options();
-    g.set_options(GpuOptions {
+    g.set_test_hooks(GpuTestHooks {
         debug_max_dispatches: Some(0),
-        ..opts
-    })
-    .unwrap();
+        ..Default::default()
+    });
     let e = g
         .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
         .expect_err("poisoned outputs must be an error");
@@ -308,9 +308,12 @@ fn output_poisoned_and_checked() {
         "{e:?}"
     );
     assert!(e.to_string().contains("poisoned"), "{e}");
+    g.set_test_hooks(GpuTestHooks {
+        debug_max_dispatches: Some(2),
+        ..Default::default()
+    });
     g.set_options(GpuOptions {
         samples_per_dispatch: 300,
-        debug_max_dispatches: Some(2),
         ..opts
     })
     .unwrap();
@@ -329,6 +332,7 @@ fn output_poisoned_and_checked() {
         "{e:?}"
     );
     assert!(e.to_string().contains("dispatches ran"), "{e}");
+    g.set_test_hooks(GpuTestHooks::default());
     g.set_options(opts).unwrap();
     let again = g
         .evaluate(&ph, &pop, &Instance::nominal_set(&ALL_SCENARIOS))
@@ -383,11 +387,11 @@ fn dispatch_split_is_required() {
         .set_options(too_many)
         .expect_err("unsafe samples_per_dispatch accepted");
     assert!(e.to_string().contains("65535"), "{e}");
-    g.set_options(GpuOptions {
+    g.set_test_hooks(GpuTestHooks {
         unchecked_split: true,
-        ..too_many
-    })
-    .unwrap();
+        ..Default::default()
+    });
+    g.set_options(too_many).unwrap();
     let unsplit = g.evaluate(&ph, &[genome], &Instance::nominal_set(&scen));
     let lavapipe = g.context().summary.name.contains("llvmpipe");
     match unsplit {

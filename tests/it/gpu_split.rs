@@ -6,6 +6,7 @@
 //! The GPU tests skip without an adapter (fail with `CI` set).
 
 use crate::parity::{physics, population};
+use crate::support::test_context;
 use quadtune::config::Config;
 use quadtune::evaluator::split::shares;
 use quadtune::evaluator::{
@@ -13,7 +14,7 @@ use quadtune::evaluator::{
     SplitEvaluator,
 };
 use quadtune::gpu::select::AdapterRef;
-use quadtune::gpu::{open_adapters, test_context, AdapterPolicy, AdapterSelection, GpuContext};
+use quadtune::gpu::{open_adapters, AdapterPolicy, AdapterSelection, GpuContext};
 use quadtune::instances::Instance;
 use quadtune::model::scenario::Scenario;
 use quadtune::sim::physics::Physics;

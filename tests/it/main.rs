@@ -32,4 +32,5 @@ mod report_steady_state;
 mod robust_cli;
 mod scenario_sets;
 mod special;
+mod support;
 mod tuning_seams;
