@@ -23,7 +23,7 @@ step "virtual environment ($("$PYTHON" --version))"
 "$PYTHON" -m venv "$VENV"
 PY="$VENV/bin/python"
 "$PY" -m pip install --quiet --upgrade pip
-"$PY" -m pip install --quiet maturin pytest numpy cma matplotlib optuna ray
+"$PY" -m pip install --quiet maturin pytest pytest-timeout numpy cma matplotlib optuna ray
 
 step "quadtune-gpu (the CLI the tests compare with)"
 cargo build --release --locked --bin quadtune-gpu

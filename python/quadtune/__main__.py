@@ -209,7 +209,9 @@ def _ray_evaluator(a: argparse.Namespace, kw: dict):
         target = a.ray.strip()
         try:
             if target == "local":
-                ray.init(include_dashboard=False)
+                # Not ray.init()'s default: it would join whatever cluster a stale
+                # /tmp/ray/ray_current_cluster names.
+                ray.init(address="local", include_dashboard=False)
             else:
                 ray.init(address=target)
         except Exception as e:

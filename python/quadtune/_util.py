@@ -4,28 +4,82 @@ from __future__ import annotations
 
 import math
 import os
+import sys
 from typing import Any, Mapping, Optional, Sequence, Tuple, Union
 
 import numpy as np
+
+if sys.version_info >= (3, 11):
+    import tomllib
+else:  # pragma: no cover - older Pythons
+    import tomli as tomllib
 
 ConfigLike = Union[str, "os.PathLike[str]", None]
 SetLike = Union[Sequence[str], Mapping[str, Any], None]
 
 
 def config_source(config: ConfigLike) -> Tuple[Optional[str], Optional[str]]:
-    """(path, text) of a configuration: a path-like is a file; a string holding a newline
-    or an ``=`` is TOML text, any other string a file name; None is the built-in one."""
+    """(path, text) of a configuration; None is the built-in one.
+
+    A path-like is a file. A string is a file if it names one and TOML text if it parses
+    as TOML; one that does neither is TOML text if it spans lines and a file name if it
+    has no ``=`` (the library then says what is wrong with it). Any other string, as
+    ``runs/lr=0.1/c.toml`` where no such file exists, or one that is both a file and TOML
+    text, is ambiguous.
+
+    Raises:
+        ValueError: an ambiguous or empty string, or a value of another type.
+    """
     if config is None:
         return None, None
     if isinstance(config, os.PathLike):
         return os.fspath(config), None
-    if isinstance(config, str):
-        if "\n" in config or "=" in config:
-            return None, config
+    if not isinstance(config, str):
+        raise ValueError(
+            f"config: expected a path, TOML text or None, not {type(config).__name__}"
+        )
+    if not config.strip():
+        raise ValueError(
+            f"config = {config!r}: empty; give a path, TOML text, or None for the built-in "
+            "configuration"
+        )
+    is_file = os.path.exists(config)
+    try:
+        tomllib.loads(config)
+        toml_error = None
+    except tomllib.TOMLDecodeError as e:
+        toml_error = str(e)
+    if is_file and toml_error is None:
+        raise ValueError(
+            f"config = {config!r} is ambiguous: it names a file and parses as TOML text; "
+            "give the file as a pathlib.Path"
+        )
+    if is_file or (toml_error is not None and "=" not in config and "\n" not in config):
         return config, None
+    if toml_error is None or "\n" in config:
+        return None, config
     raise ValueError(
-        f"config: expected a path, a TOML string or None, not {type(config).__name__}"
+        f"config = {config!r} is ambiguous: it names no file and is not TOML text "
+        f"({toml_error}); give the path of a file that exists, or TOML text"
     )
+
+
+def as_batch(x, n_genes: int):
+    """``x`` as a C-contiguous float64 (N, n) batch, and whether it was one (n,) row.
+
+    Raises:
+        ValueError: ``x`` not real numbers, or neither one nor two dimensions.
+    """
+    a = np.asarray(x)
+    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
+        raise ValueError(f"x has dtype {a.dtype}: expected real numbers")
+    a = np.ascontiguousarray(a, dtype=np.float64)
+    single = a.ndim == 1
+    if single:
+        a = a.reshape(1, -1)
+    if a.ndim != 2:
+        raise ValueError(f"x has shape {a.shape}: expected (N, {n_genes}) or ({n_genes},)")
+    return a, single
 
 
 def toml_literal(value: Any, key: str = "value") -> str:

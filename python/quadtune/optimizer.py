@@ -142,7 +142,8 @@ class Optimizer:
 
     @property
     def best(self) -> Optional[Tuple[np.ndarray, float]]:
-        """(best point, its score) so far, or None before the first tell."""
+        """(best point, its score) so far, or None before a tell with a score that is not
+        NaN (a NaN score never becomes the best)."""
         b = self._o.best()
         return None if b is None else (b[0], b[1])
 

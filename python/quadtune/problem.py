@@ -3,13 +3,13 @@
 from __future__ import annotations
 
 import os
-from dataclasses import dataclass
+from dataclasses import dataclass, fields
 from typing import Optional, Sequence
 
 import numpy as np
 
 from . import _quadtune
-from ._util import ConfigLike, SetLike, config_source, overrides
+from ._util import ConfigLike, SetLike, as_batch, config_source, overrides
 
 
 @dataclass(frozen=True)
@@ -57,33 +57,12 @@ class Evaluation:
         return int(np.shape(self.score)[0]) if np.ndim(self.score) else 1
 
 
-_FIELDS = tuple(Evaluation.__dataclass_fields__)
-
-
-def _as_batch(x, n_genes: int):
-    """``x`` as a C-contiguous float64 (N, n) batch, and whether it was one (n,) row.
-
-    Raises:
-        ValueError: ``x`` not real numbers, or neither one nor two dimensions.
-    """
-    a = np.asarray(x)
-    if not (np.issubdtype(a.dtype, np.floating) or np.issubdtype(a.dtype, np.integer)):
-        raise ValueError(f"x has dtype {a.dtype}: expected real numbers")
-    a = np.ascontiguousarray(a, dtype=np.float64)
-    single = a.ndim == 1
-    if single:
-        a = a.reshape(1, -1)
-    if a.ndim != 2:
-        raise ValueError(f"x has shape {a.shape}: expected (N, {n_genes}) or ({n_genes},)")
-    return a, single
-
-
 class Problem:
     """The tuning problem of a configuration, scored in-process.
 
     Args:
-        config: a path, a TOML string, or None for the built-in ``configs/default.toml``
-            (as ``quadtune-gpu tune``).
+        config: a path (of a file that exists), TOML text, or None for the built-in
+            ``configs/default.toml`` (as ``quadtune-gpu tune``).
         set: dotted overrides like ``--set``: ``["sim.horizon=2", "tune.loops=['z']"]``
             or ``{"sim.horizon": 2.0}``.
         backend: ``auto``, ``gpu``, ``cpu`` or ``reference``; None takes ``tune.backend``
@@ -182,11 +161,11 @@ class Problem:
             ValueError: a wrong shape, a non-finite value or a gene outside its bounds
                 (naming the row, the gene and the allowed range).
         """
-        a, single = _as_batch(x, self.n_genes)
+        a, single = as_batch(x, self.n_genes)
         d = self._p.evaluate(a)
         if single:
             d = {k: v[0] for k, v in d.items()}
-        return Evaluation(**{k: d[k] for k in _FIELDS})
+        return Evaluation(**{f.name: d[f.name] for f in fields(Evaluation)})
 
     def __call__(self, x) -> np.ndarray:
         """The scores alone: ``problem(x)`` is ``problem.evaluate(x).score``."""

@@ -5,7 +5,7 @@
     import ray, quadtune as qt
     from quadtune.ray import RayEvaluator
 
-    ray.init()                                    # or ray.init(address="auto") on a cluster
+    ray.init(address="local")                     # or ray.init(address="auto") on a cluster
     with RayEvaluator(set=["sim.horizon=5"], num_actors=4) as ev:
         r = ev.evaluate(x)                        # the Evaluation Problem.evaluate returns
         qt.tune(out="runs/r", set=["sim.horizon=5"], evaluate=ev)
@@ -24,6 +24,17 @@ inside an actor (a lost GPU, out of memory), a batch that passes ``timeout_s``, 
 left with no actor raise :class:`RayEvaluationError`; under :func:`quadtune.tune` the run
 then stops and its directory holds the last checkpoint.
 
+Which Ray instance: ``ray.init()`` without an address (and a `RayEvaluator` made before
+Ray is started, with ``address=None``) joins the cluster that ``RAY_ADDRESS`` or
+``/tmp/ray/ray_current_cluster`` names, and starts one only when neither names any. That
+file is left behind by a cluster that did not shut down cleanly (a killed driver, a
+``ray start --head`` still running or stopped with ``kill -9``). Ray then tries to join a
+cluster that may be gone, or is not the one meant, and ``ray.init(num_cpus=...)`` fails
+with "When connecting to an existing cluster, num_cpus and num_gpus must not be provided".
+``address="local"`` always starts a fresh instance on this machine, whatever the file says;
+``address="auto"`` or ``"HOST:PORT"`` joins a running cluster on purpose. ``ray stop
+--force`` ends a stale local cluster and clears the file.
+
 Ray is imported when a `RayEvaluator` is made, so ``import quadtune`` works without it.
 """
 
@@ -31,13 +42,15 @@ from __future__ import annotations
 
 import os
 import threading
+from dataclasses import fields
 import time
-from typing import Any, Dict, List, Optional, Sequence
+from typing import Any, Dict, List, Optional, Sequence, Tuple
 
 import numpy as np
 
-from ._util import ConfigLike, SetLike
-from .problem import _FIELDS, Evaluation, Problem, _as_batch
+from ._schedule import ScheduleError, Scheduler, ScheduleTimeout, Task
+from ._util import ConfigLike, SetLike, as_batch
+from .problem import Evaluation, Problem
 
 __all__ = ["RayEvaluator", "RayEvaluationError"]
 
@@ -66,7 +79,6 @@ class _Actor:
 
     def __init__(self, config_toml: str, sets: Sequence[str], backend: Optional[str]) -> None:
         self._problem = Problem(config_toml, set=list(sets), backend=backend)
-        self._fault: Optional[str] = None
 
     def info(self) -> dict:
         return {
@@ -79,23 +91,11 @@ class _Actor:
     def ping(self) -> int:
         return os.getpid()
 
-    def evaluate(self, x: np.ndarray):
-        """(the arrays of `Problem.evaluate`, the seconds the evaluation took)."""
-        fault, self._fault = self._fault, None
-        if fault == "exit":
-            os._exit(1)
-        if fault == "raise":
-            raise RuntimeError("evaluation failed: injected device loss")
+    def evaluate(self, x: np.ndarray) -> Tuple[Evaluation, float]:
+        """(`Problem.evaluate` of the (N, n) batch, the seconds the evaluation took)."""
         t = time.perf_counter()
-        d = self._problem._p.evaluate(x)
-        return d, time.perf_counter() - t
-
-    def inject_fault(self, mode: str) -> None:
-        """Makes the next `evaluate` fail: ``exit`` ends the actor's process (as a lost
-        worker), ``raise`` raises inside it (as a lost device)."""
-        if mode not in ("exit", "raise"):
-            raise ValueError(f"fault mode = {mode!r}: expected 'exit' or 'raise'")
-        self._fault = mode
+        r = self._problem.evaluate(x)
+        return r, time.perf_counter() - t
 
 
 def _node_name() -> str:
@@ -103,24 +103,6 @@ def _node_name() -> str:
         return os.uname().nodename
     except AttributeError:  # pragma: no cover - not on POSIX
         return "?"
-
-
-def split_rows(n: int, rates: Sequence[float]) -> List[int]:
-    """Rows per worker for a batch of ``n``, in proportion to ``rates`` (largest
-    remainders; the counts add up to ``n``)."""
-    r = np.asarray(rates, dtype=np.float64)
-    if r.ndim != 1 or len(r) == 0:
-        raise ValueError("rates: expected one rate per worker")
-    if not np.all(np.isfinite(r)) or np.any(r < 0) or r.sum() <= 0:
-        r = np.ones(len(r))
-    share = r / r.sum() * n
-    counts = np.floor(share).astype(np.int64)
-    left = n - int(counts.sum())
-    if left > 0:
-        order = sorted(range(len(r)), key=lambda i: (-(share[i] - counts[i]), i))
-        for i in order[:left]:
-            counts[i] += 1
-    return [int(c) for c in counts]
 
 
 def check_genes(x: np.ndarray, bounds: np.ndarray, names: Sequence[str]) -> None:
@@ -162,8 +144,9 @@ class RayEvaluator:
     """Scores batches on Ray actors, each holding one :class:`~quadtune.Problem`.
 
     Args:
-        config: a path, a TOML string, or None for the built-in ``configs/default.toml``
-            (read here, on the driver; the actors get the resolved TOML).
+        config: a path (of a file that exists), TOML text, or None for the built-in
+            ``configs/default.toml`` (read here, on the driver; the actors get the resolved
+            TOML).
         set: dotted overrides like ``--set``.
         num_actors: actors to start; None for as many as the cluster's CPUs (GPUs when
             ``num_gpus_per_actor`` > 0) allow.
@@ -180,14 +163,18 @@ class RayEvaluator:
         start_timeout_s: the longest the actors may take to start, and a lost actor to be
             restarted before it counts as gone, seconds.
         max_attempts: times a sub-batch may lose its actor before the batch fails.
-        address: the cluster to join when Ray is not started yet (``auto``, an address, or
-            None for ``ray.init()``'s default).
+        address: when Ray is not started yet, what ``ray.init`` gets: ``local`` (a fresh
+            instance on this machine), ``auto`` or ``HOST:PORT`` (a running cluster), or
+            None for Ray's default (the cluster ``/tmp/ray/ray_current_cluster`` names, if
+            any: see the module's notes on a stale one).
         actor_options: further ``.options()`` of the actors (``resources``, ``runtime_env``,
             ``scheduling_strategy``, ...).
     """
 
     #: Sub-batches of fewer rows do not update an actor's measured throughput.
     MIN_ROWS_MEASURED = 64
+    # The class each actor runs.
+    _actor_class = _Actor
 
     def __init__(
         self,
@@ -230,7 +217,16 @@ class RayEvaluator:
         self.max_attempts = int(max_attempts)
         self.max_restarts = int(max_restarts)
         if not ray.is_initialized():
-            ray.init(address=address)
+            try:
+                ray.init(address=address)
+            except (ConnectionError, ValueError, RuntimeError) as e:
+                raise RayEvaluationError(
+                    f"address = {address!r}: Ray could not start or join a cluster ({e}); "
+                    "without an address Ray joins the one RAY_ADDRESS or "
+                    "/tmp/ray/ray_current_cluster names, which a cluster that did not shut "
+                    "down cleanly leaves behind: address='local' starts a fresh instance, "
+                    "`ray stop --force` clears a stale one"
+                ) from e
         if num_actors is None:
             res = ray.cluster_resources()
             if num_gpus_per_actor > 0:
@@ -253,17 +249,15 @@ class RayEvaluator:
             max_task_retries=max_task_retries,
         )
         opts.update(actor_options or {})
-        cls = ray.remote(_Actor)
+        cls = ray.remote(self._actor_class)
         self._actors = [
             cls.options(**opts).remote(self.config_toml, sets, backend)
             for _ in range(int(num_actors))
         ]
-        self._dead = [False] * len(self._actors)
-        self._rates: List[Optional[float]] = [None] * len(self._actors)
+        self._schedule = self._scheduler(len(self._actors))
+        # Ping ref -> actor, of the actors restarting; kept from batch to batch.
+        self._pings: Dict[Any, int] = {}
         self._lock = threading.Lock()
-        self.last_split: List[int] = []
-        self._restarting: Dict[Any, tuple] = {}
-        self.lost_subbatches = 0
         try:
             self.actor_info = self._start()
         except BaseException:
@@ -302,9 +296,17 @@ class RayEvaluator:
             except Exception:
                 pass
         self._actors = []
-        self._dead = []
-        self._rates = []
-        self._restarting = {}
+        self._schedule = self._scheduler(0)
+        self._pings = {}
+
+    def _scheduler(self, workers: int) -> Scheduler:
+        return Scheduler(
+            workers,
+            max_attempts=self.max_attempts,
+            start_timeout_s=self.start_timeout_s,
+            min_rows_measured=self.MIN_ROWS_MEASURED,
+            max_restarts=self.max_restarts,
+        )
 
     def __enter__(self) -> "RayEvaluator":
         return self
@@ -326,14 +328,24 @@ class RayEvaluator:
     @property
     def alive(self) -> List[bool]:
         """Per actor: not known to be gone for good."""
-        return [not d for d in self._dead]
+        return [not d for d in self._schedule.dead]
 
     @property
     def rates(self) -> List[Optional[float]]:
         """Per actor: rows per second of evaluation on its last batch of at least
         ``MIN_ROWS_MEASURED`` rows (None before one; the split then takes the mean of the
         others, or an even split)."""
-        return list(self._rates)
+        return list(self._schedule.rates)
+
+    @property
+    def last_split(self) -> List[int]:
+        """The rows of the last batch per live actor, as first split."""
+        return list(self._schedule.last_split)
+
+    @property
+    def lost_subbatches(self) -> int:
+        """Sub-batches that lost their actor and were split again."""
+        return self._schedule.lost_subbatches
 
     @property
     def backend(self) -> str:
@@ -369,167 +381,92 @@ class RayEvaluator:
             RayEvaluationError: an error inside an actor, the batch past ``timeout_s``,
                 or no actor left.
         """
-        a, single = _as_batch(x, self.n_genes)
+        a, single = as_batch(x, self.n_genes)
         check_genes(a, self._bounds, self._names)
         if not self._actors:
             raise RayEvaluationError("the evaluator is closed")
         if len(a) == 0:
-            d = self.problem._p.evaluate(a)
+            r = self.problem.evaluate(a)
         else:
             with self._lock:
-                d = self._run(a)
+                r = self._run(a)
         if single:
-            d = {k: v[0] for k, v in d.items()}
-        return Evaluation(**{k: d[k] for k in _FIELDS})
+            r = Evaluation(**{f.name: getattr(r, f.name)[0] for f in fields(Evaluation)})
+        return r
 
-    def _live(self) -> List[int]:
-        return [i for i, dead in enumerate(self._dead) if not dead]
-
-    def _shares(self, workers: List[int], n: int) -> List[int]:
-        known = [self._rates[i] for i in workers if self._rates[i]]
-        fill = float(np.mean(known)) if known else 1.0
-        return split_rows(n, [self._rates[i] or fill for i in workers])
-
-    def _run(self, x: np.ndarray) -> dict:
+    def _run(self, x: np.ndarray) -> Evaluation:
+        """Runs the batch's schedule: sends its tasks and pings, reports what comes back."""
         ray = _ray()
         from ray.exceptions import ActorDiedError, ActorUnavailableError, RayActorError
 
-        n = len(x)
-        t0 = time.monotonic()
-        deadline = None if self.timeout_s is None else t0 + self.timeout_s
-        parts: Dict[int, dict] = {}  # first row -> arrays
-        pending: Dict[Any, tuple] = {}  # ref -> (actor, lo, hi, attempts)
-        # Ping ref -> (actor, since) of actors being restarted; kept from batch to batch.
-        restarting: Dict[Any, tuple] = self._restarting
-        waiting: Dict[int, List[tuple]] = {}  # actor -> [(lo, hi, attempts)] held for it
-        new_rates: Dict[int, tuple] = {}  # actor -> (rows, seconds)
+        try:
+            batch = self._schedule.batch(len(x), time.monotonic(), self.timeout_s)
+        except ScheduleError as e:
+            raise RayEvaluationError(str(e)) from None
+        tasks: Dict[Any, Task] = {}  # ref -> task
+        pings = self._pings
+        parts: Dict[int, Evaluation] = {}  # first row -> scores
 
-        def submit(i: int, lo: int, hi: int, attempts: int) -> None:
-            ref = self._actors[i].evaluate.remote(ray.put(x[lo:hi]))
-            pending[ref] = (i, lo, hi, attempts)
+        def send() -> None:
+            sends, new_pings = batch.take()
+            for t in sends:
+                tasks[self._actors[t.worker].evaluate.remote(ray.put(x[t.lo : t.hi]))] = t
+            for i in new_pings:
+                pings[self._actors[i].ping.remote()] = i
+            # Pings of actors no longer waited for (judged gone) are dropped.
+            for ref, i in list(pings.items()):
+                if i not in self._schedule.restarting:
+                    del pings[ref]
 
-        def spread(lo: int, hi: int, attempts: int, lost: Optional[int] = None) -> None:
-            """Rows [lo, hi) among the live actors (those restarting get theirs later)."""
-            workers = self._live()
-            if not workers:
-                raise RayEvaluationError(
-                    f"rows {lo}..{hi} of the batch have no actor left: all "
-                    f"{len(self._actors)} actors are gone (max_restarts = {self.max_restarts})"
+        try:
+            send()
+            while not batch.done:
+                ready, _ = ray.wait(
+                    list(tasks) + list(pings),
+                    num_returns=1,
+                    timeout=batch.wait_timeout(time.monotonic()),
                 )
-            held = {a for a, _ in restarting.values()}
-            if lost is not None and lost in workers:
-                held.add(lost)
-            start = lo
-            for i, c in zip(workers, self._shares(workers, hi - lo)):
-                if c == 0:
-                    continue
-                if i in held:
-                    waiting.setdefault(i, []).append((start, start + c, attempts))
+                if not ready:
+                    batch.expired(time.monotonic())
+                elif ready[0] in pings:
+                    i = pings.pop(ready[0])
+                    try:
+                        ray.get(ready[0])
+                    except ActorUnavailableError:
+                        batch.ping_unavailable(i)
+                    except RayActorError:
+                        batch.ping_failed(i)
+                    else:
+                        batch.ping_returned(i)
                 else:
-                    submit(i, start, start + c, attempts)
-                start += c
-
-        def lose(i: int, lo: int, hi: int, attempts: int, e: Exception) -> None:
-            self.lost_subbatches += 1
-            if attempts + 1 >= self.max_attempts:
-                raise RayEvaluationError(
-                    f"rows {lo}..{hi} of the batch lost their actor {attempts + 1} times "
-                    f"(max_attempts = {self.max_attempts}); last: {_cause(e)}"
-                ) from e
-            if isinstance(e, ActorDiedError):
-                self._dead[i] = True
-            elif i not in {a for a, _ in restarting.values()} and not self._dead[i]:
-                restarting[self._actors[i].ping.remote()] = (i, time.monotonic())
-            spread(lo, hi, attempts + 1, lost=i)
-
-        def release(i: int) -> None:
-            """Hands the rows held for actor i to the live actors (it is gone)."""
-            for lo, hi, attempts in waiting.pop(i, []):
-                spread(lo, hi, attempts)
-
-        workers = self._live()
-        if not workers:
-            raise RayEvaluationError(
-                f"no actor left: all {len(self._actors)} are gone "
-                f"(max_restarts = {self.max_restarts})"
-            )
-        self.last_split = self._shares(workers, n)
-        # Actors still restarting get their rows once back, or an idle actor takes them.
-        spread(0, n, 0)
-
-        while pending or waiting:
-            now = time.monotonic()
-            wait_for = list(pending) + list(restarting)
-            if not wait_for:
-                # Rows held for actors with no ping in flight: their actors were judged
-                # gone meanwhile.
-                for i in list(waiting):
-                    release(i)
-                continue
-            timeout = None if deadline is None else max(0.0, deadline - now)
-            for ref, (i, since) in restarting.items():
-                left = since + self.start_timeout_s - now
-                timeout = left if timeout is None else min(timeout, left)
-            ready, _ = ray.wait(
-                wait_for, num_returns=1, timeout=None if timeout is None else max(0.0, timeout)
-            )
-            now = time.monotonic()
-            if not ready:
-                if deadline is not None and now >= deadline:
-                    busy = sorted({i for i, *_ in pending.values()} | set(waiting))
-                    raise _TimeoutError(
-                        f"the batch of {n} rows took more than timeout_s = "
-                        f"{self.timeout_s:g} s; actors {busy} had not returned "
-                        f"{sum(hi - lo for _, lo, hi, _ in pending.values())} rows"
-                    )
-                for ref, (i, since) in list(restarting.items()):
-                    if now - since >= self.start_timeout_s:
-                        del restarting[ref]
-                        self._dead[i] = True
-                        release(i)
-                continue
-            ref = ready[0]
-            if ref in restarting:
-                i, since = restarting.pop(ref)
-                try:
-                    ray.get(ref)
-                except RayActorError as e:
-                    if isinstance(e, ActorUnavailableError) and not self._dead[i]:
-                        restarting[self._actors[i].ping.remote()] = (i, since)
-                        continue
-                    self._dead[i] = True
-                    release(i)
-                    continue
-                for lo, hi, attempts in waiting.pop(i, []):
-                    submit(i, lo, hi, attempts)
-                continue
-            i, lo, hi, attempts = pending.pop(ref)
-            try:
-                d, secs = ray.get(ref)
-            except RayActorError as e:
-                lose(i, lo, hi, attempts, e)
-                continue
-            except Exception as e:
-                raise RayEvaluationError(
-                    f"actor {i} ({self.actor_info[i]['backend']} on "
-                    f"{self.actor_info[i]['node']}) failed on rows {lo}..{hi}: {_cause(e)}"
-                ) from e
-            parts[lo] = d
-            rows, total = new_rates.get(i, (0, 0.0))
-            new_rates[i] = (rows + hi - lo, total + secs)
-            # An actor left idle takes over rows held for one still restarting.
-            if waiting and not any(j == i for j, *_ in pending.values()):
-                j = next(iter(waiting))
-                lo2, hi2, attempts2 = waiting[j].pop(0)
-                if not waiting[j]:
-                    del waiting[j]
-                submit(i, lo2, hi2, attempts2)
-        for i, (rows, secs) in new_rates.items():
-            # A few rows cost about as much as a full set of SIMD lanes: too few to time.
-            if secs > 0 and rows >= self.MIN_ROWS_MEASURED:
-                self._rates[i] = rows / secs
+                    t = tasks.pop(ready[0])
+                    try:
+                        r, secs = ray.get(ready[0])
+                    except RayActorError as e:
+                        died = isinstance(e, ActorDiedError)
+                        batch.lost(t, died, _cause(e), time.monotonic())
+                    except Exception as e:
+                        info = self.actor_info[t.worker]
+                        raise RayEvaluationError(
+                            f"actor {t.worker} ({info['backend']} on {info['node']}) failed "
+                            f"on rows {t.lo}..{t.hi}: {_cause(e)}"
+                        ) from e
+                    else:
+                        parts[t.lo] = r
+                        batch.returned(t, secs)
+                send()
+        except ScheduleTimeout as e:
+            raise _TimeoutError(str(e)) from None
+        except ScheduleError as e:
+            raise RayEvaluationError(str(e)) from None
+        batch.finish()
         order = sorted(parts)
-        return {k: np.concatenate([parts[lo][k] for lo in order], axis=0) for k in _FIELDS}
+        return Evaluation(
+            **{
+                f.name: np.concatenate([getattr(parts[lo], f.name) for lo in order], axis=0)
+                for f in fields(Evaluation)
+            }
+        )
 
 
 def _cause(e: BaseException) -> str:

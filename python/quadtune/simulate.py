@@ -87,8 +87,8 @@ def simulate(
     Args:
         gains: None (the config's [gains]), a gains file (e.g. ``best-gains.toml``), or a
             gene vector of the config's ``[tune]`` genes (``Problem.x0``'s layout).
-        config: a path, a TOML string, or None for ``configs/paper-nlpid.toml`` (as
-            ``quadtune-gpu simulate``).
+        config: a path (of a file that exists), TOML text, or None for
+            ``configs/paper-nlpid.toml`` (as ``quadtune-gpu simulate``).
         scenario: ``step``, ``circle``, ``helix``, ``square``, ... (``sim.scenario``).
         dt, horizon: ``sim.dt`` and ``sim.horizon`` (applied before ``set``, as the CLI's
             ``--dt`` and ``--horizon``).

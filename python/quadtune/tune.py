@@ -82,7 +82,8 @@ def tune(
     ``quadtune-gpu tune --config CONFIG --out OUT [--set ...] [--FLAG ...]``.
 
     Args:
-        config: a path, a TOML string, or None for ``configs/default.toml``.
+        config: a path (of a file that exists), TOML text, or None for
+            ``configs/default.toml``.
         out: the run directory (must not hold a run already).
         evaluate: None to evaluate in-process on ``tune.backend``, or a callable
             ``evaluate(x) -> scores`` taking an (N, n) array and returning (N,) scores, an

@@ -352,7 +352,8 @@ impl Optimizer {
         }
         let genes = ask.genes;
         let st = statistics(&fit);
-        if let Some(&cand) = fit.get(st.best_index) {
+        // A NaN score says nothing about its point: it never becomes the best.
+        if let Some(&cand) = fit.get(st.best_index).filter(|f| !f.value.is_nan()) {
             if self.state.best.is_empty() || cand.better_than(&self.state.best_fitness) {
                 self.state.best = genes[st.best_index].clone();
                 self.state.best_fitness = cand;

@@ -88,6 +88,27 @@ def test_ga_elites_are_known_and_keep_their_scores(problem):
 
 
 @pytest.mark.parametrize("kind", ["ga", "cmaes", "nsga2"])
+def test_a_nan_score_never_becomes_the_best(kind):
+    o = qt.Optimizer(kind, np.array([[-1.0, 1.0]] * 3), seed=2, population=6)
+    x = o.ask()
+    o.tell(np.full(len(x), np.nan))
+    assert o.best is None and o.best_diverged is None
+    x = o.ask()
+    mask, known = o.known()
+    objectives = np.column_stack([(x ** 2).sum(axis=1), np.abs(x - 0.5).sum(axis=1)])
+    o.tell(objectives)
+    # The rows whose score is known keep it (NaN, from the first batch).
+    scores = np.where(mask, known, objectives.sum(axis=1))
+    i = int(np.nanargmin(scores))
+    assert o.best[1] == scores[i] and np.array_equal(o.best[0], x[i])
+    assert o.best_diverged is False
+    first = o.best
+    x = o.ask()
+    o.tell(np.full((len(x), 2), np.nan))
+    assert o.best[1] == first[1] and np.array_equal(o.best[0], first[0])
+
+
+@pytest.mark.parametrize("kind", ["ga", "cmaes", "nsga2"])
 def test_state_round_trip(problem, kind):
     o = qt.Optimizer(kind, problem, seed=11, population=6)
     for _ in range(2):

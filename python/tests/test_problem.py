@@ -1,11 +1,13 @@
 """Problem: properties, evaluate's arrays, equality with the CLI, errors, threads."""
 
+import pathlib
 import threading
 
 import numpy as np
 import pytest
 
 import quadtune as qt
+from quadtune._util import config_source
 from conftest import DEFAULT_TOML, SHORT
 
 
@@ -55,6 +57,34 @@ def test_config_as_text_path_and_dict_overrides():
     b = qt.Problem(str(DEFAULT_TOML), set=SHORT, backend="reference")
     assert a.config_toml == b.config_toml
     assert a.evaluate(a.x0).score == b.evaluate(b.x0).score
+
+
+def test_a_config_string_is_a_file_that_exists_or_toml_text(tmp_path, monkeypatch):
+    # A path with "=" in it is a file when it names one, as a str or a Path.
+    d = tmp_path / "runs" / "lr=0.1"
+    d.mkdir(parents=True)
+    f = d / "c.toml"
+    f.write_text(DEFAULT_TOML.read_text())
+    a = qt.Problem(str(f), set=SHORT, backend="reference")
+    b = qt.Problem(f, set=SHORT, backend="reference")
+    c = qt.Problem(DEFAULT_TOML.read_text(), set=SHORT, backend="reference")
+    assert a.config_toml == b.config_toml == c.config_toml
+    # One line of TOML is text.
+    assert config_source("sim.horizon = 1.0") == (None, "sim.horizon = 1.0")
+    # Neither a file nor TOML: ambiguous, and said so by every function taking a config.
+    missing = str(d / "missing.toml")
+    for call in (qt.Problem, qt.resolve_config, lambda c: qt.simulate(config=c)):
+        with pytest.raises(ValueError, match=r"config = '.*lr=0\.1/missing\.toml' is "
+                           r"ambiguous: it names no file and is not TOML text \("):
+            call(missing)
+    # Both a file and TOML text: ambiguous; the Path says which.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "horizon=1").write_text("")
+    with pytest.raises(ValueError, match="names a file and parses as TOML text"):
+        config_source("horizon=1")
+    assert config_source(pathlib.Path("horizon=1")) == ("horizon=1", None)
+    with pytest.raises(ValueError, match="config = '  ': empty"):
+        qt.Problem("  ")
 
 
 def test_shapes_and_dtypes(ref):

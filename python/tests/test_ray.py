@@ -4,9 +4,11 @@ killed mid-run resumes to the uninterrupted result. One local Ray instance for t
 
 import json
 import os
+import shutil
 import signal
 import subprocess
 import sys
+import tempfile
 import threading
 import time
 
@@ -17,7 +19,8 @@ import quadtune as qt
 from conftest import DEFAULT_TOML, REPO, history_without_timing
 
 ray = pytest.importorskip("ray")
-from quadtune.ray import RayEvaluationError, RayEvaluator, split_rows  # noqa: E402
+from quadtune._schedule import split_rows  # noqa: E402
+from quadtune.ray import RayEvaluationError, RayEvaluator, _Actor  # noqa: E402
 
 SET = ["sim.horizon=2"]
 TUNE_SET = ["sim.horizon=0.5"]
@@ -26,19 +29,60 @@ TIMINGS = {"elapsed_s", "invocation_wall_s", "evaluation_s", "host_s", "host_fra
            "host_s_per_generation", "evaluator"}
 
 
+def _faulty_evaluator():
+    """A RayEvaluator whose actors fail on request. Defined in a function, so that Ray
+    ships the actor class by value (the workers cannot import this test module)."""
+
+    class FaultyActor(_Actor):
+        def __init__(self, *args):
+            super().__init__(*args)
+            self._fault = None
+
+        def inject_fault(self, mode):
+            """Makes the next `evaluate` fail: ``exit`` ends the actor's process (as a lost
+            worker), ``raise`` raises inside it (as a lost device)."""
+            assert mode in ("exit", "raise"), mode
+            self._fault = mode
+
+        def evaluate(self, x):
+            fault, self._fault = self._fault, None
+            if fault == "exit":
+                os._exit(1)
+            if fault == "raise":
+                raise RuntimeError("evaluation failed: injected device loss")
+            return super().evaluate(x)
+
+    class FaultyEvaluator(RayEvaluator):
+        _actor_class = FaultyActor
+
+    return FaultyEvaluator
+
+
+FaultyEvaluator = _faulty_evaluator()
+
+
 @pytest.fixture(scope="module")
 def cluster():
-    """A local Ray instance of 2 CPUs; yields its address (for subprocesses to join)."""
+    """A local Ray instance of 2 CPUs of its own; yields its address (for subprocesses to
+    join). ``address="local"`` and a temporary directory of its own: a cluster left running
+    on the machine (``ray start --head``), or a stale /tmp/ray/ray_current_cluster of a
+    killed driver, is neither joined nor touched."""
     # A lost worker's tasks fail after 0.1 s instead of Ray's default 1 s wait for the
     # cause of death (the killed-actor tests wait for it several times).
     key = "RAY_timeout_ms_task_wait_for_death_info"
     before = os.environ.get(key)
     os.environ[key] = "100"
-    ctx = ray.init(num_cpus=2, include_dashboard=False, log_to_driver=False)
+    # Short: Ray's socket paths under it must stay within the 107 bytes of a Unix socket.
+    temp = tempfile.mkdtemp(prefix="qt-ray-", dir="/tmp" if os.path.isdir("/tmp") else None)
     try:
-        yield ctx.address_info["gcs_address"]
+        ctx = ray.init(address="local", num_cpus=2, include_dashboard=False,
+                       log_to_driver=False, _temp_dir=temp)
+        try:
+            yield ctx.address_info["gcs_address"]
+        finally:
+            ray.shutdown()
     finally:
-        ray.shutdown()
+        shutil.rmtree(temp, ignore_errors=True)
         if before is None:
             del os.environ[key]
         else:
@@ -75,18 +119,6 @@ def _same_run(a, b):
     assert sa == sb
 
 
-def test_split_in_proportion_to_the_rates():
-    assert split_rows(10, [1, 1]) == [5, 5]
-    assert split_rows(11, [1, 1]) == [6, 5]
-    assert split_rows(100, [3, 1]) == [75, 25]
-    assert split_rows(7, [1, 2, 4]) == [1, 2, 4]
-    assert split_rows(3, [1, 1, 1, 1]) == [1, 1, 1, 0]
-    assert sum(split_rows(4097, [0.3, 7.1, 2.2])) == 4097
-    # Unknown or broken rates: an even split.
-    assert split_rows(4, [0, 0]) == [2, 2]
-    assert split_rows(4, [float("nan"), 1]) == [2, 2]
-
-
 @pytest.mark.parametrize("backend", ["cpu", "reference"])
 def test_costs_equal_the_in_process_evaluator(cluster, backend):
     p = qt.Problem(DEFAULT_TOML, set=SET, backend=backend)
@@ -118,7 +150,7 @@ def test_an_actor_killed_during_a_batch_loses_nothing(cluster):
     p = qt.Problem(DEFAULT_TOML, set=SET, backend="cpu")
     x = _batch(p, 2048, seed=1)
     ref = p.evaluate(x)
-    with RayEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend="cpu") as ev:
+    with FaultyEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend="cpu") as ev:
         ev.evaluate(x[:64])
         # The actor's process ends on a flag while it holds its sub-batch: the sub-batch
         # runs again on the other actor (and on the restarted one).
@@ -154,7 +186,7 @@ def test_an_actor_killed_during_a_batch_loses_nothing(cluster):
 def test_an_evaluation_error_in_an_actor_is_raised_clearly(cluster):
     p = qt.Problem(DEFAULT_TOML, set=SET, backend="cpu")
     x = _batch(p, 40, seed=2)
-    with RayEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend="cpu") as ev:
+    with FaultyEvaluator(DEFAULT_TOML, set=SET, num_actors=2, backend="cpu") as ev:
         ray.get(ev.actors[0].inject_fault.remote("raise"))
         with pytest.raises(RayEvaluationError, match=r"actor 0 .* failed on rows 0\.\.20: "
                            r"RuntimeError: evaluation failed: injected device loss"):
@@ -195,7 +227,7 @@ def test_bad_genes_and_settings_are_refused_before_any_actor(cluster):
 def test_a_tune_through_ray_writes_the_in_process_run_with_or_without_lost_actors(cluster, tmp_path):
     qt.tune(DEFAULT_TOML, out=tmp_path / "in", set=TUNE_SET, generations=3, quiet=True,
             **TUNE_ARGS)
-    with RayEvaluator(DEFAULT_TOML, set=TUNE_SET, num_actors=2, backend="cpu") as ev:
+    with FaultyEvaluator(DEFAULT_TOML, set=TUNE_SET, num_actors=2, backend="cpu") as ev:
         r = qt.tune(DEFAULT_TOML, out=tmp_path / "ray", set=TUNE_SET, generations=3,
                     quiet=True, evaluate=ev, **TUNE_ARGS)
         assert r.evaluator == "python callable RayEvaluator"
@@ -217,7 +249,7 @@ def test_a_tune_through_ray_writes_the_in_process_run_with_or_without_lost_actor
 def test_an_evaluation_error_stops_the_run_with_its_checkpoint(cluster, tmp_path):
     qt.tune(DEFAULT_TOML, out=tmp_path / "in", set=TUNE_SET, generations=4, quiet=True,
             **TUNE_ARGS)
-    with RayEvaluator(DEFAULT_TOML, set=TUNE_SET, num_actors=2, backend="cpu") as ev:
+    with FaultyEvaluator(DEFAULT_TOML, set=TUNE_SET, num_actors=2, backend="cpu") as ev:
         calls = []
 
         def failing(x):

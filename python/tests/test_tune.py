@@ -117,14 +117,19 @@ def test_progress_rows(tmp_path):
 
 def test_keyboard_interrupt_stops_after_the_generation_and_saves(tmp_path):
     out = tmp_path / "r"
+    # Python's own SIGINT handler, whatever the test inherited: a shell that starts pytest
+    # in the background ignores SIGINT, and the signal would then do nothing.
+    previous = signal.signal(signal.SIGINT, signal.default_int_handler)
     timer = threading.Timer(0.3, lambda: os.kill(os.getpid(), signal.SIGINT))
     timer.start()
     try:
+        # The time budget ends the run if the signal is lost.
         r = qt.tune(DEFAULT_TOML, out=out, set=["sim.horizon=0.2"], generations=100000,
-                    quiet=True, **ARGS)
+                    quiet=True, **{**ARGS, "time_budget": 30})
     finally:
         timer.cancel()
-    assert r.reason == "interrupted" and r.interrupted
+        signal.signal(signal.SIGINT, previous)
+    assert r.reason == "interrupted" and r.interrupted, r.reason
     assert 0 <= r.generation < 100000
     assert len(history_without_timing(out)) == r.generation + 1
     # The checkpoint holds that generation: the run goes on from it.

@@ -223,9 +223,11 @@ fn default_population_and_restarts_double_it() {
         max_restarts: 3,
         ..Default::default()
     };
+    // Far more generations than four restarts on a flat function take: a bound, should
+    // the restarts never converge.
     let (s, r) = Executor::new(p, cm.clone(), 1)
         .termination(Termination {
-            max_generations: u64::MAX,
+            max_generations: 100_000,
             ..Default::default()
         })
         .run()

@@ -199,11 +199,12 @@ fn run_directory_loads_back_and_resumes() {
 fn ctrl_c_stops_after_the_generation_and_saves() {
     let d = tmp("ctrlc");
     let mut args = TINY.to_vec();
+    // The time budget ends the run should the signal be lost (the test then fails).
     args.extend([
         "-g",
         "1000000",
         "--time-budget",
-        "0",
+        "120",
         "--checkpoint-every",
         "0",
         "--out",

@@ -382,10 +382,11 @@ fn stop_criteria() {
         .unwrap();
     assert_eq!(r, TerminationReason::Interrupted);
     assert_eq!(s.generation, 0);
-    // Time budget.
+    // Time budget. The generation limit (far above what 0.05 s allows) ends the run
+    // should the budget be missed.
     let (_, r) = Executor::new(toy(3), toy_ga(1, 8), 3)
         .termination(Termination {
-            max_generations: u64::MAX,
+            max_generations: 1_000_000,
             time_budget_s: Some(0.05),
             ..Default::default()
         })
