@@ -92,7 +92,7 @@ fn run(cfg: &Config, backend: Backend) -> anyhow::Result<(String, Analysis, Opti
     let (from, fallback) =
         summary::apply_backend_costs(&mut a, &physics, &cfg.gains, backend, &cfg.gpu.adapters)?;
     let saturation = summary::rotor_saturation(&physics, &cfg.gains, a.scenario);
-    let j = summary::summary_json(&a, cfg, &from, saturation.as_ref());
+    let j = summary::summary_json(&a, &physics, &from, saturation.as_ref());
     Ok((
         serde_json::to_string(&j)?,
         a,
