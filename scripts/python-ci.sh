@@ -26,7 +26,9 @@ PY="$VENV/bin/python"
 "$PY" -m pip install --quiet maturin pytest pytest-timeout numpy cma matplotlib optuna ray
 
 step "quadtune-gpu (the CLI the tests compare with)"
-cargo build --release --locked --bin quadtune-gpu
+# With the tests' features (`testing` adds test hooks only): the binary `cargo test --release`
+# built is reused, not compiled again.
+cargo build --release --locked --bin quadtune-gpu --features testing
 export QUADTUNE_BIN="$ROOT/target/release/quadtune-gpu"
 
 step "pip install ./python"

@@ -1,14 +1,15 @@
 #!/usr/bin/env bash
-# The project's checks, in order, stopping at the first failure: the Rust tests (the GPU
-# tests run on lavapipe where there is no GPU), formatting, clippy, the API docs, and the
-# Python package in a fresh virtual environment (pytest and the examples). Each step prints
-# its wall time. `.ci/run` calls this after installing the system packages.
+# The project's checks, in order, stopping at the first failure: that the CLI's and the
+# wheel's builds share their dependencies, the Rust tests (the GPU tests run on lavapipe
+# where there is no GPU), formatting, clippy, the API docs, and the Python package in a
+# fresh virtual environment (pytest and the examples). Each step prints its wall time. `.ci/run` calls this after installing the system packages.
 #
 #   bash scripts/test.sh
 #
-# Every step builds with the release profile, the same features and the same RUSTFLAGS in
-# one target directory, so that a dependency compiled for the tests is not compiled again
-# for the lint, the docs or the Python wheel (docs/design/ci.md).
+# Every step builds with the release profile and the same RUSTFLAGS in one target directory,
+# and workspace-hack/ gives the shared dependencies one feature set (checked first), so that
+# a dependency compiled for the tests is not compiled again for the Python wheel
+# (docs/design/ci.md).
 set -euo pipefail
 cd "$(dirname "${BASH_SOURCE[0]}")/.."
 
@@ -21,6 +22,7 @@ if [ -z "${XDG_RUNTIME_DIR:-}" ] || [ ! -d "$XDG_RUNTIME_DIR" ]; then
 fi
 
 checks=(
+  'bash scripts/feature-union-check.sh'
   'cargo test --release'
   'cargo fmt --all --check'
   'cargo clippy --release --workspace --all-targets -- -D warnings'

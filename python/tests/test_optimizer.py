@@ -93,12 +93,17 @@ def test_a_nan_score_never_becomes_the_best(kind):
     x = o.ask()
     o.tell(np.full(len(x), np.nan))
     assert o.best is None and o.best_diverged is None
-    x = o.ask()
-    mask, known = o.known()
-    objectives = np.column_stack([(x ** 2).sum(axis=1), np.abs(x - 0.5).sum(axis=1)])
-    o.tell(objectives)
-    # The rows whose score is known keep it (NaN, from the first batch).
-    scores = np.where(mask, known, objectives.sum(axis=1))
+    # Until a batch holds a finite score (a GA's next batch may be all known NaN rows).
+    for _ in range(5):
+        x = o.ask()
+        mask, known = o.known()
+        objectives = np.column_stack([(x ** 2).sum(axis=1), np.abs(x - 0.5).sum(axis=1)])
+        o.tell(objectives)
+        # The rows whose score is known keep it.
+        scores = np.where(mask, known, objectives.sum(axis=1))
+        if np.isfinite(scores).any():
+            break
+        assert o.best is None
     i = int(np.nanargmin(scores))
     assert o.best[1] == scores[i] and np.array_equal(o.best[0], x[i])
     assert o.best_diverged is False

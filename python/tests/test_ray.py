@@ -230,7 +230,7 @@ def test_a_tune_through_ray_writes_the_in_process_run_with_or_without_lost_actor
     with FaultyEvaluator(DEFAULT_TOML, set=TUNE_SET, num_actors=2, backend="cpu") as ev:
         r = qt.tune(DEFAULT_TOML, out=tmp_path / "ray", set=TUNE_SET, generations=3,
                     quiet=True, evaluate=ev, **TUNE_ARGS)
-        assert r.evaluator == "python callable RayEvaluator"
+        assert r.evaluator == "python callable FaultyEvaluator"
         _same_run(tmp_path / "in", tmp_path / "ray")
 
         # An actor lost in every generation: the run is the same.

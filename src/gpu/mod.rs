@@ -8,7 +8,7 @@ pub mod error;
 #[cfg(feature = "testing")]
 pub mod kernel;
 #[cfg(not(feature = "testing"))]
-mod kernel;
+pub(crate) mod kernel;
 pub mod layout;
 pub mod select;
 

@@ -6,13 +6,27 @@ use std::path::{Path, PathBuf};
 
 /// The top-level folders whose paths are checked when text names them.
 const ROOTS: [&str; 8] = [
-    "src/", "shaders/", "tests/", "scripts/", "benches/", "examples/", "configs/", "python/",
+    "src/",
+    "shaders/",
+    "tests/",
+    "scripts/",
+    "benches/",
+    "examples/",
+    "configs/",
+    "python/",
 ];
 /// Files whose text is read: source, shaders, docs, scripts, configurations.
 const TEXT: [&str; 9] = ["rs", "wgsl", "md", "py", "pyi", "sh", "toml", "c", "txt"];
 /// Folders that hold build output or local state, not the product.
 const SKIP: [&str; 8] = [
-    "target", ".git", ".venv", "runs", "out", "node_modules", "__pycache__", ".pytest_cache",
+    "target",
+    ".git",
+    ".venv",
+    "runs",
+    "out",
+    "node_modules",
+    "__pycache__",
+    ".pytest_cache",
 ];
 
 fn repo() -> PathBuf {
@@ -75,7 +89,9 @@ fn named_paths(text: &str) -> Vec<String> {
         }
         // An unclosed brace is prose, and a brace group without a comma is a format template
         // (`configs/paper-{kind}.toml`), not a list of paths.
-        if token.contains('{') != token.contains('}') || (token.contains('{') && !token.contains(',')) {
+        if token.contains('{') != token.contains('}')
+            || (token.contains('{') && !token.contains(','))
+        {
             continue;
         }
         found.extend(expand_braces(token));
