@@ -16,6 +16,7 @@
 //! - [`evaluator`]: scoring a batch (f64 reference, f32 lanes, GPU) and the backend choice;
 //! - [`optim`]: the optimisers behind one interface, bounds, the executor;
 //! - [`analysis`]: single-run traces and metrics, the Hurwitz check;
+//! - [`export`]: the tuned controller as C99 source for the vehicle;
 //! - [`report`]: markdown, plots, robustness and health reports;
 //! - [`config`]: the TOML schema, overrides and errors; `[tune]` in [`config::tune_section`];
 //! - [`tuning`]: the quadrotor tuning problem ([`tuning::problem`]) and its run directory
@@ -98,6 +99,7 @@ pub mod analysis;
 pub mod choice;
 pub mod config;
 pub mod evaluator;
+pub mod export;
 pub mod field;
 pub mod gpu;
 pub mod instances;

@@ -5,6 +5,7 @@ pub mod bench;
 pub mod check;
 pub mod common;
 pub mod config_reference;
+pub mod export;
 pub mod info;
 pub mod report;
 pub mod simulate;
@@ -40,6 +41,8 @@ pub enum Command {
     Report(report::ReportArgs),
     /// Theorem 1 (Routh-Hurwitz over the gain sectors) per loop; exit 1 when a loop fails.
     Check(check::CheckArgs),
+    /// Write the tuned controller as C99 source (a header and a source file) for the vehicle.
+    Export(export::ExportArgs),
     /// The GPU adapters, the backend `--backend auto` picks, and the limits that matter.
     Info(info::InfoArgs),
     /// Throughput of every backend present: evaluations/s and instance-steps/s by population
@@ -58,6 +61,7 @@ pub fn main() -> anyhow::Result<()> {
         Some(Command::Tune(a)) => tune::run(*a),
         Some(Command::Report(a)) => report::run(a),
         Some(Command::Check(a)) => check::run(a),
+        Some(Command::Export(a)) => export::run(a),
         Some(Command::Info(a)) => info::run(a),
         Some(Command::Bench(a)) => bench::run(a),
         Some(Command::ConfigReference(a)) => config_reference::run(a),
