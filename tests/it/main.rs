@@ -1,5 +1,6 @@
 //! The integration tests: one binary (linking wgpu once), one module per area.
 
+mod c_export;
 mod cli_simulate;
 mod closed_loop;
 mod cmaes;
