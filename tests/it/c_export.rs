@@ -101,34 +101,53 @@ fn spec(ph: &Physics, gains: &Gains, inst: &Instance, precision: Precision) -> C
 }
 
 /// Writes the controller and the harness into a fresh directory and compiles them with the
-/// flags the firmware build is promised to pass; returns the program.
+/// flags the firmware build is promised to pass (the controller also with
+/// `-Wdouble-promotion`: in float nothing is computed in double); returns the program.
 fn compile(spec: &ControllerSpec, name: &str) -> PathBuf {
     let dir = tmp(name);
     export::write(spec, Language::C, &dir).expect("write the C");
     std::fs::write(dir.join("harness.c"), HARNESS).unwrap();
     let exe = dir.join("harness");
+    let object = dir.join("qt_controller.o");
     let cc = std::env::var("CC").unwrap_or_else(|_| "gcc".into());
-    let out = Command::new(&cc)
-        .args([
-            "-std=c99",
-            "-Wall",
-            "-Wextra",
-            "-Werror",
-            "-pedantic",
-            "-O2",
-        ])
-        .arg(dir.join("harness.c"))
-        .arg(dir.join(SOURCE))
-        .arg("-lm")
-        .arg("-o")
-        .arg(&exe)
-        .output()
-        .unwrap_or_else(|e| panic!("cannot run the C compiler {cc:?}: {e}"));
-    assert!(
-        out.status.success(),
-        "{name}: {cc} rejects the generated C:\n{}",
-        String::from_utf8_lossy(&out.stderr)
-    );
+    let flags = [
+        "-std=c99",
+        "-Wall",
+        "-Wextra",
+        "-Werror",
+        "-pedantic",
+        "-O2",
+    ];
+    let gcc = |args: &[&std::ffi::OsStr]| {
+        let out = Command::new(&cc)
+            .args(flags)
+            .args(args)
+            .output()
+            .unwrap_or_else(|e| panic!("cannot run the C compiler {cc:?}: {e}"));
+        assert!(
+            out.status.success(),
+            "{name}: {cc} rejects the generated C:\n{}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+    };
+    let source = dir.join(SOURCE);
+    gcc(&[
+        "-Wdouble-promotion".as_ref(),
+        "-Wconversion".as_ref(),
+        "-Wshadow".as_ref(),
+        "-c".as_ref(),
+        source.as_os_str(),
+        "-o".as_ref(),
+        object.as_os_str(),
+    ]);
+    let harness = dir.join("harness.c");
+    gcc(&[
+        harness.as_os_str(),
+        object.as_os_str(),
+        "-lm".as_ref(),
+        "-o".as_ref(),
+        exe.as_os_str(),
+    ]);
     exe
 }
 
