@@ -174,6 +174,30 @@ class Problem:
         with open(path, "w") as f:
             f.write(text)
 
+    def export(
+        self,
+        x=None,
+        lang: str = "c",
+        *,
+        out: "str | os.PathLike[str]",
+        precision: str = "double",
+    ) -> list:
+        """Writes the controller of a gene vector (None: the config's gains) as source code
+        for the vehicle, as ``quadtune-gpu export`` does: ``lang="c"`` writes
+        ``qt_controller.h`` and ``qt_controller.c`` (C99) into the directory ``out``, in
+        ``precision`` ``"double"`` or ``"float"``, under this problem's configuration (its
+        reading, rotor limits and control period ``sim.dt``). Returns the paths written.
+
+        Raises:
+            ValueError: an unknown language or precision, a bad gene vector, or a reading
+                with no fixed-step form (``reading.control_update = "every-stage"``).
+        """
+        a = self.x0 if x is None else np.asarray(x, dtype=np.float64)
+        a = np.ascontiguousarray(a, dtype=np.float64)
+        if a.ndim != 1:
+            raise ValueError(f"x has shape {a.shape}: expected one gene vector ({self.n_genes},)")
+        return self._p.export(a, lang, os.fspath(out), precision)
+
     def evaluate(self, x) -> Evaluation:
         """Scores an (N, n) batch (or one (n,) row). The GIL is released while it runs;
         calls from several threads are served one at a time.

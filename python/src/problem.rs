@@ -136,6 +136,21 @@ pub struct Problem {
     reason: String,
     set_len: usize,
     runs: usize,
+    /// The configuration's source and overrides, named in exported code.
+    source: String,
+}
+
+/// The configuration a problem was made from, in words.
+fn describe(path: Option<&PathBuf>, text: bool, set: &[String]) -> String {
+    let mut s = match (path, text) {
+        (Some(p), _) => p.display().to_string(),
+        (None, true) => "a TOML text (quadtune.Problem)".to_string(),
+        (None, false) => "built-in default (configs/default.toml)".to_string(),
+    };
+    if !set.is_empty() {
+        s += &format!(" with {}", set.join(", "));
+    }
+    s
 }
 
 #[pymethods]
@@ -148,7 +163,9 @@ impl Problem {
         set: Option<Vec<String>>,
         backend: Option<&str>,
     ) -> PyResult<Self> {
-        let cfg = ConfigSource::new(path, text, set).resolve(TUNE_CONFIG, &[])?;
+        let src = ConfigSource::new(path, text, set);
+        let cfg = src.resolve(TUNE_CONFIG, &[])?;
+        let source = describe(src.path.as_ref(), src.text.is_some(), &src.set);
         let backend = match backend {
             Some(b) => parse_backend(b)?,
             None => cfg.tune.backend,
@@ -167,6 +184,7 @@ impl Problem {
             cfg,
             evaluator,
             reason,
+            source,
         })
     }
 
@@ -231,6 +249,42 @@ impl Problem {
         let row = view.view().insert_axis(numpy::ndarray::Axis(0));
         let rows = check_genes(row, &self.bounds, &self.names)?;
         toml::to_string(&self.map.gains(&rows[0])).map_err(value_error)
+    }
+
+    /// Writes the controller of a gene vector as source code (`lang`: "c") into `out`, at
+    /// `precision` ("float" or "double"), under this problem's configuration; returns the
+    /// paths written.
+    fn export(
+        &self,
+        x: PyReadonlyArray1<'_, f64>,
+        lang: &str,
+        out: PathBuf,
+        precision: &str,
+    ) -> PyResult<Vec<String>> {
+        use quadtune::choice::Choice;
+        use quadtune::export::{self, ControllerSpec, Language, Precision, Provenance};
+        let language =
+            Language::from_name(lang).map_err(|e| value_error(format!("lang = {lang:?}: {e}")))?;
+        let precision = Precision::from_name(precision)
+            .map_err(|e| value_error(format!("precision = {precision:?}: {e}")))?;
+        let view = x.as_array();
+        let row = view.view().insert_axis(numpy::ndarray::Axis(0));
+        let rows = check_genes(row, &self.bounds, &self.names)?;
+        let gains = self.map.gains(&rows[0]);
+        let provenance = Provenance {
+            config: self.source.clone(),
+            source: "a gene vector (quadtune.Problem.export)".into(),
+        };
+        let spec = ControllerSpec::new(
+            &self.cfg.physics(),
+            &gains,
+            &self.cfg.instances(),
+            precision,
+            provenance,
+        )
+        .map_err(value_error)?;
+        let written = export::write(&spec, language, &out).map_err(anyhow_error)?;
+        Ok(written.iter().map(|p| p.display().to_string()).collect())
     }
 
     /// Scores an (N, n) batch; returns a dict of arrays (see `quadtune.Evaluation`).

@@ -301,3 +301,51 @@ def test_evaluate_releases_the_gil():
     took = time.perf_counter() - t0
     assert took > 0.05
     assert gap < 0.5 * took, f"the main thread stalled {gap:.3f} s of {took:.3f} s"
+
+
+def _without_gains_line(text):
+    return [l for l in text.splitlines() if not l.startswith(" * Gains from:")]
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_export_is_the_cli_export(ref, cli, tmp_path, precision):
+    x = ref.x0 * 0.9
+    written = ref.export(x, "c", out=tmp_path / "py", precision=precision)
+    assert [p.rsplit("/", 1)[-1] for p in written] == ["qt_controller.h", "qt_controller.c"]
+    gains = tmp_path / "g.toml"
+    ref.write_gains(x, gains)
+    cli("export", "--config", DEFAULT_TOML, "--set", SHORT[0], "--gains", gains,
+        "--lang", "c", "--precision", precision, "--out", tmp_path / "cli")
+    for name in ("qt_controller.h", "qt_controller.c"):
+        py = (tmp_path / "py" / name).read_text()
+        assert f"Configuration: {DEFAULT_TOML} with {SHORT[0]}" in py
+        assert "Gains from:    a gene vector (quadtune.Problem.export)" in py
+        assert f"as C99 in {precision}" in py
+        assert _without_gains_line(py) == _without_gains_line((tmp_path / "cli" / name).read_text())
+
+
+def test_export_defaults_to_the_config_gains_in_double(ref, tmp_path):
+    ref.export(out=tmp_path)
+    src = (tmp_path / "qt_controller.c").read_text()
+    assert "as C99 in double" in src and "Period:        0.002 s" in src
+
+
+def test_export_errors_name_the_argument(ref, tmp_path):
+    with pytest.raises(ValueError, match=r'lang = "rust".*allowed: c'):
+        ref.export(ref.x0, "rust", out=tmp_path)
+    with pytest.raises(ValueError, match=r'precision = "half".*allowed: float, double'):
+        ref.export(ref.x0, out=tmp_path, precision="half")
+    with pytest.raises(ValueError, match="expected one gene vector"):
+        ref.export(np.stack([ref.x0, ref.x0]), out=tmp_path)
+    x = ref.x0.copy()
+    x[0] = np.nan
+    with pytest.raises(ValueError, match="x.k11"):
+        ref.export(x, out=tmp_path)
+
+
+def test_export_refuses_every_stage(tmp_path):
+    p = qt.Problem(DEFAULT_TOML, set=SHORT + ["reading.control_update=every-stage"],
+                   backend="reference")
+    with pytest.raises(ValueError, match="reading.control_update"):
+        p.export(out=tmp_path)
+    assert not (tmp_path / "qt_controller.c").exists()
