@@ -121,10 +121,13 @@ fn banner(spec: &ControllerSpec, file: &str) -> String {
 
 fn header(spec: &ControllerSpec, c: &Emit) -> String {
     let mut s = banner(spec, HEADER);
-    let rotor_note = if spec.physics.rotors.enabled {
-        "clamped to [0, max_speed^2]"
+    let (rotor_note, limited_note) = if spec.physics.rotors.enabled {
+        ("clamped to [0, max_speed^2]", "")
     } else {
-        "unlimited: negative where no rotor speeds give the command"
+        (
+            "not limited\n     * (negative where no rotor speeds give the command)",
+            " (always 0: [rotors] off)",
+        )
     };
     let _ = write!(
         s,
@@ -141,7 +144,7 @@ typedef {real} qt_real;
  * the body frame x forward, y right, z down; Euler angles Z-Y-X (psi, theta, phi). */
 typedef struct {{
     qt_real position[3]; /* x, y, z: inertial, m (z down) */
-    qt_real attitude[3]; /* phi, theta, psi: rad */
+    qt_real attitude[3]; /* phi, theta, psi: rad (the errors take them unwrapped) */
     qt_real velocity[3]; /* u, v, w: body frame, m/s */
     qt_real body_rate[3]; /* p, q, r: body frame, rad/s */
 }} qt_measurement;
@@ -164,13 +167,13 @@ typedef struct {{
      * clamped rotor speeds when a speed is out of its limits. */
     qt_real thrust;
     qt_real torque[3];
-    /* Squared rotor speeds (rad^2/s^2) for the command by eq. 2, {rotor_note};
+    /* Squared rotor speeds (rad^2/s^2) of the command by eq. 2, {rotor_note};
      * rotor i: tau_x = b l (w3^2 - w1^2), tau_y = b l (w4^2 - w2^2),
      * tau_z = d (w2^2 + w4^2 - w1^2 - w3^2). */
     qt_real rotor_speed_sq[4];
     /* Their square roots (rad/s; 0 for a negative square). */
     qt_real rotor_speed[4];
-    /* 1 when a rotor speed was out of its limits this period. */
+    /* 1 when a rotor speed was out of its limits this period{limited_note}. */
     int limited;
 }} qt_output;
 
