@@ -1,6 +1,25 @@
 //! The tuned controller as source code for the vehicle: what is exported (the gains, the
 //! reading, the rotor limits and the control period of one configuration) and the checks
 //! that refuse what a fixed-step controller cannot express. The C99 text is in [`c`].
+//!
+//! ```
+//! use quadtune::config::Config;
+//! use quadtune::export::{generate, ControllerSpec, Language, Precision, Provenance};
+//!
+//! let cfg = Config::default();
+//! let provenance = Provenance { config: "built-in default".into(), source: "[gains]".into() };
+//! let spec = ControllerSpec::new(
+//!     &cfg.physics(),
+//!     &cfg.gains,
+//!     &cfg.instances(),
+//!     Precision::Float,
+//!     provenance,
+//! )?;
+//! let files = generate(&spec, Language::C);
+//! assert_eq!(files[0].0, "qt_controller.h");
+//! assert!(files[1].1.contains("void qt_step(qt_state *s, const qt_measurement *m"));
+//! # Ok::<(), Box<dyn std::error::Error>>(())
+//! ```
 
 pub mod c;
 
