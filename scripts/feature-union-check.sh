@@ -36,7 +36,7 @@ if not cli.keys() & wheel.keys():
 diff = [c for c in sorted(cli.keys() & wheel.keys())
         if cli[c] != wheel[c] and not c.startswith("quadtune-gpu ")]
 for c in diff:
-    print(f"{c}: tests/CLI enable [{cli[c]}], the wheel [{wheel[c]}]")
+    print(f"{c}: the tests and the CLI enable [{cli[c]}], the wheel [{wheel[c]}]")
 if diff:
     print("feature-union-check: add the union of each crate's features to "
           "workspace-hack/Cargo.toml", file=sys.stderr)

@@ -5,8 +5,10 @@
 use std::path::{Path, PathBuf};
 
 /// The top-level folders whose paths are checked when text names them.
-const ROOTS: [&str; 8] = [
+const ROOTS: [&str; 10] = [
     "src/",
+    "docs/",
+    "workspace-hack/",
     "shaders/",
     "tests/",
     "scripts/",
