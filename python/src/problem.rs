@@ -6,6 +6,7 @@ use numpy::{IntoPyArray, PyArray1, PyArray2, PyReadonlyArray1, PyReadonlyArray2}
 use pyo3::exceptions::PyValueError;
 use pyo3::prelude::*;
 use pyo3::types::PyDict;
+use quadtune::config::spec::{ConfigSpec, Source};
 use quadtune::config::Config;
 use quadtune::evaluator::{choose_evaluator, Backend, Evaluator};
 use quadtune::optim::{Bounds, Problem as _};
@@ -90,6 +91,21 @@ pub struct Problem {
     reason: String,
     set_len: usize,
     runs: usize,
+    /// The configuration's source and overrides, named in exported code.
+    source: String,
+}
+
+/// The configuration a problem was made from, in words.
+fn describe(spec: &ConfigSpec) -> String {
+    let mut s = match &spec.source {
+        Source::File(p) => p.display().to_string(),
+        Source::Text(_) => "a TOML text (quadtune.Problem)".to_string(),
+        Source::Builtin => "built-in default (configs/default.toml)".to_string(),
+    };
+    if !spec.set.is_empty() {
+        s += &format!(" with {}", spec.set.join(", "));
+    }
+    s
 }
 
 #[pymethods]
@@ -102,9 +118,9 @@ impl Problem {
         set: Option<Vec<String>>,
         backend: Option<&str>,
     ) -> PyResult<Self> {
-        let cfg = config_spec(path, text, set)?
-            .resolve(TUNE_DEFAULT)
-            .map_err(anyhow_error)?;
+        let spec = config_spec(path, text, set)?;
+        let cfg = spec.resolve(TUNE_DEFAULT).map_err(anyhow_error)?;
+        let source = describe(&spec);
         let backend = match backend {
             Some(b) => choice(b, "backend")?,
             None => cfg.tune.backend,
@@ -123,6 +139,7 @@ impl Problem {
             cfg,
             evaluator,
             reason,
+            source,
         })
     }
 
@@ -187,6 +204,42 @@ impl Problem {
         let row = view.view().insert_axis(numpy::ndarray::Axis(0));
         let rows = check_genes(row, &self.bounds, &self.names)?;
         toml::to_string(&self.map.gains(&rows[0])).map_err(value_error)
+    }
+
+    /// Writes the controller of a gene vector as source code (`lang`: "c") into `out`, at
+    /// `precision` ("float" or "double"), under this problem's configuration; returns the
+    /// paths written.
+    fn export(
+        &self,
+        x: PyReadonlyArray1<'_, f64>,
+        lang: &str,
+        out: PathBuf,
+        precision: &str,
+    ) -> PyResult<Vec<String>> {
+        use quadtune::choice::Choice;
+        use quadtune::export::{self, ControllerSpec, Language, Precision, Provenance};
+        let language =
+            Language::from_name(lang).map_err(|e| value_error(format!("lang = {lang:?}: {e}")))?;
+        let precision = Precision::from_name(precision)
+            .map_err(|e| value_error(format!("precision = {precision:?}: {e}")))?;
+        let view = x.as_array();
+        let row = view.view().insert_axis(numpy::ndarray::Axis(0));
+        let rows = check_genes(row, &self.bounds, &self.names)?;
+        let gains = self.map.gains(&rows[0]);
+        let provenance = Provenance {
+            config: self.source.clone(),
+            source: "a gene vector (quadtune.Problem.export)".into(),
+        };
+        let spec = ControllerSpec::new(
+            &self.cfg.physics(),
+            &gains,
+            &self.cfg.instances(),
+            precision,
+            provenance,
+        )
+        .map_err(value_error)?;
+        let written = export::write(&spec, language, &out).map_err(anyhow_error)?;
+        Ok(written.iter().map(|p| p.display().to_string()).collect())
     }
 
     /// Scores an (N, n) batch; returns a dict of arrays (see `quadtune.Evaluation`).
