@@ -39,6 +39,27 @@ def _int_at_least(flag: str, lo: int):
     return parse
 
 
+def _integer(flag: str):
+    # Only the conversion: the library owns the range, and names the field in its error.
+    def parse(text: str) -> int:
+        try:
+            return int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected an integer")
+
+    return parse
+
+
+def _number(flag: str):
+    def parse(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected a number")
+
+    return parse
+
+
 def _number_at_least(flag: str, lo: float, strict: bool = False):
     def parse(text: str) -> float:
         try:
@@ -73,25 +94,25 @@ def parser() -> argparse.ArgumentParser:
                    help="override any config field (repeatable)")
     g.add_argument("-o", "--out", help="run directory (default: runs/tune-YYYYMMDD-HHMMSS, UTC)")
     g.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
-    g.add_argument("--seed", type=_int_at_least("--seed", 0), help="tune.seed")
+    g.add_argument("--seed", type=_integer("--seed"), help="tune.seed")
     g.add_argument("--optimizer", choices=_OPTIMIZERS, help="tune.optimizer")
-    g.add_argument("-p", "--population", type=_int_at_least("--population", 1),
+    g.add_argument("-p", "--population", type=_integer("--population"),
                    help="individuals per generation of the chosen optimiser")
-    g.add_argument("-g", "--generations", type=_int_at_least("--generations", 0),
+    g.add_argument("-g", "--generations", type=_integer("--generations"),
                    help="generations after the initial population (tune.generations)")
-    g.add_argument("--max-evaluations", type=_int_at_least("--max-evaluations", 0),
+    g.add_argument("--max-evaluations", type=_integer("--max-evaluations"),
                    metavar="N", help="simulations for the whole run, 0 for none")
-    g.add_argument("--time-budget", type=_number_at_least("--time-budget", 0),
+    g.add_argument("--time-budget", type=_number("--time-budget"),
                    metavar="SECONDS", help="wall-clock budget, 0 for none (tune.time_budget_s)")
-    g.add_argument("--checkpoint-every", type=_int_at_least("--checkpoint-every", 0),
+    g.add_argument("--checkpoint-every", type=_integer("--checkpoint-every"),
                    metavar="N", help="checkpoint every N generations (tune.checkpoint_every)")
-    g.add_argument("--horizon", type=_number_at_least("--horizon", 0, strict=True),
+    g.add_argument("--horizon", type=_number("--horizon"),
                    help="simulated time, s (sim.horizon)")
-    g.add_argument("--dt", type=_number_at_least("--dt", 0, strict=True),
+    g.add_argument("--dt", type=_number("--dt"),
                    help="integration step, s (sim.dt)")
     g.add_argument("--backend", choices=_BACKENDS,
                    help="evaluator (tune.backend); on Ray, each actor's")
-    g.add_argument("--cpu-threads", type=_int_at_least("--cpu-threads", 0),
+    g.add_argument("--cpu-threads", type=_integer("--cpu-threads"),
                    help="CPU evaluator threads (tune.cpu_threads); on Ray, per actor "
                    "(default: --num-cpus-per-actor)")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress lines")

@@ -315,7 +315,8 @@ def test_a_head_killed_mid_run_resumes_to_the_same_result(cluster, tmp_path):
         (["--num-gpus-per-actor", "1"], "--num-gpus-per-actor need --ray"),
         (["--ray", " "], "--ray: expected auto, local or a cluster address"),
         (["--timeout", "0", "--ray", "auto"], "--timeout '0': expected a number > 0"),
-        (["--population", "x"], "--population 'x': expected an integer >= 1"),
+        (["--population", "x"], "--population 'x': expected an integer"),
+        (["--dt", "fast"], "--dt 'fast': expected a number"),
         (["--optimizer", "pso"], "--optimizer: invalid choice: 'pso'"),
     ],
 )
@@ -325,6 +326,21 @@ def test_cli_errors_name_the_flag(capsys, args, message):
     with pytest.raises(SystemExit) as e:
         main(["tune", *args])
     assert e.value.code == 2
+    assert message in capsys.readouterr().err
+
+
+@pytest.mark.parametrize(
+    "args, message",
+    [
+        (["--population", "1"], "tune.population = 1 is outside the allowed range [2, inf)"),
+        (["--dt", "0"], "sim.dt = 0 is outside the allowed range (0, 0.1]"),
+        (["--seed", "-1"], "tune.seed"),
+    ],
+)
+def test_cli_ranges_are_the_librarys(capsys, tmp_path, args, message):
+    from quadtune.__main__ import main
+
+    assert main(["tune", *args, "--out", str(tmp_path / "r"), "--quiet"]) == 2
     assert message in capsys.readouterr().err
 
 
