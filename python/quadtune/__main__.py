@@ -19,10 +19,11 @@ import os
 import sys
 from typing import List, Optional
 
+from . import _quadtune
 from .tune import resolve_config, tune
 
-_OPTIMIZERS = ("ga", "cmaes", "nsga2")
-_BACKENDS = ("auto", "gpu", "cpu", "reference")
+_OPTIMIZERS = tuple(_quadtune.CHOICES["optimizer"])
+_BACKENDS = tuple(_quadtune.CHOICES["backend"])
 
 
 def _int_at_least(flag: str, lo: int):
@@ -34,6 +35,27 @@ def _int_at_least(flag: str, lo: int):
         if v < lo:
             raise argparse.ArgumentTypeError(f"{flag} {v}: expected an integer >= {lo}")
         return v
+
+    return parse
+
+
+def _integer(flag: str):
+    # Only the conversion: the library owns the range, and names the field in its error.
+    def parse(text: str) -> int:
+        try:
+            return int(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected an integer")
+
+    return parse
+
+
+def _number(flag: str):
+    def parse(text: str) -> float:
+        try:
+            return float(text)
+        except ValueError:
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected a number")
 
     return parse
 
@@ -72,25 +94,25 @@ def parser() -> argparse.ArgumentParser:
                    help="override any config field (repeatable)")
     g.add_argument("-o", "--out", help="run directory (default: runs/tune-YYYYMMDD-HHMMSS, UTC)")
     g.add_argument("--resume", metavar="DIR", help="continue the run in DIR from its checkpoint")
-    g.add_argument("--seed", type=_int_at_least("--seed", 0), help="tune.seed")
+    g.add_argument("--seed", type=_integer("--seed"), help="tune.seed")
     g.add_argument("--optimizer", choices=_OPTIMIZERS, help="tune.optimizer")
-    g.add_argument("-p", "--population", type=_int_at_least("--population", 1),
+    g.add_argument("-p", "--population", type=_integer("--population"),
                    help="individuals per generation of the chosen optimiser")
-    g.add_argument("-g", "--generations", type=_int_at_least("--generations", 0),
+    g.add_argument("-g", "--generations", type=_integer("--generations"),
                    help="generations after the initial population (tune.generations)")
-    g.add_argument("--max-evaluations", type=_int_at_least("--max-evaluations", 0),
+    g.add_argument("--max-evaluations", type=_integer("--max-evaluations"),
                    metavar="N", help="simulations for the whole run, 0 for none")
-    g.add_argument("--time-budget", type=_number_at_least("--time-budget", 0),
+    g.add_argument("--time-budget", type=_number("--time-budget"),
                    metavar="SECONDS", help="wall-clock budget, 0 for none (tune.time_budget_s)")
-    g.add_argument("--checkpoint-every", type=_int_at_least("--checkpoint-every", 0),
+    g.add_argument("--checkpoint-every", type=_integer("--checkpoint-every"),
                    metavar="N", help="checkpoint every N generations (tune.checkpoint_every)")
-    g.add_argument("--horizon", type=_number_at_least("--horizon", 0, strict=True),
+    g.add_argument("--horizon", type=_number("--horizon"),
                    help="simulated time, s (sim.horizon)")
-    g.add_argument("--dt", type=_number_at_least("--dt", 0, strict=True),
+    g.add_argument("--dt", type=_number("--dt"),
                    help="integration step, s (sim.dt)")
     g.add_argument("--backend", choices=_BACKENDS,
                    help="evaluator (tune.backend); on Ray, each actor's")
-    g.add_argument("--cpu-threads", type=_int_at_least("--cpu-threads", 0),
+    g.add_argument("--cpu-threads", type=_integer("--cpu-threads"),
                    help="CPU evaluator threads (tune.cpu_threads); on Ray, per actor "
                    "(default: --num-cpus-per-actor)")
     g.add_argument("-q", "--quiet", action="store_true", help="no progress lines")
@@ -134,9 +156,6 @@ def _default_out() -> str:
 
 
 def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
-    if a.resume and (a.config or a.out):
-        p.error("--resume continues the run in its directory with its config.toml: "
-                "give neither --config nor --out")
     if a.ray is None:
         given = [f"--{n.replace('_', '-')}" for n in _RAY_ONLY if getattr(a, n) is not None]
         if given:
@@ -144,11 +163,11 @@ def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
     if a.ray is not None and not a.ray.strip():
         p.error("--ray: expected auto, local or a cluster address (host:port)")
     kw = _flags(a)
-    out = None if a.resume else (a.out or _default_out())
+    out = a.out or (None if a.resume else _default_out())
     evaluate = None
     try:
         if a.ray is not None:
-            evaluate = _ray_evaluator(a, kw)
+            evaluate = _ray_evaluator(a, kw, out)
         r = tune(
             a.config,
             out=out,
@@ -193,7 +212,7 @@ def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
     return 130 if r.interrupted else 0
 
 
-def _ray_evaluator(a: argparse.Namespace, kw: dict):
+def _ray_evaluator(a: argparse.Namespace, kw: dict, out: Optional[str]):
     try:
         import ray
     except ImportError:
@@ -201,15 +220,14 @@ def _ray_evaluator(a: argparse.Namespace, kw: dict):
     from .ray import RayEvaluator
 
     # The configuration the run will have (a resumed run's config.toml with the flags).
-    config = os.path.join(a.resume, "config.toml") if a.resume else a.config
-    if a.resume and not os.path.isfile(config):
-        raise ValueError(f"--resume {a.resume}: no run there (no config.toml)")
-    toml = resolve_config(config, set=a.set, **kw)
+    toml = resolve_config(a.config, set=a.set, out=out, resume=a.resume, **kw)
     if not ray.is_initialized():
         target = a.ray.strip()
         try:
             if target == "local":
-                ray.init(include_dashboard=False)
+                # Not ray.init()'s default: it would join whatever cluster a stale
+                # /tmp/ray/ray_current_cluster names.
+                ray.init(address="local", include_dashboard=False)
             else:
                 ray.init(address=target)
         except Exception as e:

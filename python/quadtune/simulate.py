@@ -4,6 +4,7 @@ from __future__ import annotations
 
 import json
 import os
+import warnings
 from dataclasses import dataclass
 from typing import Any, Optional, Union
 
@@ -87,14 +88,15 @@ def simulate(
     Args:
         gains: None (the config's [gains]), a gains file (e.g. ``best-gains.toml``), or a
             gene vector of the config's ``[tune]`` genes (``Problem.x0``'s layout).
-        config: a path, a TOML string, or None for ``configs/paper-nlpid.toml`` (as
-            ``quadtune-gpu simulate``).
+        config: a path (of a file that exists), TOML text, or None for
+            ``configs/paper-nlpid.toml`` (as ``quadtune-gpu simulate``).
         scenario: ``step``, ``circle``, ``helix``, ``square``, ... (``sim.scenario``).
         dt, horizon: ``sim.dt`` and ``sim.horizon`` (applied before ``set``, as the CLI's
             ``--dt`` and ``--horizon``).
         set: dotted overrides like ``--set``.
         backend: where the costs come from (``reference``: this f64 run; ``cpu``, ``gpu``
             or ``auto`` as ``simulate --backend``). The trace is always the f64 run's.
+            ``auto`` on the CPU warns (RuntimeWarning) with the reason.
     """
     path, text = config_source(config)
     gains_file = None
@@ -118,6 +120,9 @@ def simulate(
         None if horizon is None else float(horizon),
         backend,
     )
+    if d["note"] is not None:
+        # As the CLI's note: auto runs on the CPU, and why.
+        warnings.warn(d["note"], RuntimeWarning, stacklevel=2)
     return Trace(
         time=d["time"],
         state=d["state"],

@@ -1,11 +1,13 @@
 """Problem: properties, evaluate's arrays, equality with the CLI, errors, threads."""
 
+import pathlib
 import threading
 
 import numpy as np
 import pytest
 
 import quadtune as qt
+from quadtune._util import config_source
 from conftest import DEFAULT_TOML, SHORT
 
 
@@ -55,6 +57,34 @@ def test_config_as_text_path_and_dict_overrides():
     b = qt.Problem(str(DEFAULT_TOML), set=SHORT, backend="reference")
     assert a.config_toml == b.config_toml
     assert a.evaluate(a.x0).score == b.evaluate(b.x0).score
+
+
+def test_a_config_string_is_a_file_that_exists_or_toml_text(tmp_path, monkeypatch):
+    # A path with "=" in it is a file when it names one, as a str or a Path.
+    d = tmp_path / "runs" / "lr=0.1"
+    d.mkdir(parents=True)
+    f = d / "c.toml"
+    f.write_text(DEFAULT_TOML.read_text())
+    a = qt.Problem(str(f), set=SHORT, backend="reference")
+    b = qt.Problem(f, set=SHORT, backend="reference")
+    c = qt.Problem(DEFAULT_TOML.read_text(), set=SHORT, backend="reference")
+    assert a.config_toml == b.config_toml == c.config_toml
+    # One line of TOML is text.
+    assert config_source("sim.horizon = 1.0") == (None, "sim.horizon = 1.0")
+    # Neither a file nor TOML: ambiguous, and said so by every function taking a config.
+    missing = str(d / "missing.toml")
+    for call in (qt.Problem, qt.resolve_config, lambda c: qt.simulate(config=c)):
+        with pytest.raises(ValueError, match=r"config = '.*lr=0\.1/missing\.toml' is "
+                           r"ambiguous: it names no file and is not TOML text \("):
+            call(missing)
+    # Both a file and TOML text: ambiguous; the Path says which.
+    monkeypatch.chdir(tmp_path)
+    (tmp_path / "horizon=1").write_text("")
+    with pytest.raises(ValueError, match="names a file and parses as TOML text"):
+        config_source("horizon=1")
+    assert config_source(pathlib.Path("horizon=1")) == ("horizon=1", None)
+    with pytest.raises(ValueError, match="config = '  ': empty"):
+        qt.Problem("  ")
 
 
 def test_shapes_and_dtypes(ref):
@@ -301,3 +331,51 @@ def test_evaluate_releases_the_gil():
     took = time.perf_counter() - t0
     assert took > 0.05
     assert gap < 0.5 * took, f"the main thread stalled {gap:.3f} s of {took:.3f} s"
+
+
+def _without_gains_line(text):
+    return [l for l in text.splitlines() if not l.startswith(" * Gains from:")]
+
+
+@pytest.mark.parametrize("precision", ["double", "float"])
+def test_export_is_the_cli_export(ref, cli, tmp_path, precision):
+    x = ref.x0 * 0.9
+    written = ref.export(x, "c", out=tmp_path / "py", precision=precision)
+    assert [p.rsplit("/", 1)[-1] for p in written] == ["qt_controller.h", "qt_controller.c"]
+    gains = tmp_path / "g.toml"
+    ref.write_gains(x, gains)
+    cli("export", "--config", DEFAULT_TOML, "--set", SHORT[0], "--gains", gains,
+        "--lang", "c", "--precision", precision, "--out", tmp_path / "cli")
+    for name in ("qt_controller.h", "qt_controller.c"):
+        py = (tmp_path / "py" / name).read_text()
+        assert f"Configuration: {DEFAULT_TOML} with {SHORT[0]}" in py
+        assert "Gains from:    a gene vector (quadtune.Problem.export)" in py
+        assert f"as C99 in {precision}" in py
+        assert _without_gains_line(py) == _without_gains_line((tmp_path / "cli" / name).read_text())
+
+
+def test_export_defaults_to_the_config_gains_in_double(ref, tmp_path):
+    ref.export(out=tmp_path)
+    src = (tmp_path / "qt_controller.c").read_text()
+    assert "as C99 in double" in src and "Period:        0.002 s" in src
+
+
+def test_export_errors_name_the_argument(ref, tmp_path):
+    with pytest.raises(ValueError, match=r'lang = "rust".*allowed: c'):
+        ref.export(ref.x0, "rust", out=tmp_path)
+    with pytest.raises(ValueError, match=r'precision = "half".*allowed: float, double'):
+        ref.export(ref.x0, out=tmp_path, precision="half")
+    with pytest.raises(ValueError, match="expected one gene vector"):
+        ref.export(np.stack([ref.x0, ref.x0]), out=tmp_path)
+    x = ref.x0.copy()
+    x[0] = np.nan
+    with pytest.raises(ValueError, match="x.k11"):
+        ref.export(x, out=tmp_path)
+
+
+def test_export_refuses_every_stage(tmp_path):
+    p = qt.Problem(DEFAULT_TOML, set=SHORT + ["reading.control_update=every-stage"],
+                   backend="reference")
+    with pytest.raises(ValueError, match="reading.control_update"):
+        p.export(out=tmp_path)
+    assert not (tmp_path / "qt_controller.c").exists()

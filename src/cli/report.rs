@@ -8,11 +8,12 @@
 //! same run).
 
 use super::common::ConfigArgs;
-use super::simulate::{load_gains, resolve};
+use super::simulate::resolve;
 use anyhow::Context;
 use clap::Args;
 use quadtune::analysis::analyse;
 use quadtune::analysis::hurwitz;
+use quadtune::config::load_gains;
 use quadtune::config::Config;
 use quadtune::instances::stats::{summarise, REPORT_ALPHA};
 use quadtune::model::controller::Gains;
@@ -187,7 +188,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
             let saturation = summary::rotor_saturation(&physics, &s.gains, sc);
             // Provenance, as `simulate --json --backend reference` states it.
             let sim =
-                summary::summary_json(&a, &cfg, summary::REFERENCE_COSTS, saturation.as_ref());
+                summary::summary_json(&a, &physics, summary::REFERENCE_COSTS, saturation.as_ref());
             health.push(HealthRow {
                 label: s.label.clone(),
                 scenario: sc.name().into(),

@@ -15,10 +15,12 @@
 //!   evaluation and host seconds, and the optimiser's own summary.
 //!
 //! The problem and the optimisers built from `[tune]` are in [`problem`], the run directory's
-//! files, checkpoints and resume check in [`rundir`]; this module runs them.
+//! files, checkpoints and resume check in [`rundir`], a run's settings as a command gives
+//! them in [`spec`]; this module runs them.
 
 pub mod problem;
 pub mod rundir;
+pub mod spec;
 
 use crate::config::tune_section::Objective;
 use crate::config::Config;
@@ -41,7 +43,9 @@ pub struct Outcome {
 }
 
 /// Tunes: a fresh run (`resume = None`) or the continuation of a checkpointed one, writing the
-/// run directory `dir`. `observers` see every event after the run files are written.
+/// run directory `dir`. `observers` see every event after the run files are written. An
+/// `auto` backend on the CPU shows in [`Outcome::evaluator`]; a caller that tells its user
+/// why builds the evaluator with [`crate::evaluator::choose_evaluator`] and calls [`run_with`].
 pub fn run<'a>(
     cfg: &Config,
     dir: &Path,

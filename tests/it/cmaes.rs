@@ -153,8 +153,8 @@ fn sphere_72() {
 }
 
 /// The ellipsoid at n = 72 needs the covariance to learn 72 scales, roughly n^2 times the
-/// sphere's work: too slow for every test run (`cargo test --release --test cmaes --
-/// --ignored`).
+/// sphere's work: too slow for every test run (`cargo test --release --test it
+/// cmaes::ellipsoid_72 -- --ignored`).
 #[test]
 #[ignore]
 fn ellipsoid_72() {
@@ -223,9 +223,11 @@ fn default_population_and_restarts_double_it() {
         max_restarts: 3,
         ..Default::default()
     };
+    // Far more generations than four restarts on a flat function take: a bound, should
+    // the restarts never converge.
     let (s, r) = Executor::new(p, cm.clone(), 1)
         .termination(Termination {
-            max_generations: u64::MAX,
+            max_generations: 100_000,
             ..Default::default()
         })
         .run()

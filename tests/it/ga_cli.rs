@@ -123,7 +123,7 @@ fn population_sets_the_chosen_optimizers_own() {
     assert!(!o.status.success());
     let e = String::from_utf8_lossy(&o.stderr);
     assert!(
-        e.contains("--cmaes-population 50") && e.contains("give one"),
+        e.contains("population 40 and cmaes_population 50") && e.contains("give one"),
         "{e}"
     );
 }
@@ -182,7 +182,11 @@ fn run_directory_loads_back_and_resumes() {
     // A second fresh run into the same directory is refused.
     let o = run(&args);
     assert!(!o.status.success());
-    assert!(String::from_utf8_lossy(&o.stderr).contains("--resume"));
+    let e = String::from_utf8_lossy(&o.stderr);
+    assert!(
+        e.contains("already holds a run: continue it with resume"),
+        "{e}"
+    );
 
     // Resume with more generations; other settings may not change.
     let o = run(&["--resume", s(&d), "-g", "4"]);
@@ -199,11 +203,12 @@ fn run_directory_loads_back_and_resumes() {
 fn ctrl_c_stops_after_the_generation_and_saves() {
     let d = tmp("ctrlc");
     let mut args = TINY.to_vec();
+    // The time budget ends the run should the signal be lost (the test then fails).
     args.extend([
         "-g",
         "1000000",
         "--time-budget",
-        "0",
+        "120",
         "--checkpoint-every",
         "0",
         "--out",

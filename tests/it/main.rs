@@ -1,5 +1,6 @@
 //! The integration tests: one binary (linking wgpu once), one module per area.
 
+mod c_export;
 mod cli_simulate;
 mod closed_loop;
 mod cmaes;
@@ -7,6 +8,7 @@ mod config;
 mod config_reference;
 mod controller;
 mod cost;
+mod doc_paths;
 mod ga_cli;
 mod ga_operators;
 mod ga_tune;
@@ -31,4 +33,5 @@ mod report_steady_state;
 mod robust_cli;
 mod scenario_sets;
 mod special;
+mod support;
 mod tuning_seams;
