@@ -5,8 +5,8 @@ pub mod hurwitz;
 use crate::model::controller::Gains;
 use crate::model::scenario::Scenario;
 use crate::model::{idx, N_STATES};
-use crate::sim::cost::{step_metrics, StepMetrics};
 use crate::sim::physics::Physics;
+use crate::sim::response::RESPONSE_LOOPS;
 use crate::sim::{run_with, RunCosts};
 use serde::Serialize;
 
@@ -28,9 +28,25 @@ pub struct AxisReport {
     pub usqr: f64,
     /// opi_i of eq. 19.
     pub opi: f64,
+    /// The step characteristics of [`crate::sim::response`], over every sample of the run
+    /// (x, y, z and psi of the step scenario; None elsewhere): rise time, s (None if the
+    /// response never reaches the upper level), settling time, s (None if it is outside the
+    /// band at the end), overshoot and undershoot, % of the step, the peak (a fraction of
+    /// the step) and its time, s.
     pub rise_s: Option<f64>,
     pub settle_s: Option<f64>,
     pub overshoot_pct: Option<f64>,
+    pub undershoot_pct: Option<f64>,
+    pub peak: Option<f64>,
+    pub peak_s: Option<f64>,
+    /// The tracking error (reference minus output) of x, y, z and psi, every scenario: |e|
+    /// at the end of the horizon, the largest |e| and the RMS of e over the samples (None
+    /// for phi and theta).
+    pub final_error: Option<f64>,
+    pub max_error: Option<f64>,
+    pub rms_error: Option<f64>,
+    /// The largest |U| of the axis' loop over the samples.
+    pub max_control: Option<f64>,
     /// Smallest and largest value of the tracked output over the run.
     pub min: f64,
     pub max: f64,
@@ -100,7 +116,6 @@ pub fn analyse(
     });
     let sign = physics.reading.altitude.factor();
     let axis_opi = physics.cost.axis_opi(&costs.itae, &costs.usqr);
-    let t: Vec<f64> = trace.iter().map(|p| p.t).collect();
     let axes = std::array::from_fn(|a| {
         let y: Vec<f64> = trace.iter().map(|p| tracked_outputs(p, sign)[a]).collect();
         let (min, max) = y
@@ -108,17 +123,27 @@ pub fn analyse(
             .fold((f64::INFINITY, f64::NEG_INFINITY), |(lo, hi), &v| {
                 (lo.min(v), hi.max(v))
             });
-        // Step metrics only where the axis is given a unit step (x, y, z, psi of the step case).
-        let m: Option<StepMetrics> =
-            (scenario == Scenario::Step && [0, 1, 2, 5].contains(&a) && !y.is_empty())
-                .then(|| step_metrics(&t, &y, 1.0));
+        let r = costs.response.as_ref().and_then(|r| {
+            RESPONSE_LOOPS
+                .iter()
+                .position(|&l| l == a)
+                .map(|i| r.axes[i])
+        });
+        let step = r.and_then(|r| r.step);
         AxisReport {
             itae: costs.itae[a],
             usqr: costs.usqr[a],
             opi: axis_opi[a],
-            rise_s: m.and_then(|m| m.rise_s),
-            settle_s: m.and_then(|m| m.settle_s),
-            overshoot_pct: m.map(|m| m.overshoot_pct),
+            rise_s: step.and_then(|s| s.rise_s),
+            settle_s: step.and_then(|s| s.settling_s),
+            overshoot_pct: step.map(|s| s.overshoot_pct),
+            undershoot_pct: step.map(|s| s.undershoot_pct),
+            peak: step.map(|s| s.peak),
+            peak_s: step.map(|s| s.peak_s),
+            final_error: r.map(|r| r.final_error),
+            max_error: r.map(|r| r.max_error),
+            rms_error: r.map(|r| r.rms_error),
+            max_control: costs.response.map(|r| r.max_control[a]),
             min,
             max,
         }

@@ -13,6 +13,7 @@ use crate::model::controller::Gains;
 use crate::model::scenario::Scenario;
 use crate::sim::cost::{Oscillation, AXES};
 use crate::sim::physics::Physics;
+use crate::sim::RunCosts;
 use serde_json::{json, Map, Value};
 
 /// `costs_from` of costs from the f64 reference, the code the trace runs.
@@ -48,7 +49,11 @@ pub fn apply_backend_costs(
         ax.usqr = c.usqr[i];
         ax.opi = axis_opi[i];
     }
-    a.costs = c;
+    // The response stays the f64 run's, as the other trace figures (the GPU has none).
+    a.costs = RunCosts {
+        response: a.costs.response,
+        ..c
+    };
     Ok((ev.name(), chosen.fallback))
 }
 
@@ -85,6 +90,8 @@ pub fn run_json(a: &Analysis, physics: &Physics) -> Value {
         "diverged": a.costs.diverged,
         "steps": a.costs.steps,
         "axes": axes,
+        "saturated_fraction": a.costs.response.map(|r| r.saturated_fraction),
+        "response_definition": physics.response,
     })
 }
 

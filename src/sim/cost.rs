@@ -2,10 +2,12 @@
 //! (ITAE, USQR and the oscillation sums), accumulated sample by sample, and their scores.
 
 use super::physics::Physics;
+use super::response::{response_of_series, Response, ResponseDefinition};
 use super::setup::RunSetup;
 use super::step::RunState;
 use crate::field::FieldError;
 use crate::model::integrator::trapezoid_weight;
+use crate::model::scenario::Scenario;
 use crate::num::{set_where, Mask, Real};
 use serde::{Deserialize, Serialize};
 
@@ -192,50 +194,16 @@ pub struct StepMetrics {
     pub overshoot_pct: f64,
 }
 
-/// Step metrics of samples `y` at times `t` for a step from `y[0]` to `target`.
+/// Step metrics of samples `y` at times `t` for a step from `y[0]` to `target`, by the
+/// default [`ResponseDefinition`] (10-90 % rise, 2 % band): the accumulator of
+/// [`crate::sim::response`] fed the series.
 pub fn step_metrics(t: &[f64], y: &[f64], target: f64) -> StepMetrics {
-    assert_eq!(t.len(), y.len());
-    // An empty series has no step (y[0] would panic before the emptiness check below).
-    let y0 = y.first().copied().unwrap_or(target);
-    let span = target - y0;
-    if t.is_empty() || span == 0.0 {
-        return StepMetrics {
-            rise_s: None,
-            settle_s: None,
-            overshoot_pct: 0.0,
-        };
-    }
-    let frac = |v: f64| (v - y0) / span;
-    // First crossing of a level, linearly interpolated between samples.
-    let crossing = |level: f64| -> Option<f64> {
-        for k in 1..y.len() {
-            let (a, b) = (frac(y[k - 1]), frac(y[k]));
-            if a < level && b >= level {
-                return Some(t[k - 1] + (t[k] - t[k - 1]) * (level - a) / (b - a));
-            }
-        }
-        if frac(y[0]) >= level {
-            Some(t[0])
-        } else {
-            None
-        }
-    };
-    let rise_s = match (crossing(0.1), crossing(0.9)) {
-        (Some(a), Some(b)) => Some(b - a),
-        _ => None,
-    };
-    let band = 0.02;
-    let last_out = y.iter().rposition(|&v| (frac(v) - 1.0).abs() > band);
-    let settle_s = match last_out {
-        None => Some(t[0]),
-        Some(k) if k + 1 < y.len() => Some(t[k + 1]),
-        Some(_) => None,
-    };
-    let peak = y.iter().map(|&v| frac(v)).fold(f64::NEG_INFINITY, f64::max);
+    let step =
+        response_of_series(&ResponseDefinition::default(), t, y, target).and_then(|r| r.step);
     StepMetrics {
-        rise_s,
-        settle_s,
-        overshoot_pct: ((peak - 1.0) * 100.0).max(0.0),
+        rise_s: step.and_then(|s| s.rise_s),
+        settle_s: step.and_then(|s| s.settling_s),
+        overshoot_pct: step.map_or(0.0, |s| s.overshoot_pct),
     }
 }
 
@@ -264,6 +232,10 @@ pub struct RunCosts {
     pub steps: u32,
     /// The oscillation measure of each loop's control (see [`crate::sim::cost::Oscillation`]).
     pub oscillation: [f64; 6],
+    /// The step-response characteristics ([`crate::sim::response`]) from the f64 reference
+    /// and the f32 lanes; None from the GPU kernel, which does not accumulate them.
+    #[serde(skip_serializing_if = "Option::is_none")]
+    pub response: Option<Response>,
 }
 
 impl RunCosts {
@@ -294,6 +266,7 @@ impl RunCosts {
             diverged,
             steps,
             oscillation,
+            response: None,
         }
     }
 }
@@ -356,7 +329,12 @@ impl<T: Real> RunState<T> {
 
     /// The scored result of lane i's run so far.
     pub(crate) fn lane_costs(&self, physics: &Physics, su: &RunSetup<T>, lane: usize) -> RunCosts {
-        RunCosts::score(
+        let response = self.response.lane_response(
+            lane,
+            self.samples_taken_lane(lane),
+            su.scenario == Scenario::Step,
+        );
+        let costs = RunCosts::score(
             physics,
             self.itae.map(|k| k.lane_value(lane)),
             self.usqr.map(|k| k.lane_value(lane)),
@@ -369,7 +347,11 @@ impl<T: Real> RunState<T> {
             self.diverged.lane(lane),
             self.steps_taken_lane(su, lane),
             su.steps,
-        )
+        );
+        RunCosts {
+            response: Some(response),
+            ..costs
+        }
     }
 
     /// The scored result of the run so far (lane 0).

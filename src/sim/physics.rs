@@ -328,7 +328,7 @@ impl Physics {
             )));
         }
         self.oscillation.validate()?;
-        self.response.validate("requirements")?;
+        self.response.validate("response")?;
         Ok(())
     }
 }

@@ -1,6 +1,7 @@
 //! Step-response characteristics, accumulated sample by sample with no trace kept: the one
-//! definition `simulate`, `report`, the requirements and every backend share (the kernel's
-//! twin is `response_add` in shaders/step.wgsl).
+//! definition that `simulate --json`, [`crate::sim::cost::step_metrics`], the f64 reference
+//! and the f32 lanes share ([`crate::sim::RunCosts::response`]). The GPU kernel does not
+//! accumulate them: its results carry `response: None`.
 //!
 //! Each axis with a reference (x, y, altitude, psi) is measured against its commanded step,
 //! as MATLAB's `stepinfo(y, t, yfinal)` and python-control's `step_info` do with yfinal the
@@ -19,7 +20,10 @@
 //! - per loop, the largest |U| at the samples; the fraction of the samples at which some rotor
 //!   of eq. 2 is commanded outside [0, omega_max^2] (`[rotors]` limits on; 0 when off).
 //!
-//! The step characteristics are only given for axes that the step scenario steps (e_0 != 0).
+//! The step characteristics are only given for axes that the step scenario steps (e_0 != 0);
+//! phi and theta follow the outer loops' set-points, which no scenario commands, so they are
+//! not measured. The samples are the run's own (every dt, a diverged run's up to its
+//! divergence), with the true errors under sensor noise, as ITAE sees them.
 
 use crate::field::FieldError;
 use crate::model::integrator::KahanSum;
@@ -50,7 +54,7 @@ impl Default for ResponseDefinition {
 }
 
 impl ResponseDefinition {
-    /// `prefix` names the section in the messages (e.g. "requirements").
+    /// `prefix` names the settings in the messages (e.g. "response").
     pub fn validate(&self, prefix: &str) -> Result<(), FieldError> {
         let [lo, hi] = self.rise_levels;
         if !(lo.is_finite() && hi.is_finite() && 0.0 < lo && lo < hi && hi < 1.0) {
@@ -199,7 +203,11 @@ impl<T: Real> ResponseAcc<T> {
         for a in 0..4 {
             if first {
                 let stepped = !e[a].eq(zero);
-                set_where(active, &mut self.inv[a], T::select(stepped, one / e[a], zero));
+                set_where(
+                    active,
+                    &mut self.inv[a],
+                    T::select(stepped, one / e[a], zero),
+                );
             }
             let f = one - e[a] * self.inv[a];
             if !first {
@@ -222,8 +230,10 @@ impl<T: Real> ResponseAcc<T> {
             let higher = f.gt(self.peak[a]) & active;
             set_where(higher, &mut self.peak[a], f);
             set_where(higher, &mut self.peak_t[a], t);
-            set_where(active, &mut self.low[a], self.low[a].min(f));
-            set_where(active, &mut self.max_err[a], self.max_err[a].max(e[a].abs()));
+            let low = self.low[a].min(f);
+            set_where(active, &mut self.low[a], low);
+            let max_err = self.max_err[a].max(e[a].abs());
+            set_where(active, &mut self.max_err[a], max_err);
             self.sq[a].add_where(active, e[a] * e[a]);
             set_where(active, &mut self.end[a], e[a]);
             set_where(active, &mut self.prev[a], f);
@@ -272,14 +282,17 @@ impl<T: Real> ResponseAcc<T> {
 }
 
 /// The characteristics of samples `y` at times `t` stepped toward `target` (the accumulator
-/// fed offline: what a run computes as it goes); None for an empty series.
+/// fed offline: what a run computes as it goes); None for an empty series or series of
+/// different lengths.
 pub fn response_of_series(
     def: &ResponseDefinition,
     t: &[f64],
     y: &[f64],
     target: f64,
 ) -> Option<AxisResponse> {
-    assert_eq!(t.len(), y.len());
+    if t.len() != y.len() {
+        return None;
+    }
     let lv = ResponseLevels::<f64>::new(def);
     let mut acc = ResponseAcc::<f64>::new();
     for (k, (&tk, &yk)) in t.iter().zip(y).enumerate() {
@@ -287,4 +300,33 @@ pub fn response_of_series(
         acc.add(&lv, k == 0, tk, [e; 4], &[0.0; 6], false, true);
     }
     (!t.is_empty()).then(|| acc.lane_response(0, t.len() as u32, true).axes[0])
+}
+
+impl<T: Real> crate::sim::RunState<T> {
+    /// Adds sample k's true errors, controls and rotor saturation to the response.
+    #[inline(always)]
+    pub(super) fn accumulate_response(
+        &mut self,
+        su: &crate::sim::RunSetup<T>,
+        k: u32,
+        t: T,
+        error: &[T; 6],
+        sample: &crate::sim::ControlSample<T>,
+        active: T::Mask,
+    ) {
+        let saturated = match &su.rotors {
+            Some(r) => r.outside(&r.squared_speeds(&sample.actuation())),
+            None => T::Mask::splat(false),
+        };
+        let e = RESPONSE_LOOPS.map(|l| error[l]);
+        self.response.add(
+            &su.response,
+            k == 0,
+            t,
+            e,
+            &sample.control,
+            saturated,
+            active,
+        );
+    }
 }

@@ -7,10 +7,10 @@ use crate::model::controller::{mu_scale, LoopParams, GENOME_LEN, MU};
 use crate::model::scenario::{Reference, Scenario};
 use crate::model::{idx, Actuation, MotorLag, Plant, RotorStage, N_STATES};
 use crate::num::Real;
-use crate::sim::response::ResponseLevels;
 use crate::sim::physics::{
     ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
 };
+use crate::sim::response::ResponseLevels;
 
 /// Per-run constants in the working precision.
 #[derive(Debug, Clone, Copy)]

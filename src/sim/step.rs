@@ -3,6 +3,7 @@
 
 use super::cascade::{control_with, ControlSample, LawInputs};
 use super::cost::RunCosts;
+use super::response::ResponseAcc;
 use super::setup::RunSetup;
 use super::stage::{StageInputs, StepInputs, AUG};
 use crate::instances::disturbance::{FilterState, StepDisturbance};
@@ -52,6 +53,8 @@ pub struct RunState<T: Real> {
     /// The every-stage step's start state (the plant, then the error integrals; the cost
     /// entries stay 0, unread), kept for the same reason.
     pub(super) stage_start: [T; AUG],
+    /// The step-response accumulators ([`crate::sim::response`]).
+    pub(crate) response: ResponseAcc<T>,
 }
 
 /// Most lanes a [`RunState`] carries.
@@ -110,6 +113,7 @@ impl<T: Real> RunState<T> {
             motor: [T::zero(); 4],
             stages: [[T::zero(); AUG]; 4],
             stage_start: [T::zero(); AUG],
+            response: ResponseAcc::new(),
         }
     }
 
@@ -172,7 +176,7 @@ impl<T: Real> RunState<T> {
                 }
                 None => (self.x, kin, None),
             };
-            let sample = match su.update {
+            let (sample, cost_error) = match su.update {
                 ControlUpdate::Zoh => {
                     let updates = su.stride == 1 || k.is_multiple_of(su.stride);
                     let (sample, cost_error) = if updates {
@@ -207,7 +211,7 @@ impl<T: Real> RunState<T> {
                             compensated_add(&mut self.x[i], &mut self.x_carry[i], d);
                         }
                     }
-                    sample
+                    (sample, cost_error)
                 }
                 ControlUpdate::EveryStage => {
                     let mut inputs = StageInputs(self.e_int);
@@ -222,10 +226,12 @@ impl<T: Real> RunState<T> {
                         };
                         self.every_stage_step(su, &step, t, &kin, &sample, active);
                     }
-                    sample
+                    let e = true_errors(&sample.error, &offsets);
+                    (sample, e)
                 }
             };
             self.accumulate_oscillation(su, k, &sample.control, active);
+            self.accumulate_response(su, k, t, &cost_error, &sample, active);
             self.sample += 1;
             taken += 1;
             if last {

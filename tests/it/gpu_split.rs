@@ -150,6 +150,7 @@ impl Evaluator for Fake {
             diverged: false,
             steps: 0,
             oscillation: [0.0; 6],
+            response: None,
         };
         Ok(genomes
             .iter()
