@@ -90,7 +90,11 @@ pub fn run_json(a: &Analysis, physics: &Physics) -> Value {
         "diverged": a.costs.diverged,
         "steps": a.costs.steps,
         "axes": axes,
-        "saturated_fraction": a.costs.response.map(|r| r.saturated_fraction),
+        "saturated_fraction": a
+            .costs
+            .response
+            .filter(|_| physics.rotors.enabled)
+            .map(|r| r.saturated_fraction),
         "response_definition": physics.response,
     })
 }
