@@ -29,7 +29,8 @@ class Trace:
         control: (T, 6) u_x, u_y, u_z, u_phi, u_theta, u_psi.
         error: (T, 6) the tracking errors the controllers see.
         summary: the JSON object of ``simulate --json`` (controller, scenario, dt,
-            horizon, opi, diverged, steps, per-axis ITAE/USQR/OPI/rise/settling/overshoot,
+            horizon, opi, diverged, steps, per-axis ITAE/USQR/OPI and step-response figures (rise,
+            settling, overshoot, peaks, tracking errors, largest control; docs/guide.md),
             oscillation, rotor saturation, costs_from).
         config_toml: the resolved configuration.
     """

@@ -200,6 +200,8 @@ impl<T: Real> ResponseAcc<T> {
         active: T::Mask,
     ) {
         let (zero, one) = (T::zero(), T::one());
+        // Every array is indexed by the axis.
+        #[allow(clippy::needless_range_loop)]
         for a in 0..4 {
             if first {
                 let stepped = !e[a].eq(zero);
