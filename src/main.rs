@@ -6,6 +6,7 @@ fn main() -> std::process::ExitCode {
     // Before any thread or wgpu instance exists: keeps Mesa's headless-probe complaints
     // ("XDG_RUNTIME_DIR is invalid ...") out of every command that looks for adapters.
     quiet_device_select_layer();
+    default_sigpipe();
     match cli::main() {
         Ok(()) => std::process::ExitCode::SUCCESS,
         Err(e) => {
@@ -30,3 +31,18 @@ fn quiet_device_select_layer() {
         std::env::set_var("NODEVICE_SELECT", "1");
     }
 }
+
+/// A reader that closes the pipe early (`quadtune-gpu simulate --json | head -c 100`) ends
+/// the process quietly, as it ends any Unix filter: Rust's runtime ignores SIGPIPE, and
+/// `println!` then panics on the failed write.
+#[cfg(unix)]
+fn default_sigpipe() {
+    // SAFETY: called first thing in `main`, before any thread exists; it only restores the
+    // default disposition of one signal.
+    unsafe {
+        libc::signal(libc::SIGPIPE, libc::SIG_DFL);
+    }
+}
+
+#[cfg(not(unix))]
+fn default_sigpipe() {}

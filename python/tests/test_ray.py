@@ -18,7 +18,11 @@ import pytest
 import quadtune as qt
 from conftest import DEFAULT_TOML, REPO, history_without_timing
 
-ray = pytest.importorskip("ray")
+if os.environ.get("CI"):
+    # CI installs Ray: a missing one is a broken environment, not a test to skip.
+    import ray
+else:
+    ray = pytest.importorskip("ray")
 from quadtune._schedule import split_rows  # noqa: E402
 from quadtune.ray import RayEvaluationError, RayEvaluator, _Actor  # noqa: E402
 

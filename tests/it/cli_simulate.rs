@@ -150,6 +150,28 @@ fn table_prints_ours_beside_the_papers() {
 }
 
 #[test]
+fn a_reader_that_closes_the_pipe_ends_the_command_without_a_panic() {
+    let mut child = Command::new(BIN)
+        .args(["simulate", "--json", "--horizon", "1"])
+        .current_dir(env!("CARGO_MANIFEST_DIR"))
+        .stdout(std::process::Stdio::piped())
+        .stderr(std::process::Stdio::piped())
+        .spawn()
+        .expect("run quadtune-gpu");
+    // The read end closes before the run has printed anything.
+    drop(child.stdout.take());
+    let out = child.wait_with_output().expect("wait for quadtune-gpu");
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!err.contains("panicked"), "{err}");
+    #[cfg(unix)]
+    {
+        use std::os::unix::process::ExitStatusExt;
+        // Ended by SIGPIPE (13), as `head` leaves any filter.
+        assert_eq!(out.status.signal(), Some(13), "{:?}: {err}", out.status);
+    }
+}
+
+#[test]
 fn csv_has_header_and_n_plus_one_rows() {
     let path = tmp("trace.csv");
     let out = simulate(&[

@@ -538,7 +538,10 @@ fn cli_adapters_flag() {
     let err = cli_error(&["simulate", "--adapters", "0", "--backend", "gpu"]);
     assert!(err.contains("--adapters") && err.contains("#0"), "{err}");
     let err = cli_error(&["simulate", "--adapters", "all", "--backend", "cpu"]);
-    assert!(err.contains("--backend gpu or auto"), "{err}");
+    assert!(
+        err.contains("adapters all") && err.contains("backend gpu or auto, not cpu"),
+        "{err}"
+    );
     if test_context("cli_adapters_flag").is_none() {
         return;
     }
