@@ -619,6 +619,7 @@ impl GpuEvaluator {
 
 /// Checks one output (magic word, dispatch and sample counts) and scores it as
 /// `RunState::lane_costs` does; `what` is (genome, instance, scenario) for the messages.
+/// The kernel does not accumulate the step response: `response` is None.
 fn costs_of(
     physics: &Physics,
     o: &Output,
