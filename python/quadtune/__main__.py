@@ -39,25 +39,23 @@ def _int_at_least(flag: str, lo: int):
     return parse
 
 
-def _integer(flag: str):
+def _converted(flag: str, convert, what: str):
     # Only the conversion: the library owns the range, and names the field in its error.
-    def parse(text: str) -> int:
+    def parse(text: str):
         try:
-            return int(text)
+            return convert(text)
         except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected an integer")
+            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected {what}")
 
     return parse
+
+
+def _integer(flag: str):
+    return _converted(flag, int, "an integer")
 
 
 def _number(flag: str):
-    def parse(text: str) -> float:
-        try:
-            return float(text)
-        except ValueError:
-            raise argparse.ArgumentTypeError(f"{flag} {text!r}: expected a number")
-
-    return parse
+    return _converted(flag, float, "a number")
 
 
 def _number_at_least(flag: str, lo: float, strict: bool = False):
