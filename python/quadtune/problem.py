@@ -274,15 +274,18 @@ class Problem:
         max_delay_ms: float = 1000.0,
         rounds: int = 3,
         candidates: int = 7,
-        decay: float = 0.8,
-        floor: float = 1e-4,
+        decay: float = 0.98,
+        floor: float = 0.01,
         backend: str = "cpu",
     ) -> Margins:
         """The gain and delay margins by simulation of a gene vector (None: the config's
         gains), as ``quadtune-gpu check --margins``: every loop's output multiplied or
         delayed in turn on the config's step case (its ``sim.dt`` and ``sim.horizon``),
         bisected over ``rounds`` batches of ``candidates`` values per margin. ``backend`` is
-        ``"cpu"`` (the f32 lanes) or ``"reference"`` (f64).
+        ``"cpu"`` (the f32 lanes) or ``"reference"`` (f64). A run settles when every loop's
+        error spread over the last quarter of its second half is at most ``floor`` times the
+        step size, or the four quarters' spreads fall by a fitted ratio of at most ``decay``
+        per quarter and the last is no larger than the two middle ones'.
 
         Raises:
             ValueError: a bad gene vector, a ``gain_range`` that does not bracket 1, a

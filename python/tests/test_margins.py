@@ -44,6 +44,7 @@ def test_margins_equal_the_cli(problem, cli_json):
         ({"rounds": 0}, r"rounds = 0 is outside the allowed range \[1, 12\]"),
         ({"candidates": 100}, r"candidates = 100 is outside the allowed range \[1, 64\]"),
         ({"decay": 1.5}, r"margins.decay = 1.5 is outside the allowed range \(0, 1\)"),
+        ({"floor": 1.5}, r"margins.floor = 1.5 is outside the allowed range \[0, 1\)"),
         ({"backend": "gpu"}, r"backend = \"gpu\": expected one of cpu, reference"),
     ],
 )

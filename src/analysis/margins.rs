@@ -9,10 +9,12 @@
 //!
 //! "Still settles" is [`SettleCriterion`]: the run stays inside the divergence bounds and, in
 //! every loop, the error's spread (max e - min e per window of the run's second half,
-//! [`crate::sim::envelope`]) in the last window is below a floor, or has fallen to at most
-//! `decay` times the first window's and is no larger than the largest middle window's. A
+//! [`crate::sim::envelope`]) in the last window is at most `floor` times the step size, or
+//! the four windows' spreads fall by a fitted ratio per window (least squares on their
+//! logarithms) of at most `decay` and the last is no larger than the largest middle one. A
 //! slowly decaying oscillation settles; a sustained one (a limit cycle) or a growing one does
-//! not; neither does an oscillation that grows again after the step's transient.
+//! not, unless it stays within the floor; neither does an oscillation that grows again after
+//! the step's transient.
 //!
 //! The search: for each loop and each of the three margins an interval between a settling
 //! value (1, or no delay) and the end of the searched range. The first batch flies the
@@ -28,6 +30,7 @@ use crate::evaluator::{EvalError, Evaluator};
 use crate::field::FieldError;
 use crate::instances::{ControlDelay, ControlLoop, Instance, MAX_CONTROL_DELAY, MAX_LOOP_GAIN};
 use crate::model::controller::{Gains, LOOPS};
+use crate::model::scenario::Scenario;
 use crate::sim::envelope::{Envelope, ENVELOPE_WINDOWS};
 use crate::sim::physics::{ControlUpdate, Physics};
 use crate::sim::RunCosts;
@@ -37,21 +40,57 @@ use serde::{Deserialize, Serialize};
 #[derive(Debug, Clone, Copy, PartialEq, Serialize, Deserialize)]
 #[serde(deny_unknown_fields, default)]
 pub struct SettleCriterion {
-    /// The last window's spread must be at most this fraction of the first window's, in
-    /// (0, 1).
+    /// The largest fitted ratio of one window's spread to the one before (the exponential
+    /// of the least-squares slope of ln spread over the four windows) that still counts as
+    /// a decay, in (0, 1).
     pub decay: f64,
-    /// A spread at or below this (m for x, y, z; rad for phi, theta, psi) counts as settled
-    /// whatever the ratio: the floor of f32 rounding and of a settled loop.
+    /// A last window's spread at or below this fraction of the instance's step size counts
+    /// as settled whatever the decay, in [0, 1): a residual oscillation well inside a
+    /// settling band, and the floor of f32 rounding.
     pub floor: f64,
 }
 
 impl Default for SettleCriterion {
     fn default() -> Self {
         SettleCriterion {
-            decay: 0.8,
-            floor: 1e-4,
+            decay: 0.98,
+            floor: 0.01,
         }
     }
+}
+
+/// The exponential of the least-squares slope of ln s over the window index: the fitted ratio
+/// of one window's spread to the one before (NaN unless every spread is positive and finite).
+pub fn fitted_decay(s: &[f64; ENVELOPE_WINDOWS]) -> f64 {
+    let n = ENVELOPE_WINDOWS as f64;
+    let mid = (n - 1.0) / 2.0;
+    let mean = s.iter().map(|v| v.ln()).sum::<f64>() / n;
+    let (mut num, mut den) = (0.0, 0.0);
+    for (w, v) in s.iter().enumerate() {
+        let d = w as f64 - mid;
+        num += d * (v.ln() - mean);
+        den += d * d;
+    }
+    (num / den).exp()
+}
+
+/// The step size of an instance: the largest change of the step's references x, y,
+/// altitude (m) and psi (rad) from the start; None for a trajectory scenario.
+pub fn step_size(instance: &Instance) -> Option<f64> {
+    use crate::model::idx;
+    if instance.scenario != Scenario::Step {
+        return None;
+    }
+    let o = &instance.initial_offset;
+    let [x, y, alt, psi] = instance.step;
+    // The offset's z points down: the altitude starts at -z.
+    let changes = [
+        x - o[idx::X],
+        y - o[idx::Y],
+        alt + o[idx::Z],
+        psi - o[idx::PSI],
+    ];
+    Some(changes.iter().fold(0.0f64, |a, c| a.max(c.abs())))
 }
 
 impl SettleCriterion {
@@ -64,9 +103,10 @@ impl SettleCriterion {
             )
             .into());
         }
-        if !(self.floor.is_finite() && self.floor >= 0.0) {
+        if !(self.floor.is_finite() && self.floor >= 0.0 && self.floor < 1.0) {
             return Err(format!(
-                "{prefix}.floor = {} is outside the allowed range [0, inf), finite",
+                "{prefix}.floor = {} is outside the allowed range [0, 1) (a fraction of the \
+                 step size)",
                 self.floor
             )
             .into());
@@ -74,40 +114,47 @@ impl SettleCriterion {
         Ok(())
     }
 
-    /// Whether one loop's window spreads (first window first) settle.
-    pub fn spreads_settle(&self, s: &[f64; ENVELOPE_WINDOWS]) -> bool {
+    /// Whether one loop's window spreads (first window first) settle after a step of
+    /// `step` (m or rad; see [`step_size`]).
+    pub fn spreads_settle(&self, s: &[f64; ENVELOPE_WINDOWS], step: f64) -> bool {
         let last = s[ENVELOPE_WINDOWS - 1];
         if !s.iter().all(|v| v.is_finite()) {
             return false;
         }
-        if last <= self.floor {
+        if last <= self.floor * step {
             return true;
+        }
+        // Above the floor, a window with no spread before it means a growth from rest.
+        if s.iter().any(|&v| v <= 0.0) {
+            return false;
         }
         let middle = s[1..ENVELOPE_WINDOWS - 1]
             .iter()
             .fold(f64::NEG_INFINITY, |a, &b| a.max(b));
-        last <= self.decay * s[0] && last <= middle
+        fitted_decay(s) <= self.decay && last <= middle
     }
 
-    /// Whether every loop of an envelope settles.
-    pub fn envelope_settles(&self, e: &Envelope) -> bool {
-        (0..6).all(|l| self.spreads_settle(&e.spreads(l)))
+    /// Whether every loop of an envelope settles after a step of `step`.
+    pub fn envelope_settles(&self, e: &Envelope, step: f64) -> bool {
+        (0..6).all(|l| self.spreads_settle(&e.spreads(l), step))
     }
 
-    /// Whether a run settles: not diverged, and its envelope settles. None when the run
-    /// carries no envelope (the GPU kernel's results).
-    pub fn settles(&self, c: &RunCosts) -> Option<bool> {
+    /// Whether a run of `instance` settles: not diverged, and its envelope settles. None when
+    /// the run carries no envelope (the GPU kernel's results) or the instance is not a step.
+    pub fn settles(&self, c: &RunCosts, instance: &Instance) -> Option<bool> {
         let e = c.envelope.as_ref()?;
-        Some(!c.diverged && self.envelope_settles(e))
+        let step = step_size(instance)?;
+        Some(!c.diverged && self.envelope_settles(e, step))
     }
 
     /// The criterion in words (report.json's "criterion").
     pub fn describe(&self) -> String {
         format!(
             "settles: inside the divergence bounds, and in every loop the error's spread \
-             (max e - min e) over the last quarter of the run's second half is at most {} \
-             (m or rad), or at most {} x that over the first quarter and no larger than the \
-             largest of the two middle quarters'",
+             (max e - min e) over the last quarter of the run's second half is at most {} x \
+             the step size, or the spreads of the four quarters fall by a fitted ratio of at \
+             most {} per quarter (least squares on their logarithms) and the last is no \
+             larger than the largest of the two middle ones",
             self.floor, self.decay
         )
     }
@@ -204,6 +251,25 @@ impl MarginOptions {
             .into());
         }
         self.criterion.validate("margins")?;
+        match step_size(&self.instance) {
+            None => {
+                return Err(format!(
+                    "margins.instance.scenario = {}: the margins fly the step scenario \
+                     (the settle criterion's floor is a fraction of its step size)",
+                    format!("{:?}", self.instance.scenario).to_lowercase()
+                )
+                .into())
+            }
+            Some(s) if !(s > 0.0 && s.is_finite()) => {
+                return Err(format!(
+                    "margins.instance.step = {:?} changes no reference: at least one step \
+                     must be nonzero (the settle criterion's floor is a fraction of it)",
+                    self.instance.step
+                )
+                .into())
+            }
+            Some(_) => {}
+        }
         if self.instance.perturbs_loops() {
             return Err(
                 "margins.instance sets loop_gain or delay: the search sets them itself".into(),
@@ -430,7 +496,7 @@ pub fn simulated_margins(
     let settles_all = |costs: &[RunCosts], ev: &dyn Evaluator| {
         costs
             .iter()
-            .map(|r| c.settles(r))
+            .map(|r| c.settles(r, &options.instance))
             .collect::<Option<Vec<bool>>>()
             .ok_or_else(|| MarginError::NoEnvelope {
                 evaluator: ev.name(),

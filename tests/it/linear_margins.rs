@@ -541,19 +541,20 @@ fn simulated_and_linearised_lower_gain_margins_agree_within_half_a_db() {
     eprintln!("{line}");
 }
 
-/// The two methods on the same loops: the search by simulation (`analysis::margins`, on the
-/// f64 reference: 1 mm / 1 mrad steps from hover at psi = 1 rad with the thrust feedforward,
-/// rotor limits off, 20 s, the settle criterion's floor scaled to the step) against the
-/// linearisation, on Table 4 and the two other LPID sets. Where both reach: the inner loops'
-/// (z, phi, theta, psi) upper gain margins within 0.5 dB and their delay margins within one
-/// controller period and 5 % of PM / omega_c (the search counts whole periods), and Table 4's
-/// x and y upper gain margins within 0.5 dB. Not compared: the lower margins and the other
-/// sets' x and y loops, whose slow modes (time constants of tens of seconds) decay by less
-/// than the criterion's 0.8 over the run's second half, so the search calls them unsettled
-/// and gives a smaller margin than the linearisation (printed beside it).
+/// The two methods on the same loops: the search by simulation (`analysis::margins` with the
+/// default criterion, on the f64 reference: 1 mm / 1 mrad steps from hover at psi = 1 rad
+/// with the thrust feedforward, rotor limits off, 20 s) against the linearisation, on Table 4
+/// and the two other LPID sets. Every loop's upper gain margin within 0.5 dB; the inner
+/// loops' (z, phi, theta, psi) lower ones within 0.7 dB where their phase crossover is
+/// faster than 1 rad/s, and never beyond the linearised one by more than 0.1 dB; the inner
+/// loops' delay margins within one controller period and 5 % of PM / omega_c (the search
+/// counts whole periods). Not compared: the x and y loops' lower margins (their phase
+/// crossovers near 1e-3 rad/s are beyond a 20 s run) and delay margins (beyond the 500 ms
+/// searched; checked to reach it).
 #[test]
 fn margin_search_agrees_with_the_linearisation() {
     use quadtune::analysis::margins::{simulated_margins, MarginOptions, SettleCriterion};
+
     let cfg = config("configs/paper-lpid.toml");
     let mut ph = cfg.physics();
     ph.reading.thrust_feedforward = true;
@@ -567,10 +568,7 @@ fn margin_search_agrees_with_the_linearisation() {
         gain_range: [1e-3, 1e3],
         max_delay_ms: 500.0,
         rounds: 4,
-        criterion: SettleCriterion {
-            floor: 1e-4 * step,
-            ..Default::default()
-        },
+        criterion: SettleCriterion::default(),
         instance,
         ..Default::default()
     };
@@ -589,22 +587,33 @@ fn margin_search_agrees_with_the_linearisation() {
             let period_ms = sim.control_period_ms;
             let up = m.gain_margin_db.unwrap();
             line += &format!(" {} {up:.2}/{:.2} dB", lm.name, sm.gain_up_db);
-            let reached = l >= 2 || name == "Table 4";
-            if reached && (up - sm.gain_up_db).abs() > 0.5 {
+            if (up - sm.gain_up_db).abs() > 0.5 {
                 failures.push(format!(
                     "{name} {}: gain up {up} / {}",
                     lm.name, sm.gain_up_db
                 ));
             }
-            if l >= 2 {
-                let down = m.lower_gain_margin_db.unwrap();
-                line += &format!(", {down:.2}/{:.2} dB", sm.gain_down_db);
+            let down = m.lower_gain_margin_db.unwrap();
+            line += &format!(", {down:.2}/{:.2} dB", sm.gain_down_db);
+            let w_lower = m.lower_phase_crossover_rad_s.unwrap();
+            let off = sm.gain_down_db - down;
+            if l >= 2 && (off < -0.1 || (w_lower > 1.0 && off > 0.7)) {
+                failures.push(format!(
+                    "{name} {}: gain down {down} / {} (crossover {w_lower} rad/s)",
+                    lm.name, sm.gain_down_db
+                ));
             }
             let delay = 1e3 * m.delay_margin_s.unwrap();
             line += &format!(", {delay:.1}/{:.1} ms", sm.delay_ms);
             if l >= 2 && (delay - sm.delay_ms).abs() > period_ms + 0.05 * delay {
                 failures.push(format!(
                     "{name} {}: delay {delay} / {} ms",
+                    lm.name, sm.delay_ms
+                ));
+            }
+            if l < 2 && !(delay > 500.0 && sm.delay_at_limit) {
+                failures.push(format!(
+                    "{name} {}: delay {delay} / {} ms, not at the 500 ms end",
                     lm.name, sm.delay_ms
                 ));
             }

@@ -3,7 +3,8 @@
 
 use crate::parity::*;
 use quadtune::analysis::margins::{
-    margin_text, simulated_margins, MarginBounds, MarginError, MarginOptions, SettleCriterion,
+    fitted_decay, margin_text, simulated_margins, step_size, MarginBounds, MarginError,
+    MarginOptions, SettleCriterion,
 };
 use quadtune::evaluator::{Evaluator, LanesEvaluator};
 use quadtune::instances::Instance;
@@ -15,8 +16,9 @@ fn signal(f: impl Fn(f64) -> f64) -> Vec<f64> {
     (0..=4000).map(|k| f(k as f64 * 0.01)).collect()
 }
 
+/// Whether `f` settles after a unit step.
 fn settles(f: impl Fn(f64) -> f64) -> bool {
-    SettleCriterion::default().spreads_settle(&window_spreads(&signal(f)))
+    SettleCriterion::default().spreads_settle(&window_spreads(&signal(f)), 1.0)
 }
 
 /// The windows cut the second half into quarters: the spread of a ramp is each quarter's rise.
@@ -34,7 +36,7 @@ fn window_spreads_are_the_quarters_of_the_second_half() {
 }
 
 /// Decaying, slowly decaying and offset signals settle; sustained, growing, re-growing ones
-/// do not; a tiny sustained one is below the floor.
+/// do not; a small sustained one is within the floor.
 #[test]
 fn settle_criterion_on_hand_built_signals() {
     let w = 3.0;
@@ -46,27 +48,91 @@ fn settle_criterion_on_hand_built_signals() {
         .fold(0.0f64, |a, b| a.max(b.abs()));
     assert!(late > 0.29, "{late}");
     assert!(settles(slow), "slowly decaying");
+    // A time constant of 200 s over a 40 s run: 0.976 per 5 s window, 0.93 over the three
+    // window gaps (the end-to-end ratio of 0.8 called it unsettled).
+    let slower = |t: f64| (-0.005 * t).exp() * (w * t).sin();
+    let s = window_spreads(&signal(slower));
+    assert!(s[3] > 0.9 * s[0], "{s:?}");
+    assert!(settles(slower), "slower still");
     assert!(
         settles(|t| 0.3 + (-0.3 * t).exp() * (w * t).sin()),
         "offset"
     );
     assert!(settles(|t| (-0.1 * t).exp()), "monotone");
     assert!(!settles(|t| (w * t).sin()), "sustained");
-    assert!(!settles(|t| 0.5 * (0.4 * t).sin()), "sustained and slow");
+    // Sustained with a period of up to a window (5 s), whatever its phase.
+    for period in [1.0, 2.5, 5.0] {
+        for k in 0..16 {
+            let p = k as f64 * period / 16.0;
+            let f = |t: f64| 0.5 * (2.0 * std::f64::consts::PI * (t + p) / period).sin();
+            assert!(!settles(f), "sustained, period {period} s, phase {p}");
+        }
+    }
+    // Slower than a window, a window's spread depends on the phase: the horizon must hold
+    // a period of the slowest oscillation in each window.
+    assert!(
+        settles(|t| 0.5 * (0.4 * (t + 3.0)).sin()),
+        "beyond the windows' reach"
+    );
     assert!(!settles(|t| (0.02 * t).exp() * (w * t).sin()), "growing");
     assert!(
-        !settles(|t| (-0.005 * t).exp() * (w * t).sin()),
+        !settles(|t| (0.002 * t).exp() * (w * t).sin()),
+        "growing slowly"
+    );
+    // 0.99 per window: too slow a decay to tell from a sustained oscillation.
+    assert!(
+        !settles(|t| (-0.002 * t).exp() * (w * t).sin()),
         "decaying too slowly"
     );
-    assert!(settles(|t| 1e-5 * (w * t).sin()), "below the floor");
+    // Within the floor of 1 % of the step, sustained or growing: settled.
+    assert!(settles(|t| 4e-3 * (w * t).sin()), "within the floor");
+    assert!(!settles(|t| 6e-3 * (w * t).sin()), "above the floor");
+    let c = SettleCriterion::default();
+    let small = window_spreads(&signal(|t| 4e-3 * (w * t).sin()));
+    assert!(
+        c.spreads_settle(&small, 1.0) && !c.spreads_settle(&small, 0.5),
+        "relative"
+    );
     // A large transient in the first window, then an oscillation that grows.
     let regrowing = |t: f64| {
         (-(t - 20.0)).exp() * (2.0 * t).sin() + 0.05 * (0.1 * (t - 20.0)).exp() * (5.0 * t).sin()
     };
     let s = window_spreads(&signal(regrowing));
-    assert!(s[3] < 0.8 * s[0], "the ratio alone would pass: {s:?}");
+    assert!(fitted_decay(&s) < 0.98, "the fit alone would pass: {s:?}");
     assert!(!settles(regrowing), "re-growing");
     assert!(!settles(|t| if t > 30.0 { f64::NAN } else { 0.0 }), "NaN");
+    // At rest until the second window, then oscillating above the floor.
+    assert!(
+        !settles(|t| if t > 26.0 { 0.1 * (w * t).sin() } else { 0.0 }),
+        "from rest"
+    );
+}
+
+/// The fitted decay is the least-squares ratio per window, and the step size is the largest
+/// change of a reference from the start.
+#[test]
+fn fitted_decay_and_step_size() {
+    let s = [8.0, 4.0, 2.0, 1.0];
+    assert!((fitted_decay(&s) - 0.5).abs() < 1e-12);
+    // ln s = 0, 0, 0, 3 at window offsets -1.5, -0.5, 0.5, 1.5: slope 1.5 x 3 / 5 = 0.9.
+    let s = [1.0, 1.0, 1.0, 3f64.exp()];
+    assert!(
+        (fitted_decay(&s) - 0.9f64.exp()).abs() < 1e-12,
+        "{}",
+        fitted_decay(&s)
+    );
+    assert!(fitted_decay(&[1.0, 0.0, 1.0, 1.0]).is_nan());
+    let mut i = Instance::nominal(Scenario::Step);
+    assert_eq!(step_size(&i), Some(1.0));
+    i.step = [0.0, 0.2, 0.5, 1.3];
+    i.initial_offset[quadtune::model::idx::PSI] = 1.0;
+    i.initial_offset[quadtune::model::idx::Z] = 0.2; // 0.2 m below the origin: altitude -0.2
+    assert!(
+        (step_size(&i).unwrap() - 0.7).abs() < 1e-12,
+        "{:?}",
+        step_size(&i)
+    );
+    assert_eq!(step_size(&Instance::nominal(Scenario::Circle)), None);
 }
 
 /// The criterion's options are checked, naming the field.
@@ -92,7 +158,14 @@ fn settle_criterion_options_are_checked() {
                 floor: -1.0,
                 ..Default::default()
             },
-            "margins.floor = -1",
+            "margins.floor = -1 is outside the allowed range [0, 1)",
+        ),
+        (
+            SettleCriterion {
+                floor: 1.0,
+                ..Default::default()
+            },
+            "margins.floor = 1 is outside the allowed range [0, 1)",
         ),
     ] {
         let e = c.validate("margins").unwrap_err().to_string();
@@ -137,7 +210,10 @@ fn settle_criterion_on_the_model() {
     for cfg in [PAPER_NLPID, PAPER_LPID] {
         let genome = config(cfg).gains.genome();
         assert_eq!(
-            c.settles(&run::<f64>(&ph, &genome, Scenario::Step)),
+            c.settles(
+                &run::<f64>(&ph, &genome, Scenario::Step),
+                &Instance::default()
+            ),
             Some(true)
         );
         let mut hot = Instance::nominal(Scenario::Step);
@@ -153,9 +229,10 @@ fn settle_criterion_on_the_model() {
             .unwrap()
             .evaluate(&ph, &[genome], &set)
             .unwrap();
-        let v: Vec<_> = r.iter().map(|x| c.settles(x)).collect();
+        let v: Vec<_> = r.iter().zip(&set).map(|(x, i)| c.settles(x, i)).collect();
         assert_eq!(v, [Some(true), Some(false), Some(false)]);
-        assert_eq!(v, l.iter().map(|x| c.settles(x)).collect::<Vec<_>>());
+        let w: Vec<_> = l.iter().zip(&set).map(|(x, i)| c.settles(x, i)).collect();
+        assert_eq!(v, w);
     }
 }
 
@@ -202,7 +279,7 @@ fn margins_of_the_paper_gains() {
             past.loop_gain[l] = m.gain_up * 1.05;
             let out = lanes.evaluate(&ph, &[genome], &[at, past]).unwrap();
             assert_eq!(
-                c.settles(&out[0]),
+                c.settles(&out[0], &at),
                 Some(true),
                 "{} at {}",
                 m.name,
@@ -210,7 +287,7 @@ fn margins_of_the_paper_gains() {
             );
             if !m.gain_up_at_limit {
                 assert_eq!(
-                    c.settles(&out[1]),
+                    c.settles(&out[1], &past),
                     Some(false),
                     "{} past {}",
                     m.name,
@@ -287,6 +364,21 @@ fn margin_options_are_checked() {
         ..d
     });
     assert!(e.contains("margins.instance sets loop_gain"), "{e}");
+    let e = bad(MarginOptions {
+        instance: Instance::nominal(Scenario::Circle),
+        ..d
+    });
+    assert!(e.contains("margins.instance.scenario = circle:"), "{e}");
+    let mut flat = Instance::nominal(Scenario::Step);
+    flat.step = [0.0; 4];
+    let e = bad(MarginOptions {
+        instance: flat,
+        ..d
+    });
+    assert!(
+        e.contains("margins.instance.step = [0.0, 0.0, 0.0, 0.0] changes no"),
+        "{e}"
+    );
     let b = MarginBounds {
         gain_db: Some(-1.0),
         delay_ms: None,
