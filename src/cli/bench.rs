@@ -5,7 +5,9 @@
 //! The population is the paper's NLPID gains perturbed by +-20 % (deterministic): realistic,
 //! converging individuals. Each timed evaluation is preceded by an untimed one-step warm-up
 //! of the same size (buffers, pipelines); GPU times include uploading the genomes and reading
-//! the costs back, as a tuning generation pays them.
+//! the costs back, as a tuning generation pays them. With `--repeat N` each cell is timed N
+//! times, the configurations of one backend, mode and size in turn (on, off, on, off, ...), so
+//! that drift of a shared machine hits each alike; a row gives the median.
 
 use super::common::ConfigArgs;
 use anyhow::Context;
@@ -50,7 +52,13 @@ pub struct BenchArgs {
     /// what they cost).
     #[arg(long, value_delimiter = ',', default_value = "on")]
     pub response: Vec<String>,
-    /// Skip a size when the previous size's time, scaled, predicts more than this, s.
+    /// Times each cell is timed (1 to 1000), in turn with the other `--response`
+    /// configurations of its backend, mode and size; rows give the median, and with both
+    /// `on` and `off` a block gives the median and range of the per-pair throughput ratios.
+    #[arg(long, default_value_t = 1)]
+    pub repeat: u32,
+    /// Skip a size when the previous size's time, scaled, predicts more than this for one
+    /// timed run, s.
     #[arg(long, default_value_t = 60.0)]
     pub budget_s: f64,
     /// CPU threads (0: every core).
@@ -174,9 +182,12 @@ struct Row {
     /// "on" or "off": the step-response accumulators.
     response: String,
     population: usize,
+    /// The median of the timed runs.
     seconds: Option<f64>,
     evaluations_per_s: Option<f64>,
     instance_steps_per_s: Option<f64>,
+    /// Every timed run's seconds, in the order run (`--repeat`).
+    times_s: Vec<f64>,
     diverged: usize,
     /// Genomes per part in the timed batch (a split over several adapters).
     #[serde(skip_serializing_if = "Option::is_none")]
@@ -322,6 +333,64 @@ fn evaluators(
     Ok(out)
 }
 
+/// Most times a cell may be timed (`--repeat`).
+const MAX_REPEAT: u32 = 1000;
+
+/// The median of a non-empty sample (the mean of the middle two for an even count).
+fn median(v: &[f64]) -> f64 {
+    let mut s = v.to_vec();
+    s.sort_by(f64::total_cmp);
+    let m = s.len() / 2;
+    if s.len() % 2 == 1 {
+        s[m]
+    } else {
+        0.5 * (s[m - 1] + s[m])
+    }
+}
+
+/// Throughput with the accumulators on against off, of one backend, mode and population:
+/// per pair of alternated runs, off time / on time.
+#[derive(Debug, Serialize)]
+struct ResponseRatio {
+    backend: String,
+    mode: String,
+    population: usize,
+    pairs: usize,
+    median: f64,
+    min: f64,
+    max: f64,
+}
+
+/// The on/off ratios of every backend, mode and population timed both ways.
+fn response_ratios(rows: &[Row]) -> Vec<ResponseRatio> {
+    rows.iter()
+        .filter(|r| r.response == "on")
+        .filter_map(|on| {
+            let off = rows.iter().find(|o| {
+                o.response == "off"
+                    && o.backend == on.backend
+                    && o.mode == on.mode
+                    && o.population == on.population
+            })?;
+            let ratios: Vec<f64> = on
+                .times_s
+                .iter()
+                .zip(&off.times_s)
+                .map(|(t_on, t_off)| t_off / t_on)
+                .collect();
+            (!ratios.is_empty()).then(|| ResponseRatio {
+                backend: on.backend.clone(),
+                mode: on.mode.clone(),
+                population: on.population,
+                pairs: ratios.len(),
+                median: median(&ratios),
+                min: ratios.iter().copied().fold(f64::INFINITY, f64::min),
+                max: ratios.iter().copied().fold(f64::NEG_INFINITY, f64::max),
+            })
+        })
+        .collect()
+}
+
 /// Each timed split row against the one-adapter `gpu` row of the same mode and population.
 fn split_rows(rows: &[Row]) -> Vec<SplitRow> {
     rows.iter()
@@ -347,6 +416,60 @@ fn split_rows(rows: &[Row]) -> Vec<SplitRow> {
         .collect()
 }
 
+/// One timed evaluation after its untimed one-step warm-up (and, for a split, an untimed
+/// full batch): seconds and diverged runs.
+fn time_once(
+    ev: &mut BenchEv,
+    physics: &Physics,
+    pop: &[Genome],
+    instances: &[Instance],
+) -> anyhow::Result<(f64, usize)> {
+    let mut warm = *physics;
+    warm.sim.horizon = Some(physics.sim.dt);
+    ev.get()
+        .evaluate(&warm, pop, instances)
+        .context("warm-up")?;
+    if matches!(ev, BenchEv::Split(_)) {
+        // A full batch, so the timed one is split by the full run's rates (a one-step
+        // warm-up measures only the fixed costs).
+        ev.get()
+            .evaluate(physics, pop, instances)
+            .context("calibration")?;
+    }
+    let t0 = Instant::now();
+    let r = ev.get().evaluate(physics, pop, instances)?;
+    let t = t0.elapsed().as_secs_f64();
+    Ok((t, r.iter().filter(|c| c.diverged).count()))
+}
+
+/// A row of the table.
+fn print_row(row: &Row, steps: u32) {
+    let (name, mode_name, resp, n) = (&row.backend, &row.mode, &row.response, row.population);
+    match (&row.skipped, row.seconds) {
+        (Some(why), _) => {
+            println!("| {name} | {mode_name} | {resp} | {n} | skipped ({why}) | | |")
+        }
+        (None, Some(t)) => println!(
+            "| {name} | {mode_name} | {resp} | {n} | {t:.2} | {:.0} | {:.3e} |{}{}",
+            n as f64 / t,
+            n as f64 * steps as f64 / t,
+            if row.diverged > 0 {
+                format!(" ({} diverged)", row.diverged)
+            } else {
+                String::new()
+            },
+            row.split.as_ref().map_or(String::new(), |s| format!(
+                " (split {})",
+                s.iter()
+                    .map(|c| c.to_string())
+                    .collect::<Vec<_>>()
+                    .join("+")
+            ))
+        ),
+        (None, None) => println!("| {name} | {mode_name} | {resp} | {n} | - | | |"),
+    }
+}
+
 pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     let mut config = args.config.clone();
     if config.horizon.is_none() {
@@ -358,6 +481,9 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
     }
     if !(args.budget_s.is_finite() && args.budget_s > 0.0) {
         anyhow::bail!("--budget-s = {} is outside (0, inf)", args.budget_s);
+    }
+    if !(1..=MAX_REPEAT).contains(&args.repeat) {
+        anyhow::bail!("--repeat = {} is outside [1, {MAX_REPEAT}]", args.repeat);
     }
     let modes = args
         .modes
@@ -417,9 +543,14 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
             );
         }
         println!(
-            "settings: {} gains +-20 %, {} scenario, T = {} s, dt = {} s ({steps} steps per run), threads = {}",
+            "settings: {} gains +-20 %, {} scenario, T = {} s, dt = {} s ({steps} steps per run), threads = {}{}",
             cfg.gains.kind(), scenario.name(), base.sim.horizon_for(scenario), base.sim.dt,
-            if args.threads == 0 { "all".to_string() } else { args.threads.to_string() }
+            if args.threads == 0 { "all".to_string() } else { args.threads.to_string() },
+            if args.repeat > 1 {
+                format!(", each cell timed {} times in turn (the median)", args.repeat)
+            } else {
+                String::new()
+            }
         );
         println!();
         println!(
@@ -429,88 +560,86 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
         println!("|---|---|---|---:|---:|---:|---:|");
     }
     let mut rows = Vec::new();
+    let configs: Vec<(bool, &String)> = responses.iter().copied().zip(&args.response).collect();
+    let nominal = Instance::nominal_set(&[scenario]);
     for (name, ev) in evs.iter_mut() {
-        for ((&mode, mode_name), (&off, resp)) in modes
-            .iter()
-            .zip(&args.modes)
-            .flat_map(|m| responses.iter().zip(&args.response).map(move |r| (m, r)))
-        {
-            let mut physics = base;
-            physics.reading.control_update = mode;
-            physics.response_off = off;
-            let mut last: Option<(usize, f64)> = None;
+        for (&mode, mode_name) in modes.iter().zip(&args.modes) {
+            // Each configuration's last timed size and median time, for the budget.
+            let mut last: Vec<Option<(usize, f64)>> = vec![None; configs.len()];
             for &n in &args.sizes {
-                let mut row = Row {
-                    backend: name.clone(),
-                    mode: mode_name.clone(),
-                    response: resp.clone(),
-                    population: n,
-                    seconds: None,
-                    evaluations_per_s: None,
-                    instance_steps_per_s: None,
-                    diverged: 0,
-                    split: None,
-                    skipped: None,
-                };
-                let predicted = last.map(|(m, t)| t * n as f64 / m as f64);
+                let mut cells: Vec<Row> = configs
+                    .iter()
+                    .map(|(_, resp)| Row {
+                        backend: name.clone(),
+                        mode: mode_name.clone(),
+                        response: (*resp).clone(),
+                        population: n,
+                        seconds: None,
+                        evaluations_per_s: None,
+                        instance_steps_per_s: None,
+                        times_s: Vec::new(),
+                        diverged: 0,
+                        split: None,
+                        skipped: None,
+                    })
+                    .collect();
+                let predicted = last
+                    .iter()
+                    .flatten()
+                    .map(|&(m, t)| t * n as f64 / m as f64)
+                    .reduce(f64::max);
                 if let Some(p) = predicted.filter(|&p| p > args.budget_s) {
-                    row.skipped =
-                        Some(format!("predicted {p:.0} s > --budget-s {}", args.budget_s));
+                    for row in &mut cells {
+                        row.skipped =
+                            Some(format!("predicted {p:.0} s > --budget-s {}", args.budget_s));
+                    }
                 } else {
                     let pop = population(&paper, n);
-                    let mut warm = physics;
-                    warm.sim.horizon = Some(physics.sim.dt);
-                    ev.get()
-                        .evaluate(&warm, &pop, &Instance::nominal_set(&[scenario]))
-                        .context("warm-up")?;
-                    if matches!(ev, BenchEv::Split(_)) {
-                        // A full batch, so the timed one is split by the full run's rates
-                        // (a one-step warm-up measures only the fixed costs).
-                        ev.get()
-                            .evaluate(&physics, &pop, &Instance::nominal_set(&[scenario]))
-                            .context("calibration")?;
-                    }
-                    let t0 = Instant::now();
-                    let r =
-                        ev.get()
-                            .evaluate(&physics, &pop, &Instance::nominal_set(&[scenario]))?;
-                    let t = t0.elapsed().as_secs_f64();
-                    row.split = ev.split();
-                    row.seconds = Some(t);
-                    row.evaluations_per_s = Some(n as f64 / t);
-                    row.instance_steps_per_s = Some(n as f64 * steps as f64 / t);
-                    row.diverged = r.iter().filter(|c| c.diverged).count();
-                    last = Some((n, t));
-                }
-                if !args.json {
-                    match (&row.skipped, row.seconds) {
-                        (Some(why), _) => {
-                            println!(
-                                "| {name} | {mode_name} | {resp} | {n} | skipped ({why}) | | |"
-                            )
+                    // In turn (on, off, on, off, ...): drift on a shared machine hits each.
+                    for _ in 0..args.repeat {
+                        for (row, &(off, _)) in cells.iter_mut().zip(&configs) {
+                            let mut physics = base;
+                            physics.reading.control_update = mode;
+                            physics.response_off = off;
+                            let (t, diverged) = time_once(ev, &physics, &pop, &nominal)?;
+                            row.times_s.push(t);
+                            row.diverged = diverged;
+                            row.split = ev.split();
                         }
-                        (None, Some(t)) => println!(
-                            "| {name} | {mode_name} | {resp} | {n} | {t:.2} | {:.0} | {:.3e} |{}{}",
-                            n as f64 / t,
-                            n as f64 * steps as f64 / t,
-                            if row.diverged > 0 {
-                                format!(" ({} diverged)", row.diverged)
-                            } else {
-                                String::new()
-                            },
-                            row.split.as_ref().map_or(String::new(), |s| format!(
-                                " (split {})",
-                                s.iter()
-                                    .map(|c| c.to_string())
-                                    .collect::<Vec<_>>()
-                                    .join("+")
-                            ))
-                        ),
-                        _ => unreachable!("a row is timed or skipped"),
+                    }
+                    for (row, last) in cells.iter_mut().zip(last.iter_mut()) {
+                        let t = median(&row.times_s);
+                        row.seconds = Some(t);
+                        row.evaluations_per_s = Some(n as f64 / t);
+                        row.instance_steps_per_s = Some(n as f64 * steps as f64 / t);
+                        *last = Some((n, t));
                     }
                 }
-                rows.push(row);
+                for row in cells {
+                    if !args.json {
+                        print_row(&row, steps);
+                    }
+                    rows.push(row);
+                }
             }
+        }
+    }
+    let ratios = response_ratios(&rows);
+    if !args.json && !ratios.is_empty() {
+        println!();
+        println!(
+            "response on/off: throughput with the accumulators on over off (off time / on \
+             time), per pair of runs timed in turn ({} pairs):",
+            args.repeat
+        );
+        println!();
+        println!("| backend | mode | population | median | min | max |");
+        println!("|---|---|---:|---:|---:|---:|");
+        for r in &ratios {
+            println!(
+                "| {} | {} | {} | {:.3} | {:.3} | {:.3} |",
+                r.backend, r.mode, r.population, r.median, r.min, r.max
+            );
         }
     }
     let speedups = split_rows(&rows);
@@ -569,9 +698,11 @@ pub fn run(args: BenchArgs) -> anyhow::Result<()> {
                 "dt_s": base.sim.dt,
                 "steps": steps,
                 "threads": args.threads,
+                "repeat": args.repeat,
                 "reading": base.reading,
             },
             "rows": rows,
+            "response_ratio": ratios,
             "split_speedup": speedups,
         });
         println!("{}", serde_json::to_string_pretty(&j)?);

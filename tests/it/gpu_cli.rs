@@ -1,6 +1,7 @@
 //! The command line's GPU path: `simulate --backend gpu` gives the CPU's numbers for the
 //! paper's gains, `auto` says once why it fell back (the library returns the reason, the
-//! command prints it), `info` lists the adapters, `bench --response on,off` gives both rows.
+//! command prints it), `info` lists the adapters, `bench --response on,off` gives both rows
+//! and, with `--repeat`, the on/off ratios of runs timed in turn.
 //! Skips without an adapter (fails with `CI` set).
 
 use crate::support::test_context;
@@ -159,4 +160,113 @@ fn bench_times_the_response_on_and_off() {
         assert_eq!(of, ["on", "off"], "{backend}");
     }
     assert!(rows.iter().all(|r| r["seconds"].as_f64().is_some()));
+}
+
+/// `bench --repeat N` times every cell N times, the row's seconds their median, and gives
+/// per backend, mode and size the median and range of the on/off throughput ratios; N
+/// outside [1, 1000] is an error naming the flag.
+#[test]
+fn bench_repeats_in_turn_and_gives_the_on_off_ratios() {
+    for bad in ["0", "1001"] {
+        let out = bin()
+            .args(["bench", "--repeat", bad, "--host-sizes"])
+            .output()
+            .expect("run bench");
+        let err = String::from_utf8_lossy(&out.stderr);
+        assert!(!out.status.success());
+        assert!(
+            err.contains(&format!("--repeat = {bad} is outside [1, 1000]")),
+            "{err}"
+        );
+    }
+    let backends = if test_context("bench_repeats_in_turn_and_gives_the_on_off_ratios").is_some() {
+        "reference,cpu,gpu"
+    } else {
+        "reference,cpu"
+    };
+    let args = [
+        "bench",
+        "--backends",
+        backends,
+        "--sizes",
+        "2,3",
+        "--modes",
+        "zoh",
+        "--response",
+        "on,off",
+        "--repeat",
+        "3",
+        "--horizon",
+        "0.02",
+        "--host-sizes",
+    ];
+    let out = bin().args(args).arg("--json").output().expect("run bench");
+    assert!(
+        out.status.success(),
+        "{}",
+        String::from_utf8_lossy(&out.stderr)
+    );
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    assert_eq!(j["settings"]["repeat"], 3);
+    let rows = j["rows"].as_array().expect("rows");
+    assert_eq!(rows.len(), backends.split(',').count() * 2 * 2);
+    let times = |r: &serde_json::Value| -> Vec<f64> {
+        r["times_s"]
+            .as_array()
+            .expect("times_s")
+            .iter()
+            .map(|t| t.as_f64().expect("a time"))
+            .collect()
+    };
+    for r in rows {
+        let mut t = times(r);
+        assert_eq!(t.len(), 3, "{r}");
+        t.sort_by(f64::total_cmp);
+        assert_eq!(r["seconds"].as_f64(), Some(t[1]), "the median: {r}");
+        let n = r["population"].as_f64().unwrap();
+        let rate = r["evaluations_per_s"].as_f64().expect("evaluations_per_s");
+        assert!((rate - n / t[1]).abs() <= 1e-12 * rate, "{r}");
+    }
+    let ratios = j["response_ratio"].as_array().expect("response_ratio");
+    assert_eq!(ratios.len(), backends.split(',').count() * 2);
+    for q in ratios {
+        let of = |resp: &str| {
+            rows.iter()
+                .find(|r| {
+                    r["response"] == resp
+                        && r["backend"] == q["backend"]
+                        && r["mode"] == q["mode"]
+                        && r["population"] == q["population"]
+                })
+                .map(times)
+                .expect("the row")
+        };
+        let (on, off) = (of("on"), of("off"));
+        let mut per: Vec<f64> = on.iter().zip(&off).map(|(a, b)| b / a).collect();
+        per.sort_by(f64::total_cmp);
+        assert_eq!(q["pairs"], 3);
+        // JSON's decimal times come back within an ulp.
+        for (k, want) in [("min", per[0]), ("median", per[1]), ("max", per[2])] {
+            let got = q[k].as_f64().expect(k);
+            assert!(
+                (got - want).abs() <= 1e-12 * want,
+                "{k}: {got} vs {want}: {q}"
+            );
+        }
+    }
+    // The table has the block, one line per backend, mode and size.
+    let out = bin().args(args).output().expect("run bench");
+    assert!(out.status.success());
+    let text = String::from_utf8_lossy(&out.stdout);
+    let block = text
+        .split("response on/off")
+        .nth(1)
+        .unwrap_or_else(|| panic!("no response on/off block:\n{text}"));
+    for backend in backends.split(',') {
+        for n in ["2", "3"] {
+            let line = format!("| {backend} | zoh | {n} |");
+            assert!(block.contains(&line), "{line} missing:\n{text}");
+        }
+    }
+    assert!(text.contains("each cell timed 3 times in turn"), "{text}");
 }
