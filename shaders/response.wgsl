@@ -18,25 +18,30 @@ fn response_start() -> ResponseState {
 }
 
 // ResponseAcc::add: sample k at time t, its true errors e, controls and rotor saturation.
+// One vec4 division a sample: 1 / e_0 at k = 0, else 1 / (f - p) for the crossings. A branch
+// does not save the others on a SIMD-per-invocation device (lavapipe runs both sides masked),
+// so the crossings multiply by that reciprocal.
 fn response_add(k: u32, t: f32, e: vec4<f32>, u_a: vec3<f32>, u_b: vec3<f32>, saturated: bool) {
     let zero = vec4<f32>(0.0);
-    if (k == 0u) {
+    let first = k == 0u;
+    let p = rs.prev;
+    let r = vec4<f32>(1.0) / select((vec4<f32>(1.0) - e * rs.inv) - p, e, first);
+    if (first) {
         // The unstepped axes' 1 / 0 is not selected.
-        rs.inv = select(vec4<f32>(1.0) / e, zero, e == zero);
+        rs.inv = select(r, zero, e == zero);
     }
     let f = vec4<f32>(1.0) - e * rs.inv;
-    if (k > 0u) {
-        let p = rs.prev;
+    if (!first) {
         let tp = f32(k - 1u) * P.dt;
         let dt = t - tp;
         let lo = vec4<f32>(P.rise_low);
         let hi = vec4<f32>(P.rise_high);
         let unset = vec4<f32>(RESPONSE_UNSET * 0.5);
-        // The axes without a crossing may divide by zero; they are not selected.
+        // The axes without a crossing may have divided by zero; they are not selected.
         let cl = (p < lo) & (f >= lo) & (rs.rise_low < unset);
-        rs.rise_low = select(rs.rise_low, tp + dt * (lo - p) / (f - p), cl);
+        rs.rise_low = select(rs.rise_low, tp + dt * (lo - p) * r, cl);
         let ch = (p < hi) & (f >= hi) & (rs.rise_high < unset);
-        rs.rise_high = select(rs.rise_high, tp + dt * (hi - p) / (f - p), ch);
+        rs.rise_high = select(rs.rise_high, tp + dt * (hi - p) * r, ch);
     }
     rs.settle = select(rs.settle, vec4<f32>(t), rs.out != vec4<u32>(0u));
     rs.out = select(vec4<u32>(0u), vec4<u32>(1u), abs(e * rs.inv) > vec4<f32>(P.settling_band));
