@@ -296,6 +296,8 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         }
         specs.push(baseline);
     }
+    // The requirements are judged on the case they were tuned against: the run's own.
+    let judged = cfg.clone();
     if from_run && args.config.config.is_none() {
         // The run's config.toml carries the tuner's short case (e.g. 15 s at dt = 2 ms); the
         // report runs the paper's cases: each scenario's own t_f at dt = 1 ms, unless
@@ -386,19 +388,21 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         });
     }
 
-    // The specification, judged on the report's own step case per controller; the first
-    // controller's verdict is the report's.
-    let req = &cfg.requirements;
+    // The specification, judged per controller on the tuning case; the first controller's
+    // verdict is the report's.
+    let req = &judged.requirements;
     let verdicts: Vec<quadtune::config::requirements::Verdict> = if req.any() {
         ctrls
             .iter()
-            .map(|c| quadtune::tuning::judge(&cfg, &c.gains))
+            .map(|c| quadtune::tuning::judge(&judged, &c.gains))
             .collect()
     } else {
         Vec::new()
     };
+    let case = judged_case(&judged);
     for (j, v) in ctrl_json.iter_mut().zip(&verdicts) {
         j["requirements"] = req.report_json(v);
+        j["requirements"]["case"] = case.clone();
     }
     let envelopes = envelopes(&cfg);
     let mut figures = plot::write_all(&ctrls, &physics, history.as_ref(), &envelopes, &args.out)?;
@@ -426,7 +430,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
         extra += &set_section(&set_rows, &set_what, &figures, &physics);
     }
     if !verdicts.is_empty() {
-        extra += &requirements_section(&cfg, &ctrls, &verdicts);
+        extra += &requirements_section(&judged, &ctrls, &verdicts);
     }
     let md = match md.rfind("\n---\n") {
         Some(i) => format!("{}\n{extra}{}", &md[..i], &md[i..]),
@@ -490,6 +494,7 @@ pub fn run(args: ReportArgs) -> anyhow::Result<()> {
     let mut report = report;
     if let Some(v) = verdicts.first() {
         report["requirements"] = req.report_json(v);
+        report["requirements"]["case"] = case.clone();
     }
     let json_path = args.out.join("report.json");
     std::fs::write(&json_path, serde_json::to_string_pretty(&report)?)
@@ -548,16 +553,59 @@ fn envelopes(cfg: &Config) -> [Option<plot::StepEnvelope>; 6] {
     })
 }
 
+/// The scenarios the requirements are judged on, each once, and the instance count.
+fn judged_scenarios(cfg: &Config) -> (Vec<Scenario>, usize) {
+    let instances = cfg.instances();
+    let mut scenarios: Vec<Scenario> = Vec::new();
+    for i in &instances {
+        if !scenarios.contains(&i.scenario) {
+            scenarios.push(i.scenario);
+        }
+    }
+    (scenarios, instances.len())
+}
+
+/// The case the requirements are judged on (the tuning case: the run's horizon, dt and
+/// scenarios or set), as report.json's `requirements.case`.
+fn judged_case(cfg: &Config) -> serde_json::Value {
+    let (scenarios, instances) = judged_scenarios(cfg);
+    json!({
+        "scenarios": scenarios.iter().map(|s| s.name()).collect::<Vec<_>>(),
+        "instances": instances,
+        "horizon_s": scenarios
+            .iter()
+            .map(|s| (s.name().to_string(), json!(cfg.sim.horizon_for(*s))))
+            .collect::<serde_json::Map<_, _>>(),
+        "dt_s": cfg.sim.dt,
+    })
+}
+
+/// The judged case in words: "the step, T = 15 s, dt = 0.002 s".
+fn judged_case_text(cfg: &Config) -> String {
+    let (scenarios, instances) = judged_scenarios(cfg);
+    let per: Vec<String> = scenarios
+        .iter()
+        .map(|s| format!("{}, T = {} s", s.name(), cfg.sim.horizon_for(*s)))
+        .collect();
+    let what = if cfg.scenarios.is_some() {
+        format!("the scenario set's {instances} instances: ")
+    } else {
+        "the ".to_string()
+    };
+    format!("{what}{}, dt = {} s", per.join("; "), cfg.sim.dt)
+}
+
 /// The report.md section of the requirements: one table per controller.
 fn requirements_section(
     cfg: &Config,
     ctrls: &[ControllerReport],
     verdicts: &[quadtune::config::requirements::Verdict],
 ) -> String {
-    let mut s = String::from(
-        "## Requirements\n\nThe `[requirements]` of the configuration, judged on the report's step \
-         case (the f64 reference; on a scenario set, per instance). The step figures shade the \
-         region outside the bounds.\n\n",
+    let mut s = format!(
+        "## Requirements\n\nThe `[requirements]` of the configuration, judged on the tuning case \
+         ({}; the f64 reference; on a scenario set, per instance), which may be shorter than \
+         the report's cases. The step figures shade the region outside the bounds.\n\n",
+        judged_case_text(cfg)
     );
     for (c, v) in ctrls.iter().zip(verdicts) {
         s += &format!("### {}\n\n", c.label);

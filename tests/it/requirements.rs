@@ -217,3 +217,65 @@ fn bad_bounds_are_named_on_the_command_line() {
         assert!(e.contains(want), "{set}: {e}");
     }
 }
+
+/// `report --run DIR` judges the requirements on the run's own tuning case (its horizon and
+/// dt, as tuned), not on the report's paper cases, and says which case in both files.
+#[test]
+fn report_from_a_run_judges_on_the_tuning_case() {
+    use quadtune::config::{load_gains, Config};
+    let dir = tmp("run-case");
+    std::fs::create_dir_all(&dir).unwrap();
+    let nlpid = std::fs::read_to_string(
+        Path::new(env!("CARGO_MANIFEST_DIR")).join("configs/paper-nlpid.toml"),
+    )
+    .unwrap();
+    // best-gains.toml as the tuner writes it: the gains section's keys.
+    let gains = nlpid.split("[gains]").nth(1).unwrap();
+    std::fs::write(dir.join("best-gains.toml"), gains).unwrap();
+    assert!(nlpid.contains("[sim]\ndt = 0.001") && !nlpid.contains("[requirements]"));
+    let tuned = nlpid.replace("[sim]\ndt = 0.001", "[sim]\ndt = 0.002\nhorizon = 3.0")
+        + "\n[requirements]\nx = { final_error = 0.5, max_error = 2.0 }\n";
+    std::fs::write(dir.join("config.toml"), &tuned).unwrap();
+    let out = tmp("run-case-out");
+    let o = run(&["report", "--run", s(&dir), "--out", s(&out)]);
+    assert!(o.status.success(), "{}", String::from_utf8_lossy(&o.stderr));
+    let j: serde_json::Value =
+        serde_json::from_str(&std::fs::read_to_string(out.join("report.json")).unwrap()).unwrap();
+    // The report's own cases stay the paper's.
+    assert_eq!(
+        j["controllers"][0]["cases"]["step"]["simulate"]["horizon"],
+        50.0
+    );
+    let r = &j["requirements"];
+    assert_eq!(
+        r["case"],
+        serde_json::json!({
+            "scenarios": ["step"],
+            "instances": 1,
+            "horizon_s": { "step": 3.0 },
+            "dt_s": 0.002,
+        })
+    );
+    // The values are the run's case's, which the 50 s case does not give.
+    let cfg = Config::load(&dir.join("config.toml")).unwrap();
+    let g = load_gains(&dir.join("best-gains.toml")).unwrap();
+    let want = quadtune::tuning::judge(&cfg, &g);
+    let paper_case = cfg
+        .with_overrides(&["sim.dt=0.001".into(), "sim.horizon=50.0".into()])
+        .unwrap();
+    let other = quadtune::tuning::judge(&paper_case, &g);
+    let results = r["results"].as_array().unwrap();
+    assert_eq!(results.len(), want.results.len());
+    for ((x, w), o) in results.iter().zip(&want.results).zip(&other.results) {
+        assert_eq!(x["key"], w.key);
+        assert_eq!(x["value"].as_f64(), w.value, "{x}");
+        if w.key == "final_error" {
+            assert_ne!(w.value, o.value, "the cases differ at the end");
+        }
+    }
+    let md = std::fs::read_to_string(out.join("report.md")).unwrap();
+    let want = "judged on the tuning case (the step, T = 3 s, dt = 0.002 s;";
+    assert!(md.contains(want), "{want:?} missing");
+    let _ = std::fs::remove_dir_all(&dir);
+    let _ = std::fs::remove_dir_all(&out);
+}
