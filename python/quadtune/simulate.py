@@ -65,11 +65,12 @@ class Trace:
     @property
     def characteristics(self) -> dict:
         """The step-response characteristics of ``simulate --json`` as (6,) arrays per
-        axis (x, y, z, phi, theta, psi; NaN where a figure is null): rise_s, settle_s,
-        overshoot_pct, undershoot_pct, peak, peak_s, final_error, max_error, rms_error,
-        max_control; and saturated_fraction (a float, NaN with the rotor limits off)."""
-        keys = ("rise_s", "settle_s", "overshoot_pct", "undershoot_pct", "peak", "peak_s",
-                "final_error", "max_error", "rms_error", "max_control")
+        axis (x, y, z, phi, theta, psi; NaN where a figure is null): rise_s, settling_s
+        (also as settle_s, the same array), overshoot_pct, undershoot_pct, peak, peak_s,
+        final_error, max_error, rms_error, max_control; and saturated_fraction (a float,
+        NaN with the rotor limits off)."""
+        keys = ("rise_s", "settling_s", "settle_s", "overshoot_pct", "undershoot_pct", "peak",
+                "peak_s", "final_error", "max_error", "rms_error", "max_control")
         axes = self.summary["axes"]
         out = {
             k: np.array([np.nan if axes[a].get(k) is None else axes[a][k] for a in AXES])

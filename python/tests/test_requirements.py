@@ -94,3 +94,5 @@ def test_simulate_returns_the_characteristics():
     assert c["overshoot_pct"].shape == (6,)
     assert np.isfinite(c["max_error"][0]) and np.isnan(c["max_error"][3])
     assert c["max_error"][0] == t.summary["axes"]["x"]["max_error"]
+    assert c["settling_s"][0] == t.summary["axes"]["x"]["settling_s"] > 0.0
+    np.testing.assert_array_equal(c["settle_s"], c["settling_s"])

@@ -76,10 +76,11 @@ pub fn rotor_saturation(
 pub fn run_json(a: &Analysis, physics: &Physics) -> Value {
     let mut axes = Map::new();
     for (name, ax) in AXES.iter().zip(a.axes.iter()) {
-        axes.insert(
-            name.to_string(),
-            serde_json::to_value(ax).expect("axis serialises"),
-        );
+        let mut v = serde_json::to_value(ax).expect("axis serialises");
+        // `settling_s`, as the requirement bounds and Evaluation name it; `settle_s` stays
+        // for readers of earlier output.
+        v["settling_s"] = json!(ax.settle_s);
+        axes.insert(name.to_string(), v);
     }
     json!({
         "controller": a.controller,

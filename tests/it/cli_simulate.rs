@@ -6,7 +6,14 @@ use std::process::{Command, Output};
 
 const BIN: &str = env!("CARGO_BIN_EXE_quadtune-gpu");
 const AXES: [&str; 6] = ["x", "y", "z", "phi", "theta", "psi"];
-const AXIS_KEYS: [&str; 5] = ["itae", "usqr", "rise_s", "settle_s", "overshoot_pct"];
+const AXIS_KEYS: [&str; 6] = [
+    "itae",
+    "usqr",
+    "rise_s",
+    "settling_s",
+    "settle_s",
+    "overshoot_pct",
+];
 
 fn simulate(args: &[&str]) -> Output {
     Command::new(BIN)
@@ -76,7 +83,11 @@ fn json_has_the_documented_keys() {
         // The step metrics exist for the stepped axes (x, y, z, psi) of a stable run.
         for a in ["x", "y", "z", "psi"] {
             assert!(num(&axes[a]["rise_s"], "rise_s") > 0.0, "{kind} {a}");
-            assert!(num(&axes[a]["settle_s"], "settle_s") > 0.0, "{kind} {a}");
+            assert!(
+                num(&axes[a]["settling_s"], "settling_s") > 0.0,
+                "{kind} {a}"
+            );
+            assert_eq!(axes[a]["settle_s"], axes[a]["settling_s"], "{kind} {a}");
             assert!(
                 num(&axes[a]["overshoot_pct"], "overshoot_pct") >= 0.0,
                 "{kind} {a}"
