@@ -339,3 +339,36 @@ fn a_brief_tuning_of_each_preset_settles_every_loop() {
         std::fs::remove_dir_all(&dir).unwrap();
     }
 }
+
+/// On the command line a preset named by a number is the preset, bare or quoted, as
+/// `--vehicle 450` is; a number's field still wants a number.
+#[test]
+fn a_numeric_preset_name_on_the_command_line_is_the_preset() {
+    let info = |args: &[&str]| {
+        let out = run(&[&["info", "--backend", "cpu"], args].concat());
+        assert!(
+            out.status.success(),
+            "{args:?}: {}",
+            String::from_utf8_lossy(&out.stderr)
+        );
+        String::from_utf8_lossy(&out.stdout).into_owned()
+    };
+    let want = info(&["--vehicle", "450"]);
+    assert!(want.contains("557.4 rad/s per rotor"), "{want}");
+    assert_eq!(info(&["--set", "vehicle.preset=450"]), want);
+    assert_eq!(info(&["--set", "vehicle.preset=\"450\""]), want);
+    let out = run(&["info", "--backend", "cpu", "--set", "vehicle.preset=4.5"]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("vehicle.preset = 4.5") && err.contains("paper, crazyflie, 450"),
+        "{err}"
+    );
+    let out = run(&["info", "--backend", "cpu", "--set", "vehicle.mass=\"1.4\""]);
+    let err = String::from_utf8_lossy(&out.stderr);
+    assert!(!out.status.success());
+    assert!(
+        err.contains("vehicle.mass") && err.contains("expected f64"),
+        "{err}"
+    );
+}
