@@ -269,4 +269,24 @@ fn bench_repeats_in_turn_and_gives_the_on_off_ratios() {
         }
     }
     assert!(text.contains("each cell timed 3 times in turn"), "{text}");
+    // An even count's median is the mean of the middle two.
+    let out = bin()
+        .args(["bench", "--json", "--backends", "reference", "--sizes", "2"])
+        .args(["--modes", "zoh", "--repeat", "2", "--horizon", "0.02"])
+        .arg("--host-sizes")
+        .output()
+        .expect("run bench");
+    assert!(out.status.success());
+    let j: serde_json::Value = serde_json::from_slice(&out.stdout).expect("json");
+    let r = &j["rows"][0];
+    let t = times(r);
+    assert_eq!(t.len(), 2);
+    let got = r["seconds"].as_f64().expect("seconds");
+    let want = 0.5 * (t[0] + t[1]);
+    assert!((got - want).abs() <= 1e-12 * want, "{got} vs {want}");
+    assert_eq!(
+        j["response_ratio"],
+        serde_json::json!([]),
+        "one configuration"
+    );
 }
