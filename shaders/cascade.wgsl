@@ -1,5 +1,6 @@
 // cascade.wgsl: twin of src/sim/cascade.rs control and of src/sim/step.rs zoh_sample and
-// held_sample: the six NLPID loops of the cascade at one sample.
+// held_sample: the six NLPID loops of the cascade at one sample, each law's output through
+// the instance's delay and loop gain (ZohInputs::output, `loop_gain`).
 
 // Working copies of the integrator memory (private: the cascade updates them under zoh).
 var<private> ei_a: vec3<f32>;
@@ -60,6 +61,29 @@ fn zoh_inputs(h: u32, e: vec3<f32>, rate: vec3<f32>, first: bool) -> Inputs {
     return Inputs(ed, sum);
 }
 
+// This pair's delay ring (`rings[ring_base ..][.. P.ring_len]`) and the zoh sample's
+// controller update count (src/sim/step.rs delay_head).
+var<private> ring_base: u32;
+var<private> ring_head: u32;
+
+// What loops l0 .. l0 + 2 apply given their laws' outputs u: the delayed loop (zoh samples
+// only) stores u and applies the output of `delay_periods` updates before (0 until then: the
+// host clears the ring), then every loop multiplies by its gain.
+fn loop_output(l0: u32, u: vec3<f32>, zoh: bool) -> vec3<f32> {
+    var v = u;
+    let d = inst.delay_loop;
+    if (zoh && inst.delay_periods > 0u && d >= l0 && d < l0 + 3u) {
+        let r = P.ring_len;
+        let c = d - l0;
+        rings[ring_base + ring_head % r] = v[c];
+        v[c] = rings[ring_base + (ring_head + r - inst.delay_periods) % r];
+    }
+    if (l0 == 0u) {
+        return inst.loop_gain_a.xyz * v;
+    }
+    return inst.loop_gain_b.xyz * v;
+}
+
 // The outer loop's errors: x, y and the altitude (the output sgn * z) of `pos` against the
 // references `rf`. They are taken against the compensated state (x - carry): r - x_hi is
 // exact near the set-point, and the carry restores the low bits f32 dropped, so late tiny
@@ -93,6 +117,9 @@ fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: 
         in_a = zoh_inputs(0u, e_a, r_a, first);
     }
     var u_a = nlpid3(0u, e_a, in_a.ed, in_a.ei);
+    if (PERTURBED) {
+        u_a = loop_output(0u, u_a, zoh);
+    }
     if (P.feedforward == FEEDFORWARD_ON) {
         u_a.z += P.hover_thrust;
     }
@@ -118,7 +145,10 @@ fn control(t: f32, s: Plant, k: Kin, zoh: bool, first: bool, ia: vec3<f32>, ib: 
     if (zoh) {
         in_b = zoh_inputs(1u, e_b, r_b, first);
     }
-    let u_b = nlpid3(3u, e_b, in_b.ed, in_b.ei);
+    var u_b = nlpid3(3u, e_b, in_b.ed, in_b.ei);
+    if (PERTURBED) {
+        u_b = loop_output(3u, u_b, zoh);
+    }
     return Sample(e_a, e_b, u_a, u_b, vec2<f32>(phi_de, theta_de));
 }
 

@@ -7,8 +7,8 @@
 // src/model/integrator.rs), controller.wgsl (src/model/controller.rs), plant.wgsl
 // (src/model/mod.rs), philox.wgsl (src/num/philox.rs), disturbance.wgsl
 // (src/instances/disturbance.rs), scenario.wgsl (src/model/scenario.rs), cascade.wgsl
-// (src/sim/cascade.rs), step.wgsl (src/sim/step.rs, src/sim/stage.rs, src/sim/cost.rs) and
-// response.wgsl (src/sim/response.rs).
+// (src/sim/cascade.rs), step.wgsl (src/sim/step.rs, src/sim/stage.rs, src/sim/cost.rs),
+// response.wgsl (src/sim/response.rs) and envelope.wgsl (src/sim/envelope.rs).
 //
 // One invocation per (individual, scenario instance) pair runs the closed loop of
 // src/sim/ in f32: the eq. 3 quadrotor, the six NLPID loops of the cascade (x, y, z, then
@@ -37,6 +37,8 @@ override PERIODIC: bool = false;    // some instance updates its controller ever
 override CURVED: bool = false;      // some instance flies the circle or the helix
 override SQUARE: bool = false;      // some instance flies the square
 override RESPONSE: bool = true;     // the step-response accumulators (response.wgsl)
+override PERTURBED: bool = false;   // some instance has a loop gain other than 1 or a delay
+override ENVELOPE: bool = false;    // the error envelope (envelope.wgsl)
 
 @group(0) @binding(0) var<uniform> P: Params;
 @group(0) @binding(1) var<storage, read> genomes: array<vec4<f32>>; // GENOME_LEN / 4 per genome
@@ -44,6 +46,9 @@ override RESPONSE: bool = true;     // the step-response accumulators (response.
 @group(0) @binding(3) var<storage, read_write> states: array<State>;
 @group(0) @binding(4) var<storage, read_write> outputs: array<Output>;
 @group(0) @binding(5) var<storage, read_write> responses: array<ResponseState>;
+// P.ring_len held law outputs per pair (one float when no instance delays: never read).
+@group(0) @binding(6) var<storage, read_write> rings: array<f32>;
+@group(0) @binding(7) var<storage, read_write> envelopes: array<EnvelopeState>;
 
 // This invocation's genome and instance, copied once: llvmpipe turns every storage read
 // inside the loop into a bounds-checked per-lane gather (1.7x and 1.2x of its zoh time).
@@ -125,6 +130,16 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             rs = responses[i];
         }
     }
+    if (ENVELOPE) {
+        if (fresh) {
+            env = envelope_start();
+        } else {
+            env = envelopes[i];
+        }
+    }
+    if (PERTURBED) {
+        ring_base = i * P.ring_len;
+    }
 
     // The only loop of the shader: one iteration per sample.
     var taken = 0u;
@@ -163,6 +178,10 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             var te_a: vec3<f32>;
             var te_b: vec3<f32>;
             if (!PERIODIC || stride == 1u || k % stride == 0u) {
+                if (PERTURBED) {
+                    // The controller updates taken before this one.
+                    ring_head = k / stride;
+                }
                 cs = control(t, xm, km, true, first, vec3<f32>(0.0), vec3<f32>(0.0));
                 if (stride > 1u) {
                     held_a = cs.u_a;
@@ -258,6 +277,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             }
             response_add(k, t, vec4<f32>(re_a, re_b.z), u_a, u_b, saturated);
         }
+        if (ENVELOPE) {
+            envelope_add(k, re_a, re_b);
+        }
         sample = k + 1u;
         taken = taken + 1u;
         if (last) {
@@ -306,6 +328,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     states[i] = st;
     if (RESPONSE) {
         responses[i] = rs;
+    }
+    if (ENVELOPE) {
+        envelopes[i] = env;
     }
 
     var o: Output;

@@ -12,6 +12,10 @@ const F_NOISE: u32 = 4u;
 const F_ROTORS: u32 = 8u;
 const F_MOTOR_LAG: u32 = 16u;
 
+// EnvelopeState's bounds before a window's first sample: high = -UNSET, low = +UNSET (the
+// host reads them as -inf, +inf).
+const ENVELOPE_UNSET: f32 = 3.40282347e38;
+
 // The codes of Params' reading fields (src/sim/physics.rs `Reading`).
 const FEEDFORWARD_OFF: u32 = 0u;
 const FEEDFORWARD_ON: u32 = 1u;              // f_t = m g + PID
@@ -51,7 +55,7 @@ struct Params {
     rise_low: f32,       // src/sim/response.rs ResponseLevels: the rise levels and the band
     rise_high: f32,
     settling_band: f32,
-    _pad0: u32,
+    ring_len: u32,       // slots of each pair's delay ring (the longest delay + 1; 0: none)
     _pad1: u32,
     _pad2: u32,
 }
@@ -78,6 +82,8 @@ struct InstanceEntry {
     noise_eul: vec4<f32>,
     noise_vel: vec4<f32>,
     noise_rate: vec4<f32>,
+    loop_gain_a: vec4<f32>, // xyz: Instance::loop_gain of x, y, z (1: nominal)
+    loop_gain_b: vec4<f32>, // xyz: of phi, theta, psi
     inv_mass: f32,
     gust_amplitude: f32,
     gust_start: f32,
@@ -100,6 +106,10 @@ struct InstanceEntry {
     flags: u32,             // F_GUST | F_TURBULENCE | F_NOISE | F_ROTORS | F_MOTOR_LAG
     key0: u32,              // Philox key of the instance seed
     key1: u32,
+    delay_loop: u32,        // the delayed loop, 0 = x .. 5 = psi
+    delay_periods: u32,     // its delay in controller updates (0: none)
+    env_from: u32,          // src/sim/envelope.rs EnvelopeWindows: the tail's first sample
+    env_len: u32,           // and the samples per window
     _pad0: u32,
     _pad1: u32,
 }
@@ -172,6 +182,17 @@ struct ResponseState {
     _pad0: u32,
     _pad1: u32,
     _pad2: u32,
+}
+
+// src/sim/envelope.rs EnvelopeAcc of one run: per window, the largest and the smallest
+// error of the loops x, y, z (_a) and phi, theta, psi (_b). Kept between dispatches and read
+// back; written only by pipelines with ENVELOPE.
+const ENVELOPE_WINDOWS: u32 = 4u;
+struct EnvelopeState {
+    high_a: array<vec4<f32>, ENVELOPE_WINDOWS>,
+    high_b: array<vec4<f32>, ENVELOPE_WINDOWS>,
+    low_a: array<vec4<f32>, ENVELOPE_WINDOWS>,
+    low_b: array<vec4<f32>, ENVELOPE_WINDOWS>,
 }
 
 struct Output {

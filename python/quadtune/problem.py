@@ -282,7 +282,8 @@ class Problem:
         gains), as ``quadtune-gpu check --margins``: every loop's output multiplied or
         delayed in turn on the config's step case (its ``sim.dt`` and ``sim.horizon``),
         bisected over ``rounds`` batches of ``candidates`` values per margin. ``backend`` is
-        ``"cpu"`` (the f32 lanes) or ``"reference"`` (f64).
+        ``"cpu"`` (the f32 lanes), ``"reference"`` (f64) or ``"gpu"`` (the WGSL kernel on the
+        config's ``[gpu] adapters``).
 
         Raises:
             ValueError: a bad gene vector, a ``gain_range`` that does not bracket 1, a

@@ -277,10 +277,10 @@ impl Problem {
         let backend = match backend {
             "cpu" => Backend::Cpu,
             "reference" => Backend::Reference,
+            "gpu" => Backend::Gpu,
             b => {
                 return Err(value_error(format!(
-                    "backend = {b:?}: expected one of cpu, reference (the GPU kernel gives no \
-                     error envelope)"
+                    "backend = {b:?}: expected one of cpu, reference, gpu"
                 )))
             }
         };
@@ -299,9 +299,10 @@ impl Problem {
         let gains = self.map.gains(&rows[0]);
         let physics = self.cfg.physics();
         let threads = self.cfg.tune.cpu_threads;
+        let adapters = self.cfg.gpu.adapters.clone();
         let t = py
             .detach(|| {
-                let mut ev = quadtune::make_evaluator(backend, threads)?;
+                let mut ev = quadtune::evaluator::make_evaluator_with(backend, threads, &adapters)?;
                 simulated_margins(&physics, &gains, ev.as_mut(), &options)
                     .map_err(anyhow::Error::from)
             })

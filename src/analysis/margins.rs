@@ -22,7 +22,8 @@
 //! flies `candidates` values inside every interval left, so the interval shrinks by
 //! `candidates + 1` per batch; a margin is the last value seen to settle (the end of the range,
 //! flagged, when every value settled). Every candidate is one [`Instance`] of one batch, on
-//! any [`Evaluator`] that gives the error envelope (the f64 reference and the f32 lanes).
+//! any [`Evaluator`] that gives the error envelope (the f64 reference, the f32 lanes, and the
+//! GPU kernel, which computes it for batches with loop gains or delays, as these are).
 
 use crate::evaluator::{EvalError, Evaluator};
 use crate::field::FieldError;
@@ -332,10 +333,10 @@ pub enum MarginError {
     /// The evaluator failed.
     #[error(transparent)]
     Eval(#[from] EvalError),
-    /// The evaluator's results carry no error envelope (the GPU kernel).
+    /// The evaluator's results carry no error envelope.
     #[error(
-        "the {evaluator} evaluator gives no error envelope, which margins need: use the cpu \
-         or reference backend"
+        "the {evaluator} evaluator gave no error envelope, which margins need: use the cpu, \
+         reference or gpu backend"
     )]
     NoEnvelope { evaluator: String },
 }

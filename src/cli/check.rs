@@ -16,7 +16,7 @@ use quadtune::analysis::margins::{
     margin_text, simulated_margins, MarginBounds, MarginOptions, MarginTable,
 };
 use quadtune::config::load_gains;
-use quadtune::evaluator::{make_evaluator, Backend};
+use quadtune::evaluator::{make_evaluator_with, Backend};
 use quadtune::model::controller::Gains;
 use quadtune::model::paper;
 use quadtune::report::classical::classical_text;
@@ -70,8 +70,13 @@ pub struct CheckArgs {
     #[arg(long, allow_negative_numbers = true, requires = "margins")]
     pub max_delay_ms: Option<f64>,
     /// With --margins: the backend that flies the candidates (cpu: the f32 lanes; reference:
-    /// f64).
-    #[arg(long, value_parser = ["cpu", "reference"], default_value = "cpu", requires = "margins")]
+    /// f64; gpu: the WGSL kernel on the `[gpu] adapters` choice).
+    #[arg(
+        long,
+        value_parser = ["cpu", "reference", "gpu"],
+        default_value = "cpu",
+        requires = "margins"
+    )]
     pub backend: String,
 }
 
@@ -213,12 +218,12 @@ pub fn run(args: CheckArgs) -> anyhow::Result<()> {
                 anyhow::bail!("{flag} = {v} is outside the allowed range (0, inf), finite");
             }
         }
-        let backend = if args.backend == "reference" {
-            Backend::Reference
-        } else {
-            Backend::Cpu
+        let backend = match args.backend.as_str() {
+            "reference" => Backend::Reference,
+            "gpu" => Backend::Gpu,
+            _ => Backend::Cpu,
         };
-        let mut ev = make_evaluator(backend, 0)?;
+        let mut ev = make_evaluator_with(backend, 0, &cfg.gpu.adapters)?;
         let physics = cfg.physics();
         sets.iter()
             .map(|(_, gs)| simulated_margins(&physics, gs, ev.as_mut(), &options).map(Some))

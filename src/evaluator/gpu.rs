@@ -2,7 +2,10 @@
 //! (genome, scenario instance) pair in one grid (x: genomes, y: instances, so a workgroup
 //! flies one instance), long runs split over several dispatches. The step-response
 //! accumulators (shaders/response.wgsl) persist in their own buffer between dispatches and
-//! come back with the costs, unless `Physics::response_off` compiles them out.
+//! come back with the costs, unless `Physics::response_off` compiles them out. A batch with
+//! loop gains or delays (`Instance::perturbs_loops`) also gets each pair's delay ring (sized
+//! to the batch's longest delay) and its error envelope (shaders/envelope.wgsl); other
+//! batches compile both out and bind placeholder buffers.
 
 use super::{check_f32_steps, check_inputs, EvalError, Evaluator, Genome};
 use crate::field::FieldError;
@@ -12,16 +15,17 @@ use crate::gpu::kernel::{
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
 };
 use crate::gpu::layout::{
-    InstanceEntry, Output, Params, ResponseState, State, DERIVATIVE_ERROR_DIFFERENCE,
-    DERIVATIVE_MEASURED_RATE, FEEDFORWARD_OFF, FEEDFORWARD_ON, F_GUST, F_MOTOR_LAG, F_NOISE,
-    F_ROTORS, F_TURBULENCE, GENOME_FLOATS, MIXING_EXACT_INVERSE, MIXING_PAPER_EQ15,
-    OUTER_THRUST_HOVER, OUTER_THRUST_LIVE, OUT_MAGIC, RATES_BODY_STATES, RATES_KINEMATIC,
-    WORKGROUP_SIZE,
+    EnvelopeState, InstanceEntry, Output, Params, ResponseState, State,
+    DERIVATIVE_ERROR_DIFFERENCE, DERIVATIVE_MEASURED_RATE, FEEDFORWARD_OFF, FEEDFORWARD_ON, F_GUST,
+    F_MOTOR_LAG, F_NOISE, F_ROTORS, F_TURBULENCE, GENOME_FLOATS, MIXING_EXACT_INVERSE,
+    MIXING_PAPER_EQ15, OUTER_THRUST_HOVER, OUTER_THRUST_LIVE, OUT_MAGIC, RATES_BODY_STATES,
+    RATES_KINEMATIC, WORKGROUP_SIZE,
 };
 use crate::gpu::{AdapterPolicy, GpuContext};
 use crate::instances::Instance;
 use crate::model::scenario::Scenario;
 use crate::num::philox::key_of;
+use crate::sim::envelope::EnvelopeWindows;
 use crate::sim::physics::{
     ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
 };
@@ -119,17 +123,24 @@ pub struct GpuRunStats {
     pub samples_per_dispatch: u32,
 }
 
-/// Buffers for one (genomes per chunk, instance count), reused across evaluations.
+/// Buffers for one (genomes per chunk, instance count, delay ring length, envelope),
+/// reused across evaluations.
 struct Buffers {
     genomes_per_chunk: usize,
     n_instances: usize,
+    /// Ring slots per pair the ring buffer holds (0: a placeholder).
+    ring_len: u32,
+    /// Whether the envelope buffer holds every pair (else a placeholder).
+    envelope: bool,
     params: wgpu::Buffer,
     genomes: wgpu::Buffer,
     instances: wgpu::Buffer,
     states: wgpu::Buffer,
     outputs: wgpu::Buffer,
     responses: wgpu::Buffer,
-    /// The outputs, then the responses.
+    rings: wgpu::Buffer,
+    envelopes: wgpu::Buffer,
+    /// The outputs, then the responses, then the envelopes.
     staging: wgpu::Buffer,
     bind_group: wgpu::BindGroup,
     poison: Vec<Output>,
@@ -220,19 +231,34 @@ impl GpuEvaluator {
     }
 
     /// The most genomes one chunk can hold under the device's limits (on `n_instances`
-    /// instances each).
+    /// instances each, none delayed).
     pub fn max_genomes_per_chunk(&self, n_instances: usize) -> usize {
+        self.chunk_cap(n_instances, 0, false)
+    }
+
+    /// [`GpuEvaluator::max_genomes_per_chunk`] with `ring_len` ring slots per pair and,
+    /// with `envelope`, the envelopes.
+    fn chunk_cap(&self, n_instances: usize, ring_len: u32, envelope: bool) -> usize {
         let l = &self.ctx.limits;
         let binding = l.max_storage_buffer_binding_size;
         let max_buf = l.max_buffer_size;
-        let per_buffer = |bytes_per_genome: u64| (binding.min(max_buf) / bytes_per_genome) as usize;
+        let per_buffer =
+            |bytes_per_genome: u64| (binding.min(max_buf) / bytes_per_genome.max(1)) as usize;
         let ns = n_instances as u64;
+        let env_bytes = if envelope {
+            size_of::<EnvelopeState>() as u64
+        } else {
+            0
+        };
         let by_state = per_buffer(size_of::<State>() as u64 * ns);
         let by_output = per_buffer(size_of::<Output>() as u64 * ns);
         let by_response = per_buffer(size_of::<ResponseState>() as u64 * ns);
-        // The staging buffer holds both.
-        let by_staging =
-            (max_buf / ((size_of::<Output>() + size_of::<ResponseState>()) as u64 * ns)) as usize;
+        let by_ring = per_buffer(4 * ring_len as u64 * ns);
+        let by_envelope = per_buffer(env_bytes * ns);
+        // The staging buffer holds the outputs, the responses and the envelopes.
+        let by_staging = (max_buf
+            / ((size_of::<Output>() + size_of::<ResponseState>()) as u64 + env_bytes)
+            / ns.max(1)) as usize;
         let by_genome = per_buffer((GENOME_FLOATS * 4) as u64);
         // Genomes run along the grid's x.
         let by_groups =
@@ -240,6 +266,8 @@ impl GpuEvaluator {
         let mut cap = by_state
             .min(by_output)
             .min(by_response)
+            .min(by_ring)
+            .min(by_envelope)
             .min(by_staging)
             .min(by_genome)
             .min(by_groups)
@@ -254,12 +282,24 @@ impl GpuEvaluator {
     /// Buffers are reused whenever they are large enough (a GA's batch shrinks by the elites
     /// and duplicates it does not re-score, so it varies by a few genomes every generation);
     /// when they must grow, they grow to cover the previous size as well, up to `cap`.
-    fn ensure_buffers(&mut self, genomes: usize, n_instances: usize, cap: usize) {
+    /// The ring buffer holds `ring_len` slots per pair (0: no delay), the envelope buffer
+    /// every pair's envelope when `envelope`.
+    fn ensure_buffers(
+        &mut self,
+        genomes: usize,
+        n_instances: usize,
+        (ring_len, envelope): (u32, bool),
+        cap: usize,
+    ) {
         let mut genomes_per_chunk = genomes;
         if let Some(b) = &self.buffers {
             // Pairs are stored instance-major with the chunk's genome count as stride: a
             // chunk that fits in both counts fits in the buffers.
-            if b.genomes_per_chunk >= genomes_per_chunk && b.n_instances >= n_instances {
+            if b.genomes_per_chunk >= genomes_per_chunk
+                && b.n_instances >= n_instances
+                && b.ring_len >= ring_len
+                && (b.envelope || !envelope)
+            {
                 return;
             }
             if b.n_instances == n_instances {
@@ -301,7 +341,27 @@ impl GpuEvaluator {
         let outputs = buf("outputs", out_bytes, U::STORAGE | U::COPY_DST | U::COPY_SRC);
         let resp_bytes = n_inst * size_of::<ResponseState>() as u64;
         let responses = buf("responses", resp_bytes, U::STORAGE | U::COPY_SRC);
-        let staging = buf("staging", out_bytes + resp_bytes, U::MAP_READ | U::COPY_DST);
+        // Placeholders (never read) when no instance needs them.
+        let rings = buf(
+            "rings",
+            (n_inst * ring_len as u64 * 4).max(4),
+            U::STORAGE | U::COPY_DST,
+        );
+        let env_bytes = if envelope {
+            n_inst * size_of::<EnvelopeState>() as u64
+        } else {
+            0
+        };
+        let envelopes = buf(
+            "envelopes",
+            env_bytes.max(size_of::<EnvelopeState>() as u64),
+            U::STORAGE | U::COPY_SRC,
+        );
+        let staging = buf(
+            "staging",
+            out_bytes + resp_bytes + env_bytes,
+            U::MAP_READ | U::COPY_DST,
+        );
         let bind_group = device.create_bind_group(&wgpu::BindGroupDescriptor {
             label: Some("evaluate"),
             layout: &self.kernel.layout,
@@ -330,17 +390,29 @@ impl GpuEvaluator {
                     binding: 5,
                     resource: responses.as_entire_binding(),
                 },
+                wgpu::BindGroupEntry {
+                    binding: 6,
+                    resource: rings.as_entire_binding(),
+                },
+                wgpu::BindGroupEntry {
+                    binding: 7,
+                    resource: envelopes.as_entire_binding(),
+                },
             ],
         });
         self.buffers = Some(Buffers {
             genomes_per_chunk,
             n_instances,
+            ring_len,
+            envelope,
             params,
             genomes,
             instances,
             states,
             outputs,
             responses,
+            rings,
+            envelopes,
             staging,
             bind_group,
             poison: vec![Output::poison(); n_inst as usize],
@@ -398,15 +470,16 @@ pub fn params_for(physics: &Physics, samples_per_dispatch: u32) -> Params {
         rise_low: levels.rise_low,
         rise_high: levels.rise_high,
         settling_band: levels.band,
-        _pad0: 0,
+        ring_len: 0,
         _pad1: 0,
         _pad2: 0,
     }
 }
 
 /// The instance table row of an instance: the f32 values of the CPU's f32 setup
-/// (`RunSetup::<f32>`: plant, initial state, step sizes, rotor stage), the disturbance's
-/// constants cast from f64, and the flags of the paths it needs.
+/// (`RunSetup::<f32>`: plant, initial state, step sizes, rotor stage, loop gains, envelope
+/// windows), the disturbance's constants cast from f64, its delay, and the flags of the paths
+/// it needs.
 pub fn instance_entry(physics: &Physics, inst: &Instance) -> InstanceEntry {
     let su = RunSetup::<f32>::new(physics, &[0.0; GENOME_FLOATS], *inst);
     let p = &su.plant;
@@ -473,6 +546,14 @@ pub fn instance_entry(physics: &Physics, inst: &Instance) -> InstanceEntry {
         e.motor_decay = l.decay;
         e.motor_mean = l.mean_factor;
     }
+    let g = su.loop_gain;
+    e.loop_gain_a = [g[0], g[1], g[2], 1.0];
+    e.loop_gain_b = [g[3], g[4], g[5], 1.0];
+    if let Some((l, n)) = inst.delay_periods() {
+        (e.delay_loop, e.delay_periods) = (l as u32, n);
+    }
+    let w = EnvelopeWindows::new(su.steps);
+    (e.env_from, e.env_len) = (w.from, w.len);
     let key = key_of(inst.seed);
     debug_assert_eq!(key, d.key);
     (e.key0, e.key1) = (key[0], key[1]);
@@ -528,28 +609,10 @@ impl GpuEvaluator {
             });
         }
         check_f32_steps(physics, instances, "GPU")?;
-        if let Some(i) = instances.iter().position(Instance::perturbs_loops) {
-            return Err(EvalError::Instance(
-                format!(
-                    "scenario instance {i}: loop_gain and delay are not run by the GPU \
-                     evaluator; use the cpu or reference backend"
-                )
-                .into(),
-            ));
-        }
         let entries: Vec<InstanceEntry> = instances
             .iter()
             .map(|i| instance_entry(physics, i))
             .collect();
-        let max_steps = entries.iter().map(|e| e.steps).max().unwrap_or(0);
-        let spd = self.options.samples_per_dispatch;
-        // Samples k = 0..=N: N + 1 of them.
-        let dispatches = (max_steps as u64 + 1).div_ceil(spd as u64) as u32;
-        let cap = self.max_genomes_per_chunk(ns);
-        let per_chunk = genomes.len().min(cap);
-        self.ensure_buffers(per_chunk, ns, cap);
-        let mut params = params_for(physics, spd);
-        params.n_instances = ns as u32;
         let every_stage = physics.reading.control_update == ControlUpdate::EveryStage;
         let mut variant = if self.hooks.all_paths {
             Variant::all_paths(every_stage)
@@ -558,6 +621,21 @@ impl GpuEvaluator {
         };
         let response = !physics.response_off;
         variant.response = response;
+        let envelope = variant.envelope;
+        // Slots for the longest delay and this update's output (check_inputs refuses a delay
+        // under every-stage).
+        let longest = entries.iter().map(|e| e.delay_periods).max().unwrap_or(0);
+        let ring_len = if longest > 0 { longest + 1 } else { 0 };
+        let max_steps = entries.iter().map(|e| e.steps).max().unwrap_or(0);
+        let spd = self.options.samples_per_dispatch;
+        // Samples k = 0..=N: N + 1 of them.
+        let dispatches = (max_steps as u64 + 1).div_ceil(spd as u64) as u32;
+        let cap = self.chunk_cap(ns, ring_len, envelope);
+        let per_chunk = genomes.len().min(cap);
+        self.ensure_buffers(per_chunk, ns, (ring_len, envelope), cap);
+        let mut params = params_for(physics, spd);
+        params.n_instances = ns as u32;
+        params.ring_len = ring_len;
         let ctx = self.ctx.clone();
         let pipeline = self.kernel.pipeline(&ctx, variant)?.clone();
         let b = self.buffers.as_ref().expect("buffers built");
@@ -582,6 +660,10 @@ impl GpuEvaluator {
             });
             // Zeroed states: the first dispatch initialises them (State::initialized == 0).
             enc.clear_buffer(&b.states, 0, Some((n_inst * size_of::<State>()) as u64));
+            // Zeroed rings: a delayed loop applies 0 until its first output is due.
+            if ring_len > 0 {
+                enc.clear_buffer(&b.rings, 0, Some(n_inst as u64 * ring_len as u64 * 4));
+            }
             // x: genomes, y: instances (a workgroup flies one instance).
             let groups = (chunk.len() as u32).div_ceil(WORKGROUP_SIZE);
             let run = self
@@ -607,9 +689,18 @@ impl GpuEvaluator {
             if response {
                 enc.copy_buffer_to_buffer(&b.responses, 0, &b.staging, out_bytes, resp_bytes);
             }
+            let env_bytes = if envelope {
+                (n_inst * size_of::<EnvelopeState>()) as u64
+            } else {
+                0
+            };
+            if envelope {
+                let at = out_bytes + resp_bytes;
+                enc.copy_buffer_to_buffer(&b.envelopes, 0, &b.staging, at, env_bytes);
+            }
             queue.submit([enc.finish()]);
             let (tx, rx) = std::sync::mpsc::channel();
-            let slice = b.staging.slice(..out_bytes + resp_bytes);
+            let slice = b.staging.slice(..out_bytes + resp_bytes + env_bytes);
             self.readback_open = true;
             slice.map_async(wgpu::MapMode::Read, move |r| {
                 let _ = tx.send(r);
@@ -628,14 +719,17 @@ impl GpuEvaluator {
                 Ok(Err(source)) => return Err(GpuError::Map { source }.into()),
                 Err(_) => return Err(GpuError::MapCallbackLost.into()),
             }
-            let (outputs, responses): (Vec<Output>, Vec<ResponseState>) = {
+            type Readback = (Vec<Output>, Vec<ResponseState>, Vec<EnvelopeState>);
+            let (outputs, responses, envelopes): Readback = {
                 let view = slice
                     .get_mapped_range()
                     .map_err(|source| GpuError::MappedRange { source })?;
-                let (o, r) = view.split_at(out_bytes as usize);
+                let (o, rest) = view.split_at(out_bytes as usize);
+                let (r, e) = rest.split_at(resp_bytes as usize);
                 (
                     bytemuck::cast_slice(o).to_vec(),
                     bytemuck::cast_slice(r).to_vec(),
+                    bytemuck::cast_slice(e).to_vec(),
                 )
             };
             b.staging.unmap();
@@ -646,9 +740,10 @@ impl GpuEvaluator {
                 for (j, e) in entries.iter().enumerate() {
                     let o = &outputs[j * clen + gl];
                     let g = ci * per_chunk + gl;
+                    let p = j * clen + gl;
                     out.push(costs_of(
                         physics,
-                        (o, responses.get(j * clen + gl)),
+                        (o, responses.get(p), envelopes.get(p)),
                         e,
                         (g, j, instances[j].scenario),
                         spd,
@@ -669,11 +764,11 @@ impl GpuEvaluator {
 }
 
 /// Checks one output (magic word, dispatch and sample counts) and scores it as
-/// `RunState::lane_costs` does, with the step response of its accumulators when they ran;
-/// `what` is (genome, instance, scenario) for the messages.
+/// `RunState::lane_costs` does, with the step response and the envelope of its accumulators
+/// when they ran; `what` is (genome, instance, scenario) for the messages.
 fn costs_of(
     physics: &Physics,
-    (o, response): (&Output, Option<&ResponseState>),
+    (o, response, envelope): (&Output, Option<&ResponseState>, Option<&EnvelopeState>),
     e: &InstanceEntry,
     (g, j, scenario): (usize, usize, Scenario),
     spd: u32,
@@ -729,5 +824,9 @@ fn costs_of(
         r.totals()
             .response(o.sample, e.code == Scenario::Step.code())
     });
-    Ok(RunCosts { response, ..costs })
+    Ok(RunCosts {
+        response,
+        envelope: envelope.map(EnvelopeState::envelope),
+        ..costs
+    })
 }

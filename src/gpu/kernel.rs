@@ -4,7 +4,7 @@
 
 use super::context::GpuContext;
 use super::error::{GpuError, WgpuError};
-use super::layout::{InstanceEntry, Output, Params, ResponseState, State};
+use super::layout::{EnvelopeState, InstanceEntry, Output, Params, ResponseState, State};
 use crate::model::scenario::Scenario;
 use std::num::NonZeroU64;
 
@@ -35,6 +35,7 @@ kernel_sources!(
     "cascade.wgsl",
     "step.wgsl",
     "response.wgsl",
+    "envelope.wgsl",
 );
 
 /// Loop iterations one dispatch runs per invocation for `samples` samples: the sample loop is
@@ -72,6 +73,10 @@ pub struct Variant {
     pub square: bool,
     /// The step-response accumulators (off with `Physics::response_off`).
     pub response: bool,
+    /// Some instance has a loop gain other than 1 or a delay (`Instance::perturbs_loops`).
+    pub perturbed: bool,
+    /// The error envelope (`RunCosts::envelope`).
+    pub envelope: bool,
 }
 
 /// The nominal zoh variant: no optional path, the response measured.
@@ -84,16 +89,22 @@ impl Default for Variant {
             curved: false,
             square: false,
             response: true,
+            perturbed: false,
+            envelope: false,
         }
     }
 }
 
 impl Variant {
-    const COUNT: usize = 64;
+    const COUNT: usize = 256;
 
-    /// The paths a dispatch of these instance rows takes (the response measured).
+    /// The paths a dispatch of these instance rows takes (the response measured; the
+    /// envelope with loop gains or delays, the margin search's batches).
     pub fn for_instances(every_stage: bool, entries: &[InstanceEntry]) -> Variant {
         let flies = |s: Scenario| entries.iter().any(|e| e.code == s.code());
+        let perturbed = entries.iter().any(|e| {
+            e.delay_periods > 0 || e.loop_gain_a[..3] != [1.0; 3] || e.loop_gain_b[..3] != [1.0; 3]
+        });
         Variant {
             every_stage,
             disturbed: entries.iter().any(|e| e.flags != 0),
@@ -101,6 +112,8 @@ impl Variant {
             curved: flies(Scenario::Circle) || flies(Scenario::Helix),
             square: flies(Scenario::Square),
             response: true,
+            perturbed,
+            envelope: perturbed,
         }
     }
 
@@ -113,6 +126,8 @@ impl Variant {
             curved: true,
             square: true,
             response: true,
+            perturbed: true,
+            envelope: true,
         }
     }
 
@@ -123,10 +138,12 @@ impl Variant {
             | (self.curved as usize) << 3
             | (self.square as usize) << 4
             | (self.response as usize) << 5
+            | (self.perturbed as usize) << 6
+            | (self.envelope as usize) << 7
     }
 
     /// The values of the shader's `override` constants for this variant (0 or 1).
-    pub fn constants(self) -> [(&'static str, f64); 6] {
+    pub fn constants(self) -> [(&'static str, f64); 8] {
         let f = |b: bool| if b { 1.0 } else { 0.0 };
         [
             ("EVERY_STAGE", f(self.every_stage)),
@@ -135,6 +152,8 @@ impl Variant {
             ("CURVED", f(self.curved)),
             ("SQUARE", f(self.square)),
             ("RESPONSE", f(self.response)),
+            ("PERTURBED", f(self.perturbed)),
+            ("ENVELOPE", f(self.envelope)),
         ]
     }
 }
@@ -193,6 +212,8 @@ impl EvaluateKernel {
                 storage(3, false, size_of::<State>() as u64),
                 storage(4, false, size_of::<Output>() as u64),
                 storage(5, false, size_of::<ResponseState>() as u64),
+                storage(6, false, 4),
+                storage(7, false, size_of::<EnvelopeState>() as u64),
             ],
         });
         let pipeline_layout = device.create_pipeline_layout(&wgpu::PipelineLayoutDescriptor {

@@ -7,6 +7,7 @@
 //! multiples of 16), `f32`/`u32` are 4-byte aligned, and a struct's size is rounded up to
 //! its alignment (16 for all of these).
 
+use crate::sim::envelope::{Envelope, ENVELOPE_WINDOWS};
 use bytemuck::{Pod, Zeroable};
 use std::mem::{offset_of, size_of};
 
@@ -52,7 +53,8 @@ pub struct Params {
     pub rise_low: f32,
     pub rise_high: f32,
     pub settling_band: f32,
-    pub _pad0: u32,
+    /// Slots of each pair's delay ring (the batch's longest delay + 1; 0 without a delay).
+    pub ring_len: u32,
     pub _pad1: u32,
     pub _pad2: u32,
 }
@@ -80,6 +82,10 @@ pub const F_NOISE: u32 = 4;
 pub const F_ROTORS: u32 = 8;
 pub const F_MOTOR_LAG: u32 = 16;
 
+/// The envelope's "no sample yet" bounds: `high` starts at -ENVELOPE_UNSET, `low` at
+/// +ENVELOPE_UNSET (the host reads them as -inf and +inf, as the CPU's accumulator starts).
+pub const ENVELOPE_UNSET: f32 = f32::MAX;
+
 /// One row of the instance table: the flown plant, reference, initial state, disturbances
 /// and controller period of a scenario instance (see the shader's comments).
 #[repr(C)]
@@ -103,6 +109,9 @@ pub struct InstanceEntry {
     pub noise_eul: [f32; 4],
     pub noise_vel: [f32; 4],
     pub noise_rate: [f32; 4],
+    /// `Instance::loop_gain` of the loops x, y, z and phi, theta, psi.
+    pub loop_gain_a: [f32; 4],
+    pub loop_gain_b: [f32; 4],
     pub inv_mass: f32,
     pub gust_amplitude: f32,
     pub gust_start: f32,
@@ -125,6 +134,12 @@ pub struct InstanceEntry {
     pub flags: u32,
     pub key0: u32,
     pub key1: u32,
+    /// The delayed loop (0 = x .. 5 = psi) and its delay in controller updates (0: none).
+    pub delay_loop: u32,
+    pub delay_periods: u32,
+    /// The envelope's first sample and samples per window (src/sim/envelope.rs).
+    pub env_from: u32,
+    pub env_len: u32,
     pub _pad0: u32,
     pub _pad1: u32,
 }
@@ -224,6 +239,40 @@ impl ResponseState {
     }
 }
 
+/// The error envelope of one (genome, instance) pair (`EnvelopeAcc` of src/sim/envelope.rs,
+/// one lane), kept between dispatches and read back: per window, vec4s of the loops x, y, z
+/// (`_a`) and phi, theta, psi (`_b`), the fourth component unused.
+#[repr(C)]
+#[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
+pub struct EnvelopeState {
+    pub high_a: [[f32; 4]; ENVELOPE_WINDOWS],
+    pub high_b: [[f32; 4]; ENVELOPE_WINDOWS],
+    pub low_a: [[f32; 4]; ENVELOPE_WINDOWS],
+    pub low_b: [[f32; 4]; ENVELOPE_WINDOWS],
+}
+
+impl EnvelopeState {
+    /// The envelope in f64, the unreached windows' bounds as -inf / +inf.
+    pub fn envelope(&self) -> Envelope {
+        let six = |a: [f32; 4], b: [f32; 4], unset: f32, inf: f64| -> [f64; 6] {
+            [a[0], a[1], a[2], b[0], b[1], b[2]].map(|v| if v == unset { inf } else { v as f64 })
+        };
+        Envelope {
+            high: std::array::from_fn(|w| {
+                six(
+                    self.high_a[w],
+                    self.high_b[w],
+                    -ENVELOPE_UNSET,
+                    f64::NEG_INFINITY,
+                )
+            }),
+            low: std::array::from_fn(|w| {
+                six(self.low_a[w], self.low_b[w], ENVELOPE_UNSET, f64::INFINITY)
+            }),
+        }
+    }
+}
+
 /// What comes back to the host for one (genome, instance) pair: Kahan sums (sum and carry) of
 /// the costs, the oscillation sums, the samples taken, the divergence flag, the magic word
 /// and the dispatch count.
@@ -293,7 +342,7 @@ pub fn host_layout() -> Vec<StructLayout> {
             members!(Params; gravity, dt, half_dt, sixth_dt, inv_dt, mass, hover_thrust,
                 min_thrust, altitude_sign, max_position, max_velocity, max_tilt, max_rate,
                 feedforward, mixing, outer_thrust, derivative, n_genomes, n_instances,
-                samples_per_dispatch, one, rates, rise_low, rise_high, settling_band, _pad0,
+                samples_per_dispatch, one, rates, rise_low, rise_high, settling_band, ring_len,
                 _pad1, _pad2),
         ),
         (
@@ -301,11 +350,12 @@ pub fn host_layout() -> Vec<StructLayout> {
             size_of::<InstanceEntry>(),
             members!(InstanceEntry; gyro, inv_i, wind_force, wind_torque, init_pos, init_eul,
                 init_vel, init_rate, step_size, gust_dir, dryden_lag, dryden_drive, dryden_w1,
-                dryden_w2, noise_pos, noise_eul, noise_vel, noise_rate, inv_mass,
+                dryden_w2, noise_pos, noise_eul, noise_vel, noise_rate, loop_gain_a,
+                loop_gain_b, inv_mass,
                 gust_amplitude, gust_start, gust_length, ctrl_half_dt, ctrl_inv_dt, rotor_b,
                 rotor_bl, rotor_d, rotor_inv_b, rotor_inv_bl, rotor_inv_d, rotor_max_sq,
-                motor_decay, motor_mean, code, steps, stride, osc_from, flags, key0, key1, _pad0,
-                _pad1),
+                motor_decay, motor_mean, code, steps, stride, osc_from, flags, key0, key1,
+                delay_loop, delay_periods, env_from, env_len, _pad0, _pad1),
         ),
         (
             "State",
@@ -320,6 +370,11 @@ pub fn host_layout() -> Vec<StructLayout> {
             size_of::<ResponseState>(),
             members!(ResponseState; inv, prev, rise_low, rise_high, settle, out, peak, peak_t,
                 low, max_err, sq, sq_c, end, max_u_a, max_u_b, saturated, _pad0, _pad1, _pad2),
+        ),
+        (
+            "EnvelopeState",
+            size_of::<EnvelopeState>(),
+            members!(EnvelopeState; high_a, high_b, low_a, low_b),
         ),
         (
             "Output",
@@ -341,11 +396,18 @@ const _: () = {
     assert!(offset_of!(Params, samples_per_dispatch) == 76);
     assert!(offset_of!(Params, rates) == 84);
 
-    assert!(size_of::<InstanceEntry>() == 24 * 16);
+    assert!(offset_of!(Params, ring_len) == 100);
+
+    assert!(size_of::<InstanceEntry>() == 27 * 16);
     assert!(offset_of!(InstanceEntry, noise_rate) == 17 * 16);
-    assert!(offset_of!(InstanceEntry, inv_mass) == 18 * 16);
-    assert!(offset_of!(InstanceEntry, code) == 18 * 16 + 60);
-    assert!(offset_of!(InstanceEntry, key1) == 18 * 16 + 84);
+    assert!(offset_of!(InstanceEntry, loop_gain_b) == 19 * 16);
+    assert!(offset_of!(InstanceEntry, inv_mass) == 20 * 16);
+    assert!(offset_of!(InstanceEntry, code) == 20 * 16 + 60);
+    assert!(offset_of!(InstanceEntry, key1) == 20 * 16 + 84);
+    assert!(offset_of!(InstanceEntry, env_len) == 20 * 16 + 100);
+
+    assert!(size_of::<EnvelopeState>() == 16 * 16);
+    assert!(offset_of!(EnvelopeState, low_a) == 8 * 16);
 
     assert!(size_of::<State>() == 32 * 16 + 16);
     assert!(offset_of!(State, usqr_cb) == 21 * 16);

@@ -237,7 +237,8 @@ pub struct RunCosts {
     #[serde(skip_serializing_if = "Option::is_none")]
     pub response: Option<Response>,
     /// The error envelope ([`crate::sim::envelope`]) from the f64 reference and the f32
-    /// lanes; None from the GPU kernel.
+    /// lanes; from the GPU kernel for batches with loop gains or delays
+    /// ([`crate::instances::Instance::perturbs_loops`]), None for others.
     #[serde(skip)]
     pub envelope: Option<super::envelope::Envelope>,
 }

@@ -69,8 +69,14 @@ fn shared_constants() -> Vec<(&'static str, Value)> {
         ("TURBULENCE_BLOCK", u(TURBULENCE_BLOCK)),
         // src/sim/response.rs.
         ("RESPONSE_UNSET", f(quadtune::sim::response::UNSET)),
+        // src/sim/envelope.rs.
+        (
+            "ENVELOPE_WINDOWS",
+            u(quadtune::sim::ENVELOPE_WINDOWS as u32),
+        ),
         // src/gpu/layout.rs.
         ("OUT_MAGIC", u(gl::OUT_MAGIC)),
+        ("ENVELOPE_UNSET", Value::F32(gl::ENVELOPE_UNSET)),
         ("F_GUST", u(gl::F_GUST)),
         ("F_TURBULENCE", u(gl::F_TURBULENCE)),
         ("F_NOISE", u(gl::F_NOISE)),

@@ -16,6 +16,7 @@ use quadtune::instances::{Gust, Instance, Turbulence};
 use quadtune::model::scenario::ALL_SCENARIOS;
 use quadtune::num::philox::{normals4, philox4x32_10};
 use quadtune::sim::physics::{ControlUpdate, Physics};
+use quadtune::sim::RunCosts;
 use rand::{Rng, SeedableRng};
 use rand_chacha::ChaCha8Rng;
 
@@ -331,10 +332,16 @@ fn nominal_arithmetic_is_kept() {
         g.set_test_hooks(all_paths);
         // The lean program computes the same values in a different compiled order: under zoh
         // the same bits here, under every-stage within 5e-9 relative (f32 rounding; the
-        // parity tolerances against f64 are 1e-4 and looser).
+        // parity tolerances against f64 are 1e-4 and looser). Only the full program adds the
+        // envelope.
         for (i, (l, f)) in lean.iter().zip(&a).enumerate() {
+            assert!(l.envelope.is_none() && f.envelope.is_some(), "run {i}");
             if update == ControlUpdate::Zoh {
-                assert_eq!(l, f, "zoh, run {i}: the lean program changed the bits");
+                let f = RunCosts {
+                    envelope: None,
+                    ..*f
+                };
+                assert_eq!(*l, f, "zoh, run {i}: the lean program changed the bits");
             }
             let rel = |x: f64, y: f64| (x - y).abs() / y.abs().max(1e-30);
             assert_eq!(l.diverged, f.diverged, "{update:?}, run {i}");

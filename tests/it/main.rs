@@ -17,6 +17,7 @@ mod gpu_constants;
 mod gpu_guards;
 mod gpu_instances;
 mod gpu_layout;
+mod gpu_margins;
 mod gpu_parity;
 mod gpu_split;
 mod headless_messages;
