@@ -44,9 +44,29 @@ def test_margins_equal_the_cli(problem, cli_json):
         ({"rounds": 0}, r"rounds = 0 is outside the allowed range \[1, 12\]"),
         ({"candidates": 100}, r"candidates = 100 is outside the allowed range \[1, 64\]"),
         ({"decay": 1.5}, r"margins.decay = 1.5 is outside the allowed range \(0, 1\)"),
-        ({"backend": "gpu"}, r"backend = \"gpu\": expected one of cpu, reference"),
+        ({"backend": "tpu"}, r"backend = \"tpu\": expected one of cpu, reference, gpu"),
     ],
 )
 def test_margins_bad_options(problem, kwargs, match):
     with pytest.raises(ValueError, match=match):
         problem.margins(**kwargs)
+
+
+def test_margins_on_the_gpu_equal_the_cli(cli_json):
+    """backend="gpu" flies the candidates on the WGSL kernel: `check --margins --backend gpu`."""
+    import os
+
+    p = qt.Problem(DEFAULT_TOML, set=["sim.horizon=15"], backend="cpu")
+    try:
+        m = p.margins(backend="gpu")
+    except ValueError as e:
+        if os.environ.get("CI") == "true":
+            raise
+        pytest.skip(f"no GPU adapter: {e}")
+    v = cli_json(
+        "check", "--margins", "--json", "--backend", "gpu", "--config", str(DEFAULT_TOML),
+        "--horizon=15",
+    )
+    loops = v[1]["margins"]["loops"]
+    assert [l["gain_up"] for l in loops] == list(m.gain_up)
+    assert [l["delay_ms"] for l in loops] == list(m.delay_ms)

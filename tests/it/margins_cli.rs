@@ -91,3 +91,32 @@ fn check_margins_refuses_bad_options() {
     let (code, _, err) = run(&["check", "--min-gain-db", "6"]);
     assert_eq!(code, Some(2), "a bound needs --margins: {err}");
 }
+
+/// `--backend gpu` flies the candidates on the WGSL kernel: the same table as the lanes' to
+/// the search's resolution (0.5 dB, one 2 ms controller period).
+#[test]
+fn check_margins_on_the_gpu_backend() {
+    if crate::support::test_context("check_margins_on_the_gpu_backend").is_none() {
+        return;
+    }
+    let json = |backend: &'static str| {
+        let (code, out, err) = run(&with(&["--json", "--backend", backend]));
+        assert_eq!(code, Some(0), "{backend}: {out}\n{err}");
+        let v: serde_json::Value = serde_json::from_str(&out).unwrap();
+        v
+    };
+    let (gpu, cpu) = (json("gpu"), json("cpu"));
+    for c in 0..2 {
+        let (g, l) = (&gpu[c]["margins"]["loops"], &cpu[c]["margins"]["loops"]);
+        for i in 0..6 {
+            let d = |k: &str| (g[i][k].as_f64().unwrap() - l[i][k].as_f64().unwrap()).abs();
+            assert!(
+                d("gain_up_db") < 0.5 && d("gain_down_db") < 0.5,
+                "{}\n{}",
+                g[i],
+                l[i]
+            );
+            assert!(d("delay_ms") <= 2.0 + 1e-9, "{}\n{}", g[i], l[i]);
+        }
+    }
+}
