@@ -84,7 +84,8 @@ fn envelope_mismatches(what: &str, g: &Envelope, r: &Envelope) -> Vec<String> {
                 ("high", g.high[w][l], r.high[w][l]),
                 ("low", g.low[w][l], r.low[w][l]),
             ] {
-                if !((gv - rv).abs() <= tol) {
+                let d = (gv - rv).abs();
+                if d > tol || d.is_nan() {
                     bad.push(format!(
                         "{what}: loop {l} window {w} {name} gpu {gv} reference {rv} (tol {tol:.1e})"
                     ));
