@@ -282,10 +282,11 @@ class Problem:
         gains), as ``quadtune-gpu check --margins``: every loop's output multiplied or
         delayed in turn on the config's step case (its ``sim.dt`` and ``sim.horizon``),
         bisected over ``rounds`` batches of ``candidates`` values per margin. ``backend`` is
-        ``"cpu"`` (the f32 lanes) or ``"reference"`` (f64). A run settles when every loop's
-        error spread over the last quarter of its second half is at most ``floor`` times the
-        step size, or the four quarters' spreads fall by a fitted ratio of at most ``decay``
-        per quarter and the last is no larger than the two middle ones'.
+        ``"cpu"`` (the f32 lanes), ``"reference"`` (f64) or ``"gpu"`` (the WGSL kernel on the
+        config's ``[gpu] adapters``). A run settles when every loop's error spread over the
+        last quarter of its second half is at most ``floor`` times the step size, or the four
+        quarters' spreads fall by a fitted ratio of at most ``decay`` per quarter and the last
+        is no larger than the two middle ones'.
 
         Raises:
             ValueError: a bad gene vector, a ``gain_range`` that does not bracket 1, a
