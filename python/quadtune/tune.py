@@ -2,6 +2,7 @@
 
 from __future__ import annotations
 
+import json
 import os
 import sys
 from dataclasses import dataclass
@@ -24,6 +25,12 @@ class TuneResult:
         reason_text: the same in words.
         best: the best gene vector; best_score its score; best_opi its OPI (J1 + J2,
             as summary.json's best_opi).
+        best_gains_toml: the gains ``best-gains.toml`` holds: those of ``best``, or the
+            margin filter's choice.
+        margin_filter: summary.json's ``margin_filter`` (a dict: ``candidates``,
+            ``checked`` with each candidate's margins, ``met``, ``chosen``, ``closest``,
+            ``message``, ...) when ``[requirements] margins`` and ``tune.margin_filter``
+            ask for the filter; None otherwise.
     """
 
     dir: str
@@ -42,13 +49,14 @@ class TuneResult:
     evaluator: str
     best_gains_toml: str
     config_toml: str
+    margin_filter: Optional[dict] = None
 
     @property
     def best_gains_file(self) -> str:
         return os.path.join(self.dir, "best-gains.toml")
 
 
-_RESULT_FIELDS = tuple(TuneResult.__dataclass_fields__)
+_RESULT_FIELDS = tuple(f for f in TuneResult.__dataclass_fields__ if f != "margin_filter")
 
 
 def _progress_printer(stream):
@@ -120,6 +128,8 @@ def tune(
     d = _quadtune.tune(spec, wrapped, name, progress, None if quiet else _print_note)
     fields = {k: d[k] for k in _RESULT_FIELDS}
     fields["best"] = np.asarray(d["best"], dtype=np.float64)
+    mf = d["margin_filter_json"]
+    fields["margin_filter"] = None if mf is None else json.loads(mf)
     return TuneResult(**fields)
 
 

@@ -286,5 +286,15 @@ pub fn tune<'py>(
         "best_gains_toml",
         toml::to_string(&outcome.best_gains).map_err(value_error)?,
     )?;
+    // summary.json's margin_filter, as JSON text.
+    d.set_item(
+        "margin_filter_json",
+        outcome
+            .margin_filter
+            .as_ref()
+            .map(serde_json::to_string)
+            .transpose()
+            .map_err(value_error)?,
+    )?;
     Ok(d)
 }

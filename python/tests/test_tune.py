@@ -3,6 +3,7 @@ Python-callable seam; Ctrl-C; errors."""
 
 import json
 import os
+import re
 import signal
 import threading
 
@@ -198,3 +199,50 @@ def test_flags_equal_the_cli_flags(cli, tmp_path):
                 max_evaluations=20, loops=["z", "psi"], quiet=True, **ARGS)
     _same_run(tmp_path / "cli", tmp_path / "py")
     assert r.reason == "max-evaluations" and len(r.best) == 24
+
+
+MARGINS = ["sim.dt=0.002", "sim.horizon=15.0", "requirements.margins.gain_db=1",
+           "tune.margin_filter=2"]
+
+
+def test_margin_filter_is_the_clis(cli, tmp_path):
+    # The library's one rule: the same candidates checked, the same choice, the same files.
+    flags = ["--population", 6, "--generations", 1, "--seed", 4, "--time-budget", 0,
+             "--backend", "cpu"]
+    cli("tune", "--config", DEFAULT_TOML, *[a for s in MARGINS for a in ("--set", s)],
+        *flags, "--out", tmp_path / "cli")
+    r = qt.tune(DEFAULT_TOML, out=tmp_path / "py", set=MARGINS, quiet=True, population=6,
+                generations=1, seed=4, time_budget=0, backend="cpu")
+    m = r.margin_filter
+    assert m is not None and m["candidates"] == 2
+    assert m["met"] and m["chosen"] == 0 and m["closest"] is None
+    assert len(m["checked"]) == 1 and m["checked"][0]["meets"]
+    assert m["checked"][0]["genes"] == list(r.best)
+    assert m["message"].startswith("margin filter: the fitness-best")
+    loops = m["checked"][0]["margins"]["loops"]
+    assert [l["loop"] for l in loops] == ["x", "y", "z", "phi", "theta", "psi"]
+    with open(os.path.join(r.dir, "best-gains.toml")) as f:
+        assert f.read().startswith("# " + m["message"])
+    a, b = _summary(tmp_path / "cli"), _summary(r.dir)
+    for s in (a, b):
+        s.pop("evaluator")
+        s["margin_filter"].pop("wall_s")
+    assert a == b
+    with open(os.path.join(r.dir, "summary.json")) as f:
+        saved = json.load(f)["margin_filter"]
+    saved.pop("wall_s")
+    assert saved == {k: v for k, v in m.items() if k != "wall_s"}
+    # Without a margin bound there is no filter.
+    r = qt.tune(DEFAULT_TOML, out=tmp_path / "none", set=[SET], quiet=True, generations=0,
+                **{k: v for k, v in ARGS.items() if k != "checkpoint_every"})
+    assert r.margin_filter is None
+
+
+@pytest.mark.parametrize("sets,want", [
+    (["tune.margin_filter=65"], "tune.margin_filter = 65 is outside the allowed range [0, 64]"),
+    (["requirements.margins.gain_db=60"],
+     "requirements.margins.gain_db = 60 is outside the range tune's margin filter searches"),
+])
+def test_margin_filter_settings_are_checked(tmp_path, sets, want):
+    with pytest.raises(ValueError, match=re.escape(want)):
+        qt.tune(DEFAULT_TOML, out=tmp_path / "bad", set=[SET, *sets], quiet=True, **ARGS)

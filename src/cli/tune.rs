@@ -414,14 +414,29 @@ pub fn run(args: TuneArgs) -> anyhow::Result<()> {
         s.elapsed_s,
         wall.elapsed().as_secs_f64()
     );
+    if let Some(f) = &out.margin_filter {
+        eprintln!(
+            "{} ({} of {} candidates checked, {} runs, {:.1} s)",
+            f.message,
+            f.checked.len(),
+            f.candidates,
+            f.simulations,
+            f.wall_s
+        );
+    }
     if t.objective == quadtune::config::tune_section::Objective::Requirements {
+        // The candidate best-gains.toml holds.
+        let kept = out
+            .margin_filter
+            .as_ref()
+            .map_or(s.best_fitness, |f| f.chosen().fitness);
         let verdict = quadtune::tuning::judge(&cfg, &out.best_gains);
-        if s.best_fitness.feasible() && verdict.feasible {
+        if kept.feasible() && verdict.feasible {
             eprintln!("the best meets every requirement of [requirements]");
         } else {
             eprintln!(
                 "no candidate meets [requirements]: the closest (violation {:.4}) misses {}",
-                s.best_fitness.infeasibility.max(verdict.violation),
+                kept.infeasibility.max(verdict.violation),
                 verdict.unmet().join(", ")
             );
         }

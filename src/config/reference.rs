@@ -11,7 +11,7 @@
 use super::requirements::{Scope, Soft};
 use super::tune_section::{
     CmaesCovariance, CmaesStepSize, CrossoverKind, MutationKind, Objective, OptimizerKind,
-    TargetController,
+    TargetController, MAX_MARGIN_FILTER,
 };
 use super::Config;
 use crate::choice::Choice;
@@ -395,6 +395,7 @@ pub const SECTIONS: &[Section] = &[
             key("require_hurwitz", Allowed::Bool, "Give individuals whose tuned loops fail Theorem 1 (Routh-Hurwitz) the divergence penalty without simulating them."),
             key("checkpoint_every", int(0.0), "Write a checkpoint every this many generations (0: only at the end)."),
             key("population_file_every", int(0.0), "Also write population.csv every this many generations (0: only at the end and on Ctrl-C)."),
+            key("margin_filter", Allowed::Integer(iv(Closed(0.0), Closed(MAX_MARGIN_FILTER as f64), "")), "With [requirements] margins set: after the run, the margins by simulation of the best this many distinct candidates, in fitness order; best-gains.toml is the first that meets the bounds, else the fitness-best (summary.json names the closest); 0: no filter."),
             key("backend", Allowed::OneOf(names::<Backend>), "Evaluator: auto (a hardware GPU, else the CPU lanes), gpu, cpu (f32 SIMD lanes) or reference (f64)."),
             key("cpu_threads", Allowed::Integer(iv(Closed(0.0), Closed(MAX_CPU_THREADS as f64), "")), "CPU evaluator threads (0: every core)."),
         ],
@@ -418,8 +419,8 @@ pub const SECTIONS: &[Section] = &[
             absent("<stepped>.rms_error", num(iv(Open(0.0), Unbounded, "m or rad")), "not required", "Largest RMS error over the run."),
             absent("<stepped>.max_control", num(iv(Open(0.0), Unbounded, "")), "not required", "Largest |U| of the axis' loop (U_x, U_y in m/s^2, f_t in N, tau_z in N m)."),
             absent("rotors.saturated_fraction", num(iv(Open(0.0), Closed(1.0), "")), "not required", "Largest fraction of the samples with some rotor commanded outside [0, max_speed^2] (needs rotors.enabled to be measured)."),
-            absent("margins.gain_db", num(iv(Open(0.0), Unbounded, "dB")), "not required", "Least gain margin `check --margins` accepts."),
-            absent("margins.delay_ms", num(iv(Open(0.0), Unbounded, "ms")), "not required", "Least delay margin `check --margins` accepts."),
+            absent("margins.gain_db", num(iv(Open(0.0), Unbounded, "dB")), "not required", "Least gain margin, both ways, that `check --margins` and tune's margin filter (tune.margin_filter) accept."),
+            absent("margins.delay_ms", num(iv(Open(0.0), Unbounded, "ms")), "not required", "Least delay margin that `check --margins` and tune's margin filter accept (the filter needs reading.control_update = \"zoh\")."),
         ],
     },
     Section {

@@ -254,6 +254,10 @@ pub struct TuneConfig {
     /// Also write `population.csv` every this many generations (0: only at the end and on
     /// Ctrl-C).
     pub population_file_every: u64,
+    /// With `[requirements] margins` set: after the run, the best this many distinct
+    /// candidates, in fitness order, have their margins found by simulation, and
+    /// `best-gains.toml` is the first that meets the bounds (0: no filter).
+    pub margin_filter: usize,
     /// Evaluator: auto | gpu | cpu.
     pub backend: Backend,
     /// CPU evaluator threads (0: every core).
@@ -304,6 +308,7 @@ impl Default for TuneConfig {
             require_hurwitz: false,
             checkpoint_every: 5,
             population_file_every: 0,
+            margin_filter: DEFAULT_MARGIN_FILTER,
             backend: Backend::Auto,
             cpu_threads: 0,
         }
@@ -371,6 +376,11 @@ pub fn default_bounds(controller: TargetController, loop_name: &str, param: &str
     }
 }
 
+/// Candidates the margin filter checks by default, and the most it may check: each costs
+/// about a hundred to three hundred runs (docs/guide.md, "Stability margins by simulation").
+pub const DEFAULT_MARGIN_FILTER: usize = 8;
+pub const MAX_MARGIN_FILTER: usize = 64;
+
 fn range_err(field: &str, value: impl std::fmt::Display, range: &str) -> FieldError {
     FieldError(format!(
         "tune.{field} = {value} is outside the allowed range {range}"
@@ -409,6 +419,13 @@ impl TuneConfig {
         }
         if self.population < 2 {
             return Err(range_err("population", self.population, "[2, inf)"));
+        }
+        if self.margin_filter > MAX_MARGIN_FILTER {
+            return Err(range_err(
+                "margin_filter",
+                self.margin_filter,
+                &format!("[0, {MAX_MARGIN_FILTER}] (0: no filter)"),
+            ));
         }
         if self.cpu_threads > MAX_CPU_THREADS {
             return Err(range_err(

@@ -4,20 +4,24 @@
 //! Run directory layout:
 //! - `config.toml`: the resolved configuration (`--resume` starts from it);
 //! - `best-gains.toml`: the best controller so far (`quadtune-gpu simulate --gains FILE`);
+//!   at the end, the margin filter's choice when it runs;
 //! - `history.csv`: generation, best, mean, std, diverged, evals_per_s, elapsed_s,
 //!   evaluations (simulations so far);
 //! - `population.csv`: the final population, best first (at the end, on Ctrl-C, and every
-//!   `tune.population_file_every` generations if that is set);
+//!   `tune.population_file_every` generations if that is set), with each individual's
+//!   `[requirements]` violation under `tune.objective = "requirements"`;
 //! - `genes.csv`: the tuned genes and their bounds;
 //! - `checkpoint.bin`: the whole run state (optimiser, generator, history) as postcard
 //!   binary behind a magic header, every `tune.checkpoint_every` generations and at the end;
 //! - `summary.json`: why the run stopped, the best OPI, evaluations, wall time split into
-//!   evaluation and host seconds, and the optimiser's own summary.
+//!   evaluation and host seconds, the optimiser's own summary, and the margin filter's
+//!   outcome ([`filter`]) when `[requirements] margins` asks for one.
 //!
 //! The problem and the optimisers built from `[tune]` are in [`problem`], the run directory's
 //! files, checkpoints and resume check in [`rundir`], a run's settings as a command gives
 //! them in [`spec`]; this module runs them.
 
+pub mod filter;
 pub mod problem;
 pub mod rundir;
 pub mod spec;
@@ -38,8 +42,12 @@ use std::sync::Arc;
 pub struct Outcome {
     pub reason: TerminationReason,
     pub state: State,
+    /// The gains `best-gains.toml` holds: the fitness-best, or the margin filter's choice.
     pub best_gains: Gains,
     pub evaluator: String,
+    /// The margin filter's outcome, when `[requirements] margins` and `tune.margin_filter`
+    /// ask for one ([`filter`]).
+    pub margin_filter: Option<filter::MarginFilter>,
 }
 
 /// Tunes: a fresh run (`resume = None`) or the continuation of a checkpointed one, writing the
@@ -256,20 +264,31 @@ pub fn run_problem<'a, P: Problem>(
         map.len()
     );
     let opt = optimizer(cfg, &map);
+    let mut files = RunFiles::new(dir, cfg, &map, evaluator.clone());
+    let slot = rundir::FilterSlot::default();
+    if let Some(f) = filter::settings(cfg)? {
+        files = files.with_margin_filter(f, slot.clone());
+    }
     let mut ex = match resume {
         Some(s) => Executor::resume(problem, opt, s),
         None => Executor::new(problem, opt, cfg.tune.seed),
     }
     .termination(termination(cfg, stop))
-    .add_observer(RunFiles::new(dir, cfg, &map, evaluator.clone()));
+    .add_observer(files);
     for o in observers {
         ex = ex.add_observer(o);
     }
     let (state, reason) = ex.run()?;
+    let margin_filter = slot.lock().unwrap_or_else(|p| p.into_inner()).take();
+    let best_gains = match &margin_filter {
+        Some(f) => map.gains(&f.chosen().genes),
+        None => map.gains(&state.best),
+    };
     Ok(Outcome {
         reason,
-        best_gains: map.gains(&state.best),
+        best_gains,
         state,
         evaluator,
+        margin_filter,
     })
 }

@@ -8,6 +8,7 @@ use crate::optim::{AnyOptimizer, AnyState, Event, Fitness, Observer, Optimizer, 
 use anyhow::Context;
 use std::io::Write;
 use std::path::{Path, PathBuf};
+use std::sync::{Arc, Mutex};
 
 /// Names of the run directory's files.
 pub mod files {
@@ -102,22 +103,62 @@ pub fn history_csv(state: &State, constrained: bool) -> String {
     s
 }
 
-/// The population as CSV, best first: rank, opi, diverged, then one column per gene.
-pub fn population_csv(state: &State, names: &[String]) -> String {
+/// The population as CSV, best first: rank, opi (the score), diverged, then one column per
+/// gene; `constrained` (the requirements objective) adds each individual's violation of
+/// `[requirements]` after diverged (0: it meets them), by which the rows are ordered first.
+pub fn population_csv(state: &State, names: &[String], constrained: bool) -> String {
     let (population, fitness) = (state.population(), state.fitness());
     let mut idx: Vec<usize> = (0..population.len()).collect();
     idx.sort_by(|&a, &b| fitness[a].total_cmp(&fitness[b]));
-    let mut s = format!("rank,opi,diverged,{}\n", names.join(","));
+    let mut s = format!(
+        "rank,opi,diverged,{}{}\n",
+        if constrained { "violation," } else { "" },
+        names.join(",")
+    );
     for (r, &i) in idx.iter().enumerate() {
         let genes: Vec<String> = population[i].iter().map(|g| format!("{g:?}")).collect();
-        s += &format!(
-            "{},{:?},{},{}\n",
-            r,
-            fitness[i].value,
-            fitness[i].diverged,
-            genes.join(",")
-        );
+        s += &format!("{},{:?},{},", r, fitness[i].value, fitness[i].diverged);
+        if constrained {
+            s += &format!("{:?},", fitness[i].infeasibility);
+        }
+        s += &genes.join(",");
+        s.push('\n');
     }
+    s
+}
+
+/// The gains the margin filter chose as TOML (the fitness-best when it chose none), with a
+/// comment saying where they come from and what the filter found.
+pub fn filtered_gains_toml(
+    cfg: &Config,
+    map: &GenomeMap,
+    state: &State,
+    filter: &super::filter::MarginFilter,
+) -> String {
+    let c = filter.chosen();
+    if c.rank == 0 && c.genes == state.best {
+        return format!("# {}\n{}", filter.message, best_gains_toml(cfg, map, state));
+    }
+    let scen = [scored_on(cfg)];
+    let mut s =
+        format!(
+        "# Gains of a quadtune-gpu tuning run (seed {}) chosen by its margin filter: candidate \
+         {} of the final population in fitness order, score {:?}{}.\n# {}\n\
+         # {} with dt = {} s and T = {}.\n\
+         # Score them on the paper's 50 s step case: quadtune-gpu simulate --gains FILE\n",
+        cfg.tune.seed,
+        c.rank,
+        c.score,
+        if c.fitness.diverged { " (diverged)" } else { "" },
+        filter.message,
+        scen.join(", "),
+        cfg.sim.dt,
+        match cfg.sim.horizon {
+            Some(h) => format!("{h} s"),
+            None => "the paper's horizon".into(),
+        },
+    );
+    s += &toml::to_string(&map.gains(&c.genes)).expect("gains serialise");
     s
 }
 
@@ -181,6 +222,7 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
     a.tune.target_opi = b.target_opi;
     a.tune.checkpoint_every = b.checkpoint_every;
     a.tune.population_file_every = b.population_file_every;
+    a.tune.margin_filter = b.margin_filter;
     a.tune.backend = b.backend;
     a.tune.cpu_threads = b.cpu_threads;
     a.gpu.adapters = new.gpu.adapters.clone();
@@ -192,7 +234,7 @@ pub fn check_resume_compatible(saved: &Config, new: &Config) -> anyhow::Result<(
         anyhow::bail!(
             "cannot resume with a different configuration ({}); a resumed run may change only \
              tune.generations, max_evaluations, time_budget_s, stall_generations, target_opi, checkpoint_every, \
-             population_file_every, backend, cpu_threads and gpu.adapters",
+             population_file_every, margin_filter, backend, cpu_threads and gpu.adapters",
             diff.join(", ")
         );
     }
@@ -235,7 +277,12 @@ pub struct RunFiles {
     optimizer: AnyOptimizer,
     written_best: Option<Fitness>,
     started: std::time::Instant,
+    filter: Option<super::filter::Settings>,
+    filtered: FilterSlot,
 }
+
+/// Where [`RunFiles`] leaves the margin filter's outcome for the caller.
+pub type FilterSlot = Arc<Mutex<Option<super::filter::MarginFilter>>>;
 
 impl RunFiles {
     pub fn new(dir: &Path, cfg: &Config, map: &GenomeMap, evaluator: String) -> Self {
@@ -247,7 +294,17 @@ impl RunFiles {
             optimizer: optimizer(cfg, map),
             written_best: None,
             started: std::time::Instant::now(),
+            filter: None,
+            filtered: FilterSlot::default(),
         }
+    }
+
+    /// Runs the margin filter when the run ends (before `best-gains.toml` and `summary.json`
+    /// are written), leaving its outcome in `slot`.
+    pub fn with_margin_filter(mut self, filter: super::filter::Settings, slot: FilterSlot) -> Self {
+        self.filter = Some(filter);
+        self.filtered = slot;
+        self
     }
 
     fn path(&self, name: &str) -> PathBuf {
@@ -261,7 +318,7 @@ impl RunFiles {
     fn population_file(&self, state: &State) -> anyhow::Result<()> {
         write_atomic(
             &self.path(files::POPULATION),
-            &population_csv(state, &self.map.names()),
+            &population_csv(state, &self.map.names(), self.constrained()),
         )
     }
 
@@ -359,9 +416,13 @@ impl RunFiles {
     /// Whether the best meets the specification, its violation, the last generation's
     /// feasible fraction, and the best's table of requirements as the f64 reference judges
     /// it (with the unmet ones named).
-    fn requirements_summary(&self, state: &State) -> anyhow::Result<serde_json::Value> {
-        let best = &state.best_fitness;
-        let verdict = crate::tuning::judge(&self.cfg, &self.map.gains(&state.best));
+    fn requirements_summary(
+        &self,
+        state: &State,
+        best: (&[f64], &Fitness),
+    ) -> anyhow::Result<serde_json::Value> {
+        let (genes, best) = best;
+        let verdict = crate::tuning::judge(&self.cfg, &self.map.gains(genes));
         Ok(serde_json::json!({
             "feasible": best.feasible(),
             "best_violation": best.infeasibility,
@@ -418,8 +479,18 @@ impl Observer<AnyState> for RunFiles {
                     &self.path(files::HISTORY),
                     &history_csv(state, self.constrained()),
                 )?;
+                let filtered = match &self.filter {
+                    Some(f) => Some(super::filter::run(f, &self.cfg, &self.map, state)?),
+                    None => None,
+                };
                 self.written_best = None;
-                self.best(state)?;
+                match &filtered {
+                    Some(f) if !state.best.is_empty() => write_atomic(
+                        &self.path(files::BEST_GAINS),
+                        &filtered_gains_toml(&self.cfg, &self.map, state, f),
+                    )?,
+                    _ => self.best(state)?,
+                }
                 self.checkpoint(state)?;
                 self.population_file(state)?;
                 if let AnyState::Nsga2(st) = &state.opt {
@@ -455,13 +526,26 @@ impl Observer<AnyState> for RunFiles {
                     "seed": self.cfg.tune.seed,
                 });
                 let mut summary = summary;
+                // The candidate best-gains.toml holds.
+                let kept = filtered
+                    .as_ref()
+                    .map(|f| f.chosen())
+                    .map_or((state.best.as_slice(), &state.best_fitness), |c| {
+                        (c.genes.as_slice(), &c.fitness)
+                    });
                 if self.constrained() {
-                    summary["requirements"] = self.requirements_summary(state)?;
+                    summary["requirements"] = self.requirements_summary(state, kept)?;
+                }
+                if let Some(f) = &filtered {
+                    summary["margin_filter"] = serde_json::to_value(f)?;
                 }
                 write_atomic(
                     &self.path(files::SUMMARY),
                     &serde_json::to_string_pretty(&summary)?,
                 )?;
+                if filtered.is_some() {
+                    *self.filtered.lock().unwrap_or_else(|p| p.into_inner()) = filtered;
+                }
             }
         }
         Ok(())

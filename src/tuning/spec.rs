@@ -200,6 +200,7 @@ impl RunSpec {
             cfg.gpu.adapters = a.clone();
         }
         cfg.validate()?;
+        super::filter::settings(&cfg)?;
         Ok(cfg)
     }
 }

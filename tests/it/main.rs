@@ -26,6 +26,7 @@ mod integrator;
 mod lanes_parity;
 mod linear_margins;
 mod loop_break;
+mod margin_filter;
 mod margins;
 mod margins_cli;
 mod model;
