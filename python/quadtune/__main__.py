@@ -209,6 +209,13 @@ def _tune(a: argparse.Namespace, p: argparse.ArgumentParser) -> int:
         f"{r.evaluations} simulations, {r.elapsed_s:.1f} s",
         file=sys.stderr,
     )
+    if r.margin_filter is not None:
+        m = r.margin_filter
+        print(
+            f"{m['message']} ({len(m['checked'])} of {m['candidates']} candidates checked, "
+            f"{m['simulations']} runs, {m['wall_s']:.1f} s)",
+            file=sys.stderr,
+        )
     print(r.dir)
     return 130 if r.interrupted else 0
 

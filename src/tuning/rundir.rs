@@ -140,23 +140,28 @@ pub fn filtered_gains_toml(
         return format!("# {}\n{}", filter.message, best_gains_toml(cfg, map, state));
     }
     let scen = [scored_on(cfg)];
-    let mut s =
-        format!(
-        "# Gains of a quadtune-gpu tuning run (seed {}) chosen by its margin filter: candidate \
-         {} of the final population in fitness order, score {:?}{}.\n# {}\n\
-         # {} with dt = {} s and T = {}.\n\
-         # Score them on the paper's 50 s step case: quadtune-gpu simulate --gains FILE\n",
+    let horizon = match cfg.sim.horizon {
+        Some(h) => format!("{h} s"),
+        None => "the paper's horizon".into(),
+    };
+    let mut s = format!(
+        "# Gains of a quadtune-gpu tuning run (seed {}) chosen by its margin filter: \
+         candidate {} of the run's best in fitness order (0: the fitness-best), score {:?}{}.\n",
         cfg.tune.seed,
         c.rank,
         c.score,
-        if c.fitness.diverged { " (diverged)" } else { "" },
-        filter.message,
+        if c.fitness.diverged {
+            " (diverged)"
+        } else {
+            ""
+        },
+    );
+    s += &format!("# {}\n", filter.message);
+    s += &format!(
+        "# {} with dt = {} s and T = {horizon}.\n\
+         # Score them on the paper's 50 s step case: quadtune-gpu simulate --gains FILE\n",
         scen.join(", "),
         cfg.sim.dt,
-        match cfg.sim.horizon {
-            Some(h) => format!("{h} s"),
-            None => "the paper's horizon".into(),
-        },
     );
     s += &toml::to_string(&map.gains(&c.genes)).expect("gains serialise");
     s

@@ -280,6 +280,18 @@ fn bounds_nobody_meets_keep_the_fitness_best_and_name_the_closest() {
         load_gains(&d.join(files::BEST_GAINS)).unwrap(),
         map.gains(&out.state.best)
     );
+    // Had a later candidate met the bounds, best-gains.toml would hold it, saying so.
+    let mut later = f.clone();
+    later.chosen = 1;
+    later.met = true;
+    let text = tuning::rundir::filtered_gains_toml(&c, &map, &out.state, &later);
+    assert!(
+        text.starts_with("# Gains of a quadtune-gpu tuning run (seed 1) chosen by its margin filter: candidate 1"),
+        "{text}"
+    );
+    let p = d.join("later.toml");
+    std::fs::write(&p, &text).unwrap();
+    assert_eq!(load_gains(&p).unwrap(), map.gains(&f.checked[1].genes));
     let j = summary(&d);
     assert_eq!(j["margin_filter"]["met"], false);
     assert_eq!(j["margin_filter"]["closest"], closest);
