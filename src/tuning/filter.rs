@@ -306,7 +306,8 @@ pub fn choose(
 }
 
 /// The evaluator the filter flies on: the f64 reference for `tune.backend = "reference"`,
-/// else the f32 lanes (the GPU kernel gives no error envelope).
+/// else the f32 lanes, on every other backend too: a few hundred runs, which do not pay for
+/// opening a GPU device of their own.
 pub fn evaluator(cfg: &Config) -> anyhow::Result<Box<dyn Evaluator + Send>> {
     let backend = match cfg.tune.backend {
         Backend::Reference => Backend::Reference,
