@@ -132,7 +132,8 @@ impl Problem {
         };
         let (ev, reason) = evaluator_for(backend, &cfg)?;
         let evaluator = ev.name();
-        let problem = QuadProblem::new(&cfg, ev);
+        // Evaluation carries the characteristics under every objective.
+        let problem = QuadProblem::new(&cfg, ev).with_response();
         let map = problem.map().clone();
         Ok(Problem {
             bounds: map.bounds(),

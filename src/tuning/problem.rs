@@ -171,9 +171,14 @@ impl QuadProblem {
         };
         let requirements =
             (cfg.tune.objective == Objective::Requirements).then_some((cfg.requirements, horizons));
+        // Only the requirements objective reads the step-response characteristics; the
+        // others run without their accumulators (on lavapipe under zoh they cost a third of
+        // the throughput: docs/performance.md).
+        let mut physics = cfg.physics();
+        physics.response_off = requirements.is_none();
         QuadProblem {
             evaluator,
-            physics: cfg.physics(),
+            physics,
             runs,
             set_len,
             probes,
@@ -184,6 +189,18 @@ impl QuadProblem {
             reject: crate::sim::cost::divergence_penalty(cfg.divergence.penalty, 0.0),
             requirements,
         }
+    }
+
+    /// Measure the step-response characteristics whatever the objective (for callers that
+    /// report them, as Python's `Problem.evaluate` does).
+    pub fn with_response(mut self) -> Self {
+        self.physics.response_off = false;
+        self
+    }
+
+    /// Whether the evaluations measure the step-response characteristics.
+    pub fn measures_response(&self) -> bool {
+        !self.physics.response_off
     }
 
     /// The specification a requirements objective scores against (None under the others).
@@ -635,6 +652,34 @@ mod tests {
                 && e.contains("test evaluator without a response"),
             "{e}"
         );
+    }
+
+    #[test]
+    fn only_the_requirements_objective_measures_the_response() {
+        for objective in ["paper", "flyable"] {
+            let cfg = Config::default()
+                .with_overrides(&[
+                    "sim.horizon=1.0".into(),
+                    format!("tune.objective=\"{objective}\""),
+                ])
+                .unwrap();
+            let ev = || Box::new(ReferenceEvaluator::new(1).unwrap());
+            let mut lean = QuadProblem::new(&cfg, ev());
+            let mut full = QuadProblem::new(&cfg, ev()).with_response();
+            assert!(!lean.measures_response() && full.measures_response());
+            let x0 = lean.map().genes_of(&cfg.gains);
+            let x1: Vec<f64> = x0.iter().map(|v| v * 0.8).collect();
+            let a = lean.evaluate_detailed(&[x0.clone(), x1.clone()]).unwrap();
+            let b = full.evaluate_detailed(&[x0, x1]).unwrap();
+            assert_eq!(a.fitness, b.fitness, "{objective}");
+            assert!(a.costs.iter().all(|c| c.response.is_none()), "{objective}");
+            assert!(b.costs.iter().all(|c| c.response.is_some()), "{objective}");
+        }
+        let p = QuadProblem::new(
+            &spec_config(),
+            Box::new(ReferenceEvaluator::new(1).unwrap()),
+        );
+        assert!(p.measures_response());
     }
 
     fn problem(aggregate: &str) -> (QuadProblem, Vec<Vec<f64>>) {
