@@ -489,6 +489,19 @@ fn tuned_sets(table4: &Gains) -> [(&'static str, Gains); 3] {
     ]
 }
 
+/// The tuner's LPID gains (`quadtune-gpu --controller lpid --seed N`, seeds 1 and 2): outer
+/// loops with little gain margin, attitude loops with little phase margin.
+fn tuner_sets() -> [(&'static str, Gains); 2] {
+    let tuned = |seed: u32| {
+        let path = format!(
+            "{}/docs/linear/lpid-tuned-seed{seed}.toml",
+            env!("CARGO_MANIFEST_DIR")
+        );
+        quadtune::config::load_gains(std::path::Path::new(&path)).unwrap()
+    };
+    [("tuned seed 1", tuned(1)), ("tuned seed 2", tuned(2))]
+}
+
 #[test]
 fn simulated_and_linearised_gain_margins_agree_within_half_a_db() {
     let cfg = config("configs/paper-lpid.toml");
@@ -544,13 +557,13 @@ fn simulated_and_linearised_lower_gain_margins_agree_within_half_a_db() {
 /// The two methods on the same loops: the search by simulation (`analysis::margins` with the
 /// default criterion, on the f64 reference: 1 mm / 1 mrad steps from hover at psi = 1 rad
 /// with the thrust feedforward, rotor limits off, 20 s) against the linearisation, on Table 4
-/// and the two other LPID sets. Every loop's upper gain margin within 0.5 dB; the inner
+/// the two other LPID sets and the tuner's two. Every loop's upper gain margin within 0.5 dB; the inner
 /// loops' (z, phi, theta, psi) lower ones within 0.7 dB where their phase crossover is
 /// faster than 1 rad/s, and never beyond the linearised one by more than 0.1 dB; the inner
 /// loops' delay margins within one controller period and 5 % of PM / omega_c (the search
-/// counts whole periods). Not compared: the x and y loops' lower margins (their phase
-/// crossovers near 1e-3 rad/s are beyond a 20 s run) and delay margins (beyond the 500 ms
-/// searched; checked to reach it).
+/// counts whole periods), and so are the x and y loops' where the linearised one is inside
+/// the 500 ms searched (the others are checked to reach its end). Not compared: the x and y
+/// loops' lower margins (their phase crossovers near 1e-3 rad/s are beyond a 20 s run).
 #[test]
 fn margin_search_agrees_with_the_linearisation() {
     use quadtune::analysis::margins::{simulated_margins, MarginOptions, SettleCriterion};
@@ -574,7 +587,7 @@ fn margin_search_agrees_with_the_linearisation() {
     };
     let mut reference = quadtune::evaluator::ReferenceEvaluator::new(0).unwrap();
     let mut failures = Vec::new();
-    for (name, g) in tuned_sets(&cfg.gains) {
+    for (name, g) in tuned_sets(&cfg.gains).into_iter().chain(tuner_sets()) {
         let lin = classical_margins(&ph, &g).unwrap();
         let sim = simulated_margins(&ph, &g, &mut reference, &options).unwrap();
         assert!(
@@ -605,13 +618,16 @@ fn margin_search_agrees_with_the_linearisation() {
             }
             let delay = 1e3 * m.delay_margin_s.unwrap();
             line += &format!(", {delay:.1}/{:.1} ms", sm.delay_ms);
-            if l >= 2 && (delay - sm.delay_ms).abs() > period_ms + 0.05 * delay {
+            // The outer loops' delay margins are compared where they are inside the 500 ms
+            // searched, and must reach its end where they are beyond it.
+            let inside = l >= 2 || delay < 500.0;
+            if inside && (delay - sm.delay_ms).abs() > period_ms + 0.05 * delay {
                 failures.push(format!(
                     "{name} {}: delay {delay} / {} ms",
                     lm.name, sm.delay_ms
                 ));
             }
-            if l < 2 && !(delay > 500.0 && sm.delay_at_limit) {
+            if !inside && !(delay > 500.0 && sm.delay_at_limit) {
                 failures.push(format!(
                     "{name} {}: delay {delay} / {} ms, not at the 500 ms end",
                     lm.name, sm.delay_ms
