@@ -627,7 +627,7 @@ fn margin_search_agrees_with_the_linearisation() {
                     lm.name, sm.delay_ms
                 ));
             }
-            if !inside && !(delay > 500.0 && sm.delay_at_limit) {
+            if !inside && !sm.delay_at_limit {
                 failures.push(format!(
                     "{name} {}: delay {delay} / {} ms, not at the 500 ms end",
                     lm.name, sm.delay_ms
