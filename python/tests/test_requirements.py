@@ -94,5 +94,7 @@ def test_simulate_returns_the_characteristics():
     assert c["overshoot_pct"].shape == (6,)
     assert np.isfinite(c["max_error"][0]) and np.isnan(c["max_error"][3])
     assert c["max_error"][0] == t.summary["axes"]["x"]["max_error"]
-    assert c["settling_s"][0] == t.summary["axes"]["x"]["settling_s"] > 0.0
+    # z settles within the 2 s; x does not (null in the summary, NaN in the array).
+    assert c["settling_s"][2] == t.summary["axes"]["z"]["settling_s"] > 0.0
+    assert t.summary["axes"]["x"]["settling_s"] is None and np.isnan(c["settling_s"][0])
     np.testing.assert_array_equal(c["settle_s"], c["settling_s"])
