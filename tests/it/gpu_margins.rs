@@ -8,7 +8,7 @@
 #![allow(clippy::needless_range_loop)]
 
 use crate::parity::*;
-use crate::support::test_context;
+use crate::support::{split_runs, test_context};
 use quadtune::analysis::margins::{margin_text, simulated_margins, MarginOptions};
 use quadtune::evaluator::{Evaluator, Genome, GpuEvaluator, GpuOptions, LanesEvaluator};
 use quadtune::instances::{ControlDelay, ControlLoop, Instance};
@@ -200,17 +200,9 @@ fn gains_delays_and_envelope_survive_the_split() {
         periods: quadtune::instances::MAX_CONTROL_DELAY,
     });
     assert!(set.iter().any(|i| i.control_period.is_some()));
-    let mut runs: Vec<Vec<RunCosts>> = Vec::new();
-    for spd in [3001, 800, 100] {
-        let options = GpuOptions {
-            samples_per_dispatch: spd,
-            ..Default::default()
-        };
-        let mut g = GpuEvaluator::new(ctx.clone(), options).expect("GPU evaluator");
-        let r = g.evaluate(&ph, &genomes, &set).unwrap();
-        assert_eq!(g.stats().dispatches_per_chunk, 3001u32.div_ceil(spd));
+    let runs = split_runs(&ctx, &ph, &genomes, &set, 3001, &[3001, 800, 100]);
+    for (r, spd) in runs.iter().zip([3001, 800, 100]) {
         assert!(r.iter().all(|c| c.envelope.is_some()), "{spd}: no envelope");
-        runs.push(r);
     }
     for r in &runs[1..] {
         assert_eq!(r, &runs[0], "the split changes a result");

@@ -6,7 +6,7 @@
 //! verdict of a specification on every path.
 
 use crate::parity::*;
-use crate::support::test_context;
+use crate::support::{split_runs, test_context};
 use quadtune::analysis::analyse;
 use quadtune::config::requirements::{AxisBounds, Measured, Requirements, RotorBounds, Verdict};
 use quadtune::evaluator::{Evaluator, GpuEvaluator, GpuOptions, LanesEvaluator};
@@ -502,21 +502,7 @@ fn gpu_response_survives_the_split() {
         ph.rotors.enabled = true;
         ph.rotors.max_speed = 200.0;
         ph.rotors.time_constant = lag;
-        let mut runs = Vec::new();
-        for spd in [3001, 800, 100] {
-            let options = GpuOptions {
-                samples_per_dispatch: spd,
-                ..Default::default()
-            };
-            let mut g = GpuEvaluator::new(ctx.clone(), options).expect("GPU evaluator");
-            let r = g.evaluate(&ph, &genomes, &set).unwrap();
-            assert_eq!(
-                g.stats().dispatches_per_chunk,
-                3001u32.div_ceil(spd),
-                "{spd} samples per dispatch"
-            );
-            runs.push(r);
-        }
+        let runs = split_runs(&ctx, &ph, &genomes, &set, 3001, &[3001, 800, 100]);
         let what = format!("{update:?}, lag {lag}");
         for r in &runs[1..] {
             for (a, b) in r.iter().zip(&runs[0]) {
