@@ -125,9 +125,9 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     var diverged = st.diverged;
     if (RESPONSE) {
         if (fresh) {
-            rs = response_start();
+            response_load(response_start());
         } else {
-            rs = responses[i];
+            response_load(responses[i]);
         }
     }
     if (ENVELOPE) {
@@ -275,7 +275,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                     saturated = rotors_outside(squared_speeds(u_a.z, u_b));
                 }
             }
-            response_add(k, t, vec4<f32>(re_a, re_b.z), u_a, u_b, saturated);
+            response_add(t, vec4<f32>(re_a, re_b.z), u_a, u_b, saturated);
         }
         if (ENVELOPE) {
             envelope_add(k, re_a, re_b);
@@ -327,7 +327,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
     st.dispatches = st.dispatches + 1u;
     states[i] = st;
     if (RESPONSE) {
-        responses[i] = rs;
+        responses[i] = response_state();
     }
     if (ENVELOPE) {
         envelopes[i] = env;

@@ -84,6 +84,10 @@ struct InstanceEntry {
     noise_rate: vec4<f32>,
     loop_gain_a: vec4<f32>, // xyz: Instance::loop_gain of x, y, z (1: nominal)
     loop_gain_b: vec4<f32>, // xyz: of phi, theta, psi
+    // The step response's measure of x, y, altitude, psi (src/gpu/layout.rs ResponseMeasure):
+    // progress f = origin - e * scale, with (1 / e_0, 1) on a stepped axis, (-1, 0) elsewhere.
+    response_scale: vec4<f32>,
+    response_origin: vec4<f32>,
     inv_mass: f32,
     gust_amplitude: f32,
     gust_start: f32,
@@ -163,20 +167,15 @@ struct State {
 // max_u_a / max_u_b the loops x, y, z / phi, theta, psi. Kept between dispatches and read
 // back; written only by pipelines with RESPONSE.
 struct ResponseState {
-    inv: vec4<f32>,        // 1 / e_0 (0 where e_0 = 0)
-    prev: vec4<f32>,       // the previous sample's progress f
-    rise_low: vec4<f32>,   // crossing times (RESPONSE_UNSET until crossed)
-    rise_high: vec4<f32>,
-    settle: vec4<f32>,
-    out: vec4<u32>,        // 1 where the last sample was outside the band
-    peak: vec4<f32>,
+    rise: vec4<f32>,       // RESPONSE_UNSET, the lower crossing time, then the rise time
+    settle: vec4<f32>,     // the time of the sample after the last one outside the band
+    peak: vec4<f32>,       // the largest progress f and the time of its first sample
     peak_t: vec4<f32>,
-    low: vec4<f32>,
-    max_err: vec4<f32>,
+    low: vec4<f32>,        // the smallest f
     sq: vec4<f32>,         // Kahan sum of e^2 and its carry
     sq_c: vec4<f32>,
     end: vec4<f32>,        // e at the last sample
-    max_u_a: vec4<f32>,
+    max_u_a: vec4<f32>,    // xyz: the largest |U| of x, y, z and of phi, theta, psi
     max_u_b: vec4<f32>,
     saturated: u32,        // samples with some rotor outside its limits
     _pad0: u32,

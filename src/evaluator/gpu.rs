@@ -15,7 +15,7 @@ use crate::gpu::kernel::{
     LAVAPIPE_LOOP_LIMIT, MAX_SAMPLES_PER_DISPATCH,
 };
 use crate::gpu::layout::{
-    EnvelopeState, InstanceEntry, Output, Params, ResponseState, State,
+    response_measure, EnvelopeState, InstanceEntry, Output, Params, ResponseState, State,
     DERIVATIVE_ERROR_DIFFERENCE, DERIVATIVE_MEASURED_RATE, FEEDFORWARD_OFF, FEEDFORWARD_ON, F_GUST,
     F_MOTOR_LAG, F_NOISE, F_ROTORS, F_TURBULENCE, GENOME_FLOATS, MIXING_EXACT_INVERSE,
     MIXING_PAPER_EQ15, OUTER_THRUST_HOVER, OUTER_THRUST_LIVE, OUT_MAGIC, RATES_BODY_STATES,
@@ -24,12 +24,14 @@ use crate::gpu::layout::{
 use crate::gpu::{AdapterPolicy, GpuContext};
 use crate::instances::Instance;
 use crate::model::scenario::Scenario;
+use crate::model::N_STATES;
 use crate::num::philox::key_of;
 use crate::sim::envelope::EnvelopeWindows;
 use crate::sim::physics::{
     ControlUpdate, Derivative, OuterMixing, OuterThrust, Physics, RateSource,
 };
 use crate::sim::response::ResponseLevels;
+use crate::sim::tracking_errors;
 use crate::sim::{RunCosts, RunSetup};
 use bytemuck::Zeroable;
 use std::mem::size_of;
@@ -549,6 +551,9 @@ pub fn instance_entry(physics: &Physics, inst: &Instance) -> InstanceEntry {
     let g = su.loop_gain;
     e.loop_gain_a = [g[0], g[1], g[2], 1.0];
     e.loop_gain_b = [g[3], g[4], g[5], 1.0];
+    // e_0: what the lanes' first sample measures (no carry yet, true errors).
+    let e0 = tracking_errors(&su, &su.reference(0.0).value, &x, &[0.0; N_STATES]);
+    (e.response_scale, e.response_origin) = response_measure(e0);
     if let Some((l, n)) = inst.delay_periods() {
         (e.delay_loop, e.delay_periods) = (l as u32, n);
     }
@@ -821,7 +826,8 @@ fn costs_of(
     );
     // A diverged run's samples end at its divergence, as the lanes' do.
     let response = response.map(|r| {
-        r.totals()
+        let rise_high = ResponseLevels::<f32>::new(&physics.response).rise_high;
+        r.totals(e, o.sample, physics.sim.dt as f32, rise_high)
             .response(o.sample, e.code == Scenario::Step.code())
     });
     Ok(RunCosts {

@@ -112,6 +112,9 @@ pub struct InstanceEntry {
     /// `Instance::loop_gain` of the loops x, y, z and phi, theta, psi.
     pub loop_gain_a: [f32; 4],
     pub loop_gain_b: [f32; 4],
+    /// The step response's measure of x, y, altitude, psi ([`response_measure`]).
+    pub response_scale: [f32; 4],
+    pub response_origin: [f32; 4],
     pub inv_mass: f32,
     pub gust_amplitude: f32,
     pub gust_start: f32,
@@ -186,26 +189,25 @@ pub struct State {
     pub dispatches: u32,
 }
 
-/// The step-response accumulators of one (genome, instance) pair (`ResponseAcc` of
-/// src/sim/response.rs, one lane), kept between dispatches and read back: vec4s per axis
-/// (x, y, altitude, psi), `max_u_a` / `max_u_b` per loop (x, y, z / phi, theta, psi).
+/// The step-response accumulators of one (genome, instance) pair, kept between dispatches and
+/// read back: vec4s per axis (x, y, altitude, psi), `max_u_a` / `max_u_b` per loop (x, y, z /
+/// phi, theta, psi). They hold [`crate::sim::response::ResponseAcc`]'s quantities in fewer
+/// values (shaders/response.wgsl says how); [`ResponseState::totals`] recovers them.
 #[repr(C)]
 #[derive(Debug, Clone, Copy, Pod, Zeroable, PartialEq)]
 pub struct ResponseState {
-    pub inv: [f32; 4],
-    pub prev: [f32; 4],
-    pub rise_low: [f32; 4],
-    pub rise_high: [f32; 4],
+    /// UNSET, then the lower level's crossing time, then (the upper level crossed) the rise time.
+    pub rise: [f32; 4],
+    /// The time of the sample after the last one outside the settling band (0: none).
     pub settle: [f32; 4],
-    /// 1 where the last sample was outside the settling band.
-    pub out: [u32; 4],
+    /// The largest progress f, the time of its first sample, and the smallest f.
     pub peak: [f32; 4],
     pub peak_t: [f32; 4],
     pub low: [f32; 4],
-    pub max_err: [f32; 4],
     /// Kahan sum of e^2 and its carry.
     pub sq: [f32; 4],
     pub sq_c: [f32; 4],
+    /// e at the last sample.
     pub end: [f32; 4],
     pub max_u_a: [f32; 4],
     pub max_u_b: [f32; 4],
@@ -216,21 +218,46 @@ pub struct ResponseState {
     pub _pad2: u32,
 }
 
+/// The step response's measure of an instance (`InstanceEntry::response_scale` and
+/// `response_origin`) from its errors at t = 0: the progress is f = origin - e * scale, with
+/// (1 / e_0, 1) where e_0 != 0 (ResponseAcc's f = 1 - e / e_0) and (-1, 0) elsewhere (f = e,
+/// so that the peak and the low give the largest |e| on every axis).
+pub fn response_measure(e0: [f32; 4]) -> ([f32; 4], [f32; 4]) {
+    let stepped = |e: f32| e != 0.0;
+    (
+        e0.map(|e| if stepped(e) { 1.0 / e } else { -1.0 }),
+        e0.map(|e| if stepped(e) { 1.0 } else { 0.0 }),
+    )
+}
+
 impl ResponseState {
-    /// The accumulators in f64 (the sum of e^2 compensated: sum - carry).
-    pub fn totals(&self) -> crate::sim::response::ResponseTotals {
+    /// The accumulators in f64 after `samples` samples of step `dt`, on the instance `e` (its
+    /// measure) with the upper rise level `rise_high` (`Params::rise_high`).
+    pub fn totals(
+        &self,
+        e: &InstanceEntry,
+        samples: u32,
+        dt: f32,
+        rise_high: f32,
+    ) -> crate::sim::response::ResponseTotals {
         let d = |v: [f32; 4]| v.map(f64::from);
+        let (scale, origin) = (d(e.response_scale), d(e.response_origin));
+        let (peak, low) = (d(self.peak), d(self.low));
+        // `settle` past the last sample's time: the last sample was outside the band.
+        let after_last = (f64::from(samples.max(1)) - 0.5) * f64::from(dt);
         let (a, b) = (self.max_u_a, self.max_u_b);
         crate::sim::response::ResponseTotals {
-            inv: d(self.inv),
-            rise_low: d(self.rise_low),
-            rise_high: d(self.rise_high),
-            settle: d(self.settle),
-            out: self.out.map(|o| o != 0),
-            peak: d(self.peak),
+            inv: std::array::from_fn(|i| if origin[i] == 1.0 { scale[i] } else { 0.0 }),
+            rise: std::array::from_fn(|i| {
+                (self.peak[i] >= rise_high).then_some(f64::from(self.rise[i]))
+            }),
+            settling: d(self.settle).map(|s| (s < after_last).then_some(s)),
+            peak,
             peak_t: d(self.peak_t),
-            low: d(self.low),
-            max_err: d(self.max_err),
+            low,
+            max_err: std::array::from_fn(|i| {
+                (peak[i] - origin[i]).max(origin[i] - low[i]) / scale[i].abs()
+            }),
             sq: std::array::from_fn(|i| self.sq[i] as f64 - self.sq_c[i] as f64),
             end: d(self.end),
             max_u: [a[0], a[1], a[2], b[0], b[1], b[2]].map(f64::from),
@@ -351,7 +378,7 @@ pub fn host_layout() -> Vec<StructLayout> {
             members!(InstanceEntry; gyro, inv_i, wind_force, wind_torque, init_pos, init_eul,
                 init_vel, init_rate, step_size, gust_dir, dryden_lag, dryden_drive, dryden_w1,
                 dryden_w2, noise_pos, noise_eul, noise_vel, noise_rate, loop_gain_a,
-                loop_gain_b, inv_mass,
+                loop_gain_b, response_scale, response_origin, inv_mass,
                 gust_amplitude, gust_start, gust_length, ctrl_half_dt, ctrl_inv_dt, rotor_b,
                 rotor_bl, rotor_d, rotor_inv_b, rotor_inv_bl, rotor_inv_d, rotor_max_sq,
                 motor_decay, motor_mean, code, steps, stride, osc_from, flags, key0, key1,
@@ -368,8 +395,8 @@ pub fn host_layout() -> Vec<StructLayout> {
         (
             "ResponseState",
             size_of::<ResponseState>(),
-            members!(ResponseState; inv, prev, rise_low, rise_high, settle, out, peak, peak_t,
-                low, max_err, sq, sq_c, end, max_u_a, max_u_b, saturated, _pad0, _pad1, _pad2),
+            members!(ResponseState; rise, settle, peak, peak_t, low, sq, sq_c, end, max_u_a,
+                max_u_b, saturated, _pad0, _pad1, _pad2),
         ),
         (
             "EnvelopeState",
@@ -398,13 +425,14 @@ const _: () = {
 
     assert!(offset_of!(Params, ring_len) == 100);
 
-    assert!(size_of::<InstanceEntry>() == 27 * 16);
+    assert!(size_of::<InstanceEntry>() == 29 * 16);
     assert!(offset_of!(InstanceEntry, noise_rate) == 17 * 16);
     assert!(offset_of!(InstanceEntry, loop_gain_b) == 19 * 16);
-    assert!(offset_of!(InstanceEntry, inv_mass) == 20 * 16);
-    assert!(offset_of!(InstanceEntry, code) == 20 * 16 + 60);
-    assert!(offset_of!(InstanceEntry, key1) == 20 * 16 + 84);
-    assert!(offset_of!(InstanceEntry, env_len) == 20 * 16 + 100);
+    assert!(offset_of!(InstanceEntry, response_origin) == 21 * 16);
+    assert!(offset_of!(InstanceEntry, inv_mass) == 22 * 16);
+    assert!(offset_of!(InstanceEntry, code) == 22 * 16 + 60);
+    assert!(offset_of!(InstanceEntry, key1) == 22 * 16 + 84);
+    assert!(offset_of!(InstanceEntry, env_len) == 22 * 16 + 100);
 
     assert!(size_of::<EnvelopeState>() == 16 * 16);
     assert!(offset_of!(EnvelopeState, low_a) == 8 * 16);
@@ -416,10 +444,10 @@ const _: () = {
     assert!(offset_of!(State, sample) == 32 * 16);
     assert!(offset_of!(State, dispatches) == 32 * 16 + 12);
 
-    assert!(size_of::<ResponseState>() == 16 * 16);
-    assert!(offset_of!(ResponseState, out) == 5 * 16);
-    assert!(offset_of!(ResponseState, max_u_b) == 14 * 16);
-    assert!(offset_of!(ResponseState, saturated) == 15 * 16);
+    assert!(size_of::<ResponseState>() == 11 * 16);
+    assert!(offset_of!(ResponseState, low) == 4 * 16);
+    assert!(offset_of!(ResponseState, max_u_b) == 9 * 16);
+    assert!(offset_of!(ResponseState, saturated) == 10 * 16);
 
     assert!(size_of::<Output>() == 10 * 16 + 16);
     assert!(offset_of!(Output, usqr_cb) == 7 * 16);

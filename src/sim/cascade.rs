@@ -57,6 +57,24 @@ impl<T, F: FnMut(usize, T, T) -> (T, T)> LawInputs<T> for F {
     }
 }
 
+/// The errors of the loops that follow a reference (x, y, altitude on the measured output
+/// sgn * z, psi): (r - x) + carry, as [`control`] forms them.
+#[inline(always)]
+pub fn tracking_errors<T: Real>(
+    su: &RunSetup<T>,
+    reference: &[T; 4],
+    x: &[T; N_STATES],
+    carry: &[T; N_STATES],
+) -> [T; 4] {
+    let sgn = su.altitude_sign;
+    [
+        (reference[0] - x[idx::X]) + carry[idx::X],
+        (reference[1] - x[idx::Y]) + carry[idx::Y],
+        (reference[2] - sgn * x[idx::Z]) + sgn * carry[idx::Z],
+        (reference[3] - x[idx::PSI]) + carry[idx::PSI],
+    ]
+}
+
 /// Evaluates the cascade at time t, loop by loop in the order x, y, z, phi, theta, psi
 /// (the attitude errors need phi_de, theta_de from the first three). For each loop,
 /// `inputs(loop, e, measured_rate)` returns (e', integral of e) to feed the law.
@@ -96,6 +114,7 @@ pub fn control_with<T: Real>(
     };
     let rf = su.reference(t);
     let sgn = su.altitude_sign;
+    let tracking = tracking_errors(su, &rf.value, x, carry);
     let mut error = [T::zero(); 6];
     let mut control = [T::zero(); 6];
     // A macro, not a closure: closures are compiled apart from the instruction-set copies
@@ -109,22 +128,10 @@ pub fn control_with<T: Real>(
         }};
     }
     // Outer loop (eq. 14.0, 14.1): virtual accelerations.
-    (error[LX], control[LX]) = law!(
-        LX,
-        (rf.value[0] - x[idx::X]) + carry[idx::X],
-        rf.rate[0] - vel[0],
-    );
-    (error[LY], control[LY]) = law!(
-        LY,
-        (rf.value[1] - x[idx::Y]) + carry[idx::Y],
-        rf.rate[1] - vel[1],
-    );
+    (error[LX], control[LX]) = law!(LX, tracking[0], rf.rate[0] - vel[0]);
+    (error[LY], control[LY]) = law!(LY, tracking[1], rf.rate[1] - vel[1]);
     // Altitude (eq. 7) on the measured output sgn * z.
-    (error[LZ], control[LZ]) = law!(
-        LZ,
-        (rf.value[2] - sgn * x[idx::Z]) + sgn * carry[idx::Z],
-        rf.rate[2] - sgn * vel[2],
-    );
+    (error[LZ], control[LZ]) = law!(LZ, tracking[2], rf.rate[2] - sgn * vel[2]);
     if su.feedforward {
         control[LZ] += su.hover_thrust;
     }
@@ -147,11 +154,7 @@ pub fn control_with<T: Real>(
         (theta_de - x[idx::THETA]) + carry[idx::THETA],
         -eul[1],
     );
-    (error[LPSI], control[LPSI]) = law!(
-        LPSI,
-        (rf.value[3] - x[idx::PSI]) + carry[idx::PSI],
-        rf.rate[3] - eul[2],
-    );
+    (error[LPSI], control[LPSI]) = law!(LPSI, tracking[3], rf.rate[3] - eul[2]);
     ControlSample {
         error,
         control,

@@ -31,7 +31,8 @@ mod stage;
 mod step;
 
 pub use cascade::{
-    control, control_with, ControlSample, LawInputs, LPHI, LPSI, LTHETA, LX, LY, LZ,
+    control, control_with, tracking_errors, ControlSample, LawInputs, LPHI, LPSI, LTHETA, LX, LY,
+    LZ,
 };
 pub(crate) use cost::oscillation_measure;
 pub use cost::RunCosts;

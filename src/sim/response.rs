@@ -260,12 +260,15 @@ impl<T: Real> ResponseAcc<T> {
     /// Lane i's accumulators in f64.
     pub fn lane_totals(&self, lane: usize) -> ResponseTotals {
         let l = |v: &[T; 4]| v.map(|x| x.lane(lane));
+        let reached = |v: f64| v > UNSET * 0.5;
+        let (lo, hi) = (l(&self.rise_low), l(&self.rise_high));
+        let settle = l(&self.settle);
         ResponseTotals {
             inv: l(&self.inv),
-            rise_low: l(&self.rise_low),
-            rise_high: l(&self.rise_high),
-            settle: l(&self.settle),
-            out: self.out.map(|m| m.lane(lane)),
+            rise: std::array::from_fn(|a| {
+                (reached(lo[a]) && reached(hi[a])).then(|| hi[a] - lo[a])
+            }),
+            settling: std::array::from_fn(|a| (!self.out[a].lane(lane)).then_some(settle[a])),
             peak: l(&self.peak),
             peak_t: l(&self.peak_t),
             low: l(&self.low),
@@ -284,12 +287,10 @@ impl<T: Real> ResponseAcc<T> {
 pub struct ResponseTotals {
     /// 1 / e_0 (0 where e_0 = 0).
     pub inv: [f64; 4],
-    /// Crossing times of the rise levels ([`UNSET`] until crossed).
-    pub rise_low: [f64; 4],
-    pub rise_high: [f64; 4],
-    /// The settling time so far, and whether the last sample was outside the band.
-    pub settle: [f64; 4],
-    pub out: [bool; 4],
+    /// The rise time (None if the upper level is never reached).
+    pub rise: [Option<f64>; 4],
+    /// The settling time (None if the last sample is outside the band).
+    pub settling: [Option<f64>; 4],
     pub peak: [f64; 4],
     pub peak_t: [f64; 4],
     pub low: [f64; 4],
@@ -310,12 +311,10 @@ impl ResponseTotals {
         let n = samples.max(1) as f64;
         let axes = std::array::from_fn(|a| {
             let step = (stepped && self.inv[a] != 0.0).then(|| {
-                let (lo, hi) = (self.rise_low[a], self.rise_high[a]);
-                let reached = |v: f64| v > UNSET * 0.5;
                 let peak = self.peak[a];
                 StepInfo {
-                    rise_s: (reached(lo) && reached(hi)).then_some(hi - lo),
-                    settling_s: (!self.out[a]).then_some(self.settle[a]),
+                    rise_s: self.rise[a],
+                    settling_s: self.settling[a],
                     overshoot_pct: ((peak - 1.0) * 100.0).max(0.0),
                     undershoot_pct: (-self.low[a] * 100.0).max(0.0),
                     peak,
