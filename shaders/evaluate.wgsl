@@ -50,6 +50,22 @@ override ENVELOPE: bool = false;    // the error envelope (envelope.wgsl)
 @group(0) @binding(6) var<storage, read_write> rings: array<f32>;
 @group(0) @binding(7) var<storage, read_write> envelopes: array<EnvelopeState>;
 
+// The step response and the error envelope of sample k at time t (its true errors and
+// controls), taken before the plant steps: the sample's values are not carried across RK4.
+fn measure_sample(k: u32, t: f32, e_a: vec3<f32>, e_b: vec3<f32>, u_a: vec3<f32>, u_b: vec3<f32>) {
+    if (RESPONSE) {
+        // What the actuation tests (eq. 2's rotor limits on the commanded controls).
+        var saturated = false;
+        if (DISTURBED && pl_rotors) {
+            saturated = rotors_outside(squared_speeds(u_a.z, u_b));
+        }
+        response_add(t, vec4<f32>(e_a, e_b.z), u_a, u_b, saturated);
+    }
+    if (ENVELOPE) {
+        envelope_add(k, e_a, e_b);
+    }
+}
+
 // This invocation's genome and instance, copied once: llvmpipe turns every storage read
 // inside the loop into a bounds-checked per-lane gather (1.7x and 1.2x of its zoh time).
 var<private> gk: array<vec4<f32>, 18>;
@@ -168,11 +184,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         // every_stage_step, which writes inc_* (every-stage adds nothing at the last sample).
         var u_a: vec3<f32>;
         var u_b: vec3<f32>;
-        // The true errors (what the costs and the response see), and whether this step's
-        // actuation already tested the rotor limits (rotor_out).
-        var re_a: vec3<f32>;
-        var re_b: vec3<f32>;
-        var rotors_tested = false;
         if (!EVERY_STAGE) {
             var cs: Sample;
             var te_a: vec3<f32>;
@@ -210,6 +221,7 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
             inc_tb = wt * abs(te_b);
             inc_qa = w * cs.u_a * cs.u_a;
             inc_qb = w * cs.u_b * cs.u_b;
+            measure_sample(k, t, te_a, te_b, cs.u_a, cs.u_b);
             if (!last) {
                 var a: Act;
                 if (DISTURBED && pl_lag) {
@@ -217,31 +229,27 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
                 } else {
                     a = actuate(cs.u_a.z, cs.u_b);
                 }
-                rotors_tested = true;
                 zoh_step(k0, a.thrust, a.torque);
             }
             u_a = cs.u_a;
             u_b = cs.u_b;
-            re_a = te_a;
-            re_b = te_b;
         } else {
             let cs = control(t, xm, km, false, false, ei_a, ei_b);
+            var te_a = cs.err_a;
+            var te_b = cs.err_b;
+            if (DISTURBED && noisy) {
+                te_a = te_a + off_a;
+                te_b = te_b + off_b;
+            }
+            measure_sample(k, t, te_a, te_b, cs.u_a, cs.u_b);
             if (!last) {
                 if (DISTURBED && pl_lag) {
-                    // Its stages use lag_act, so rotor_out stays the sample's.
                     lag_act = lagged_actuation(cs.u_a.z, cs.u_b, first);
-                    rotors_tested = true;
                 }
                 every_stage_step(t, k0, cs);
             }
             u_a = cs.u_a;
             u_b = cs.u_b;
-            re_a = cs.err_a;
-            re_b = cs.err_b;
-            if (DISTURBED && noisy) {
-                re_a = re_a + off_a;
-                re_b = re_b + off_b;
-            }
         }
         if (!EVERY_STAGE || !last) {
             let ka = kahan3(itae_a, itae_ca, inc_ta);
@@ -266,20 +274,6 @@ fn main(@builtin(global_invocation_id) gid: vec3<u32>) {
         }
         up_a = u_a;
         up_b = u_b;
-        if (RESPONSE) {
-            var saturated = false;
-            if (DISTURBED && pl_rotors) {
-                if (rotors_tested) {
-                    saturated = rotor_out;
-                } else {
-                    saturated = rotors_outside(squared_speeds(u_a.z, u_b));
-                }
-            }
-            response_add(t, vec4<f32>(re_a, re_b.z), u_a, u_b, saturated);
-        }
-        if (ENVELOPE) {
-            envelope_add(k, re_a, re_b);
-        }
         sample = k + 1u;
         taken = taken + 1u;
         if (last) {

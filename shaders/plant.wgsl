@@ -143,16 +143,12 @@ fn from_squared(c: vec4<f32>) -> Act {
 fn rotors_outside(o: vec4<f32>) -> bool {
     return any(o < vec4<f32>(0.0)) || any(vec4<f32>(inst.rotor_max_sq) < o);
 }
-// Whether the last actuate / lagged_actuation found the command outside the rotor limits
-// (the step response counts it without inverting eq. 2 again).
-var<private> rotor_out: bool;
 fn actuate(thrust: f32, torque: vec3<f32>) -> Act {
     if (!DISTURBED || !pl_rotors) {
         return Act(thrust, torque);
     }
     let o = squared_speeds(thrust, torque);
-    rotor_out = rotors_outside(o);
-    if (!rotor_out) {
+    if (!rotors_outside(o)) {
         return Act(thrust, torque);
     }
     return from_squared(min(max(o, vec4<f32>(0.0)), vec4<f32>(inst.rotor_max_sq)));
@@ -166,7 +162,6 @@ var<private> lag_act: Act;  // every-stage: the lagged actuation held over the s
 fn lagged_actuation(thrust: f32, torque: vec3<f32>, first: bool) -> Act {
     let mx = vec4<f32>(inst.rotor_max_sq);
     let o = squared_speeds(thrust, torque);
-    rotor_out = rotors_outside(o);
     let aim = min(max(o, vec4<f32>(0.0)), mx);
     if (first) {
         motor = aim;
