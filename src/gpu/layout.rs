@@ -467,4 +467,58 @@ mod tests {
         assert_ne!(p.magic, OUT_MAGIC);
         assert!(p.itae().iter().all(|v| v.is_nan()));
     }
+
+    /// Axes: x stepped by 2 and settled, y stepped by -1 but never past the upper level and
+    /// outside the band at the end, z unstepped (f = e), psi stepped with both crossings.
+    #[test]
+    fn response_totals_recover_the_accumulators() {
+        let (scale, origin) = response_measure([2.0, -1.0, 0.0, 0.5]);
+        assert_eq!(scale, [0.5, -1.0, -1.0, 2.0]);
+        assert_eq!(origin, [1.0, 1.0, 0.0, 1.0]);
+        let e = InstanceEntry {
+            response_scale: scale,
+            response_origin: origin,
+            ..InstanceEntry::zeroed()
+        };
+        let (dt, samples, hi) = (0.01f32, 101u32, 0.9f32);
+        let r = ResponseState {
+            // x: the rise time; y: only the lower crossing; psi: the rise time.
+            rise: [0.25, 0.4, 0.0, 0.125],
+            // y: the sample after the last one, 101 x 0.01 s: outside at the end.
+            settle: [0.5, 1.01, 0.0, 0.75],
+            peak: [1.05, 0.8, 0.3, 0.9],
+            peak_t: [0.6, 0.9, 0.2, 0.8],
+            low: [-0.1, 0.0, -0.7, 0.0],
+            sq: [4.0, 2.0, 1.0, 0.5],
+            sq_c: [0.5, 0.0, 0.0, 0.0],
+            end: [0.01, -0.3, 0.2, 0.0],
+            max_u_a: [1.0, 2.0, 3.0, 0.0],
+            max_u_b: [4.0, 5.0, 6.0, 0.0],
+            saturated: 7,
+            ..ResponseState::zeroed()
+        };
+        let t = r.totals(&e, samples, dt, hi);
+        assert_eq!(t.inv, [0.5, -1.0, 0.0, 2.0]);
+        assert_eq!(
+            t.rise,
+            [Some(0.25), None, None, Some(0.125)].map(|v| v.map(|x: f32| x as f64))
+        );
+        assert_eq!(t.settling[0], Some(0.5f32 as f64));
+        assert_eq!(t.settling[1], None);
+        // |e| = |1 - f| |e_0|: x (1 - (-0.1)) 2, y (1 - 0) 1, z max(0.3, 0.7), psi 1 x 0.5.
+        let want = [1.1 * 2.0, 1.0, 0.7, 0.5];
+        for (got, want) in t.max_err.iter().zip(want) {
+            assert!((got - want).abs() < 1e-6, "{:?} vs {want:?}", t.max_err);
+        }
+        assert_eq!(t.sq[0], 3.5);
+        assert_eq!(t.max_u, [1.0, 2.0, 3.0, 4.0, 5.0, 6.0]);
+        assert_eq!(t.saturated, 7.0);
+        let resp = t.response(samples, true);
+        assert!(
+            resp.axes[2].step.is_none(),
+            "an unstepped axis has no step figures"
+        );
+        let x = resp.axes[0].step.expect("x is stepped");
+        assert!((x.overshoot_pct - 5.0).abs() < 1e-4 && (x.undershoot_pct - 10.0).abs() < 1e-4);
+    }
 }

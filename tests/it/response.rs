@@ -393,6 +393,57 @@ fn against_the_reference(ev: &mut dyn Evaluator) {
     );
 }
 
+/// The GPU's step measure comes from the host's e_0 of each instance: an instance with its
+/// own steps (y's zero step leaves it unstepped) and an initial offset gives the reference's
+/// characteristics, times within one dt, over a dispatch split.
+#[test]
+fn gpu_measures_each_instances_own_step() {
+    let Some(ctx) = test_context("gpu_measures_each_instances_own_step") else {
+        return;
+    };
+    let options = GpuOptions {
+        samples_per_dispatch: 700,
+        ..Default::default()
+    };
+    let mut g = GpuEvaluator::new(ctx, options).expect("GPU evaluator");
+    let seed = seed();
+    let pop = population(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x57e9), 48);
+    let dt = 2e-3;
+    let ph = physics(6.0, dt);
+    let mut own = Instance::nominal(Scenario::Step);
+    own.step = [2.0, 0.0, -1.0, 0.5];
+    own.initial_offset[quadtune::model::idx::X] = 0.3;
+    let set = [own];
+    let gc = g.evaluate(&ph, &pop, &set).unwrap();
+    let rc = cpu().evaluate(&ph, &pop, &set).unwrap();
+    let (mut compared, mut failures, mut flat) = (0, Vec::new(), 0);
+    for (i, (l, r)) in gc.iter().zip(&rc).enumerate() {
+        if l.diverged || r.diverged || rel(l.opi, r.opi) > VALUE_TOL {
+            continue;
+        }
+        compared += 1;
+        let y = l.response.unwrap().axes[1];
+        assert!(
+            y.step.is_none(),
+            "genome {i}: y has no step, so no step figures"
+        );
+        let (m, peaks) = mismatches(&format!("genome {i}"), l, r, dt);
+        failures.extend(m);
+        for (a, t) in peaks {
+            flat += 1;
+            failures.extend(flat_peak(&ph, &pop[i], own, a, t, &format!("genome {i}")));
+        }
+    }
+    eprintln!("own-step parity: {compared} compared, {flat} peak times on a flat peak");
+    assert!(compared >= 32, "too few runs compared: {compared}");
+    assert!(
+        failures.is_empty(),
+        "seed {seed}: {} mismatches:\n{}",
+        failures.len(),
+        failures[..failures.len().min(12)].join("\n")
+    );
+}
+
 /// The mismatches of one f32 run (lanes or GPU), and the (axis, f32 time) of peak times over
 /// one dt apart.
 fn mismatches(what: &str, l: &RunCosts, r: &RunCosts, dt: f64) -> (Vec<String>, Vec<(usize, f64)>) {
@@ -461,13 +512,13 @@ fn mismatches(what: &str, l: &RunCosts, r: &RunCosts, dt: f64) -> (Vec<String>, 
 fn flat_peak(
     ph: &Physics,
     genome: &quadtune::evaluator::Genome,
-    scenario: Scenario,
+    instance: impl Into<Instance>,
     a: usize,
     t: f64,
     what: &str,
 ) -> Option<String> {
     let mut e = Vec::new();
-    run_with::<f64>(ph, genome, scenario, &mut |_, _, cs| {
+    run_with::<f64>(ph, genome, instance, &mut |_, _, cs| {
         e.push(cs.error[RESPONSE_LOOPS[a]])
     });
     let f: Vec<f64> = e.iter().map(|v| 1.0 - v / e[0]).collect();
