@@ -20,10 +20,8 @@
 const RESPONSE_UNSET: f32 = -1e30;
 
 var<private> rs: ResponseState;
-// The instance's measure (response_scale, response_origin), and the largest |U| as vec3s (the
-// fourth components of ResponseState's vec4s would be carried for nothing).
-var<private> rs_scale: vec4<f32>;
-var<private> rs_origin: vec4<f32>;
+// The largest |U| as vec3s (the fourth components of ResponseState's vec4s would be carried
+// for nothing).
 var<private> rs_max_u_a: vec3<f32>;
 var<private> rs_max_u_b: vec3<f32>;
 
@@ -36,11 +34,9 @@ fn response_start() -> ResponseState {
     return r;
 }
 
-// Before a dispatch's samples: the state, and the instance's measure.
+// Before a dispatch's samples.
 fn response_load(state: ResponseState) {
     rs = state;
-    rs_scale = inst.response_scale;
-    rs_origin = inst.response_origin;
     rs_max_u_a = state.max_u_a.xyz;
     rs_max_u_b = state.max_u_b.xyz;
 }
@@ -56,8 +52,8 @@ fn response_state() -> ResponseState {
 // ResponseAcc::add: the sample at time t, its true errors e, controls and rotor saturation.
 // No branch: lavapipe runs both sides of one under lane masks.
 fn response_add(t: f32, e: vec4<f32>, u_a: vec3<f32>, u_b: vec3<f32>, saturated: bool) {
-    let s = rs_scale;
-    let c = rs_origin;
+    let s = inst.response_scale;
+    let c = inst.response_origin;
     let f = c - e * s;
     let p = c - rs.end * s;
     // Crossings interpolate between the samples; the other lanes' 1 / 0 is not selected.

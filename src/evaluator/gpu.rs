@@ -751,7 +751,7 @@ impl GpuEvaluator {
                         (o, responses.get(p), envelopes.get(p)),
                         e,
                         (g, j, instances[j].scenario),
-                        spd,
+                        &params,
                         dispatches,
                     )?);
                 }
@@ -776,7 +776,7 @@ fn costs_of(
     (o, response, envelope): (&Output, Option<&ResponseState>, Option<&EnvelopeState>),
     e: &InstanceEntry,
     (g, j, scenario): (usize, usize, Scenario),
-    spd: u32,
+    params: &Params,
     dispatches: u32,
 ) -> Result<RunCosts, EvalError> {
     if o.magic != OUT_MAGIC {
@@ -811,7 +811,7 @@ fn costs_of(
             samples: o.sample,
             steps: e.steps,
             diverged,
-            samples_per_dispatch: spd,
+            samples_per_dispatch: params.samples_per_dispatch,
         }
         .into());
     }
@@ -826,8 +826,7 @@ fn costs_of(
     );
     // A diverged run's samples end at its divergence, as the lanes' do.
     let response = response.map(|r| {
-        let rise_high = ResponseLevels::<f32>::new(&physics.response).rise_high;
-        r.totals(e, o.sample, physics.sim.dt as f32, rise_high)
+        r.totals(e, params, o.sample)
             .response(o.sample, e.code == Scenario::Step.code())
     });
     Ok(RunCosts {

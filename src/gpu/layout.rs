@@ -231,15 +231,15 @@ pub fn response_measure(e0: [f32; 4]) -> ([f32; 4], [f32; 4]) {
 }
 
 impl ResponseState {
-    /// The accumulators in f64 after `samples` samples of step `dt`, on the instance `e` (its
-    /// measure) with the upper rise level `rise_high` (`Params::rise_high`).
+    /// The accumulators in f64 after `samples` samples of the instance `e` (its measure), run
+    /// with the uniform `p` (its step and upper rise level).
     pub fn totals(
         &self,
         e: &InstanceEntry,
+        p: &Params,
         samples: u32,
-        dt: f32,
-        rise_high: f32,
     ) -> crate::sim::response::ResponseTotals {
+        let (dt, rise_high) = (p.dt, p.rise_high);
         let d = |v: [f32; 4]| v.map(f64::from);
         let (scale, origin) = (d(e.response_scale), d(e.response_origin));
         let (peak, low) = (d(self.peak), d(self.low));
@@ -480,7 +480,12 @@ mod tests {
             response_origin: origin,
             ..InstanceEntry::zeroed()
         };
-        let (dt, samples, hi) = (0.01f32, 101u32, 0.9f32);
+        let p = Params {
+            dt: 0.01,
+            rise_high: 0.9,
+            ..Params::zeroed()
+        };
+        let samples = 101;
         let r = ResponseState {
             // x: the rise time; y: only the lower crossing; psi: the rise time.
             rise: [0.25, 0.4, 0.0, 0.125],
@@ -497,7 +502,7 @@ mod tests {
             saturated: 7,
             ..ResponseState::zeroed()
         };
-        let t = r.totals(&e, samples, dt, hi);
+        let t = r.totals(&e, &p, samples);
         assert_eq!(t.inv, [0.5, -1.0, 0.0, 2.0]);
         assert_eq!(
             t.rise,
