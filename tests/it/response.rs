@@ -325,34 +325,62 @@ fn gpu_matches_the_reference() {
     let Some(ctx) = test_context("gpu_matches_the_reference") else {
         return;
     };
+    let mut g = gpu_over_dispatches(ctx);
+    against_the_reference(&mut g);
+    assert_eq!(g.stats().dispatches_per_chunk, 5, "{:?}", g.stats());
+}
+
+/// A GPU evaluator of 700 samples per dispatch.
+fn gpu_over_dispatches(ctx: std::sync::Arc<quadtune::gpu::GpuContext>) -> GpuEvaluator {
     let options = GpuOptions {
         samples_per_dispatch: 700,
         ..Default::default()
     };
-    let mut g = GpuEvaluator::new(ctx, options).expect("GPU evaluator");
-    against_the_reference(&mut g);
-    assert_eq!(g.stats().dispatches_per_chunk, 5, "{:?}", g.stats());
+    GpuEvaluator::new(ctx, options).expect("GPU evaluator")
 }
 
 /// The comparison of [`lanes_match_the_reference`] for one evaluator.
 fn against_the_reference(ev: &mut dyn Evaluator) {
     let seed = seed();
     let pop = population(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x5e71e), 64);
-    let scenarios = [Scenario::Step, Scenario::Circle];
-    let dt = 2e-3;
-    let mut failures = Vec::new();
-    let (mut compared, mut ill, mut flat_peaks) = (0, 0, 0);
+    let set = Instance::nominal_set(&[Scenario::Step, Scenario::Circle]);
+    let mut parity = Parity::default();
     for update in [
         quadtune::sim::physics::ControlUpdate::Zoh,
         quadtune::sim::physics::ControlUpdate::EveryStage,
     ] {
-        let mut ph = physics(6.0, dt);
+        let mut ph = physics(6.0, 2e-3);
         ph.reading.control_update = update;
         ph.rotors.enabled = true;
-        let set = Instance::nominal_set(&scenarios);
         let lc = ev.evaluate(&ph, &pop, &set).unwrap();
         let cc = cpu().evaluate(&ph, &pop, &set).unwrap();
-        for (i, (l, r)) in lc.iter().zip(&cc).enumerate() {
+        parity.compare(&ph, &pop, &set, (&lc, &cc), &format!("{update:?} "));
+    }
+    parity.assert_close(&ev.name(), seed, 64);
+}
+
+/// The response comparisons of f32 runs with the reference's, as they accumulate: runs whose
+/// costs already differ by more than [`VALUE_TOL`] are counted apart (ill-conditioned), and
+/// peak times over one dt apart are checked against the f64 trace ([`flat_peak`]).
+#[derive(Default)]
+struct Parity {
+    compared: usize,
+    ill: usize,
+    flat_peaks: usize,
+    failures: Vec<String>,
+}
+
+impl Parity {
+    /// The runs of `pop` over `set` (genome-major), the f32 path's and the reference's.
+    fn compare(
+        &mut self,
+        ph: &Physics,
+        pop: &[quadtune::evaluator::Genome],
+        set: &[Instance],
+        (lc, cc): (&[RunCosts], &[RunCosts]),
+        label: &str,
+    ) {
+        for (i, (l, r)) in lc.iter().zip(cc).enumerate() {
             if l.diverged || r.diverged {
                 continue;
             }
@@ -360,37 +388,46 @@ fn against_the_reference(ev: &mut dyn Evaluator) {
                 .map(|a| rel(l.itae[a], r.itae[a]).max(rel(l.usqr[a], r.usqr[a])))
                 .fold(rel(l.opi, r.opi), f64::max);
             if cost_rel > VALUE_TOL {
-                ill += 1;
+                self.ill += 1;
                 continue;
             }
-            compared += 1;
+            self.compared += 1;
+            let (genome, inst) = (&pop[i / set.len()], set[i % set.len()]);
             let what = format!(
-                "{update:?} genome {} on {}",
-                i / scenarios.len(),
-                scenarios[i % scenarios.len()].name()
+                "{label}genome {} on {}",
+                i / set.len(),
+                inst.scenario.name()
             );
-            let (m, peaks) = mismatches(&what, l, r, dt);
-            failures.extend(m);
-            let (genome, scenario) = (&pop[i / scenarios.len()], scenarios[i % scenarios.len()]);
+            let (m, peaks) = mismatches(&what, l, r, ph.sim.dt);
+            self.failures.extend(m);
             for (a, t) in peaks {
-                flat_peaks += 1;
-                failures.extend(flat_peak(&ph, genome, scenario, a, t, &what));
+                self.flat_peaks += 1;
+                self.failures
+                    .extend(flat_peak(ph, genome, inst, a, t, &what));
             }
         }
     }
-    eprintln!(
-        "response parity of {}: {compared} compared, {ill} ill-conditioned, {flat_peaks} peak \
-         times over one dt apart on a flat peak",
-        ev.name()
-    );
-    assert!(compared >= 64, "too few runs compared: {compared}");
-    assert!(ill * 10 <= compared + ill, "{ill} ill-conditioned runs");
-    assert!(
-        failures.is_empty(),
-        "seed {seed}: {} mismatches:\n{}",
-        failures.len(),
-        failures[..failures.len().min(12)].join("\n")
-    );
+
+    /// At least `min_compared` runs compared, at most one in ten ill-conditioned, no mismatch.
+    fn assert_close(&self, name: &str, seed: u64, min_compared: usize) {
+        let (compared, ill, failures) = (self.compared, self.ill, &self.failures);
+        eprintln!(
+            "response parity of {name}: {compared} compared, {ill} ill-conditioned, {} peak \
+             times over one dt apart on a flat peak",
+            self.flat_peaks
+        );
+        assert!(
+            compared >= min_compared,
+            "too few runs compared: {compared}"
+        );
+        assert!(ill * 10 <= compared + ill, "{ill} ill-conditioned runs");
+        assert!(
+            failures.is_empty(),
+            "seed {seed}: {} mismatches:\n{}",
+            failures.len(),
+            failures[..failures.len().min(12)].join("\n")
+        );
+    }
 }
 
 /// The GPU's step measure comes from the host's e_0 of each instance: an instance with its
@@ -401,47 +438,26 @@ fn gpu_measures_each_instances_own_step() {
     let Some(ctx) = test_context("gpu_measures_each_instances_own_step") else {
         return;
     };
-    let options = GpuOptions {
-        samples_per_dispatch: 700,
-        ..Default::default()
-    };
-    let mut g = GpuEvaluator::new(ctx, options).expect("GPU evaluator");
+    let mut g = gpu_over_dispatches(ctx);
     let seed = seed();
     let pop = population(&mut ChaCha8Rng::seed_from_u64(seed ^ 0x57e9), 48);
-    let dt = 2e-3;
-    let ph = physics(6.0, dt);
+    let ph = physics(6.0, 2e-3);
     let mut own = Instance::nominal(Scenario::Step);
     own.step = [2.0, 0.0, -1.0, 0.5];
     own.initial_offset[quadtune::model::idx::X] = 0.3;
     let set = [own];
     let gc = g.evaluate(&ph, &pop, &set).unwrap();
     let rc = cpu().evaluate(&ph, &pop, &set).unwrap();
-    let (mut compared, mut failures, mut flat) = (0, Vec::new(), 0);
-    for (i, (l, r)) in gc.iter().zip(&rc).enumerate() {
-        if l.diverged || r.diverged || rel(l.opi, r.opi) > VALUE_TOL {
-            continue;
-        }
-        compared += 1;
+    for (i, l) in gc.iter().enumerate().filter(|(_, l)| !l.diverged) {
         let y = l.response.unwrap().axes[1];
         assert!(
             y.step.is_none(),
             "genome {i}: y has no step, so no step figures"
         );
-        let (m, peaks) = mismatches(&format!("genome {i}"), l, r, dt);
-        failures.extend(m);
-        for (a, t) in peaks {
-            flat += 1;
-            failures.extend(flat_peak(&ph, &pop[i], own, a, t, &format!("genome {i}")));
-        }
     }
-    eprintln!("own-step parity: {compared} compared, {flat} peak times on a flat peak");
-    assert!(compared >= 32, "too few runs compared: {compared}");
-    assert!(
-        failures.is_empty(),
-        "seed {seed}: {} mismatches:\n{}",
-        failures.len(),
-        failures[..failures.len().min(12)].join("\n")
-    );
+    let mut parity = Parity::default();
+    parity.compare(&ph, &pop, &set, (&gc, &rc), "");
+    parity.assert_close("the GPU on its own steps", seed, 32);
 }
 
 /// The mismatches of one f32 run (lanes or GPU), and the (axis, f32 time) of peak times over
